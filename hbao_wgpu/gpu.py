@@ -1,0 +1,416 @@
+"""The wgpu pipeline: G-buffer render pass, HBAO and blur compute passes.
+
+A `Renderer` owns one device; it creates pipelines once per specialisation key
+and textures once per image size, and reuses both across calls.
+"""
+from __future__ import annotations
+
+import importlib.resources
+import time
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+import wgpu
+
+from .camera import Camera
+from .noise import noise_texture
+from .params import PARAMS_DTYPE, Projection, blur_plan, gpu_constants, hbao_constants
+from .scene import TriangleSoup, to_soup
+from .settings import Settings
+
+NOISE_SIZE = 64
+WORKGROUP = 8  # matches @workgroup_size(8, 8); a multiple of lavapipe's subgroup size
+_DEPTH_CODE = {"ogl": 0, "linear": 1}
+
+
+@lru_cache(maxsize=None)
+def shader_source(name: str) -> str:
+    """WGSL source of a pass, read from the installed package (compute passes get
+    wgsl/common.wgsl in front)."""
+    root = importlib.resources.files("hbao_wgpu") / "wgsl"
+    text = (root / f"{name}.wgsl").read_text()
+    if name != "gbuffer":
+        text = (root / "common.wgsl").read_text() + "\n" + text
+    return text
+
+
+def request_device(adapter=None) -> wgpu.GPUDevice:
+    """A device on the preferred adapter, with timestamp queries where supported and
+    the adapter's full 2-D texture size limit."""
+    adapter = adapter or wgpu.gpu.request_adapter_sync(power_preference="high-performance")
+    if adapter is None:
+        raise RuntimeError("no wgpu adapter found: install a Vulkan driver "
+                           "(Debian: apt-get install mesa-vulkan-drivers)")
+    features = [f for f in ("timestamp-query",) if f in adapter.features]
+    limits = {"max-texture-dimension-2d": adapter.limits["max-texture-dimension-2d"]}
+    return adapter.request_device_sync(required_features=features, required_limits=limits,
+                                       label="hbao-wgpu")
+
+
+def mat4_bytes(m) -> bytes:
+    """A PyGLM matrix (float or double) as WGSL mat4x4<f32> bytes (column-major)."""
+    return np.ascontiguousarray(np.array(m, dtype=np.float64).T, dtype=np.float32).tobytes()
+
+
+def camera_block(camera: Camera) -> bytes:
+    """The `Camera` uniform of wgsl/gbuffer.wgsl: view, proj_zo, proj_gl."""
+    return b"".join(mat4_bytes(m) for m in (camera.view_matrix(), camera.proj_zo(), camera.proj_gl()))
+
+
+_default_renderer = None
+
+
+def default_renderer() -> "Renderer":
+    """The process-wide Renderer (one device), created on first use."""
+    global _default_renderer
+    if _default_renderer is None:
+        _default_renderer = Renderer()
+    return _default_renderer
+
+
+@dataclass
+class AOResult:
+    """What a render gives back.
+
+    ao: (H, W) float32 in [0, 1], 1 = unoccluded (after the blur).
+    raw_ao: (H, W) float32, the HBAO pass output before the blur (if requested).
+    gbuffer: (H, W, 4) float32, view normal xyz + encoded depth (if requested).
+    times_ms: GPU time per pass in ms (timestamp queries) when the adapter has
+      them, else None; keys 'gbuffer', 'hbao', 'blur'.
+    wall_ms: wall time of the whole call, ms.
+    passes: the list of dispatched passes, in order.
+    """
+
+    ao: np.ndarray
+    raw_ao: np.ndarray | None = None
+    gbuffer: np.ndarray | None = None
+    times_ms: dict | None = None
+    wall_ms: float = 0.0
+    passes: list = field(default_factory=list)
+
+
+@dataclass
+class GpuMesh:
+    """A mesh uploaded to the device (vertex and index buffers)."""
+
+    vertex_buffer: object
+    index_buffer: object
+    index_count: int
+    bounds: np.ndarray
+
+
+class _Targets:
+    """Textures of one image size: G-buffer, depth, raw AO and two blur buffers."""
+
+    def __init__(self, device, width, height):
+        usage = wgpu.TextureUsage
+        size = (width, height, 1)
+        self.gbuffer = device.create_texture(
+            size=size, format="rgba32float", label="gbuffer",
+            usage=usage.RENDER_ATTACHMENT | usage.TEXTURE_BINDING | usage.COPY_SRC | usage.COPY_DST)
+        self.depth = device.create_texture(size=size, format="depth32float",
+                                           usage=usage.RENDER_ATTACHMENT, label="zbuffer")
+        ao_usage = usage.STORAGE_BINDING | usage.TEXTURE_BINDING | usage.COPY_SRC
+        self.ao = [device.create_texture(size=size, format="r32float", usage=ao_usage, label=f"ao{i}")
+                   for i in range(3)]
+        self.views = {}
+
+    def view(self, tex):
+        key = id(tex)
+        if key not in self.views:
+            self.views[key] = tex.create_view()
+        return self.views[key]
+
+
+class Renderer:
+    """HBAO on one wgpu device.  Pipelines are built once per specialisation key and
+    cached; textures are created once per image size; `pipeline_builds` counts builds."""
+
+    def __init__(self, device: wgpu.GPUDevice | None = None):
+        self.device = device or request_device()
+        self.has_timestamps = "timestamp-query" in self.device.features
+        self.max_side = int(self.device.limits["max-texture-dimension-2d"])
+        self.pipeline_builds = 0
+        self._pipelines: dict = {}
+        self._targets: dict = {}
+        self._noise: dict = {}
+        self._mesh_cache: tuple | None = None
+        d = self.device
+        self._cam_buffer = d.create_buffer(size=3 * 64, usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
+        self._params_buffer = d.create_buffer(size=PARAMS_DTYPE.itemsize,
+                                              usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
+        self._kernel_buffers: dict = {}
+        self._query_set = None
+        if self.has_timestamps:
+            self._query_set = d.create_query_set(type="timestamp", count=2 * 3)
+            self._query_buffer = d.create_buffer(size=8 * 6, usage=wgpu.BufferUsage.QUERY_RESOLVE | wgpu.BufferUsage.COPY_SRC)
+        self._layouts = self._make_layouts()
+
+    # ------------------------------------------------------------ info
+    @property
+    def adapter_info(self) -> dict:
+        return dict(self.device.adapter.info)
+
+    # ------------------------------------------------------------ layouts
+    def _make_layouts(self):
+        d, S = self.device, wgpu.ShaderStage
+        unf = {"sample_type": "unfilterable-float", "view_dimension": "2d"}
+        store = {"access": "write-only", "format": "r32float", "view_dimension": "2d"}
+        uni = {"type": "uniform"}
+        gb = d.create_bind_group_layout(entries=[
+            {"binding": 0, "visibility": S.VERTEX | S.FRAGMENT, "buffer": uni}])
+        hb = d.create_bind_group_layout(entries=[
+            {"binding": 0, "visibility": S.COMPUTE, "buffer": uni},
+            {"binding": 1, "visibility": S.COMPUTE, "texture": unf},
+            {"binding": 2, "visibility": S.COMPUTE, "texture": unf},
+            {"binding": 3, "visibility": S.COMPUTE, "storage_texture": store}])
+        blur_entries = [
+            {"binding": 0, "visibility": S.COMPUTE, "buffer": uni},
+            {"binding": 1, "visibility": S.COMPUTE, "texture": unf},
+            {"binding": 2, "visibility": S.COMPUTE, "texture": unf},
+            {"binding": 3, "visibility": S.COMPUTE, "storage_texture": store}]
+        bl = d.create_bind_group_layout(entries=blur_entries)
+        bb = d.create_bind_group_layout(entries=blur_entries + [
+            {"binding": 4, "visibility": S.COMPUTE, "buffer": uni}])
+        return {"gbuffer": gb, "hbao": hb, "blur": bl, "bilateral_blur": bb}
+
+    # ------------------------------------------------------------ pipelines
+    def _pipeline(self, name: str, constants: dict):
+        key = (name, tuple(sorted(constants.items())))
+        pipe = self._pipelines.get(key)
+        if pipe is not None:
+            return pipe
+        d = self.device
+        module = d.create_shader_module(code=shader_source(name), label=name)
+        layout = d.create_pipeline_layout(bind_group_layouts=[self._layouts[name]])
+        if name == "gbuffer":
+            pipe = d.create_render_pipeline(
+                layout=layout, label=name,
+                vertex={"module": module, "entry_point": "vs_main", "constants": constants,
+                        "buffers": [{"array_stride": 12, "step_mode": "vertex",
+                                     "attributes": [{"format": "float32x3", "offset": 0, "shader_location": 0}]}]},
+                primitive={"topology": "triangle-list", "cull_mode": "none"},
+                depth_stencil={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "less"},
+                fragment={"module": module, "entry_point": "fs_main", "constants": constants,
+                          "targets": [{"format": "rgba32float"}]},
+            )
+        else:
+            pipe = d.create_compute_pipeline(
+                layout=layout, label=name,
+                compute={"module": module, "entry_point": "main", "constants": constants})
+        self._pipelines[key] = pipe
+        self.pipeline_builds += 1
+        return pipe
+
+    def pipeline_keys(self) -> list:
+        """The specialisation keys of the pipelines built so far."""
+        return list(self._pipelines)
+
+    # ------------------------------------------------------------ resources
+    def _targets_for(self, width, height) -> _Targets:
+        t = self._targets.get((width, height))
+        if t is None:
+            t = self._targets[(width, height)] = _Targets(self.device, width, height)
+        return t
+
+    def _noise_view(self, kind: str, seed: int):
+        key = (kind, seed)
+        if key not in self._noise:
+            data = np.ascontiguousarray(noise_texture(kind, NOISE_SIZE, seed), dtype=np.float32)
+            tex = self.device.create_texture(size=(NOISE_SIZE, NOISE_SIZE, 1), format="rgba32float",
+                                             usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST)
+            self.device.queue.write_texture({"texture": tex}, data, {"bytes_per_row": NOISE_SIZE * 16},
+                                            (NOISE_SIZE, NOISE_SIZE, 1))
+            self._noise[key] = tex.create_view()
+        return self._noise[key]
+
+    def _kernel_buffer(self, half_weights: np.ndarray):
+        key = tuple(np.round(half_weights, 12))
+        buf = self._kernel_buffers.get(key)
+        if buf is None:
+            w = np.zeros(64, dtype=np.float32)
+            w[: len(half_weights)] = half_weights
+            buf = self.device.create_buffer_with_data(data=w, usage=wgpu.BufferUsage.UNIFORM)
+            self._kernel_buffers[key] = buf
+        return buf
+
+    def upload(self, scene) -> GpuMesh:
+        """Upload a mesh (anything `to_soup` accepts) to the device."""
+        if isinstance(scene, GpuMesh):
+            return scene
+        if self._mesh_cache is not None and self._mesh_cache[0] is scene:
+            return self._mesh_cache[1]
+        soup = to_soup(scene)
+        d = self.device
+        vb = d.create_buffer_with_data(data=np.ascontiguousarray(soup.vertices, np.float32), usage=wgpu.BufferUsage.VERTEX)
+        ib = d.create_buffer_with_data(data=np.ascontiguousarray(soup.faces, np.uint32).reshape(-1), usage=wgpu.BufferUsage.INDEX)
+        mesh = GpuMesh(vb, ib, int(soup.faces.size), soup.bounds)
+        self._mesh_cache = (scene, mesh)
+        return mesh
+
+    def check_size(self, width: int, height: int):
+        if not (1 <= width <= self.max_side and 1 <= height <= self.max_side):
+            raise ValueError(f"image size {width}x{height} is outside what this device allows: "
+                             f"each side must be in [1, {self.max_side}] (max-texture-dimension-2d)")
+
+    # ------------------------------------------------------------ passes
+    def _ts(self, i):
+        if not self.has_timestamps:
+            return None
+        return {"query_set": self._query_set, "beginning_of_pass_write_index": 2 * i,
+                "end_of_pass_write_index": 2 * i + 1}
+
+    def _encode_gbuffer(self, enc, mesh: GpuMesh, camera: Camera, settings: Settings, t: _Targets):
+        self.device.queue.write_buffer(self._cam_buffer, 0, camera_block(camera))
+        pipe = self._pipeline("gbuffer", {"DEPTH_ENCODING": _DEPTH_CODE[settings.depth_encoding]})
+        bg = self.device.create_bind_group(layout=self._layouts["gbuffer"], entries=[
+            {"binding": 0, "resource": {"buffer": self._cam_buffer}}])
+        rp = enc.begin_render_pass(
+            color_attachments=[{"view": t.view(t.gbuffer), "clear_value": (0, 0, 0, 1),
+                                "load_op": "clear", "store_op": "store"}],
+            depth_stencil_attachment={"view": t.view(t.depth), "depth_clear_value": 1.0,
+                                      "depth_load_op": "clear", "depth_store_op": "store"},
+            timestamp_writes=self._ts(0), label="gbuffer")
+        rp.set_pipeline(pipe)
+        rp.set_bind_group(0, bg)
+        rp.set_vertex_buffer(0, mesh.vertex_buffer)
+        rp.set_index_buffer(mesh.index_buffer, "uint32")
+        rp.draw_indexed(mesh.index_count)
+        rp.end()
+
+    def _encode_ao(self, enc, settings: Settings, t: _Targets, width: int, height: int) -> tuple[list, object]:
+        """HBAO then the blur passes; returns (pass names, texture holding the final AO)."""
+        d = self.device
+        groups = ((width + WORKGROUP - 1) // WORKGROUP, (height + WORKGROUP - 1) // WORKGROUP, 1)
+        gview = t.view(t.gbuffer)
+        pipe = self._pipeline("hbao", hbao_constants(settings, NOISE_SIZE))
+        bg = d.create_bind_group(layout=self._layouts["hbao"], entries=[
+            {"binding": 0, "resource": {"buffer": self._params_buffer}},
+            {"binding": 1, "resource": gview},
+            {"binding": 2, "resource": self._noise_view(settings.noise, settings.noise_seed)},
+            {"binding": 3, "resource": t.view(t.ao[0])}])
+        cp = enc.begin_compute_pass(timestamp_writes=self._ts(1), label="hbao")
+        cp.set_pipeline(pipe)
+        cp.set_bind_group(0, bg)
+        cp.dispatch_workgroups(*groups)
+        cp.end()
+        names = ["hbao"]
+        plan = blur_plan(settings)
+        src, free = t.ao[0], [t.ao[1], t.ao[2]]
+        depth_code = _DEPTH_CODE[settings.depth_encoding]
+        for i, (shader, axis, w) in enumerate(plan):
+            dst = free[i % 2]
+            consts = {"AXIS": axis, "RADIUS": len(w) - 1}
+            if shader == "bilateral_blur":
+                consts["DEPTH_ENCODING"] = depth_code
+            pipe = self._pipeline(shader, consts)
+            entries = [{"binding": 0, "resource": {"buffer": self._kernel_buffer(w)}},
+                       {"binding": 1, "resource": gview},
+                       {"binding": 2, "resource": t.view(src)},
+                       {"binding": 3, "resource": t.view(dst)}]
+            if shader == "bilateral_blur":
+                entries.append({"binding": 4, "resource": {"buffer": self._params_buffer}})
+            bg = d.create_bind_group(layout=self._layouts[shader], entries=entries)
+            ts = None
+            if self.has_timestamps and len(plan):
+                # One query pair spans all blur dispatches: begin on the first, end on the last.
+                ts = {"query_set": self._query_set}
+                if i == 0:
+                    ts["beginning_of_pass_write_index"] = 4
+                if i == len(plan) - 1:
+                    ts["end_of_pass_write_index"] = 5
+                if len(ts) == 1:
+                    ts = None
+            cp = enc.begin_compute_pass(timestamp_writes=ts, label=f"{shader}_{'xy'[axis]}")
+            cp.set_pipeline(pipe)
+            cp.set_bind_group(0, bg)
+            cp.dispatch_workgroups(*groups)
+            cp.end()
+            names.append(f"{shader}_{'xy'[axis]}")
+            src = dst
+        return names, src
+
+    def _read_r32(self, tex, width, height) -> np.ndarray:
+        data = self.device.queue.read_texture({"texture": tex}, {"bytes_per_row": width * 4}, (width, height, 1))
+        return np.frombuffer(data, np.float32).reshape(height, width).copy()
+
+    def _read_gbuffer(self, t: _Targets, width, height) -> np.ndarray:
+        data = self.device.queue.read_texture({"texture": t.gbuffer}, {"bytes_per_row": width * 16}, (width, height, 1))
+        return np.frombuffer(data, np.float32).reshape(height, width, 4).copy()
+
+    def _finish(self, enc, passes, final_tex, t, width, height, intermediates, t0, blur_ran, gpass_ran) -> AOResult:
+        if self.has_timestamps:
+            enc.resolve_query_set(self._query_set, 0, 6, self._query_buffer, 0)
+        self.device.queue.submit([enc.finish()])
+        ao = self._read_r32(final_tex, width, height)
+        res = AOResult(ao=ao, passes=passes)
+        if intermediates:
+            res.raw_ao = self._read_r32(t.ao[0], width, height)
+            res.gbuffer = self._read_gbuffer(t, width, height)
+        if self.has_timestamps:
+            q = np.frombuffer(self.device.queue.read_buffer(self._query_buffer), np.uint64).astype(np.float64)
+            # wgpu-native reports timestamps already in nanoseconds.
+            ms = lambda i: max(q[2 * i + 1] - q[2 * i], 0.0) / 1e6
+            res.times_ms = {"gbuffer": ms(0) if gpass_ran else 0.0, "hbao": ms(1), "blur": ms(2) if blur_ran else 0.0}
+        res.wall_ms = (time.perf_counter() - t0) * 1e3
+        return res
+
+    # ------------------------------------------------------------ public
+    def render(self, scene, camera: Camera, settings: Settings | None = None,
+               intermediates: bool = False) -> AOResult:
+        """Rasterise `scene` from `camera`, run HBAO and the blur, read back.
+
+        scene: trimesh.Trimesh / Scene / path / list / TriangleSoup / GpuMesh.
+        Returns an AOResult; `ao` is (camera.height, camera.width) float32 in [0, 1].
+        """
+        t0 = time.perf_counter()
+        settings = settings or Settings()
+        if not isinstance(camera, Camera):
+            raise ValueError(f"camera must be a hbao_wgpu.Camera, got {type(camera).__name__}")
+        self.check_size(camera.width, camera.height)
+        mesh = self.upload(scene)  # validates the mesh before any GPU work
+        w, h = camera.width, camera.height
+        t = self._targets_for(w, h)
+        params = gpu_constants(settings, Projection.from_camera(camera), w, h)
+        self.device.queue.write_buffer(self._params_buffer, 0, params.tobytes())
+        enc = self.device.create_command_encoder(label="hbao-wgpu")
+        self._encode_gbuffer(enc, mesh, camera, settings, t)
+        passes, final = self._encode_ao(enc, settings, t, w, h)
+        return self._finish(enc, ["gbuffer"] + passes, final, t, w, h, intermediates, t0,
+                            blur_ran=len(passes) > 1, gpass_ran=True)
+
+    def render_gbuffer_input(self, normals: np.ndarray, depth: np.ndarray, projection,
+                             settings: Settings | None = None, intermediates: bool = False) -> AOResult:
+        """HBAO on a G-buffer from elsewhere.
+
+        normals: (H, W, 3) view-space unit normals facing the camera (OpenGL view
+          space: camera looks down -z); zero vectors mark background.
+        depth: (H, W) encoded as `settings.depth_encoding` says ('ogl': the seed's
+          NDC depth in [0, 1]; 'linear': positive view distance -z).
+        projection: a `Projection`, a `Camera`, or a (4, 4) OpenGL perspective matrix.
+        """
+        t0 = time.perf_counter()
+        settings = settings or Settings()
+        normals = np.asarray(normals, np.float32)
+        depth = np.asarray(depth, np.float32)
+        if normals.ndim != 3 or normals.shape[2] != 3:
+            raise ValueError(f"normals must be (H, W, 3), got shape {normals.shape}")
+        if depth.shape != normals.shape[:2]:
+            raise ValueError(f"depth must be (H, W) = {normals.shape[:2]}, got shape {depth.shape}")
+        if not (np.all(np.isfinite(normals)) and np.all(np.isfinite(depth))):
+            raise ValueError("normals and depth must be finite (mark background with a zero normal)")
+        if isinstance(projection, Camera):
+            projection = Projection.from_camera(projection)
+        elif not isinstance(projection, Projection):
+            projection = Projection.from_matrix(projection)
+        h, w = depth.shape
+        self.check_size(w, h)
+        t = self._targets_for(w, h)
+        g = np.concatenate([normals, depth[..., None]], axis=-1)
+        self.device.queue.write_texture({"texture": t.gbuffer}, np.ascontiguousarray(g), {"bytes_per_row": w * 16}, (w, h, 1))
+        self.device.queue.write_buffer(self._params_buffer, 0, gpu_constants(settings, projection, w, h).tobytes())
+        enc = self.device.create_command_encoder(label="hbao-wgpu")
+        passes, final = self._encode_ao(enc, settings, t, w, h)
+        return self._finish(enc, passes, final, t, w, h, intermediates, t0,
+                            blur_ran=len(passes) > 1, gpass_ran=False)

@@ -1,0 +1,235 @@
+"""The NumPy twin of the compute passes: reconstruction, HBAO and both blurs.
+
+Each function reads like the WGSL it checks (same names, same order of
+operations) and works in float32 on the same G-buffer and noise texture the GPU
+used, so GPU and twin can be compared pixel by pixel.  Vectorised over pixels;
+loops only over directions and steps, as the shader does.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .params import blur_plan, hbao_constants
+from .settings import Settings
+
+f32 = np.float32
+HALF_PI = f32(np.pi / 2)
+
+
+# ----------------------------------------------------------------- common.wgsl
+def view_z(p, d: np.ndarray, depth_encoding: str) -> np.ndarray:
+    """View-space z (negative in front) from the stored depth d."""
+    d = d.astype(f32)
+    if depth_encoding == "linear":
+        return -d
+    return -p["p23"] / ((f32(2) * d - f32(1)) + p["p22"])
+
+
+def view_pos(p, s, t, z) -> np.ndarray:
+    """(..., 3) view positions from NDC (s, t) and view z."""
+    return np.stack([s * p["inv_p00"] * -z, t * p["inv_p11"] * -z, z], axis=-1).astype(f32)
+
+
+def pixel_to_ndc(p, qx, qy):
+    return qx / p["width"] * f32(2) - f32(1), f32(1) - qy / p["height"] * f32(2)
+
+
+def is_background(g: np.ndarray) -> np.ndarray:
+    return np.sum(g[..., :3] * g[..., :3], axis=-1) < f32(0.25)
+
+
+def reconstruct(gbuffer: np.ndarray, p, depth_encoding: str) -> np.ndarray:
+    """(H, W, 3) float32 view positions of every texel centre (NaN on background)."""
+    h, w = gbuffer.shape[:2]
+    qx, qy = np.meshgrid(np.arange(w, dtype=f32) + f32(0.5), np.arange(h, dtype=f32) + f32(0.5))
+    s, t = pixel_to_ndc(p, qx, qy)
+    pos = view_pos(p, s, t, view_z(p, gbuffer[..., 3], depth_encoding))
+    pos[is_background(gbuffer)] = np.nan
+    return pos
+
+
+# ----------------------------------------------------------------- hbao.wgsl
+def _fetch_sample(gbuffer, bg, p, qx, qy, snap, depth_encoding):
+    """Sample positions at float pixel coords (qx, qy): (pos, inside, valid)."""
+    h, w = gbuffer.shape[:2]
+    tx, ty = np.floor(qx), np.floor(qy)
+    inside = (tx >= 0) & (ty >= 0) & (tx < p["width"]) & (ty < p["height"])
+    ix = np.clip(tx, 0, w - 1).astype(np.int64)
+    iy = np.clip(ty, 0, h - 1).astype(np.int64)
+    g = gbuffer[iy, ix]
+    valid = inside & ~bg[iy, ix]
+    ax, ay = (tx + f32(0.5), ty + f32(0.5)) if snap else (qx, qy)
+    s, t = pixel_to_ndc(p, ax.astype(f32), ay.astype(f32))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        pos = view_pos(p, s, t, view_z(p, g[..., 3], depth_encoding))
+    return pos, inside, valid
+
+
+def _march(gbuffer, bg, p, c, pos, center, dir_px, step_px, jit, n_steps, steps, kind, init):
+    """One direction for all active pixels.  kind 'hbao': returns the AO sum with
+    `init` = sin of the start angle; kind 'gtao': returns the max horizon cosine
+    with `init` = low_cos (and `pos`-relative view_dir passed through c['view_dir'])."""
+    r2 = p["inv_r2"]
+    acc = np.zeros(len(pos), f32) if kind == "hbao" else init.copy()
+    sin_h = init.copy() if kind == "hbao" else None
+    alive = np.ones(len(pos), bool)
+    for i in range(steps):
+        live = alive & (i < n_steps)
+        tpx = (f32(i) + jit) * step_px
+        qx = center[:, 0] + dir_px[:, 0] * tpx
+        qy = center[:, 1] + dir_px[:, 1] * tpx
+        spos, inside, valid = _fetch_sample(gbuffer, bg, p, qx, qy, c["SNAP"], c["depth"])
+        alive &= ~(live & ~inside)  # leaving the image ends the march
+        use = live & valid
+        with np.errstate(invalid="ignore", over="ignore"):
+            d = (spos - pos).astype(f32)
+            dist2 = np.sum(d * d, axis=-1, dtype=f32)
+            if kind == "hbao":
+                use &= (dist2 > 0) & (dist2 * r2 < 1)
+                sin_s = d[:, 2] / np.sqrt(dist2)
+                rise = use & (sin_s > sin_h)
+                w = (f32(1) - dist2 * r2) if c["ATTENUATION"] else np.ones_like(dist2)
+                acc = np.where(rise, acc + w * (sin_s - sin_h), acc).astype(f32)
+                sin_h = np.where(rise, sin_s, sin_h).astype(f32)
+            else:
+                use &= dist2 > 0
+                if c["ATTENUATION"]:
+                    w = np.maximum(f32(1) - dist2 * r2, f32(0))
+                else:
+                    w = np.where(dist2 * r2 < 1, f32(1), f32(0))
+                shc = np.sum(d * c["view_dir"], axis=-1, dtype=f32) / np.sqrt(dist2)
+                mixed = init + (shc - init) * w
+                acc = np.where(use, np.maximum(acc, mixed), acc).astype(f32)
+    return acc
+
+
+def gtao_arc(h, n, cos_n):
+    return (cos_n + f32(2) * h * np.sin(n) - np.cos(f32(2) * h - n)) * f32(0.25)
+
+
+def hbao(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> np.ndarray:
+    """Raw AO (H, W) float32 in [0, 1] from a G-buffer (H, W, 4), the noise texture
+    (N, N, 4) and the Params record, exactly as wgsl/hbao.wgsl computes it."""
+    c = hbao_constants(settings, noise.shape[0])
+    c["depth"] = settings.depth_encoding
+    h, w = gbuffer.shape[:2]
+    out = np.ones((h, w), f32)
+    bg = is_background(gbuffer)
+    iy, ix = np.nonzero(~bg)
+    g = gbuffer[iy, ix].astype(f32)
+    center = np.stack([ix.astype(f32) + f32(0.5), iy.astype(f32) + f32(0.5)], axis=-1)
+    s, t = pixel_to_ndc(p, center[:, 0], center[:, 1])
+    pos = view_pos(p, s, t, view_z(p, g[:, 3], settings.depth_encoding))
+    nrm = g[:, :3]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        r_px = np.minimum(p["radius"] * p["proj_scale"] / -pos[:, 2], p["max_radius_px"]).astype(f32)
+    act = r_px >= 1  # early-out below one pixel (NaN fails too)
+    iy, ix, pos, nrm, r_px, center = iy[act], ix[act], pos[act], nrm[act], r_px[act], center[act]
+    steps = c["STEPS"]
+    n_steps = np.minimum(steps, r_px.astype(np.int64))
+    step_px = (r_px / n_steps.astype(f32)).astype(f32)
+    nz = noise[iy % c["NOISE_SIZE"], ix % c["NOISE_SIZE"]]
+    rot = nz[:, 0].astype(f32) if c["ROTATE"] else np.zeros(len(iy), f32)
+    jit = (f32(0.1) + f32(0.9) * nz[:, 1]).astype(f32) if c["JITTER"] else np.ones(len(iy), f32)
+    dirs = c["DIRECTIONS"]
+    groups = f32(dirs // 4)
+    view_dir = -pos / np.linalg.norm(pos, axis=-1, keepdims=True).astype(f32)
+    c["view_dir"] = view_dir
+    total = np.zeros(len(iy), f32)
+    for k in range(dirs // 2):
+        angle = (HALF_PI * (f32(k % 2) + (f32(k // 2) + rot) / groups)).astype(f32)
+        dir_px = np.stack([np.cos(angle), np.sin(angle)], axis=-1).astype(f32)
+        if c["ESTIMATOR"] == 0:
+            for sd in (dir_px, -dir_px):
+                v = np.stack([sd[:, 0], -sd[:, 1]], axis=-1)
+                tangent = np.arctan2(-np.sum(nrm[:, :2] * v, axis=-1), nrm[:, 2]).astype(f32)
+                sin_h = np.sin(np.minimum(tangent + p["bias"], HALF_PI)).astype(f32)
+                total += _march(gbuffer, bg, p, c, pos, center, sd, step_px, jit, n_steps, steps, "hbao", sin_h)
+        else:
+            dir3 = np.stack([dir_px[:, 0], -dir_px[:, 1], np.zeros(len(iy), f32)], axis=-1)
+            ortho = dir3 - np.sum(dir3 * view_dir, -1, keepdims=True) * view_dir
+            axis = np.cross(ortho, view_dir)
+            axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+            proj_n = nrm - axis * np.sum(nrm * axis, -1, keepdims=True)
+            proj_len = np.linalg.norm(proj_n, axis=-1).astype(f32)
+            cos_n = np.clip(np.sum(proj_n * view_dir, -1) / np.maximum(proj_len, f32(1e-20)), -1, 1).astype(f32)
+            n = (np.where(np.sum(ortho * proj_n, -1) >= 0, f32(1), f32(-1)) * np.arccos(cos_n)).astype(f32)
+            hc0 = _march(gbuffer, bg, p, c, pos, center, dir_px, step_px, jit, n_steps, steps, "gtao",
+                         np.cos(n + HALF_PI).astype(f32))
+            hc1 = _march(gbuffer, bg, p, c, pos, center, -dir_px, step_px, jit, n_steps, steps, "gtao",
+                         np.cos(n - HALF_PI).astype(f32))
+            h1 = n + np.minimum(np.arccos(np.clip(hc0, -1, 1)) - n, HALF_PI)
+            h0 = n + np.maximum(-np.arccos(np.clip(hc1, -1, 1)) - n, -HALF_PI)
+            total += proj_len * (gtao_arc(h0, n, cos_n) + gtao_arc(h1, n, cos_n))
+    if c["ESTIMATOR"] == 0:
+        ao = f32(1) - p["strength"] * total / (f32(dirs) * (f32(1) - p["sin_bias"]))
+    else:
+        ao = f32(1) - p["strength"] * (f32(1) - total / f32(dirs // 2))
+    out[iy, ix] = np.clip(ao, 0, 1)
+    return out
+
+
+# ----------------------------------------------------------------- blur.wgsl / bilateral_blur.wgsl
+def _blur_axis(ao, gbuffer, half_w, axis, depth_weight):
+    h, w = ao.shape
+    bg = is_background(gbuffer)
+    r = len(half_w) - 1
+    acc = np.zeros((h, w), np.float64)
+    wsum = np.zeros((h, w), np.float64)
+    n = ao.shape[1 - axis]
+    for i in range(-r, r + 1):
+        # q = px + i along the axis; taps outside the image or on background are dropped
+        src = np.arange(n) + i
+        ok = (src >= 0) & (src < n)
+        srcc = np.clip(src, 0, n - 1)
+        if axis == 0:
+            vals, qbg, okm = ao[:, srcc], bg[:, srcc], np.broadcast_to(ok[None, :], (h, w))
+        else:
+            vals, qbg, okm = ao[srcc, :], bg[srcc, :], np.broadcast_to(ok[:, None], (h, w))
+        wt = np.where(okm & ~qbg, half_w[abs(i)], 0.0)
+        if depth_weight is not None:
+            with np.errstate(under="ignore"):  # exp(-dz^2) -> 0 across depth edges is intended
+                wt = wt * depth_weight(srcc, axis)
+        with np.errstate(under="ignore"):
+            acc += wt * vals
+        wsum += wt
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = (acc / wsum).astype(f32)
+    out[bg] = 1
+    return out
+
+
+def blur_axis(ao: np.ndarray, gbuffer: np.ndarray, half_w: np.ndarray, axis: int) -> np.ndarray:
+    """One Gaussian blur dispatch (wgsl/blur.wgsl): axis 0 = x, 1 = y."""
+    return _blur_axis(ao, gbuffer, np.asarray(half_w, np.float32), axis, None)
+
+
+def bilateral_axis(ao, gbuffer, half_w, axis, p, depth_encoding) -> np.ndarray:
+    """One cross-bilateral dispatch (wgsl/bilateral_blur.wgsl)."""
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        z = view_z(p, gbuffer[..., 3], depth_encoding)
+    z = np.where(is_background(gbuffer), 0, z).astype(f32)
+
+    def depth_weight(srcc, ax):
+        zq = z[:, srcc] if ax == 0 else z[srcc, :]
+        dz = ((zq - z) * p["sharpness"]).astype(f32)
+        with np.errstate(under="ignore", over="ignore"):
+            return np.exp(-dz * dz)
+
+    return _blur_axis(ao, gbuffer, np.asarray(half_w, np.float32), axis, depth_weight)
+
+
+def blur(ao: np.ndarray, gbuffer: np.ndarray, p, settings: Settings) -> np.ndarray:
+    """All blur dispatches of `settings` (params.blur_plan), in order."""
+    for shader, axis, w in blur_plan(settings):
+        if shader == "blur":
+            ao = blur_axis(ao, gbuffer, w, axis)
+        else:
+            ao = bilateral_axis(ao, gbuffer, w, axis, p, settings.depth_encoding)
+    return ao
+
+
+def run(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> tuple[np.ndarray, np.ndarray]:
+    """(raw AO, blurred AO) from a G-buffer, as the GPU passes compute them."""
+    raw = hbao(gbuffer, noise, p, settings)
+    return raw, blur(raw, gbuffer, p, settings)

@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# Sets everything up on a fresh Debian machine and runs one job:
+#   bash run.sh demo   # render the built-in demo scene to demo_ao.png
+#   bash run.sh test   # run the test suite
+# Installs what is missing: python3-venv, a virtual environment (.venv) with
+# the package (a real, non-editable install), and Mesa's lavapipe Vulkan
+# driver when wgpu finds no adapter.
+set -euo pipefail
+cd "$(dirname "$0")"
+job="${1:-demo}"; shift || true
+SUDO=""; [ "$(id -u)" = 0 ] || SUDO="sudo"
+apt_updated=""
+apt_install() {
+    [ -n "$apt_updated" ] || { $SUDO apt-get update -qq; apt_updated=1; }
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "$@"
+}
+
+if ! python3 -m venv --help >/dev/null 2>&1 || ! python3 -c 'import ensurepip' >/dev/null 2>&1; then
+    apt_install python3-venv
+fi
+[ -x .venv/bin/python ] || python3 -m venv .venv
+.venv/bin/python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
+extras="reference"; [ "$job" = test ] && extras="test,reference,dask"
+# A regular install (not editable): tests run against the installed copy, shaders included.
+.venv/bin/python -m pip install -q --force-reinstall --no-deps . >/dev/null
+.venv/bin/python -m pip install -q ".[$extras]"
+
+has_adapter() {
+    .venv/bin/python - <<'PY' 2>/dev/null
+import sys, wgpu
+a = wgpu.gpu.request_adapter_sync(power_preference="high-performance")
+sys.exit(0 if a is not None else 1)
+PY
+}
+if ! has_adapter; then
+    echo "run.sh: no wgpu adapter found; installing Mesa's Vulkan drivers (lavapipe)"
+    apt_install mesa-vulkan-drivers
+    has_adapter || { echo "run.sh: still no wgpu adapter after installing mesa-vulkan-drivers" >&2; exit 1; }
+fi
+export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
+
+case "$job" in
+    demo) exec .venv/bin/hbao-wgpu render --out demo_ao.png "$@" ;;
+    test) exec .venv/bin/pytest -p no:cacheprovider "$@" ;;  # not "python -m": keeps the source tree off sys.path
+    *) echo "usage: bash run.sh demo|test [args...]" >&2; exit 2 ;;
+esac

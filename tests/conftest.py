@@ -1,0 +1,73 @@
+"""Shared fixtures: one Renderer for the session, seeded NumPy, failure images."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ON_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
+ARTIFACTS = Path(os.environ.get("HBAO_TEST_ARTIFACTS", Path(__file__).resolve().parent.parent / "test-artifacts"))
+os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
+
+
+@pytest.fixture(autouse=True)
+def _numpy_strict():
+    np.random.seed(0)
+    old = np.seterr(all="raise")  # silent NaN/overflow in a twin is a bug
+    yield
+    np.seterr(**old)
+
+
+_renderer = None
+
+
+@pytest.fixture(scope="session")
+def renderer():
+    """The session's Renderer.  No adapter: skip locally, fail on CI."""
+    global _renderer
+    if _renderer is None:
+        try:
+            from hbao_wgpu.gpu import Renderer
+            _renderer = Renderer()
+        except Exception as e:  # no driver, no adapter
+            if ON_CI:
+                pytest.fail(f"CI must run on a wgpu adapter (lavapipe), but none was found: {e}", pytrace=False)
+            pytest.skip(f"no wgpu adapter: {e}")
+    return _renderer
+
+
+@pytest.fixture
+def save_failure_images(request):
+    """Call with name -> (H, W) arrays; writes PNGs to test-artifacts/<test>/ (CI prints the folder)."""
+    def save(**images):
+        import imageio.v3 as iio
+        out = ARTIFACTS / request.node.name.replace("/", "_")
+        out.mkdir(parents=True, exist_ok=True)
+        for name, img in images.items():
+            a = np.nan_to_num(np.asarray(img, np.float64))
+            if name.startswith("diff"):
+                a = a / max(np.abs(a).max(), 1e-12)
+            iio.imwrite(out / f"{name}.png", np.round(np.clip(np.abs(a), 0, 1) * 255).astype(np.uint8))
+        return out
+    return save
+
+
+@pytest.fixture
+def compare(save_failure_images):
+    """compare(gpu, cpu, max_tol, mean_tol, what): assert |gpu - cpu| is within max_tol
+    (every pixel) and mean_tol (mean); writes gpu/twin/diff images on failure."""
+    return lambda gpu, cpu, max_tol, mean_tol, what="": _compare(gpu, cpu, max_tol, mean_tol, save_failure_images, what)
+
+
+def _compare(gpu, cpu, max_tol, mean_tol, save=None, what=""):
+    assert gpu.shape == cpu.shape
+    assert np.all(np.isfinite(gpu)) and np.all(np.isfinite(cpu))
+    d = np.abs(gpu.astype(np.float64) - cpu.astype(np.float64))
+    ok = d.max() <= max_tol and d.mean() <= mean_tol
+    if not ok and save is not None:
+        where = save(gpu=gpu, twin=cpu, diff=d)
+        print(f"images written to {where}")
+    assert ok, f"{what}: max |diff| {d.max():.3g} (tol {max_tol}), mean {d.mean():.3g} (tol {mean_tol})"
+    return d

@@ -1,0 +1,407 @@
+"""The core pipeline: packaging, layouts, G-buffer, reconstruction, HBAO and blur
+against the NumPy twin, reuse, bad input, CLI."""
+from __future__ import annotations
+
+import importlib.resources
+import math
+import os
+import re
+import sys
+
+from pyglm import glm
+import numpy as np
+import pytest
+import trimesh
+
+import hbao_wgpu as hb
+from hbao_wgpu import twin
+from hbao_wgpu.noise import noise_texture
+from hbao_wgpu.params import PARAMS_FIELDS, Projection, gpu_constants
+
+ON_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
+
+# ---------------------------------------------------------------- scenes
+
+
+def sphere_on_floor():
+    floor = trimesh.creation.box(extents=(8, 0.1, 8))
+    floor.apply_translation((0, -0.05, 0))
+    sph = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
+    sph.apply_translation((0, 1, 0))
+    mesh = trimesh.util.concatenate([floor, sph])
+    return mesh, hb.Camera(eye=(0, 4, 5), target=(0, 0.5, 0), near=0.5, far=30, width=96, height=80)
+
+
+def mesh_file_scene(tmp_path):
+    """A torus and a box written to a PLY file, loaded back through trimesh."""
+    torus = trimesh.creation.torus(major_radius=1.0, minor_radius=0.35)
+    box = trimesh.creation.box(extents=(3, 0.2, 3))
+    box.apply_translation((0, -0.45, 0))
+    path = tmp_path / "scene.ply"
+    trimesh.util.concatenate([torus, box]).export(path)
+    return str(path), hb.Camera(eye=(1.5, 2.5, 2.5), target=(0, 0, 0), near=0.2, far=20, width=80, height=72)
+
+
+def demo():
+    return hb.demo_scene(), hb.demo_camera(96, 96)
+
+
+def twin_inputs(res, camera, settings):
+    p = gpu_constants(settings, Projection.from_camera(camera), camera.width, camera.height)
+    return p, noise_texture(settings.noise, 64, settings.noise_seed)
+
+
+# ---------------------------------------------------------------- packaging
+
+
+def test_tests_use_the_installed_package():
+    """The package under test is the installed copy, and its shaders came with it."""
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    assert not os.path.abspath(hb.__file__).startswith(os.path.join(repo, "hbao_wgpu")), hb.__file__
+    names = {p.name for p in (importlib.resources.files("hbao_wgpu") / "wgsl").iterdir()}
+    assert {"common.wgsl", "gbuffer.wgsl", "hbao.wgsl", "blur.wgsl", "bilateral_blur.wgsl"} <= names
+
+
+def test_params_struct_matches_wgsl():
+    src = (importlib.resources.files("hbao_wgpu") / "wgsl" / "common.wgsl").read_text()
+    body = re.search(r"struct Params \{(.*?)\};", src, re.S).group(1)
+    names = re.findall(r"^\s*(\w+)\s*:\s*f32", body, re.M)
+    assert tuple(names) == PARAMS_FIELDS
+
+
+def test_mat4_upload_is_column_major():
+    from hbao_wgpu.gpu import mat4_bytes
+    m = glm.perspective(glm.radians(60.0), 1.5, 0.1, 10.0)
+    assert mat4_bytes(m) == m.to_bytes()  # PyGLM's own bytes are column-major, as WGSL wants
+    a = np.frombuffer(mat4_bytes(m), np.float32).reshape(4, 4)  # a[col][row]
+    assert a[3][2] == pytest.approx(np.array(m)[2, 3])  # column 3, row 2 holds -2fn/(f-n)
+    assert a[2][3] == -1.0
+
+
+# ---------------------------------------------------------------- CI / adapter
+
+
+@pytest.mark.skipif(not ON_CI, reason="only CI must run on lavapipe")
+def test_ci_runs_on_lavapipe(renderer):
+    info = renderer.adapter_info
+    assert "llvmpipe" in (info.get("device", "") + info.get("vendor", "")).lower(), info
+
+
+# ---------------------------------------------------------------- G-buffer
+
+
+def _quad(z_world, half=1000.0):
+    v = np.array([[-half, -half, z_world], [half, -half, z_world], [half, half, z_world], [-half, half, z_world]])
+    return trimesh.Trimesh(v, [[0, 1, 2], [0, 2, 3]], process=False)
+
+
+@pytest.mark.parametrize("encoding", ["ogl", "linear"])
+@pytest.mark.parametrize("dist_frac", [1.001, 0.5, 0.999])
+def test_whole_frustum_is_drawn(renderer, encoding, dist_frac):
+    """A plane just behind near, in the middle, and just before far is drawn: WebGPU's
+    [0, w] clip range does not cut away the near half of the OpenGL frustum."""
+    cam = hb.Camera(eye=(0, 0, 0), target=(0, 0, -1), near=1.0, far=100.0, width=16, height=16)
+    z = -(cam.near * dist_frac if dist_frac > 1 else cam.far * dist_frac)
+    s = hb.Settings(depth_encoding=encoding, blur="none")
+    res = renderer.render(_quad(z), cam, s, intermediates=True)
+    g = res.gbuffer
+    assert np.all(np.abs(g[..., 2] - 1.0) < 1e-6), "every pixel sees the plane, normal +z"
+    zr = twin.view_z(gpu_constants(s, Projection.from_camera(cam), 16, 16), g[..., 3], encoding)
+    # float32 depth: 'ogl' loses precision near far (relative error ~ eps * z (f - n) / (f n)); 2e-3 covers z = 99.9
+    np.testing.assert_allclose(zr, z, rtol=2e-3 if encoding == "ogl" else 1e-6)
+
+
+def test_gbuffer_normals_and_positions_match_analytic_plane(renderer):
+    """A tilted plane: the G-buffer normal is the plane's view-space normal and the
+    reconstructed position of each pixel is the ray-plane intersection."""
+    cam = hb.Camera(eye=(0.3, 2.0, 4.0), target=(0, 0, 0), near=0.1, far=50, width=40, height=30)
+    n_world = np.array([0.2, 1.0, 0.1]) / np.linalg.norm([0.2, 1.0, 0.1])
+    u = np.cross(n_world, [1, 0, 0]); u /= np.linalg.norm(u)
+    w = np.cross(n_world, u)
+    verts = np.array([a * u * 40 + b * w * 40 for a, b in [(-1, -1), (1, -1), (1, 1), (-1, 1)]])
+    plane = trimesh.Trimesh(verts, [[0, 1, 2], [0, 2, 3]], process=False)
+    s = hb.Settings(blur="none")
+    g = renderer.render(plane, cam, s, intermediates=True).gbuffer
+    fg = np.sum(g[..., :3] ** 2, -1) > 0.25
+    assert fg.mean() > 0.5  # most of the image sees the plane (above its horizon is background)
+    V = cam.view_np()
+    n_view = V[:3, :3] @ n_world
+    n_view *= np.sign(np.dot(n_view, -(V @ [0, 0, 0, 1])[:3]))  # facing the camera
+    assert np.max(np.abs(g[fg][:, :3] - n_view)) < 1e-4  # float32 derivatives of a large plane
+    eye, dirs = cam.pixel_rays()
+    tpar = -np.dot(eye, n_world) / (dirs @ n_world)
+    hit_view = ((eye + dirs * tpar[..., None]) @ V[:3, :3].T) + V[:3, 3]
+    pos = twin.reconstruct(g, gpu_constants(s, Projection.from_camera(cam), 40, 30), "ogl")
+    rel = np.linalg.norm(pos - hit_view, axis=-1)[fg] / np.linalg.norm(hit_view, axis=-1)[fg]
+    assert rel.max() < 1e-4, rel.max()  # float32 non-linear depth at these distances: ~1e-5
+
+
+# ---------------------------------------------------------------- reconstruction
+
+
+@pytest.mark.parametrize("encoding", ["ogl", "linear"])
+def test_reconstruction_round_trip_numpy(encoding):
+    """Known view positions -> encoded depth (the G-buffer formula) -> positions."""
+    cam = hb.Camera(fov_y_deg=70, near=0.5, far=50, width=33, height=21)
+    proj = np.array(cam.proj_gl(), dtype=np.float64)
+    rng = np.random.default_rng(1)
+    s_ndc, t_ndc = cam.pixel_ndc()
+    z = -rng.uniform(0.6, 40, size=s_ndc.shape)
+    th = math.tan(cam.fov_y / 2)
+    truth = np.stack([s_ndc * th * cam.aspect * -z, t_ndc * th * -z, z], -1)
+    clip = np.concatenate([truth, np.ones_like(z)[..., None]], -1) @ proj.T
+    d = clip[..., 2] / clip[..., 3] * 0.5 + 0.5 if encoding == "ogl" else -z
+    g = np.zeros(z.shape + (4,), np.float32)
+    g[..., 2] = 1.0
+    g[..., 3] = d
+    pos = twin.reconstruct(g, gpu_constants(hb.Settings(), Projection.from_camera(cam), 33, 21), encoding)
+    err = np.linalg.norm(pos - truth, axis=-1) / -z
+    # float32 ogl depth near 1 has spacing 6e-8; dz/z = dd * z (f - n) / (f n) -> ~5e-6 at z = 40
+    assert err.max() < (2e-5 if encoding == "ogl" else 1e-6), err.max()
+
+
+def test_reconstruction_round_trip_wgsl(renderer):
+    """The shipped WGSL view_z/view_pos give the same positions as the twin."""
+    import wgpu
+    from hbao_wgpu.gpu import shader_source
+    common = shader_source("blur").split("\n// Separable Gaussian")[0]
+    src = common + """
+@group(0) @binding(0) var<uniform> P: Params;
+@group(0) @binding(1) var<storage, read> depth: array<f32>;
+@group(0) @binding(2) var<storage, read_write> out: array<vec4<f32>>;
+@compute @workgroup_size(8, 8)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let w = u32(P.width);
+    if gid.x >= w || f32(gid.y) >= P.height { return; }
+    let i = gid.y * w + gid.x;
+    let ndc = pixel_to_ndc(P, vec2<f32>(gid.xy) + 0.5);
+    out[i] = vec4<f32>(view_pos(P, ndc.x, ndc.y, view_z(P, depth[i])), 0.0);
+}
+"""
+    cam = hb.Camera(fov_y_deg=55, near=0.2, far=80, width=24, height=16)
+    rng = np.random.default_rng(2)
+    for enc, code in (("ogl", 0), ("linear", 1)):
+        d = (rng.uniform(0.5, 0.999, (16, 24)) if enc == "ogl" else rng.uniform(0.3, 70, (16, 24))).astype(np.float32)
+        p = gpu_constants(hb.Settings(), Projection.from_camera(cam), 24, 16)
+        dev = renderer.device
+        mod = dev.create_shader_module(code=src)
+        pipe = dev.create_compute_pipeline(layout="auto", compute={"module": mod, "entry_point": "main",
+                                                                   "constants": {"DEPTH_ENCODING": code}})
+        ub = dev.create_buffer_with_data(data=p.tobytes(), usage=wgpu.BufferUsage.UNIFORM)
+        db = dev.create_buffer_with_data(data=d, usage=wgpu.BufferUsage.STORAGE)
+        ob = dev.create_buffer(size=d.size * 16, usage=wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_SRC)
+        bg = dev.create_bind_group(layout=pipe.get_bind_group_layout(0), entries=[
+            {"binding": i, "resource": {"buffer": b}} for i, b in enumerate((ub, db, ob))])
+        enc_ = dev.create_command_encoder()
+        cp = enc_.begin_compute_pass()
+        cp.set_pipeline(pipe)
+        cp.set_bind_group(0, bg)
+        cp.dispatch_workgroups(3, 2)
+        cp.end()
+        dev.queue.submit([enc_.finish()])
+        gpu = np.frombuffer(dev.queue.read_buffer(ob), np.float32).reshape(16, 24, 4)[..., :3]
+        g = np.zeros((16, 24, 4), np.float32)
+        g[..., 2], g[..., 3] = 1, d
+        cpu = twin.reconstruct(g, p, enc)
+        # same float32 formula; differences are last-bit rounding (relative 1e-6)
+        np.testing.assert_allclose(gpu, cpu, rtol=1e-5, atol=1e-6)
+
+
+# ---------------------------------------------------------------- GPU vs twin
+
+# Tolerances for GPU vs twin.  Both run the same float32 arithmetic on the same
+# G-buffer and noise, so differences come from transcendental functions
+# (sin/atan2/acos differ in the last bits between LLVM's and NumPy's libm),
+# which can move a sample across a texel edge (floor) or flip a horizon
+# comparison on a few pixels.  HBAO: mean 2e-4 catches any systematic error
+# (a wrong sign or off-by-one shifts the mean by > 1e-2); max 0.1 allows one
+# flipped sample of one direction (<= 1/directions of the AO) on rare pixels.
+TOL = {"hbao": (0.1, 2e-4), "gtao": (0.1, 2e-4), "blur": (1e-5, 1e-6)}
+
+
+@pytest.mark.parametrize("scene", ["demo", "sphere_on_floor", "mesh_file"])
+@pytest.mark.parametrize("estimator", ["hbao", "gtao"])
+def test_gpu_matches_twin(renderer, compare, tmp_path, scene, estimator):
+    mesh, cam = {"demo": demo, "sphere_on_floor": sphere_on_floor,
+                 "mesh_file": lambda: mesh_file_scene(tmp_path)}[scene]()
+    s = hb.Settings(estimator=estimator, radius=0.8, blur="gaussian", blur_passes=2)
+    res = renderer.render(mesh, cam, s, intermediates=True)
+    assert np.all(np.isfinite(res.gbuffer))
+    assert (res.ao < 0.95).mean() > 0.01, "the scene must show some occlusion for the test to mean anything"
+    p, noise = twin_inputs(res, cam, s)
+    raw = twin.hbao(res.gbuffer, noise, p, s)
+    compare(res.raw_ao, raw, *TOL[estimator], what=f"{scene} {estimator} raw AO")
+    # The blur pass, on the GPU's own raw AO: only float summation order differs.
+    blurred = twin.blur(res.raw_ao, res.gbuffer, p, s)
+    compare(res.ao, blurred, *TOL["blur"], what=f"{scene} blur")
+
+
+@pytest.mark.parametrize("blur", ["gaussian", "gaussian_wide", "bilateral"])
+def test_blur_passes_match_twin(renderer, compare, blur):
+    mesh, cam = demo()
+    s = hb.Settings(blur=blur, blur_passes=3)
+    res = renderer.render(mesh, cam, s, intermediates=True)
+    p, _ = twin_inputs(res, cam, s)
+    compare(res.ao, twin.blur(res.raw_ao, res.gbuffer, p, s), 1e-5, 1e-6, what=blur)
+    assert res.passes.count(f"{'bilateral_' if blur == 'bilateral' else ''}blur_x") == (3 if blur == "gaussian" else 1)
+
+
+@pytest.mark.parametrize("k", [1, 2, 4, 9])
+def test_k_gaussian_passes_equal_one_wide_kernel(renderer, k):
+    """k passes of the 5-tap kernel (variance 1 each) = one Gaussian of sigma sqrt(k)."""
+    mesh, cam = demo()
+    a = renderer.render(mesh, cam, hb.Settings(blur="gaussian", blur_passes=k)).ao
+    b = renderer.render(mesh, cam, hb.Settings(blur="gaussian_wide", blur_passes=k)).ao
+    d = np.abs(a - b)
+    # The binomial kernel is a Gaussian only approximately (exact variance, lighter
+    # tails); at silhouettes the background exclusion renormalises each pass
+    # differently.  Measured: mean ~1e-3, max < 0.05; a wrong sigma gives mean > 5e-3.
+    assert d.mean() < 2e-3 and d.max() < 0.08, (d.mean(), d.max())
+
+
+# ---------------------------------------------------------------- behaviour
+
+
+def test_background_is_one_and_never_darkens(renderer):
+    """A single plane facing the camera, background all around: no occlusion anywhere."""
+    cam = hb.Camera(eye=(0, 0, 3), target=(0, 0, 0), width=48, height=48)
+    plane = _quad(0.0, half=0.6)
+    s = hb.Settings(bias_deg=0.0, blur="none")
+    res = renderer.render(plane, cam, s, intermediates=True)
+    bg = np.sum(res.gbuffer[..., :3] ** 2, -1) < 0.25
+    assert bg.any() and (~bg).any()
+    assert np.all(res.ao[bg] == 1.0)
+    # exact-plane samples differ from the tangent by float rounding only
+    assert res.ao.min() > 0.999, res.ao.min()
+
+
+def test_radius_below_one_pixel_early_out(renderer):
+    mesh, cam = demo()
+    res = renderer.render(mesh, cam, hb.Settings(radius=1e-4, blur="none"))
+    assert np.all(res.ao == 1.0)
+
+
+def test_second_call_reuses_pipelines_and_textures(renderer):
+    mesh, cam = demo()
+    renderer.render(mesh, cam)
+    builds, targets = renderer.pipeline_builds, dict(renderer._targets)
+    renderer.render(mesh, cam)
+    renderer.render(mesh, cam.with_size(cam.width, cam.height))
+    assert renderer.pipeline_builds == builds
+    assert renderer._targets == targets
+
+
+def test_ao_from_own_gbuffer_matches_render(renderer):
+    mesh, cam = demo()
+    s = hb.Settings()
+    res = renderer.render(mesh, cam, s, intermediates=True)
+    other = hb.ao_from_gbuffer(res.gbuffer[..., :3], res.gbuffer[..., 3], np.array(cam.proj_gl()), s)
+    np.testing.assert_array_equal(other.ao, res.ao)
+
+
+@pytest.mark.parametrize("ext", ["obj", "ply", "stl", "glb"])
+def test_mesh_formats_load(renderer, tmp_path, ext):
+    box = trimesh.creation.box(extents=(1, 1, 1))
+    path = tmp_path / f"box.{ext}"
+    box.export(path)
+    soup = hb.to_soup(str(path))
+    assert len(soup.faces) == 12
+    res = renderer.render(str(path), hb.Camera(eye=(2, 2, 2), width=16, height=16))
+    assert res.ao.shape == (16, 16)
+
+
+def test_scene_transforms_are_applied():
+    sc = trimesh.Scene()
+    sc.add_geometry(trimesh.creation.box(extents=(1, 1, 1)), transform=trimesh.transformations.translation_matrix((5, 0, 0)))
+    sc.add_geometry(trimesh.creation.box(extents=(1, 1, 1)))
+    b = hb.to_soup(sc).bounds
+    np.testing.assert_allclose(b, [[-0.5, -0.5, -0.5], [5.5, 0.5, 0.5]])
+
+
+# ---------------------------------------------------------------- bad input
+
+
+def _bad_meshes():
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
+    nan = v.copy(); nan[1, 0] = np.nan
+    inf = v.copy(); inf[2, 2] = np.inf
+    return {"nan": trimesh.Trimesh(nan, [[0, 1, 2]], process=False),
+            "inf": trimesh.Trimesh(inf, [[0, 1, 2]], process=False),
+            "empty": trimesh.Trimesh(),
+            "empty_list": [],
+            "empty_scene": trimesh.Scene(),
+            "missing_file": "/nonexistent/mesh.obj",
+            "not_a_mesh": 42}
+
+
+@pytest.mark.parametrize("name", list(_bad_meshes()))
+def test_bad_mesh_raises_before_gpu_work(renderer, name):
+    builds = renderer.pipeline_builds
+    with pytest.raises(ValueError) as e:
+        renderer.render(_bad_meshes()[name], hb.Camera(width=8, height=8))
+    assert len(str(e.value)) > 20
+    assert renderer.pipeline_builds == builds
+
+
+@pytest.mark.parametrize("kw, needle", [
+    ({"near": 0.0}, "near must be > 0"), ({"near": -1.0}, "near must be > 0"),
+    ({"near": 1.0, "far": 1.0}, "far must be > near"), ({"width": 0}, "width"),
+    ({"height": 100000}, "height"), ({"fov_y_deg": 180}, "fov_y_deg"),
+    ({"eye": (0, 0, 0)}, "eye and target"), ({"eye": (0, float("nan"), 1)}, "finite")])
+def test_bad_camera(kw, needle):
+    with pytest.raises(ValueError, match=needle):
+        hb.Camera(**kw)
+
+
+def test_size_beyond_device_limit(renderer):
+    side = renderer.max_side + 1
+    if side > 16384:
+        cam = hb.Camera(width=16384, height=16)
+        renderer.max_side, old = 8192, renderer.max_side  # pretend a smaller device
+        try:
+            with pytest.raises(ValueError, match="max-texture-dimension-2d"):
+                renderer.render(trimesh.creation.box(), cam)
+        finally:
+            renderer.max_side = old
+    else:
+        with pytest.raises(ValueError, match="max-texture-dimension-2d"):
+            renderer.render(trimesh.creation.box(), hb.Camera(width=side, height=16))
+
+
+@pytest.mark.parametrize("kw, needle", [
+    ({"directions": 6}, "multiple of 4"), ({"directions": 0}, "directions"), ({"steps": 0}, "steps"),
+    ({"radius": 0.0}, "radius"), ({"radius": float("nan")}, "radius"), ({"bias_deg": 90}, "bias_deg"),
+    ({"blur": "box"}, "blur must be one of"), ({"noise": "pink"}, "noise must be one of"),
+    ({"estimator": "ssao"}, "estimator"), ({"rotate": 1}, "True or False"), ({"blur_passes": -1}, "blur_passes"),
+    ({"steps": 2.5}, "integer")])
+def test_bad_settings(kw, needle):
+    with pytest.raises(ValueError, match=needle):
+        hb.Settings(**kw)
+
+
+def test_bad_projection_matrix():
+    ortho = np.array(glm.ortho(-1, 1, -1, 1, 0.1, 10))
+    with pytest.raises(ValueError, match="perspective"):
+        Projection.from_matrix(ortho)
+
+
+# ---------------------------------------------------------------- CLI
+
+
+def test_cli_renders_demo(renderer, tmp_path, capsys):
+    from hbao_wgpu.cli import main
+    import imageio.v3 as iio
+    out = tmp_path / "ao.png"
+    assert main(["render", "--out", str(out), "--npy", str(tmp_path / "ao.npy"), "--width", "64", "--height", "48"]) == 0
+    img = iio.imread(out)
+    assert img.shape == (48, 64) and img.min() < 200 and img.max() == 255
+    assert np.load(tmp_path / "ao.npy").dtype == np.float32
+    text = capsys.readouterr().out
+    assert "wrote" in text and "hbao" in text
+
+
+def test_cli_bad_setting_is_a_clear_error(tmp_path, capsys):
+    from hbao_wgpu.cli import main
+    assert main(["render", "--out", str(tmp_path / "x.png"), "--directions", "6"]) == 2
+    assert "multiple of 4" in capsys.readouterr().err
+    assert not (tmp_path / "x.png").exists()

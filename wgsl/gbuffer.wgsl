@@ -1,0 +1,53 @@
+// G-buffer render pass: view-space face normal (rgb) and depth (a) in one
+// rgba32float texel.  Background keeps the clear value (0, 0, 0, 1).
+
+struct Camera {
+    view: mat4x4<f32>,     // world -> view
+    proj_zo: mat4x4<f32>,  // rasterizer projection, clip z in [0, w] (WebGPU)
+    proj_gl: mat4x4<f32>,  // OpenGL projection, clip z in [-w, w]: the seed's depth
+};
+
+@group(0) @binding(0) var<uniform> cam: Camera;
+
+// 0: seed encoding (z_clip / w_clip) * 0.5 + 0.5 with proj_gl; 1: linear view depth -z.
+override DEPTH_ENCODING: u32 = 0u;
+
+struct VertexOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) pos_view: vec3<f32>,
+};
+
+@vertex
+fn vs_main(@location(0) pos_world: vec3<f32>) -> VertexOut {
+    let pv = cam.view * vec4<f32>(pos_world, 1.0);
+    var out: VertexOut;
+    out.clip = cam.proj_zo * pv;
+    out.pos_view = pv.xyz;
+    return out;
+}
+
+@fragment
+fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
+    // Face normal from screen-space derivatives of the view position.
+    let c = cross(dpdx(in.pos_view), dpdy(in.pos_view));
+    let len2 = dot(c, c);
+    var n: vec3<f32>;
+    if len2 > 0.0 && len2 < 3.0e38 {
+        n = c * inverseSqrt(len2);
+    } else {
+        // Derivatives underflowed (a sub-pixel sliver): face the camera.
+        n = -normalize(in.pos_view);
+    }
+    // Face the camera whatever the winding.
+    if dot(n, in.pos_view) > 0.0 {
+        n = -n;
+    }
+    var d: f32;
+    if DEPTH_ENCODING == 1u {
+        d = -in.pos_view.z;
+    } else {
+        let clip = cam.proj_gl * vec4<f32>(in.pos_view, 1.0);
+        d = (clip.z / clip.w) * 0.5 + 0.5;
+    }
+    return vec4<f32>(n, d);
+}

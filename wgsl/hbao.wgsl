@@ -1,0 +1,189 @@
+// HBAO compute pass (prepended with common.wgsl).  One invocation per pixel:
+// march DIRECTIONS screen-space directions (groups of 4 orthogonal ones, as
+// pairs of opposite directions = slices) for up to STEPS samples each, and
+// integrate the horizon either the original HBAO way (uniform, solid angle)
+// or the GTAO way (cosine-weighted).  Switched-off effects are `override`
+// constants, so the compiler removes their code.
+// The NumPy twin of this file is hbao_wgpu/twin.py: hbao().
+
+override DIRECTIONS: u32 = 8u;     // multiple of 4
+override STEPS: u32 = 6u;          // samples per direction (at most)
+override ROTATE: bool = true;      // per-pixel rotation of the direction set
+override JITTER: bool = true;      // per-pixel offset of the first step
+override SNAP: bool = true;        // snap samples to texel centres
+override ATTENUATION: bool = true; // W(r) = 1 - r^2 / R^2
+override ESTIMATOR: u32 = 0u;      // 0: HBAO (uniform), 1: GTAO (cosine)
+override NOISE_SIZE: u32 = 64u;    // side of the tiled noise texture
+
+const HALF_PI: f32 = 1.5707963267948966;
+
+@group(0) @binding(0) var<uniform> P: Params;
+@group(0) @binding(1) var gbuf: texture_2d<f32>;
+@group(0) @binding(2) var noise_tex: texture_2d<f32>;
+@group(0) @binding(3) var ao_out: texture_storage_2d<r32float, write>;
+
+struct Sample {
+    pos: vec3<f32>,  // view-space position of the sample
+    inside: bool,    // the sample's texel is inside the image
+    valid: bool,     // inside and not background
+};
+
+// The G-buffer point under pixel coordinates q (texel centres at +0.5).
+fn fetch_sample(q: vec2<f32>) -> Sample {
+    var s: Sample;
+    let texel = vec2<i32>(floor(q));
+    s.inside = texel.x >= 0 && texel.y >= 0 && f32(texel.x) < P.width && f32(texel.y) < P.height;
+    s.valid = false;
+    if !s.inside {
+        return s;
+    }
+    let g = textureLoad(gbuf, texel, 0);
+    if is_background(g) {
+        return s;  // background never occludes
+    }
+    var at = q;
+    if SNAP {
+        at = vec2<f32>(texel) + 0.5;
+    }
+    let ndc = pixel_to_ndc(P, at);
+    s.pos = view_pos(P, ndc.x, ndc.y, view_z(P, g.w));
+    s.valid = true;
+    return s;
+}
+
+// HBAO along one direction: sum of W(r) * (sin h_i - sin h_(i-1)) over the
+// samples that raise the horizon, starting at the biased tangent angle.
+fn march_hbao(pos: vec3<f32>, nrm: vec3<f32>, center: vec2<f32>, dir_px: vec2<f32>,
+              step_px: f32, jit: f32, n_steps: u32) -> f32 {
+    let v = vec2<f32>(dir_px.x, -dir_px.y);  // view-space xy of the direction (y up)
+    let tangent = atan2(-dot(nrm.xy, v), nrm.z);
+    var sin_h = sin(min(tangent + P.bias, HALF_PI));
+    var ao = 0.0;
+    for (var i = 0u; i < n_steps; i++) {
+        let s = fetch_sample(center + dir_px * ((f32(i) + jit) * step_px));
+        if !s.inside {
+            break;
+        }
+        if !s.valid {
+            continue;
+        }
+        let d = s.pos - pos;
+        let dist2 = dot(d, d);
+        if dist2 <= 0.0 || dist2 * P.inv_r2 >= 1.0 {
+            continue;  // the centre texel itself, or beyond the radius
+        }
+        let sin_s = d.z * inverseSqrt(dist2);
+        if sin_s > sin_h {
+            var w = 1.0;
+            if ATTENUATION {
+                w = 1.0 - dist2 * P.inv_r2;
+            }
+            ao += w * (sin_s - sin_h);
+            sin_h = sin_s;
+        }
+    }
+    return ao;
+}
+
+// GTAO along one direction: the largest cosine between the view vector and a
+// sample, each sample blended towards low_cos by its falloff weight.
+fn march_gtao(pos: vec3<f32>, view_dir: vec3<f32>, center: vec2<f32>, dir_px: vec2<f32>,
+              step_px: f32, jit: f32, n_steps: u32, low_cos: f32) -> f32 {
+    var hc = low_cos;
+    for (var i = 0u; i < n_steps; i++) {
+        let s = fetch_sample(center + dir_px * ((f32(i) + jit) * step_px));
+        if !s.inside {
+            break;
+        }
+        if !s.valid {
+            continue;
+        }
+        let d = s.pos - pos;
+        let dist2 = dot(d, d);
+        if dist2 <= 0.0 {
+            continue;
+        }
+        var w: f32;
+        if ATTENUATION {
+            w = max(1.0 - dist2 * P.inv_r2, 0.0);
+        } else {
+            w = select(0.0, 1.0, dist2 * P.inv_r2 < 1.0);
+        }
+        hc = max(hc, mix(low_cos, dot(d, view_dir) * inverseSqrt(dist2), w));
+    }
+    return hc;
+}
+
+// Cosine-weighted visible arc of one slice side, horizon angle h, normal angle n.
+fn gtao_arc(h: f32, n: f32, cos_n: f32) -> f32 {
+    return (cos_n + 2.0 * h * sin(n) - cos(2.0 * h - n)) * 0.25;
+}
+
+@compute @workgroup_size(8, 8)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let px = vec2<i32>(gid.xy);
+    if f32(px.x) >= P.width || f32(px.y) >= P.height {
+        return;
+    }
+    let g = textureLoad(gbuf, px, 0);
+    if is_background(g) {
+        textureStore(ao_out, px, vec4<f32>(1.0));
+        return;
+    }
+    let center = vec2<f32>(px) + 0.5;
+    let ndc = pixel_to_ndc(P, center);
+    let pos = view_pos(P, ndc.x, ndc.y, view_z(P, g.w));
+    let nrm = g.xyz;
+
+    // View-space radius projected to pixels; early-out below one pixel.
+    let r_px = min(P.radius * P.proj_scale / -pos.z, P.max_radius_px);
+    if !(r_px >= 1.0) {
+        textureStore(ao_out, px, vec4<f32>(1.0));
+        return;
+    }
+    let n_steps = min(STEPS, u32(r_px));
+    let step_px = r_px / f32(n_steps);
+
+    let noise = textureLoad(noise_tex, vec2<i32>(gid.xy % vec2<u32>(NOISE_SIZE)), 0);
+    var rot = 0.0;
+    if ROTATE {
+        rot = noise.x;
+    }
+    var jit = 1.0;
+    if JITTER {
+        jit = 0.1 + 0.9 * noise.y;
+    }
+
+    let groups = f32(DIRECTIONS / 4u);
+    let view_dir = normalize(-pos);
+    var total = 0.0;
+    // Slices: direction k and its opposite k + 2 of each group of 4.
+    for (var k = 0u; k < DIRECTIONS / 2u; k++) {
+        let angle = HALF_PI * (f32(k % 2u) + (f32(k / 2u) + rot) / groups);
+        let dir_px = vec2<f32>(cos(angle), sin(angle));
+        if ESTIMATOR == 0u {
+            total += march_hbao(pos, nrm, center, dir_px, step_px, jit, n_steps);
+            total += march_hbao(pos, nrm, center, -dir_px, step_px, jit, n_steps);
+        } else {
+            let dir3 = vec3<f32>(dir_px.x, -dir_px.y, 0.0);
+            let ortho = dir3 - dot(dir3, view_dir) * view_dir;
+            let axis = normalize(cross(ortho, view_dir));
+            let proj_n = nrm - axis * dot(nrm, axis);
+            let proj_len = length(proj_n);
+            let cos_n = clamp(dot(proj_n, view_dir) / max(proj_len, 1e-20), -1.0, 1.0);
+            let n = select(-1.0, 1.0, dot(ortho, proj_n) >= 0.0) * acos(cos_n);
+            let hc0 = march_gtao(pos, view_dir, center, dir_px, step_px, jit, n_steps, cos(n + HALF_PI));
+            let hc1 = march_gtao(pos, view_dir, center, -dir_px, step_px, jit, n_steps, cos(n - HALF_PI));
+            let h1 = n + min(acos(clamp(hc0, -1.0, 1.0)) - n, HALF_PI);
+            let h0 = n + max(-acos(clamp(hc1, -1.0, 1.0)) - n, -HALF_PI);
+            total += proj_len * (gtao_arc(h0, n, cos_n) + gtao_arc(h1, n, cos_n));
+        }
+    }
+    var ao: f32;
+    if ESTIMATOR == 0u {
+        ao = 1.0 - P.strength * total / (f32(DIRECTIONS) * (1.0 - P.sin_bias));
+    } else {
+        ao = 1.0 - P.strength * (1.0 - total / f32(DIRECTIONS / 2u));
+    }
+    textureStore(ao_out, px, vec4<f32>(clamp(ao, 0.0, 1.0)));
+}
