@@ -41,6 +41,8 @@ export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
 
 case "$job" in
     demo) exec .venv/bin/hbao-wgpu render --out demo_ao.png "$@" ;;
-    test) exec .venv/bin/pytest -p no:cacheprovider "$@" ;;  # not "python -m": keeps the source tree off sys.path
+    test) status=0; .venv/bin/pytest -p no:cacheprovider "$@" || status=$?  # not "python -m": keeps the source tree off sys.path
+          [ "$status" = 0 ] || { echo "run.sh: tests failed; failure images in test-artifacts/:"; ls -R test-artifacts 2>/dev/null || echo "(none written)"; }
+          exit "$status" ;;
     *) echo "usage: bash run.sh demo|test [args...]" >&2; exit 2 ;;
 esac
