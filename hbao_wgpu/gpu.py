@@ -9,6 +9,7 @@ import importlib.resources
 import time
 from dataclasses import dataclass, field
 from functools import lru_cache
+from types import MappingProxyType
 
 import numpy as np
 import wgpu
@@ -58,6 +59,21 @@ def camera_block(camera: Camera) -> bytes:
     return b"".join(mat4_bytes(m) for m in (camera.view_matrix(), camera.proj_zo(), camera.proj_gl()))
 
 
+def aabb_in_frustum(bounds, camera: Camera) -> bool:
+    """False only when the box (2, 3) lies wholly outside one plane of the camera's
+    clip volume (WebGPU: -w <= x, y <= w, 0 <= z <= w); conservative, so a part that
+    may cover a pixel is always drawn."""
+    lo, hi = np.asarray(bounds, np.float64)
+    corners = np.array([[(lo, hi)[i][0], (lo, hi)[j][1], (lo, hi)[k][2], 1.0]
+                        for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+    m = np.array(camera.proj_zo(), np.float64) @ camera.view_np()
+    c = corners @ m.T
+    x, y, z, w = c.T
+    outside = (np.all(x < -w) or np.all(x > w) or np.all(y < -w) or np.all(y > w)
+               or np.all(z < 0) or np.all(z > w))
+    return not outside
+
+
 _default_renderer = None
 
 
@@ -80,6 +96,7 @@ class AOResult:
       them, else None; keys 'gbuffer', 'hbao', 'blur'.
     wall_ms: wall time of the whole call, ms.
     passes: the list of dispatched passes, in order.
+    draws: draw_indexed calls of the G-buffer pass (mesh parts left after frustum culling).
     """
 
     ao: np.ndarray
@@ -88,6 +105,7 @@ class AOResult:
     times_ms: dict | None = None
     wall_ms: float = 0.0
     passes: list = field(default_factory=list)
+    draws: int = 0
 
 
 @dataclass
@@ -98,6 +116,7 @@ class GpuMesh:
     index_buffer: object
     index_count: int
     bounds: np.ndarray
+    parts: tuple = ()  # ((first_face, face_count, bounds (2, 3)), ...) for frustum culling
 
 
 class _Targets:
@@ -132,7 +151,9 @@ class Renderer:
         self.has_timestamps = "timestamp-query" in self.device.features
         self.max_side = int(self.device.limits["max-texture-dimension-2d"])
         self.pipeline_builds = 0
+        self.cull = True  # frustum-cull whole mesh parts in the G-buffer pass
         self._pipelines: dict = {}
+        self._compiled: dict = {}
         self._targets: dict = {}
         self._noise: dict = {}
         self._mesh_cache: tuple | None = None
@@ -182,6 +203,7 @@ class Renderer:
         if pipe is not None:
             return pipe
         d = self.device
+        self._compiled[key] = (shader_source(name), dict(constants))
         module = d.create_shader_module(code=shader_source(name), label=name)
         layout = d.create_pipeline_layout(bind_group_layouts=[self._layouts[name]])
         if name == "gbuffer":
@@ -202,6 +224,12 @@ class Renderer:
         self._pipelines[key] = pipe
         self.pipeline_builds += 1
         return pipe
+
+    @property
+    def compiled(self):
+        """Read-only {specialisation key: (WGSL source, override constants)} of every
+        pipeline built so far: what each one was compiled from."""
+        return MappingProxyType(self._compiled)
 
     def pipeline_keys(self) -> list:
         """The specialisation keys of the pipelines built so far."""
@@ -245,7 +273,7 @@ class Renderer:
         d = self.device
         vb = d.create_buffer_with_data(data=np.ascontiguousarray(soup.vertices, np.float32), usage=wgpu.BufferUsage.VERTEX)
         ib = d.create_buffer_with_data(data=np.ascontiguousarray(soup.faces, np.uint32).reshape(-1), usage=wgpu.BufferUsage.INDEX)
-        mesh = GpuMesh(vb, ib, int(soup.faces.size), soup.bounds)
+        mesh = GpuMesh(vb, ib, int(soup.faces.size), soup.bounds, tuple(soup.parts))
         self._mesh_cache = (scene, mesh)
         return mesh
 
@@ -276,8 +304,14 @@ class Renderer:
         rp.set_bind_group(0, bg)
         rp.set_vertex_buffer(0, mesh.vertex_buffer)
         rp.set_index_buffer(mesh.index_buffer, "uint32")
-        rp.draw_indexed(mesh.index_count)
+        draws = 0
+        for first, count, bounds in mesh.parts or ((0, mesh.index_count // 3, mesh.bounds),):
+            if self.cull and not aabb_in_frustum(bounds, camera):
+                continue  # no pixel of this part can be drawn: skip its vertices entirely
+            rp.draw_indexed(3 * count, 1, 3 * first)
+            draws += 1
         rp.end()
+        return draws
 
     def _encode_ao(self, enc, settings: Settings, t: _Targets, width: int, height: int) -> tuple[list, object]:
         """HBAO then the blur passes; returns (pass names, texture holding the final AO)."""
@@ -375,10 +409,12 @@ class Renderer:
         params = gpu_constants(settings, Projection.from_camera(camera), w, h)
         self.device.queue.write_buffer(self._params_buffer, 0, params.tobytes())
         enc = self.device.create_command_encoder(label="hbao-wgpu")
-        self._encode_gbuffer(enc, mesh, camera, settings, t)
+        draws = self._encode_gbuffer(enc, mesh, camera, settings, t)
         passes, final = self._encode_ao(enc, settings, t, w, h)
-        return self._finish(enc, ["gbuffer"] + passes, final, t, w, h, intermediates, t0,
-                            blur_ran=len(passes) > 1, gpass_ran=True)
+        res = self._finish(enc, ["gbuffer"] + passes, final, t, w, h, intermediates, t0,
+                           blur_ran=len(passes) > 1, gpass_ran=True)
+        res.draws = draws
+        return res
 
     def render_gbuffer_input(self, normals: np.ndarray, depth: np.ndarray, projection,
                              settings: Settings | None = None, intermediates: bool = False) -> AOResult:

@@ -24,15 +24,36 @@ class TriangleSoup:
 
     vertices: np.ndarray
     faces: np.ndarray
+    # Per-part face ranges of the flattened input (one part per mesh given), for
+    # frustum culling: ((first_face, face_count), ...); empty = one part, everything.
+    part_ranges: tuple = ()
 
     @property
     def bounds(self) -> np.ndarray:
         return np.stack([self.vertices.min(0), self.vertices.max(0)]).astype(np.float64)
 
+    @property
+    def parts(self) -> list:
+        """[(first_face, face_count, bounds (2, 3) float64), ...]: each part's faces and
+        the axis-aligned box of the vertices those faces use."""
+        ranges = self.part_ranges or ((0, len(self.faces)),)
+        out = []
+        for first, count in ranges:
+            v = self.vertices[self.faces[first:first + count].reshape(-1)]
+            out.append((int(first), int(count), np.stack([v.min(0), v.max(0)]).astype(np.float64)))
+        return out
+
 
 def _as_trimesh(obj) -> trimesh.Trimesh:
+    parts = _as_parts(obj)
+    return parts[0] if len(parts) == 1 else trimesh.util.concatenate(parts)
+
+
+def _as_parts(obj) -> list:
+    """`obj` as a list of world-space Trimesh parts (one per mesh given), in the order
+    trimesh.util.concatenate stacks their faces."""
     if isinstance(obj, TriangleSoup):
-        return trimesh.Trimesh(obj.vertices, obj.faces, process=False)
+        return [trimesh.Trimesh(obj.vertices, obj.faces, process=False)]
     if isinstance(obj, (str, os.PathLike)):
         path = os.fspath(obj)
         if not os.path.exists(path):
@@ -46,13 +67,13 @@ def _as_trimesh(obj) -> trimesh.Trimesh:
         geoms = [g for g in obj.dump() if isinstance(g, trimesh.Trimesh)]
         if not geoms:
             raise ValueError("the scene holds no triangle meshes (points or lines only, or empty)")
-        return trimesh.util.concatenate(geoms)
+        return geoms
     if isinstance(obj, trimesh.Trimesh):
-        return obj
+        return [obj]
     if isinstance(obj, (list, tuple)):
         if not obj:
             raise ValueError("an empty list of meshes was given; pass at least one mesh")
-        return trimesh.util.concatenate([_as_trimesh(o) for o in obj])
+        return [part for o in obj for part in _as_parts(o)]
     raise ValueError(
         f"cannot use {type(obj).__name__} as a mesh: pass a trimesh.Trimesh, a trimesh.Scene, "
         "a file path trimesh can load (OBJ, PLY, STL, GLB, ...), or a list of these")
@@ -65,7 +86,10 @@ def to_soup(obj) -> TriangleSoup:
     """
     if isinstance(obj, TriangleSoup):
         return obj
-    m = _as_trimesh(obj)
+    parts = _as_parts(obj)
+    m = parts[0] if len(parts) == 1 else trimesh.util.concatenate(parts)
+    counts = np.array([len(p.faces) for p in parts])
+    ranges = tuple((int(a), int(n)) for a, n in zip(np.cumsum(counts) - counts, counts) if n > 0)
     v = np.asarray(m.vertices, dtype=np.float64)
     f = np.asarray(m.faces)
     if len(f) == 0 or len(v) == 0:
@@ -77,7 +101,9 @@ def to_soup(obj) -> TriangleSoup:
         raise ValueError("the mesh has vertex coordinates beyond float32 range (|x| > 3e38)")
     if f.ndim != 2 or f.shape[1] != 3 or f.min() < 0 or f.max() >= len(v):
         raise ValueError("the mesh faces must be (M, 3) indices into its vertices")
-    return TriangleSoup(v.astype(np.float32), f.astype(np.uint32))
+    if counts.sum() != len(f):  # concatenate dropped or merged something: one part
+        ranges = ()
+    return TriangleSoup(v.astype(np.float32), f.astype(np.uint32), ranges)
 
 
 def demo_scene() -> trimesh.Trimesh:
