@@ -65,6 +65,26 @@ def _fetch_sample(gbuffer, bg, p, qx, qy, snap, depth_encoding):
     return pos, inside, valid
 
 
+def plane_dir(p, pos, nrm, qx, qy):
+    """Direction from pos to the face plane's point under pixel q (see hbao.wgsl)."""
+    s, t = pixel_to_ndc(p, qx, qy)
+    ray = np.stack([s * p["inv_p00"], t * p["inv_p11"], -np.ones_like(s)], axis=-1).astype(f32)
+    k = np.sum(nrm * ray, axis=-1, dtype=f32)
+    return np.where((k < 0)[:, None], pos * k[:, None] - ray * np.sum(nrm * pos, -1, dtype=f32)[:, None], ray)
+
+
+def tangent_angle(p, pos, nrm, center, dir_px):
+    """Elevation of the face plane's tangent along dir_px."""
+    tv = plane_dir(p, pos, nrm, center[:, 0] + dir_px[:, 0], center[:, 1] + dir_px[:, 1])
+    return np.arctan2(tv[:, 2], np.linalg.norm(tv[:, :2], axis=-1)).astype(f32)
+
+
+def plane_sin(p, pos, nrm, qx, qy):
+    """sin of the elevation of the face plane's point under pixel q."""
+    tv = plane_dir(p, pos, nrm, qx, qy)
+    return (tv[:, 2] / np.sqrt(np.maximum(np.sum(tv * tv, -1, dtype=f32), f32(1e-30)))).astype(f32)
+
+
 def _march(gbuffer, bg, p, c, pos, center, dir_px, step_px, jit, n_steps, steps, kind, init):
     """One direction for all active pixels.  kind 'hbao': returns the AO sum with
     `init` = sin of the start angle; kind 'gtao': returns the max horizon cosine
@@ -87,6 +107,8 @@ def _march(gbuffer, bg, p, c, pos, center, dir_px, step_px, jit, n_steps, steps,
             if kind == "hbao":
                 use &= (dist2 > 0) & (dist2 * r2 < 1)
                 sin_s = d[:, 2] / np.sqrt(dist2)
+                if c["SNAP"]:
+                    sin_s = sin_s + (c["sin_t"] - plane_sin(p, pos, c["nrm"], np.floor(qx) + f32(0.5), np.floor(qy) + f32(0.5)))
                 rise = use & (sin_s > sin_h)
                 w = (f32(1) - dist2 * r2) if c["ATTENUATION"] else np.ones_like(dist2)
                 acc = np.where(rise, acc + w * (sin_s - sin_h), acc).astype(f32)
@@ -141,8 +163,8 @@ def hbao(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> np.nd
         dir_px = np.stack([np.cos(angle), np.sin(angle)], axis=-1).astype(f32)
         if c["ESTIMATOR"] == 0:
             for sd in (dir_px, -dir_px):
-                v = np.stack([sd[:, 0], -sd[:, 1]], axis=-1)
-                tangent = np.arctan2(-np.sum(nrm[:, :2] * v, axis=-1), nrm[:, 2]).astype(f32)
+                tangent = tangent_angle(p, pos, nrm, center, sd)
+                c["sin_t"], c["nrm"] = np.sin(tangent).astype(f32), nrm
                 sin_h = np.sin(np.minimum(tangent + p["bias"], HALF_PI)).astype(f32)
                 total += _march(gbuffer, bg, p, c, pos, center, sd, step_px, jit, n_steps, steps, "hbao", sin_h)
         else:

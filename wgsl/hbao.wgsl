@@ -51,16 +51,46 @@ fn fetch_sample(q: vec2<f32>) -> Sample {
     return s;
 }
 
+// Elevation (above the view plane) of the surface's tangent along screen
+// direction dir_px: the face plane through pos is cut by the view ray one
+// pixel further along dir_px, so perspective is accounted for (the original
+// builds the tangent from dP/du, dP/dv the same way).  Where that ray runs
+// parallel to the plane or misses it, the plane rises towards the ray itself.
+fn plane_dir(pos: vec3<f32>, nrm: vec3<f32>, q: vec2<f32>) -> vec3<f32> {
+    let ndc = pixel_to_ndc(P, q);
+    let ray = vec3<f32>(ndc.x * P.inv_p00, ndc.y * P.inv_p11, -1.0);
+    let k = dot(nrm, ray);
+    if k < 0.0 {
+        return pos * k - ray * dot(nrm, pos);  // (hit - pos) * -k, same direction as hit - pos
+    }
+    return ray;
+}
+
+fn tangent_angle(pos: vec3<f32>, nrm: vec3<f32>, center: vec2<f32>, dir_px: vec2<f32>) -> f32 {
+    let t = plane_dir(pos, nrm, center + dir_px);
+    return atan2(t.z, length(t.xy));
+}
+
+// sin of the elevation that a point of the face plane under pixel q would have:
+// a snapped sample sits off the march line, in another azimuth, where the
+// plane's elevation differs from the tangent's; subtracting it (and adding the
+// tangent's back) keeps samples on the plane itself from counting as occluders.
+fn plane_sin(pos: vec3<f32>, nrm: vec3<f32>, q: vec2<f32>) -> f32 {
+    let t = plane_dir(pos, nrm, q);
+    return t.z * inverseSqrt(max(dot(t, t), 1e-30));
+}
+
 // HBAO along one direction: sum of W(r) * (sin h_i - sin h_(i-1)) over the
 // samples that raise the horizon, starting at the biased tangent angle.
 fn march_hbao(pos: vec3<f32>, nrm: vec3<f32>, center: vec2<f32>, dir_px: vec2<f32>,
               step_px: f32, jit: f32, n_steps: u32) -> f32 {
-    let v = vec2<f32>(dir_px.x, -dir_px.y);  // view-space xy of the direction (y up)
-    let tangent = atan2(-dot(nrm.xy, v), nrm.z);
+    let tangent = tangent_angle(pos, nrm, center, dir_px);
+    let sin_t = sin(tangent);
     var sin_h = sin(min(tangent + P.bias, HALF_PI));
     var ao = 0.0;
     for (var i = 0u; i < n_steps; i++) {
-        let s = fetch_sample(center + dir_px * ((f32(i) + jit) * step_px));
+        let q = center + dir_px * ((f32(i) + jit) * step_px);
+        let s = fetch_sample(q);
         if !s.inside {
             break;
         }
@@ -72,7 +102,10 @@ fn march_hbao(pos: vec3<f32>, nrm: vec3<f32>, center: vec2<f32>, dir_px: vec2<f3
         if dist2 <= 0.0 || dist2 * P.inv_r2 >= 1.0 {
             continue;  // the centre texel itself, or beyond the radius
         }
-        let sin_s = d.z * inverseSqrt(dist2);
+        var sin_s = d.z * inverseSqrt(dist2);
+        if SNAP {
+            sin_s += sin_t - plane_sin(pos, nrm, floor(q) + 0.5);
+        }
         if sin_s > sin_h {
             var w = 1.0;
             if ATTENUATION {
