@@ -405,3 +405,10 @@ def test_cli_bad_setting_is_a_clear_error(tmp_path, capsys):
     assert main(["render", "--out", str(tmp_path / "x.png"), "--directions", "6"]) == 2
     assert "multiple of 4" in capsys.readouterr().err
     assert not (tmp_path / "x.png").exists()
+
+
+def test_readme_settings_table_is_current():
+    """The README's settings table is the one Settings generates (no drift)."""
+    readme = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "README.md")
+    with open(readme) as f:
+        assert hb.Settings.table_markdown() in f.read()
