@@ -66,6 +66,9 @@ def _render(args) -> int:
     from . import Camera, demo_camera, demo_scene
     from .gpu import default_renderer
 
+    if args.mesh is not None and str(args.mesh).lower().endswith(".toml"):
+        return _render_scene_file(args)
+    args.out = args.out or "ao.png"
     settings = settings_from_args(args)
     if args.mesh is None:
         scene, camera = demo_scene(), demo_camera(args.width, args.height)
@@ -103,12 +106,114 @@ def _render(args) -> int:
     return 0
 
 
+def _render_scene_file(args) -> int:
+    """`hbao-wgpu render scene.toml`: one PNG per camera of the scene file; settings
+    flags given on the command line override the file's [settings]; --out (a pattern,
+    may hold {camera}) overrides the file's output."""
+    from .gpu import default_renderer
+    from .scenefile import load_scene, output_path, render_scene, settings_from_table
+
+    scene = load_scene(args.mesh)
+    cli = {name: getattr(args, name) for name, _, _ in fields_for_cli() if getattr(args, name) is not None}
+    settings = settings_from_table({**scene.settings_table, **cli}, "[settings] + command line")
+    if args.out:
+        scene.outputs = [output_path(args.out, n, len(scene.cameras), os.getcwd()) for n, _ in scene.cameras]
+    r = default_renderer()
+    for name, png, res in render_scene(scene, r, settings):
+        t = res.times_ms
+        gpu = f"; GPU ms gbuffer {t['gbuffer']:.1f}, hbao {t['hbao']:.1f}, blur {t['blur']:.1f}" if t else ""
+        print(f"wrote {png} (camera {name}, {res.ao.shape[1]}x{res.ao.shape[0]}, "
+              f"{res.draws}/{len(scene.meshes)} meshes drawn{gpu}; passes: {', '.join(res.passes)})")
+    return 0
+
+
+def _parse_floats(text: str):
+    try:
+        return tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}")
+
+
+def _batch(args) -> int:
+    import signal
+
+    from .batch import OrbitViews, run_batch
+
+    settings = settings_from_args(args)
+    views = args.cameras if args.cameras else OrbitViews(args.views, args.elevations or (25.0,),
+                                                         args.distance, args.fov)
+    # SIGTERM stops like Ctrl-C: finished items are recorded, the rerun resumes.
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    try:
+        s = run_batch(args.inputs, views, args.out, settings, width=args.width, height=args.height,
+                      png=args.png, png_bits=args.bits, npy=args.npy, gbuffer=args.gbuffer,
+                      resume=args.resume, dask=args.dask, quiet=args.quiet, throttle_s=args.throttle,
+                      recursive=args.recursive)
+    except KeyboardInterrupt as e:
+        s = e.args[0] if e.args and isinstance(e.args[0], dict) else None
+        print("hbao-wgpu batch: interrupted" + (f"; {s['ok']}/{s['total']} items complete, "
+              f"run the same command again to resume (manifest: {s['manifest']})" if s else ""), file=sys.stderr)
+        return 130
+    if not args.quiet or s["failed"]:
+        a = s["adapter"] or {}
+        print(f"batch: {s['total']} items: {s['ok']} ok ({s['skipped']} already complete, "
+              f"{s['rendered']} rendered this run), {s['failed']} failed; "
+              f"{s['wall_s']:.1f} s, {s['items_per_s'] or 0:.2f} items/s"
+              + (f"; adapter: {a.get('device')} ({a.get('adapter_type')}, {a.get('backend_type')})" if a else ""))
+    if s["failed"]:
+        print(f"hbao-wgpu batch: {s['failed']} item(s) failed; see {s['manifest']} "
+              f"(records with \"status\": \"failed\" carry the error), e.g.:", file=sys.stderr)
+        shown = {}
+        for f in s["failed_items"]:
+            shown.setdefault((f["mesh"], f["error"]), []).append(f["id"])
+        for (mesh, err), ids in list(shown.items())[:5]:
+            print(f"  {mesh} ({len(ids)}+ item(s), e.g. {ids[0]}): {err}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _add_batch_parser(sub) -> None:
+    p = sub.add_parser("batch", help="render AO for many meshes x views offscreen (resumable; manifest.jsonl)",
+                       description="Render AO for every (mesh, view) pair. Rerunning the same command "
+                                   "skips items already complete (resume). Exit status 1 if any item failed.")
+    p.add_argument("inputs", nargs="+", help="mesh folders, globs (quote them), mesh files, or list files "
+                                             "(one mesh path a line)")
+    p.add_argument("--out", required=True, help="output folder (files, manifest.jsonl, summary.json)")
+    p.add_argument("--recursive", action="store_true", help="search input folders recursively")
+    v = p.add_argument_group("views")
+    v.add_argument("--cameras", default=None, help="camera list JSON (absolute eye/target or orbit "
+                                                    "azimuth/elevation entries); overrides --views")
+    v.add_argument("--views", type=int, default=8, help="orbit cameras per mesh around its bounding sphere (default 8)")
+    v.add_argument("--elevations", type=_parse_floats, default=None,
+                   help="orbit elevations in degrees, comma-separated, cycled over the views (default 25)")
+    v.add_argument("--distance", type=float, default=2.5, help="orbit distance, bounding radii (default 2.5)")
+    v.add_argument("--fov", type=float, default=50.0, help="vertical field of view, degrees (default 50)")
+    v.add_argument("--width", type=int, default=256)
+    v.add_argument("--height", type=int, default=256)
+    o = p.add_argument_group("outputs")
+    o.add_argument("--png", default=True, action=argparse.BooleanOptionalAction, help="write <id>.png (default on)")
+    o.add_argument("--bits", type=int, choices=(8, 16), default=8, help="PNG bit depth")
+    o.add_argument("--npy", action="store_true", help="write <id>.npy (float32 AO)")
+    o.add_argument("--gbuffer", action="store_true", help="write <id>.gbuffer.npy (H, W, 4: view normal, depth)")
+    r = p.add_argument_group("run")
+    r.add_argument("--resume", default=True, action=argparse.BooleanOptionalAction,
+                   help="skip items already complete (default on; --no-resume renders all again)")
+    r.add_argument("--quiet", action="store_true", help="no progress output (errors and the failure summary still go to stderr)")
+    r.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="run on Dask distributed: a scheduler address, or local:N for a local cluster of N workers")
+    r.add_argument("--throttle", type=float, default=0.0, help="pause after each item, seconds (demos of interruption)")
+    _add_settings_args(p)
+    p.set_defaults(func=_batch)
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="hbao-wgpu", description="Horizon-based ambient occlusion on the GPU (wgpu).")
     sub = ap.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("render", help="render AO of a mesh (or the built-in demo scene) to a PNG")
-    p.add_argument("mesh", nargs="?", default=None, help="mesh file (OBJ, PLY, STL, GLB...); none: the demo scene")
-    p.add_argument("--out", default="ao.png", help="output PNG path (default ao.png)")
+    p = sub.add_parser("render", help="render AO of a mesh, a scene file (.toml) or the built-in demo scene to PNG")
+    p.add_argument("mesh", nargs="?", default=None,
+                   help="mesh file (OBJ, PLY, STL, GLB...) or scene file (.toml, one PNG per camera); none: the demo scene")
+    p.add_argument("--out", default=None,
+                   help="output PNG path (default ao.png; for a scene file: the file's output, {camera} = camera name)")
     p.add_argument("--npy", default=None, help="also write the AO as float32 .npy here")
     p.add_argument("--npy-gbuffer", default=None, help="also write the G-buffer (H, W, 4) .npy here")
     p.add_argument("--bits", type=int, choices=(8, 16), default=8, help="PNG bit depth")
@@ -123,6 +228,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--elevation", type=float, default=25.0, help="orbit elevation, degrees")
     _add_settings_args(p)
     p.set_defaults(func=_render)
+    _add_batch_parser(sub)
     return ap
 
 

@@ -1,0 +1,164 @@
+"""Scene files (hbao_wgpu/scenefile.py): the shipped example renders through the CLI,
+transforms and primitives are what they say, and every mistake names its key."""
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hbao_wgpu as hb
+from hbao_wgpu.scenefile import load_scene, render_scene
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+MINIMAL = """
+resolution = [40, 32]
+[[mesh]]
+primitive = "box"
+size = [1.0, 1.0, 1.0]
+[[camera]]
+eye = [2.0, 2.0, 3.0]
+"""
+
+
+def write(tmp_path, text, name="s.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_example_scene_renders_through_cli(renderer, tmp_path, capsys):
+    """`hbao-wgpu render examples/corner.toml`: one PNG per camera, some AO, the mesh
+    behind both cameras culled."""
+    import imageio.v3 as iio
+    from hbao_wgpu.cli import main
+
+    # copy so the PNGs land in tmp_path (outputs are relative to the scene file)
+    shutil.copy(EXAMPLES / "corner.toml", tmp_path / "corner.toml")
+    shutil.copy(EXAMPLES / "ring.obj", tmp_path / "ring.obj")
+    assert main(["render", str(tmp_path / "corner.toml"), "--width", "999"]) == 0  # --width: ignored, file decides
+    out = capsys.readouterr().out
+    for cam in ("front", "low"):
+        png = tmp_path / "renders" / f"corner_{cam}.png"
+        img = iio.imread(png)
+        assert img.shape == (360, 480), img.shape
+        assert (img < 230).mean() > 0.02, f"{cam}: the corner scene must show occlusion"
+    assert out.count("7/8 meshes drawn") == 2, out
+    assert "bilateral_blur_x" in out  # the file's [settings] were used
+
+
+def test_cli_flags_override_file_settings(renderer, tmp_path, capsys):
+    from hbao_wgpu.cli import main
+    p = write(tmp_path, MINIMAL + '[settings]\nblur = "bilateral"\n')
+    assert main(["render", str(p), "--blur", "none", "--out", str(tmp_path / "o_{camera}.png")]) == 0
+    out = capsys.readouterr().out
+    assert "passes: gbuffer, hbao)" in out, out
+    assert (tmp_path / "o_camera1.png").exists()
+
+
+def test_primitives_and_transforms(tmp_path):
+    text = """
+[[mesh]]
+primitive = "box"
+size = [2.0, 1.0, 4.0]
+scale = 0.5
+rotate_deg = [0.0, 90.0, 0.0]
+translate = [10.0, 0.0, 0.0]
+[[mesh]]
+primitive = "cylinder"
+radius = 0.5
+height = 3.0
+[[mesh]]
+primitive = "plane"
+size = [2.0, 6.0]
+translate = [0.0, -1.0, 0.0]
+[[mesh]]
+primitive = "sphere"
+radius = 2.0
+[[camera]]
+name = "a"
+eye = [0, 0, 9]
+[[camera]]
+name = "b"
+eye = [9, 0, 0]
+resolution = [16, 8]
+"""
+    s = load_scene(write(tmp_path, text))
+    box, cyl, plane, sph = s.meshes
+    # scale 0.5 then 90 deg about y swaps x and z extents: (1, .5, 2) -> (2, .5, 1), moved to x = 10
+    np.testing.assert_allclose(box.bounds, [[9, -0.25, -0.5], [11, 0.25, 0.5]], atol=1e-9)
+    np.testing.assert_allclose(cyl.bounds[:, 1], [-1.5, 1.5], atol=1e-9)  # cylinder axis is y
+    np.testing.assert_allclose(plane.bounds, [[-1, -1, -3], [1, -1, 3]], atol=1e-9)
+    assert np.allclose(plane.face_normals, [0, 1, 0])  # the plane faces +y
+    np.testing.assert_allclose(np.linalg.norm(sph.vertices, axis=1), 2.0, atol=1e-9)
+    assert [n for n, _ in s.cameras] == ["a", "b"]
+    assert (s.cameras[0][1].width, s.cameras[1][1].width, s.cameras[1][1].height) == (512, 16, 8)
+    assert [os.path.basename(o) for o in s.outputs] == ["s_a.png", "s_b.png"]
+
+
+def test_mesh_file_relative_to_scene_file(renderer, tmp_path):
+    import trimesh
+    sub = tmp_path / "models"
+    sub.mkdir()
+    trimesh.creation.box(extents=(1, 2, 3)).export(sub / "b.ply")
+    scene_dir = tmp_path / "scenes"
+    scene_dir.mkdir()
+    p = write(scene_dir, MINIMAL.replace('primitive = "box"\nsize = [1.0, 1.0, 1.0]',
+                                         'file = "../models/b.ply"\ntranslate = [0.0, 1.0, 0.0]'))
+    s = load_scene(p)
+    np.testing.assert_allclose(s.meshes[0].bounds, [[-0.5, 0, -1.5], [0.5, 2, 1.5]], atol=1e-6)
+    (name, png, res), = render_scene(s, renderer)
+    assert os.path.exists(png) and res.ao.shape == (32, 40) and res.draws == 1
+
+
+BAD = [
+    ("colour = 1\n", "(top level).colour: unknown key; allowed: resolution, output, settings, mesh, camera"),
+    ("[settings]\nradius = -1.0\n", "[settings]: settings.radius must be in"),
+    ("[settings]\nblurr = 'none'\n", "[settings].blurr: unknown key; allowed: directions"),
+    ("[settings]\nblur = 'box'\n", "[settings]: settings.blur must be one of ['none', 'gaussian'"),
+    ("resolution = [10]\n", "resolution must be [width, height]"),
+    ("output = 'x.jpg'\n", "output must be a path ending in .png"),
+    ("[[mesh]]\nprimitive = 'cone'\n", "[[mesh]] #2.primitive must be one of box, sphere, cylinder, plane"),
+    ("[[mesh]]\nprimitive = 'box'\nsizes = [1, 1, 1]\n", "[[mesh]] #2.sizes: unknown key; allowed: primitive, size, translate"),
+    ("[[mesh]]\nprimitive = 'box'\nsize = [1, -1, 1]\n", "[[mesh]] #2.size must be a list of 3 finite numbers > 0"),
+    ("[[mesh]]\nprimitive = 'sphere'\nsubdivisions = 9\n", "[[mesh]] #2.subdivisions must be an integer in [0, 6]"),
+    ("[[mesh]]\nfile = 'nope.obj'\n", "[[mesh]] #2.file: mesh file not found"),
+    ("[[mesh]]\nfile = 'a.obj'\nprimitive = 'box'\n", "[[mesh]] #2: give exactly one of 'file'"),
+    ("[[mesh]]\nprimitive = 'box'\nrotate_deg = [0, 'x', 0]\n", "[[mesh]] #2.rotate_deg must be a list of 3 finite numbers"),
+    ("[[mesh]]\nprimitive = 'box'\nscale = 0\n", "[[mesh]] #2.scale must be a finite number > 0"),
+    ("[[camera]]\nname = 'camera1'\neye = [1, 1, 1]\n", "camera names must be unique"),
+    ("[[camera]]\ntarget = [1, 1, 1]\n", "[[camera]] #2.eye is required"),
+    ("[[camera]]\neye = [1, 1, 1]\nfov = 40\n", "[[camera]] #2.fov: unknown key; allowed: name, eye, target"),
+    ("[[camera]]\neye = [1, 1, 1]\nfar = 0.01\n", "[[camera]] #2 (camera2): camera far must be > near"),
+    ("[[camera]]\neye = [1, 1, 1]\nresolution = [0, 5]\n", "[[camera]] #2.resolution must be [width, height]"),
+    ("resolution = [8, 8\n", "not valid TOML"),
+]
+
+
+@pytest.mark.parametrize("extra, needle", BAD, ids=[n.split(":")[0][:40] for _, n in BAD])
+def test_bad_scene_files_name_the_key(tmp_path, extra, needle):
+    top, rest = (extra, "") if not extra.startswith("[") else ("", extra)
+    base = MINIMAL.replace("resolution = [40, 32]\n", "") if extra.startswith("resolution") else MINIMAL
+    p = write(tmp_path, top + base + rest)
+    with pytest.raises(ValueError) as e:
+        load_scene(p)
+    assert needle in str(e.value), str(e.value)
+    assert str(e.value).startswith("s.toml: "), str(e.value)
+
+
+def test_missing_tables(tmp_path):
+    with pytest.raises(ValueError, match=r"at least one \[\[mesh\]\]"):
+        load_scene(write(tmp_path, "[[camera]]\neye = [1, 1, 1]\n"))
+    with pytest.raises(ValueError, match=r"at least one \[\[camera\]\]"):
+        load_scene(write(tmp_path, "[[mesh]]\nprimitive = 'box'\n"))
+
+
+def test_cli_bad_scene_file_is_a_clear_error(tmp_path, capsys):
+    from hbao_wgpu.cli import main
+    p = write(tmp_path, MINIMAL + "[settings]\nsteps = 0\n")
+    assert main(["render", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert "[settings]" in err and "steps" in err, err
