@@ -13,6 +13,7 @@ from types import MappingProxyType
 
 import numpy as np
 import wgpu
+from pyglm import glm
 
 from .camera import Camera
 from .noise import noise_texture
@@ -54,9 +55,18 @@ def mat4_bytes(m) -> bytes:
     return np.ascontiguousarray(np.array(m, dtype=np.float64).T, dtype=np.float32).tobytes()
 
 
+def proj_reversed_z(camera: Camera):
+    """The rasterizer's projection: reversed Z (near -> depth 1, far -> 0, clip z in
+    [0, w]), i.e. glm.perspectiveZO with near and far swapped.  float32 depth then keeps
+    its relative precision all the way to far: with the conventional matrix a surface
+    within eps32 * far / near of the far plane rounds past it and is clipped (at
+    far/near = 1e4 a floor at 0.9999 far vanished), and distant surfaces z-fight."""
+    return glm.perspectiveZO(camera.fov_y, camera.aspect, camera.far, camera.near)
+
+
 def camera_block(camera: Camera) -> bytes:
-    """The `Camera` uniform of wgsl/gbuffer.wgsl: view, proj_zo, proj_gl."""
-    return b"".join(mat4_bytes(m) for m in (camera.view_matrix(), camera.proj_zo(), camera.proj_gl()))
+    """The `Camera` uniform of wgsl/gbuffer.wgsl: view, proj_zo (reversed Z), proj_gl."""
+    return b"".join(mat4_bytes(m) for m in (camera.view_matrix(), proj_reversed_z(camera), camera.proj_gl()))
 
 
 def aabb_in_frustum(bounds, camera: Camera) -> bool:
@@ -66,7 +76,8 @@ def aabb_in_frustum(bounds, camera: Camera) -> bool:
     lo, hi = np.asarray(bounds, np.float64)
     corners = np.array([[(lo, hi)[i][0], (lo, hi)[j][1], (lo, hi)[k][2], 1.0]
                         for i in (0, 1) for j in (0, 1) for k in (0, 1)])
-    m = np.array(camera.proj_zo(), np.float64) @ camera.view_np()
+    m = np.array(proj_reversed_z(camera), np.float64) @ camera.view_np()  # the rasterizer's matrix: float32
+    # rounding of the conventional one put surfaces near far beyond w (culled at far/near 1e7)
     c = corners @ m.T
     x, y, z, w = c.T
     outside = (np.all(x < -w) or np.all(x > w) or np.all(y < -w) or np.all(y > w)
@@ -213,7 +224,7 @@ class Renderer:
                         "buffers": [{"array_stride": 12, "step_mode": "vertex",
                                      "attributes": [{"format": "float32x3", "offset": 0, "shader_location": 0}]}]},
                 primitive={"topology": "triangle-list", "cull_mode": "none"},
-                depth_stencil={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "less"},
+                depth_stencil={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"},
                 fragment={"module": module, "entry_point": "fs_main", "constants": constants,
                           "targets": [{"format": "rgba32float"}]},
             )
@@ -297,7 +308,7 @@ class Renderer:
         rp = enc.begin_render_pass(
             color_attachments=[{"view": t.view(t.gbuffer), "clear_value": (0, 0, 0, 1),
                                 "load_op": "clear", "store_op": "store"}],
-            depth_stencil_attachment={"view": t.view(t.depth), "depth_clear_value": 1.0,
+            depth_stencil_attachment={"view": t.view(t.depth), "depth_clear_value": 0.0,  # reversed Z: 0 is far
                                       "depth_load_op": "clear", "depth_store_op": "store"},
             timestamp_writes=self._ts(0), label="gbuffer")
         rp.set_pipeline(pipe)
@@ -403,10 +414,11 @@ class Renderer:
         if not isinstance(camera, Camera):
             raise ValueError(f"camera must be a hbao_wgpu.Camera, got {type(camera).__name__}")
         self.check_size(camera.width, camera.height)
+        proj = Projection.from_camera(camera)  # a far/near float32 cannot hold: ValueError, no GPU work yet
         mesh = self.upload(scene)  # validates the mesh before any GPU work
         w, h = camera.width, camera.height
         t = self._targets_for(w, h)
-        params = gpu_constants(settings, Projection.from_camera(camera), w, h)
+        params = gpu_constants(settings, proj, w, h)
         self.device.queue.write_buffer(self._params_buffer, 0, params.tobytes())
         enc = self.device.create_command_encoder(label="hbao-wgpu")
         draws = self._encode_gbuffer(enc, mesh, camera, settings, t)

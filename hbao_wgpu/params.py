@@ -51,6 +51,11 @@ class Projection:
                              "off-centre or orthographic projections are not supported")
         if not (m[0, 0] > 0 and m[1, 1] > 0):
             raise ValueError("projection [0,0] and [1,1] must be > 0")
+        if not m[2, 2] < -1.0:
+            # -(f+n)/(f-n) rounds to -1 in float32 once far/near > ~3.4e7 (or a bad matrix):
+            # far would be 1/0 (a FloatingPointError, not a message, under np.seterr raise)
+            raise ValueError(f"projection [2,2] = {m[2, 2]!r} must be < -1: far/near is too large for a "
+                             "float32 projection (keep far/near below about 1e7)")
         near = m[2, 3] / (m[2, 2] - 1.0)
         far = m[2, 3] / (m[2, 2] + 1.0)
         if not (near > 0 and far > near):

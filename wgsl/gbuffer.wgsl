@@ -3,7 +3,7 @@
 
 struct Camera {
     view: mat4x4<f32>,     // world -> view
-    proj_zo: mat4x4<f32>,  // rasterizer projection, clip z in [0, w] (WebGPU)
+    proj_zo: mat4x4<f32>,  // rasterizer projection, reversed Z: clip z in [0, w], near -> w, far -> 0
     proj_gl: mat4x4<f32>,  // OpenGL projection, clip z in [-w, w]: the seed's depth
 };
 
