@@ -1,0 +1,218 @@
+"""Hard cases for screen-space AO (issue 4): depth precision, scale, grazing
+angles, silhouettes, bad geometry, image borders, radius extremes, empty views
+and degenerate-but-valid settings.
+
+Every case runs the GPU passes and the NumPy twin and checks the invariants
+(`check_case`): all AO finite in [0, 1]; no NaN/Inf in the G-buffer or raw AO;
+GPU == twin within the core tolerances (test_core.TOL); bit-identical output
+run to run.  Failures write gpu / twin / diff images to test-artifacts/<test>/.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import trimesh
+from hypothesis import HealthCheck, given, settings as hsettings, strategies as st
+
+import hbao_wgpu as hb
+from hbao_wgpu import twin
+from hbao_wgpu.noise import noise_texture
+from hbao_wgpu.params import Projection, gpu_constants
+
+
+
+def _core_tol():
+    """TOL of tests/test_core.py (the core issue's GPU-vs-twin tolerances, with their reasons);
+    loaded by path because pytest runs in importlib mode (tests/ is not on sys.path)."""
+    import importlib.util
+    from pathlib import Path
+    spec = importlib.util.spec_from_file_location("_hbao_test_core", Path(__file__).with_name("test_core.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.TOL
+
+
+TOL = _core_tol()
+
+EPS32 = float(np.finfo(np.float32).eps)
+# Same picture at another scale or distance: float32 rounding of positions can flip a
+# sample (snap floor, u32(r_px), a horizon comparison).  One flip moves one pixel by at
+# most 1/directions (max tol as TOL's); mean 1e-4 allows that on ~1 pixel in 1000.
+SCALE_MAX_TOL, SCALE_MEAN_TOL = 0.1, 1e-4
+
+
+# ---------------------------------------------------------------- the invariants
+
+
+def _bits(a):
+    return np.ascontiguousarray(a, np.float32).view(np.uint32)
+
+
+def check_case(renderer, save, scene, cam, s, what=""):
+    """Render twice; check every invariant; return (result, twin raw AO, params)."""
+    r1 = renderer.render(scene, cam, s, intermediates=True)
+    r2 = renderer.render(scene, cam, s, intermediates=True)
+    p = gpu_constants(s, Projection.from_camera(cam), cam.width, cam.height)
+    noise = noise_texture(s.noise, 64, s.noise_seed)
+    problems = []
+    for name in ("gbuffer", "raw_ao", "ao"):
+        a, b = getattr(r1, name), getattr(r2, name)
+        if not np.all(np.isfinite(a)):
+            problems.append(f"{name} has {int((~np.isfinite(a)).sum())} non-finite values")
+        if not np.array_equal(_bits(a), _bits(b)):
+            problems.append(f"{name} differs run to run")
+    for name in ("raw_ao", "ao"):
+        a = getattr(r1, name)
+        if not (np.all(a >= 0) and np.all(a <= 1)):
+            problems.append(f"{name} outside [0, 1]: [{np.nanmin(a)}, {np.nanmax(a)}]")
+    g = r1.gbuffer
+    n2 = np.sum(g[..., :3].astype(np.float64) ** 2, -1)
+    fg = n2 >= 0.25
+    if not np.all(np.abs(n2[fg] - 1) < 1e-5):  # normalised in float32: |n|^2 = 1 to a few ulp
+        problems.append("foreground normals not unit length")
+    if not np.all((g[~fg] == [0, 0, 0, 1]).all(-1)):
+        problems.append("background texels are not the clear value (0, 0, 0, 1)")
+    raw = twin.hbao(g, noise, p, s)
+    blurred = twin.blur(r1.raw_ao, g, p, s)
+    if problems:
+        where = save(gpu=r1.ao, gpu_raw=r1.raw_ao, twin=raw, diff=r1.raw_ao - raw)
+        pytest.fail(f"{what}: " + "; ".join(problems) + f" (images in {where})")
+    if not np.all(np.isfinite(raw)) or not np.all((raw >= 0) & (raw <= 1)):
+        pytest.fail(f"{what}: twin AO not finite in [0, 1]")
+    _compare(r1.raw_ao, raw, *TOL[s.estimator], save, f"{what} raw AO")
+    if s.blur_enabled:
+        _compare(r1.ao, blurred, *TOL["blur"], save, f"{what} blur")
+    else:
+        assert np.array_equal(_bits(r1.ao), _bits(r1.raw_ao)), f"{what}: no blur, yet ao != raw_ao"
+    return r1, raw, p
+
+
+def _compare(gpu, cpu, max_tol, mean_tol, save, what):
+    d = np.abs(gpu.astype(np.float64) - cpu.astype(np.float64))
+    if not (d.max() <= max_tol and d.mean() <= mean_tol):
+        where = save(gpu=gpu, twin=cpu, diff=d)
+        pytest.fail(f"{what}: GPU vs twin max |diff| {d.max():.3g} (tol {max_tol}), "
+                    f"mean {d.mean():.3g} (tol {mean_tol}); images in {where}")
+
+
+def fg_mask(g):
+    return np.sum(g[..., :3] ** 2, -1) >= 0.25
+
+
+def quad(z_world, half):
+    v = np.array([[-half, -half, z_world], [half, -half, z_world], [half, half, z_world], [-half, half, z_world]])
+    return trimesh.Trimesh(v, [[0, 1, 2], [0, 2, 3]], process=False)
+
+
+def plane_mesh(normal, point, half, u_hint=(1.0, 0.0, 0.0)):
+    """A square of side 2*half in the plane through `point` with `normal`."""
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    u = np.cross(n, u_hint)
+    if np.linalg.norm(u) < 1e-6:
+        u = np.cross(n, (0.0, 0.0, 1.0))
+    u /= np.linalg.norm(u)
+    w = np.cross(n, u)
+    c = np.asarray(point, float)
+    v = np.array([c + half * (a * u + b * w) for a, b in [(-1, -1), (1, -1), (1, 1), (-1, 1)]])
+    return trimesh.Trimesh(v, [[0, 1, 2], [0, 2, 3]], process=False)
+
+
+def scaled(mesh, k):
+    m = mesh.copy()
+    m.apply_scale(k)
+    return m
+
+
+def demo48(width=48, height=48):
+    return hb.demo_scene(), hb.demo_camera(width, height)
+
+
+# ---------------------------------------------------------------- depth precision
+
+RATIOS = [10.0, 1e2, 1e4, 1e6]
+
+
+def _depths(ratio):
+    """View distances from just behind near to just before far (near = 1)."""
+    return [1.0001, math.sqrt(ratio), 0.5 * ratio, 0.99 * ratio, 0.9999 * ratio]
+
+
+def depth_error(renderer, ratio, encoding, dist, size=8):
+    """Max relative error of the reconstructed view z of a plane facing the camera at `dist`."""
+    cam = hb.Camera(eye=(0, 0, 0), target=(0, 0, -1), near=1.0, far=ratio, width=size, height=size)
+    s = hb.Settings(depth_encoding=encoding, blur="none")
+    g = renderer.render(quad(-dist, 2 * dist), cam, s, intermediates=True).gbuffer
+    assert fg_mask(g).all(), f"plane at {dist} (near 1, far {ratio:g}) not drawn everywhere"
+    p = gpu_constants(s, Projection.from_camera(cam), size, size)
+    z = twin.view_z(p, g[..., 3], encoding).astype(np.float64)
+    return float(np.max(np.abs(z + dist) / dist))
+
+
+@pytest.mark.parametrize("encoding", ["ogl", "linear"])
+@pytest.mark.parametrize("ratio", RATIOS, ids=[f"far_over_near_{r:g}" for r in RATIOS])
+def test_depth_reconstruction_error_vs_depth(renderer, encoding, ratio):
+    """Surfaces at the near plane, in between, and close to far are all drawn (reversed-Z
+    rasterizer depth: with the conventional one a plane at 0.9999 far was clipped at
+    far/near = 1e4) and reconstruct to their view z within a bound.
+
+    Measured (lavapipe), max relative z error, near = 1:
+      linear: <= 1.0e-7 at every depth and ratio (one float32 rounding of -z_view);
+      ogl:    ratio 1e2: 2e-6 | 1e4: 5e-4 at 0.99 far | 1e6: 1.3e-2 at 0.5 far -- it grows
+              like eps32 * z / near (float32 spacing of d near 1, times dz/dd = z^2/near).
+    """
+    for dist in _depths(ratio):
+        err = depth_error(renderer, ratio, encoding, dist)
+        if encoding == "linear":
+            # -z_view is stored as is: error = float32 rounding (eps/2) of the interpolated
+            # z plus one of the vertex transform; 4 eps leaves room, 1e-6 would be 8 eps
+            assert err <= 4 * EPS32, (dist, err)
+        else:
+            # model: spacing eps32 of d near 1 times |dz/dd| / z = 2 z (f - n) / (f n) ~ 2 z / n,
+            # plus the rounding of p22 = -(f+n)/(f-n) (relative eps32 * f / n of 1 + p22);
+            # factor 4 over the model for the fragment's own float32 d computation
+            bound = 4 * EPS32 * (2 * dist + ratio) + 4 * EPS32
+            assert err <= bound, (dist, err, bound)
+
+
+def test_linear_depth_bounds_error_where_ogl_does_not(renderer):
+    """At far/near = 1e6 the seed's encoding loses percent-level depth far away; 'linear'
+    stays at float32 rounding.  Documents the growth with a test that can fail both ways."""
+    ogl = depth_error(renderer, 1e6, "ogl", 5e5)
+    lin = depth_error(renderer, 1e6, "linear", 5e5)
+    assert lin <= 4 * EPS32
+    assert ogl > 1e-3, ogl  # if ogl stopped losing precision, the setting's doc is wrong
+
+
+@pytest.mark.parametrize("encoding", ["ogl", "linear"])
+@pytest.mark.parametrize("where", ["at_near", "close_to_far"])
+@pytest.mark.parametrize("ratio", [10.0, 1e3, 1e6], ids=lambda r: f"far_over_near_{r:g}")
+def test_scene_at_near_and_far_invariants(renderer, save_failure_images, encoding, where, ratio):
+    """The demo scene scaled so that it sits just behind near or just before far."""
+    scene = hb.demo_scene()
+    base = hb.demo_camera(40, 32)
+    eye0, tgt0 = np.array(base.eye), np.array(base.target)
+    dv = np.linalg.norm(scene.vertices - eye0, axis=1)  # every vertex is in front (demo camera)
+    # scale the scene about the eye: nearest vertex 1.001 near, or farthest 0.999 far
+    k = 1.001 / dv.min() if where == "at_near" else 0.999 * ratio / dv.max()
+    cam = hb.Camera(eye=tuple(eye0 * k), target=tuple(tgt0 * k), fov_y_deg=50, near=1.0, far=ratio,
+                    width=40, height=32)
+    s = hb.Settings(depth_encoding=encoding, radius=0.5 * k)
+    res, raw, _ = check_case(renderer, save_failure_images, scaled(scene, k), cam, s, f"{where} {ratio:g}")
+    assert fg_mask(res.gbuffer).mean() > 0.5
+    ref = renderer.render(scene, base, hb.Settings(depth_encoding=encoding, radius=0.5), intermediates=True).raw_ao
+    d = np.abs(res.raw_ao.astype(np.float64) - ref)
+    print(f"{where} {ratio:g} {encoding}: vs unscaled demo mean {d.mean():.3g} max {d.max():.3g}")
+    # Measured mean |diff| to the unscaled demo: linear <= 1e-7 everywhere (max 1e-5);
+    # ogl the same at near, 5e-5 close to far at 1e3, 2.9e-2 (max 0.34) close to far at 1e6.
+    if encoding == "linear" or ratio <= 10:
+        assert d.mean() < SCALE_MEAN_TOL and d.max() < SCALE_MAX_TOL, (d.mean(), d.max())
+
+
+def test_far_near_beyond_float32_is_a_clear_error(renderer):
+    """far/near = 1e8: float32 -(f+n)/(f-n) is -1, the projection cannot hold it."""
+    builds = renderer.pipeline_builds
+    with pytest.raises(ValueError, match="far/near"):
+        renderer.render(quad(-10.0, 30.0), hb.Camera(near=1.0, far=1e8, width=4, height=4))
+    assert renderer.pipeline_builds == builds
