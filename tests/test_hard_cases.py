@@ -216,3 +216,123 @@ def test_far_near_beyond_float32_is_a_clear_error(renderer):
     with pytest.raises(ValueError, match="far/near"):
         renderer.render(quad(-10.0, 30.0), hb.Camera(near=1.0, far=1e8, width=4, height=4))
     assert renderer.pipeline_builds == builds
+
+
+# ---------------------------------------------------------------- scene scale
+
+SCALES = [1e-3, 1e-1, 1e2, 1e4]
+
+
+@pytest.mark.parametrize("estimator", ["hbao", "gtao"])
+@pytest.mark.parametrize("encoding", ["ogl", "linear"])
+@pytest.mark.parametrize("k", SCALES, ids=lambda k: f"scale_{k:g}")
+def test_scene_scale_invariance(renderer, save_failure_images, k, encoding, estimator):
+    """Scene, camera, near/far and radius all scaled by k: the same AO."""
+    scene, cam = demo48(40, 40)
+    s = hb.Settings(estimator=estimator, depth_encoding=encoding, radius=0.6)
+    ref = renderer.render(scene, cam, s, intermediates=True)
+    cam_k = hb.Camera(eye=tuple(np.multiply(cam.eye, k)), target=tuple(np.multiply(cam.target, k)),
+                      fov_y_deg=cam.fov_y_deg, near=cam.near * k, far=cam.far * k, width=40, height=40)
+    s_k = s.replace(radius=0.6 * k)
+    res, _, _ = check_case(renderer, save_failure_images, scaled(scene, k), cam_k, s_k, f"scale {k:g}")
+    d = np.abs(res.raw_ao.astype(np.float64) - ref.raw_ao)
+    if not (d.mean() < SCALE_MEAN_TOL and d.max() < SCALE_MAX_TOL):
+        save_failure_images(gpu=res.raw_ao, twin=ref.raw_ao, diff=d)
+    assert d.mean() < SCALE_MEAN_TOL and d.max() < SCALE_MAX_TOL, (d.mean(), d.max())
+
+
+# ---------------------------------------------------------------- grazing angles
+
+GRAZING = [85.0, 88.0, 89.0, 89.9]
+
+
+@pytest.mark.parametrize("encoding", ["ogl", "linear"])
+@pytest.mark.parametrize("bias", [0.0, 30.0], ids=lambda b: f"bias_{b:g}")
+@pytest.mark.parametrize("angle", GRAZING, ids=lambda a: f"floor_at_{a:g}deg")
+def test_grazing_floor_is_unoccluded(renderer, save_failure_images, angle, bias, encoding):
+    """A flat floor seen with the centre ray at `angle` from its normal: no false occlusion."""
+    h = 1.0
+    dist = h / math.cos(math.radians(angle))  # eye to the floor point under the centre ray
+    target = (0.0, 0.0, -h * math.tan(math.radians(angle)))
+    cam = hb.Camera(eye=(0, h, 0), target=target, near=0.05, far=4 * dist, width=48, height=32)
+    floor = plane_mesh((0, 1, 0), (0, 0, 0), 8 * dist)
+    s = hb.Settings(bias_deg=bias, depth_encoding=encoding, radius=0.5)
+    res, _, _ = check_case(renderer, save_failure_images, floor, cam, s, f"floor {angle}")
+    fg = fg_mask(res.gbuffer)
+    assert fg.mean() > 0.2
+    # a plane occludes nothing: samples on it differ from its tangent by float rounding,
+    # which at bias 0 may raise the horizon by ~1e-6 per sample.  Measured min: see report.
+    lo = res.raw_ao[fg].min()
+    print(f"grazing {angle} bias {bias} {encoding}: min raw AO {lo:.6f}")
+    assert lo > 0.99, lo
+
+
+def test_surface_edge_on_to_the_camera(renderer, save_failure_images):
+    """A plane through the eye (seen edge-on: zero screen area) next to a box."""
+    edge_on = plane_mesh((1, 0, 0), (0, 0, -5), 4.0)  # plane x = 0 contains the eye and the view axis
+    box = trimesh.creation.box(extents=(1, 1, 1))
+    box.apply_translation((1.2, 0, -5))
+    cam = hb.Camera(eye=(0, 0, 0), target=(0, 0, -1), near=0.1, far=20, width=33, height=31)
+    res, _, _ = check_case(renderer, save_failure_images, [edge_on, box], cam, hb.Settings(), "edge-on")
+    fg = fg_mask(res.gbuffer)
+    n = res.gbuffer[..., :3]
+    # the column of the edge-on plane (x = 0 projects to the centre column 16) may get
+    # fragments; whatever it gets must be a unit normal facing the camera
+    assert fg.any()
+    pos = twin.reconstruct(res.gbuffer, gpu_constants(hb.Settings(), Projection.from_camera(cam), 33, 31), "ogl")
+    assert np.all(np.sum(n[fg] * pos[fg], -1) <= 1e-6)
+
+
+def test_walls_parallel_to_the_view_direction(renderer, save_failure_images):
+    """A corridor looking down its axis: walls, floor and ceiling at grazing incidence
+    towards the vanishing point; flat, so unoccluded away from the corners."""
+    parts = [plane_mesh(n, c, 50.0) for n, c in [((1, 0, 0), (-1, 0, -50)), ((-1, 0, 0), (1, 0, -50)),
+                                                 ((0, 1, 0), (0, -1, -50)), ((0, -1, 0), (0, 1, -50))]]
+    cam = hb.Camera(eye=(0, 0, 0), target=(0, 0, -1), near=0.05, far=200, width=41, height=41)
+    s = hb.Settings(depth_encoding="linear", radius=0.3)
+    res, _, _ = check_case(renderer, save_failure_images, parts, cam, s, "corridor")
+    # pixels on the two diagonals see the corners (true occlusion); away from them, flat
+    i, j = np.mgrid[0:41, 0:41]
+    off_diag = (np.abs(i - j) > 4) & (np.abs(i + j - 40) > 4) & fg_mask(res.gbuffer)
+    assert off_diag.sum() > 500
+    assert res.raw_ao[off_diag].min() > 0.99, res.raw_ao[off_diag].min()
+    corner = (np.abs(i - j) <= 1) & (np.abs(i - 20) > 3) & (np.abs(i - 20) < 12)
+    assert res.raw_ao[corner].mean() < 0.95  # the corners do occlude: the test can see AO
+
+
+# ---------------------------------------------------------------- silhouettes
+
+
+@pytest.mark.parametrize("gap", [0.5, 0.9, 1.5, 3.0], ids=lambda g: f"gap_{g:g}R")
+def test_no_halo_behind_silhouette_beyond_attenuation(renderer, save_failure_images, gap):
+    """An L-shaped occluder floating `gap` * R in front of a wall facing the camera.
+
+    Every occluder point is >= gap * R from the wall, so with W(r) = 1 - r^2 / R^2 a
+    wall pixel can lose at most W_max = max(0, 1 - gap^2) of its AO (each direction's
+    sum of W * (sin h_i - sin h_(i-1)) is <= W_max * (1 - sin bias)).  Raw AO and the
+    bilateral blur must stay above 1 - W_max; the Gaussian blur is depth-blind by design.
+    """
+    R = 0.5
+    wall = quad(-10.0, 6.0)
+    zf = -10.0 + gap * R  # back of the occluder
+    plate = trimesh.creation.box(extents=(2.0, 2.0, 0.2))
+    plate.apply_translation((0, 0, zf + 0.1))
+    fin = trimesh.creation.box(extents=(0.2, 2.0, 1.0))  # a crease so the occluder has dark AO
+    fin.apply_translation((0.0, 0.0, zf + 0.7))
+    cam = hb.Camera(eye=(0.3, 0.2, 0), target=(0, 0, -10), fov_y_deg=40, near=0.5, far=30, width=48, height=48)
+    w_max = max(0.0, 1.0 - gap * gap)
+    for blur in ("none", "bilateral"):
+        s = hb.Settings(radius=R, depth_encoding="linear", blur=blur, blur_passes=4, bias_deg=0.0)
+        res, _, p = check_case(renderer, save_failure_images, [wall, plate, fin], cam, s, f"gap {gap} {blur}")
+        z = -res.gbuffer[..., 3]
+        on_wall = fg_mask(res.gbuffer) & (np.abs(z + 10) < 1e-3)
+        assert (fg_mask(res.gbuffer) & ~on_wall).sum() > 100, "the occluder must be in view"
+        lo = res.ao[on_wall].min()  # all wall pixels, the ones at the edge included
+        print(f"gap {gap} blur {blur}: wall min AO {lo:.5f}, allowed {1 - w_max:.5f}; "
+              f"occluder min AO {res.ao[~on_wall & fg_mask(res.gbuffer)].min():.3f}")
+        # 1e-5: float32 rounding of the sums (blur weights across the edge are exp(-(8 gap)^2))
+        assert lo >= 1.0 - w_max - 1e-5, (lo, 1 - w_max)
+        if gap < 1 and blur == "none":  # within R the occluder does darken the wall: the bound bites
+            assert lo < 1 - 1e-3, lo
+    # measured (48x48, bias 0): wall min raw AO 0.989 at gap 0.5 (allowed 0.25), 1.0 from 0.9 on;
+    # bilateral: wall stays 1.0 beside an occluder whose crease is at 0.78 (gap 1.5)
