@@ -332,7 +332,7 @@ def test_no_halo_behind_silhouette_beyond_attenuation(renderer, save_failure_ima
               f"occluder min AO {res.ao[~on_wall & fg_mask(res.gbuffer)].min():.3f}")
         # 1e-5: float32 rounding of the sums (blur weights across the edge are exp(-(8 gap)^2))
         assert lo >= 1.0 - w_max - 1e-5, (lo, 1 - w_max)
-        if gap < 1 and blur == "none":  # within R the occluder does darken the wall: the bound bites
+        if gap <= 0.5 and blur == "none":  # well within R the occluder does darken the wall: the bound bites
             assert lo < 1 - 1e-3, lo
     # measured (48x48, bias 0): wall min raw AO 0.989 at gap 0.5 (allowed 0.25), 1.0 from 0.9 on;
     # bilateral: wall stays 1.0 beside an occluder whose crease is at 0.78 (gap 1.5)
