@@ -145,6 +145,8 @@ def hbao(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> np.nd
     nrm = g[:, :3]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         r_px = np.minimum(p["radius"] * p["proj_scale"] / -pos[:, 2], p["max_radius_px"]).astype(f32)
+    diag = np.sqrt(p["width"] * p["width"] + p["height"] * p["height"], dtype=f32)  # length(vec2(w, h))
+    r_px = np.minimum(r_px, diag).astype(f32)
     act = r_px >= 1  # early-out below one pixel (NaN fails too)
     iy, ix, pos, nrm, r_px, center = iy[act], ix[act], pos[act], nrm[act], r_px[act], center[act]
     steps = c["STEPS"]

@@ -336,3 +336,217 @@ def test_no_halo_behind_silhouette_beyond_attenuation(renderer, save_failure_ima
             assert lo < 1 - 1e-3, lo
     # measured (48x48, bias 0): wall min raw AO 0.989 at gap 0.5 (allowed 0.25), 1.0 from 0.9 on;
     # bilateral: wall stays 1.0 beside an occluder whose crease is at 0.78 (gap 1.5)
+
+
+# ---------------------------------------------------------------- awkward geometry
+
+def _box_in_view():
+    cam = hb.Camera(eye=(2.0, 1.5, 3.0), target=(0, 0, 0), near=0.1, far=20, width=40, height=36)
+    floor = plane_mesh((0, 1, 0), (0, -0.5, 0), 3.0)
+    return trimesh.creation.box(extents=(1, 1, 1)), floor, cam
+
+
+def test_thin_objects(renderer, save_failure_images):
+    """A 1e-4 thick plate on edge and a pole thinner than a pixel standing on a floor."""
+    _, floor, cam = _box_in_view()
+    plate = trimesh.creation.box(extents=(1e-4, 0.8, 1.2))
+    pole = trimesh.creation.cylinder(radius=2e-3, height=1.5, sections=6)
+    pole.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, (1, 0, 0)))
+    pole.apply_translation((0.6, 0.25, 0.3))
+    res, _, _ = check_case(renderer, save_failure_images, [floor, plate, pole], cam, hb.Settings(), "thin")
+    assert fg_mask(res.gbuffer).mean() > 0.3
+
+
+def test_single_and_subpixel_triangles_have_face_normals(renderer, save_failure_images):
+    """A finely tessellated sphere far enough that its triangles cover ~1 pixel or less:
+    derivative normals are still the faces' (helper invocations), within the facet angle."""
+    sph = trimesh.creation.icosphere(subdivisions=5, radius=1.0)  # 20480 faces, facets ~1 deg
+    cam = hb.Camera(eye=(0, 0, 12), target=(0, 0, 0), fov_y_deg=20, near=1, far=30, width=40, height=40)
+    res, _, p = check_case(renderer, save_failure_images, sph, cam, hb.Settings(), "subpixel")
+    g = res.gbuffer
+    fg = fg_mask(g)
+    assert fg.sum() > 200  # a disc of ~9 px radius
+    pos = twin.reconstruct(g, p, "ogl")
+    centre_view = cam.view_np() @ [0, 0, 0, 1]
+    true_n = pos[fg] - centre_view[:3]
+    true_n /= np.linalg.norm(true_n, axis=-1, keepdims=True)
+    cosang = np.sum(true_n * g[fg][:, :3], -1)
+    # facet normal vs the sphere's: facets span ~1.1 deg (subdiv 5); silhouette pixels sample
+    # a face whose centre is off the pixel centre: 5 deg covers both; a wrong normal is > 20 deg
+    assert np.degrees(np.arccos(np.clip(cosang, -1, 1))).max() < 5.0
+
+
+def _clean_and(extra_faces, extra_vertices=None):
+    box, floor, cam = _box_in_view()
+    m = trimesh.util.concatenate([box, floor])
+    v = np.asarray(m.vertices, float)
+    f = np.asarray(m.faces)
+    if extra_vertices is not None:
+        off = len(v)
+        v = np.vstack([v, extra_vertices])
+        extra_faces = np.asarray(extra_faces) + off
+    dirty = trimesh.Trimesh(v, np.vstack([f, extra_faces]), process=False)
+    clean = trimesh.Trimesh(v, f, process=False)
+    return clean, dirty, cam
+
+
+def test_degenerate_and_zero_area_triangles(renderer, save_failure_images):
+    """Repeated-index, coincident-vertex and collinear triangles draw nothing: the G-buffer
+    is bit-identical to the mesh without them."""
+    collinear = [[0, 0, 0.2], [0.5, 0.5, 0.7], [1.0, 1.0, 1.2]]
+    coincident = [[0.3, 0.6, 0.1]] * 3
+    clean, dirty, cam = _clean_and([[0, 0, 0], [1, 1, 2], [0, 1, 2], [3, 4, 5]], np.array(collinear + coincident))
+    res, _, _ = check_case(renderer, save_failure_images, dirty, cam, hb.Settings(), "degenerate")
+    ref = renderer.render(clean, cam, hb.Settings(), intermediates=True)
+    assert np.array_equal(_bits(res.gbuffer), _bits(ref.gbuffer))
+    assert np.array_equal(_bits(res.ao), _bits(ref.ao))
+
+
+def test_duplicated_vertices_and_faces(renderer, save_failure_images):
+    """Unmerged vertices (every face its own) and every face drawn twice: same image."""
+    box, floor, cam = _box_in_view()
+    m = trimesh.util.concatenate([box, floor])
+    v, f = np.asarray(m.vertices), np.asarray(m.faces)
+    split = trimesh.Trimesh(v[f].reshape(-1, 3), np.arange(f.size).reshape(-1, 3), process=False)
+    doubled = trimesh.Trimesh(v, np.vstack([f, f]), process=False)
+    ref = renderer.render(m, cam, hb.Settings(), intermediates=True)
+    for name, mesh in (("split", split), ("doubled", doubled)):
+        res, _, _ = check_case(renderer, save_failure_images, mesh, cam, hb.Settings(), name)
+        assert np.array_equal(_bits(res.gbuffer), _bits(ref.gbuffer)), name
+
+
+def test_inverted_winding(renderer, save_failure_images):
+    """Faces flipped: normals still face the camera; same G-buffer up to interpolation
+    rounding (the barycentrics run the other way round)."""
+    box, floor, cam = _box_in_view()
+    m = trimesh.util.concatenate([box, floor])
+    flipped = trimesh.Trimesh(m.vertices, np.asarray(m.faces)[:, ::-1], process=False)
+    ref = renderer.render(m, cam, hb.Settings(), intermediates=True)
+    res, _, _ = check_case(renderer, save_failure_images, flipped, cam, hb.Settings(), "flipped")
+    assert np.array_equal(fg_mask(res.gbuffer), fg_mask(ref.gbuffer))
+    # last-bit differences of interpolated positions: 1e-5 on normals and depth
+    np.testing.assert_allclose(res.gbuffer, ref.gbuffer, atol=1e-5)
+    assert np.abs(res.ao - ref.ao).mean() < SCALE_MEAN_TOL
+
+
+def test_non_manifold_mesh(renderer, save_failure_images):
+    """Three fins sharing one edge, a T-junction and a lone face on a floor."""
+    v = np.array([[0, -0.5, 0], [0, 0.7, 0], [0.8, 0.1, 0], [-0.6, 0.1, 0.5], [-0.3, 0.1, -0.7],
+                  [0.4, 0.3, 0], [0.4, -0.5, 0.6], [0.4, -0.5, -0.6]], float)
+    f = [[0, 1, 2], [0, 1, 3], [0, 1, 4], [5, 6, 7], [2, 6, 7]]
+    _, floor, cam = _box_in_view()
+    res, _, _ = check_case(renderer, save_failure_images, [trimesh.Trimesh(v, f, process=False), floor], cam,
+                           hb.Settings(), "non-manifold")
+    assert (res.raw_ao < 0.9).any()  # the fins occlude the floor
+
+
+# ---------------------------------------------------------------- image borders and sizes
+
+SIZES = [(1, 1), (2, 2), (3, 517), (517, 3), (7, 5), (31, 33), (65, 9)]
+
+
+@pytest.mark.parametrize("estimator", ["hbao", "gtao"])
+@pytest.mark.parametrize("w, h", SIZES, ids=[f"{w}x{h}" for w, h in SIZES])
+def test_odd_and_tiny_image_sizes(renderer, save_failure_images, w, h, estimator):
+    """Samples leave the image on every side; workgroups overhang the image."""
+    scene, cam = demo48(w, h)
+    check_case(renderer, save_failure_images, scene, cam, hb.Settings(estimator=estimator, radius=1.0), f"{w}x{h}")
+
+
+@pytest.mark.parametrize("wide", [True, False], ids=["max_side_x1", "1x_max_side"])
+def test_largest_size_the_device_allows(renderer, save_failure_images, wide):
+    """renderer.max_side (lavapipe: 16384) along one axis, 1 pixel along the other."""
+    n = min(renderer.max_side, hb.camera.MAX_SIDE) if hasattr(hb, "camera") else renderer.max_side
+    w, h = (n, 1) if wide else (1, n)
+    scene, cam = demo48(w, h)
+    res, _, _ = check_case(renderer, save_failure_images, scene, cam, hb.Settings(radius=1.0), f"{w}x{h}")
+    assert fg_mask(res.gbuffer).any()
+
+
+def test_beyond_the_device_limit_is_a_clear_error(renderer):
+    builds = renderer.pipeline_builds
+    n = renderer.max_side + 1
+    with pytest.raises(ValueError, match="max-texture-dimension-2d|width|height"):
+        renderer.render_gbuffer_input(np.zeros((1, n, 3), np.float32), np.ones((1, n), np.float32),
+                                      hb.Camera(width=4, height=4))
+    assert renderer.pipeline_builds == builds
+
+
+# ---------------------------------------------------------------- radius extremes
+
+
+def test_radius_below_one_pixel_everywhere(renderer, save_failure_images):
+    scene, cam = demo48()
+    res, _, _ = check_case(renderer, save_failure_images, scene, cam, hb.Settings(radius=1e-3), "tiny radius")
+    assert np.all(res.raw_ao == 1.0)  # early-out: exactly 1
+
+
+@pytest.mark.parametrize("estimator", ["hbao", "gtao"])
+@pytest.mark.parametrize("max_px", [64.0, 4096.0], ids=lambda m: f"clamp_{m:g}px")
+def test_radius_larger_than_the_image(renderer, save_failure_images, max_px, estimator):
+    scene, cam = demo48(24, 20)
+    s = hb.Settings(radius=1e6, max_radius_px=max_px, estimator=estimator)
+    res, _, _ = check_case(renderer, save_failure_images, scene, cam, s, "huge radius")
+    assert res.raw_ao.min() < 0.9  # everything in view occludes everything
+
+
+# ---------------------------------------------------------------- nothing to see
+
+
+def test_empty_view(renderer, save_failure_images):
+    """The scene is entirely behind the camera."""
+    scene, cam = demo48()
+    away = hb.Camera(eye=cam.eye, target=tuple(2 * np.array(cam.eye) - np.array(cam.target)),
+                     near=cam.near, far=cam.far, width=48, height=48)
+    res, _, _ = check_case(renderer, save_failure_images, scene, away, hb.Settings(), "looking away")
+    assert not fg_mask(res.gbuffer).any() and np.all(res.ao == 1.0)
+
+
+def test_scene_outside_the_frustum_sideways(renderer, save_failure_images):
+    box = trimesh.creation.box(extents=(1, 1, 1))
+    box.apply_translation((50, 0, -5))
+    cam = hb.Camera(eye=(0, 0, 0), target=(0, 0, -1), width=16, height=12)
+    res, _, _ = check_case(renderer, save_failure_images, box, cam, hb.Settings(), "off to the side")
+    assert np.all(res.ao == 1.0)
+
+
+@pytest.mark.parametrize("estimator", ["hbao", "gtao"])
+def test_camera_inside_a_closed_mesh(renderer, save_failure_images, estimator):
+    """Inside a sphere: every pixel sees its inner (back-facing) side; concave, so occluded."""
+    sph = trimesh.creation.icosphere(subdivisions=3, radius=3.0)
+    cam = hb.Camera(eye=(0.5, 0.2, 0.1), target=(0, 0, -1), near=0.05, far=20, width=32, height=32)
+    res, _, _ = check_case(renderer, save_failure_images, sph, cam,
+                           hb.Settings(estimator=estimator, radius=4.0, bias_deg=0.0), "inside")
+    assert fg_mask(res.gbuffer).all()
+    assert res.raw_ao.mean() < 0.99
+
+
+# ---------------------------------------------------------------- degenerate-but-valid settings
+
+DEGENERATE = {
+    "one_direction_group": dict(directions=4),
+    "one_step": dict(steps=1),
+    "bias_89deg": dict(bias_deg=89.0),
+    "bias_89deg_gtao": dict(bias_deg=89.0, estimator="gtao"),
+    "no_noise_one_step": dict(steps=1, directions=4, noise="none"),
+    "zero_blur_passes_gaussian": dict(blur="gaussian", blur_passes=0),
+    "zero_blur_passes_bilateral": dict(blur="bilateral", blur_passes=0),
+    "blur_none": dict(blur="none"),
+    "64_gaussian_passes": dict(blur="gaussian", blur_passes=64),
+    "64_wide_passes": dict(blur="gaussian_wide", blur_passes=64),
+    "64_bilateral_passes": dict(blur="bilateral", blur_passes=64),
+    "no_attenuation_no_snap": dict(attenuation=False, snap=False),
+    "max_strength": dict(strength=10.0),
+    "zero_strength": dict(strength=0.0),
+}
+
+
+@pytest.mark.parametrize("name", list(DEGENERATE))
+def test_degenerate_but_valid_settings(renderer, save_failure_images, name):
+    scene, cam = demo48(40, 32)
+    s = hb.Settings(radius=0.8, **DEGENERATE[name])
+    res, _, _ = check_case(renderer, save_failure_images, scene, cam, s, name)
+    if s.strength == 0:
+        assert np.all(res.raw_ao == 1.0)
+    if name.startswith("64_"):
+        assert res.ao.std() < res.raw_ao.std()  # blurred

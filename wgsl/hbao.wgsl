@@ -168,8 +168,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let pos = view_pos(P, ndc.x, ndc.y, view_z(P, g.w));
     let nrm = g.xyz;
 
-    // View-space radius projected to pixels; early-out below one pixel.
-    let r_px = min(P.radius * P.proj_scale / -pos.z, P.max_radius_px);
+    // View-space radius projected to pixels; early-out below one pixel.  Also clamped
+    // to the image diagonal: farther samples all leave the image, and with a radius
+    // beyond the image the first step did, ending every march (AO = 1 everywhere).
+    let r_px = min(min(P.radius * P.proj_scale / -pos.z, P.max_radius_px), length(vec2<f32>(P.width, P.height)));
     if !(r_px >= 1.0) {
         textureStore(ao_out, px, vec4<f32>(1.0));
         return;
