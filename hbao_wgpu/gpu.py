@@ -52,7 +52,8 @@ def request_device(adapter=None) -> wgpu.GPUDevice:
 
 def mat4_bytes(m) -> bytes:
     """A PyGLM matrix (float or double) as WGSL mat4x4<f32> bytes (column-major)."""
-    return np.ascontiguousarray(np.array(m, dtype=np.float64).T, dtype=np.float32).tobytes()
+    with np.errstate(under="ignore"):  # entries like 1e-88 (rounding in lookAt) become 0 in float32
+        return np.ascontiguousarray(np.array(m, dtype=np.float64).T, dtype=np.float32).tobytes()
 
 
 def proj_reversed_z(camera: Camera):

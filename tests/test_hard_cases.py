@@ -550,3 +550,67 @@ def test_degenerate_but_valid_settings(renderer, save_failure_images, name):
         assert np.all(res.raw_ao == 1.0)
     if name.startswith("64_"):
         assert res.ao.std() < res.raw_ao.std()  # blurred
+
+
+# ---------------------------------------------------------------- property tests
+
+
+@st.composite
+def random_case(draw):
+    k = 10.0 ** draw(st.floats(-3, 4))
+    kind = draw(st.sampled_from(["box", "sphere", "soup", "soup_on_floor"]))
+    seed = draw(st.integers(0, 2**16))
+    rng = np.random.default_rng(seed)
+    if kind == "box":
+        mesh = trimesh.creation.box(extents=rng.uniform(0.05, 2, 3))
+    elif kind == "sphere":
+        mesh = trimesh.creation.icosphere(subdivisions=int(rng.integers(1, 4)), radius=rng.uniform(0.2, 1.5))
+    else:
+        n = int(rng.integers(1, 25))
+        v = rng.uniform(-1, 1, (3 * n, 3))
+        if rng.random() < 0.3:
+            v[3:6] = v[0]  # a degenerate face
+        mesh = trimesh.Trimesh(v, np.arange(3 * n).reshape(-1, 3), process=False)
+        if kind == "soup_on_floor":
+            mesh = trimesh.util.concatenate([mesh, plane_mesh((0, 1, 0), (0, -1, 0), 4.0)])
+    mesh.apply_scale(k)
+    dist = draw(st.floats(1.5, 8.0))
+    cam = hb.Camera.orbit((0, 0, 0), dist * k, draw(st.floats(0, 360)), draw(st.floats(-80, 80)),
+                          fov_y_deg=draw(st.floats(15, 120)), width=draw(st.integers(1, 48)),
+                          height=draw(st.integers(1, 48)), near=0.05 * k, far=dist * k * 4)
+    s = hb.Settings(radius=draw(st.floats(0.05, 2.0)) * k,
+                    estimator=draw(st.sampled_from(["hbao", "gtao"])),
+                    depth_encoding=draw(st.sampled_from(["ogl", "linear"])),
+                    blur=draw(st.sampled_from(["gaussian", "bilateral", "none"])),
+                    bias_deg=draw(st.sampled_from([0.0, 30.0])))
+    return mesh, cam, s
+
+
+# Property tests: the invariants on random scenes, cameras and scales.  Derandomized so CI
+# is reproducible; 60 examples of <= 48x48 take ~5 s on lavapipe.
+@hsettings(max_examples=60, deadline=None, derandomize=True,
+           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(case=random_case())
+def test_property_random_scenes_keep_the_invariants(renderer, save_failure_images, case):
+    mesh, cam, s = case
+    check_case(renderer, save_failure_images, mesh, cam, s, f"random {cam} {s}")
+
+
+@hsettings(max_examples=15, deadline=None, derandomize=True,
+           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(k=st.floats(-3, 4), az=st.floats(0, 360), el=st.floats(5, 60))
+def test_property_scale_invariance(renderer, save_failure_images, k, az, el):
+    """Random view of the demo scene, then the same at scale 10^k (radius alike)."""
+    scene = hb.demo_scene()
+    k = 10.0 ** k
+    cam = hb.Camera.orbit((0, 0.5, 0), 5.0, az, el, width=32, height=24, near=0.1, far=30)
+    cam_k = hb.Camera.orbit((0, 0.5 * k, 0), 5.0 * k, az, el, width=32, height=24, near=0.1 * k, far=30 * k)
+    s = hb.Settings(radius=0.6, depth_encoding="linear")
+    a = renderer.render(scene, cam, s, intermediates=True).raw_ao
+    res, _, _ = check_case(renderer, save_failure_images, scaled(scene, k), cam_k, s.replace(radius=0.6 * k), "scale")
+    d = np.abs(res.raw_ao.astype(np.float64) - a)
+    # the orbit camera is rebuilt from scaled floats: its matrices round differently,
+    # which can flip a sample or two more than in the exact-scale test above
+    if not (d.mean() < 3 * SCALE_MEAN_TOL and d.max() <= SCALE_MAX_TOL):
+        save_failure_images(gpu=res.raw_ao, twin=a, diff=d)
+    assert d.mean() < 3 * SCALE_MEAN_TOL and d.max() <= SCALE_MAX_TOL, (k, d.mean(), d.max())
