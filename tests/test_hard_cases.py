@@ -261,7 +261,8 @@ def test_grazing_floor_is_unoccluded(renderer, save_failure_images, angle, bias,
     fg = fg_mask(res.gbuffer)
     assert fg.mean() > 0.2
     # a plane occludes nothing: samples on it differ from its tangent by float rounding,
-    # which at bias 0 may raise the horizon by ~1e-6 per sample.  Measured min: see report.
+    # which at bias 0 may raise the horizon by ~1e-6 per sample.  Measured min raw AO over
+    # 85..89.9 deg, both encodings: 0.999993 at bias 0, 0.999999 at bias 30; 0.99 leaves room.
     lo = res.raw_ao[fg].min()
     print(f"grazing {angle} bias {bias} {encoding}: min raw AO {lo:.6f}")
     assert lo > 0.99, lo
