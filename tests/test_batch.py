@@ -23,6 +23,12 @@ def _cli(*args, cwd, timeout=120):
                           capture_output=True, text=True, timeout=timeout)
 
 
+def _default_sigint():
+    # A runner started in the background (`cmd &`) ignores SIGINT and children inherit
+    # that; give the child Python's usual Ctrl-C handling back.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _lines(path):
     with open(path, encoding="utf-8") as fh:
         return [json.loads(l) for l in fh]
@@ -157,7 +163,8 @@ def test_killed_batch_resumes_with_every_output_whole(renderer, tmp_path, meshes
             "--height", str(SIZE), "--npy"]
     # --throttle makes the 30-item run last ~3 s so the kill lands mid-run.
     proc = subprocess.Popen([sys.executable, "-m", "hbao_wgpu.cli", "batch", *args, "--throttle", "0.1"],
-                            cwd=tmp_path, env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                            cwd=tmp_path, env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            preexec_fn=_default_sigint)
     manifest = out / MANIFEST
     t0 = time.time()
     while time.time() - t0 < 60 and proc.poll() is None:
