@@ -24,21 +24,23 @@ embreex is an optional dependency (the ``reference`` extra); it is imported
 only when a function here needs it.
 
 Sampling: each pixel uses the same ``samples``-point Hammersley set on the unit
-square, shifted by a per-pixel uniform random offset modulo 1
-(Cranley-Patterson rotation).  Each pixel's estimate is therefore unbiased and
-stratified; the reported ``stderr`` is the i.i.d. formula
-``std(W, ddof=1) / sqrt(samples)``, which for this stratified set is an
-over-estimate (conservative) of the real error.
+square (u1 -> polar angle, u2 -> azimuth), shifted by a per-pixel uniform
+random offset modulo 1 (Cranley-Patterson rotation; the shift of u2 is a
+random rotation about the normal).  Each pixel's estimate is therefore
+unbiased and stratified; the reported ``stderr`` is the i.i.d. formula
+``std(W, ddof=1) / sqrt(samples)``, which for this stratified set
+over-estimates the real error (on the closed-form scenes the rms error is
+about a quarter of it).  It is 0 where all samples agree, so it under-states
+the error of rare occlusion (probability below ~1/samples); the bound
+``0.5 / sqrt(samples)`` always holds.
 
 Error rule: W takes values in [0, 1], so its variance is at most 1/4 and the
 standard error of a mean of n samples is at most ``0.5 / sqrt(n)``
 (:func:`stderr_bound`); the default 256 samples bound it by 0.031.
 :func:`samples_for_stderr` inverts the rule.
 
-Throughput on the development machine (2 cores, both used through a thread
-pool; embreex releases the GIL): about 10-20 M AO rays/s with a finite
-radius on small scenes; unbounded rays (R = inf) through large meshes are
-slower.
+Work is split into blocks of pixels run on a thread pool (embreex releases
+the GIL), one thread per usable core.
 """
 from __future__ import annotations
 
@@ -52,6 +54,7 @@ import numpy as np
 from .camera import Camera
 
 __all__ = [
+    "ESTIMANDS",
     "RayScene",
     "trace_gbuffer",
     "trace_ao",
@@ -74,6 +77,9 @@ DEFAULT_SAMPLES = 256
 _MISS_T = 1e36
 # Smallest batch worth splitting across threads.
 _MIN_RAYS_PER_THREAD = 8192
+# Largest batch of primary rays (each needs ~250 bytes of temporaries; they
+# are few, so small batches cost nothing).
+_PRIMARY_BATCH = 1 << 18
 
 ESTIMANDS = ("uniform", "cosine")
 
@@ -215,13 +221,14 @@ class RayScene:
             raise ValueError("mesh too large for Embree's 32-bit indices")
         faces = faces.astype(np.int32)
         self.threads = _cpu_count() if threads is None else _positive_int("threads", threads)
-        self._scene = rtcs.EmbreeScene()
+        # Robust traversal: no rays slip through the shared edges of large,
+        # coarse triangles (the ground planes of the closed-form scenes).
+        self._scene = rtcs.EmbreeScene(robust=True)
         self._geometry = TriangleMesh(self._scene, vertices.astype(np.float32), faces)
         v0 = vertices[faces[:, 0]]
         normals = np.cross(vertices[faces[:, 1]] - v0, vertices[faces[:, 2]] - v0)
         length = np.linalg.norm(normals, axis=1, keepdims=True)
-        np.divide(normals, length, out=normals, where=length > 0)
-        normals[length[:, 0] == 0] = 0.0
+        np.divide(normals, length, out=normals, where=length > 0)  # degenerate: stays 0
         self.face_normals = normals
         self.n_faces = len(faces)
         # Embree builds its BVH on the first query; do it here, single-threaded,
@@ -294,7 +301,10 @@ def trace_gbuffer(mesh, camera: Camera, chunk_rays: int = 2_000_000) -> dict:
     camera: :class:`~hbao_wgpu.camera.Camera`; hits are kept only between its
     near and far planes (view depth ``-z_view`` in [near, far]), as the
     rasterizer clips.
-    chunk_rays: primary rays traced per batch (bounds temporary memory).
+    chunk_rays: at most this many primary rays are traced per batch
+    (bounds temporary memory; batches are also capped at 262144 rays).
+    Memory: ~130 bytes a pixel for the outputs, plus the camera's float64
+    pixel rays.
 
     Returns a dict of (H, W) images, H = camera.height, W = camera.width,
     row 0 at the top:
@@ -316,43 +326,46 @@ def trace_gbuffer(mesh, camera: Camera, chunk_rays: int = 2_000_000) -> dict:
     eye, dirs = camera.pixel_rays()
     dirs = dirs.reshape(-1, 3)
     view = camera.view_np()
+    rot, trans = view[:3, :3], view[:3, 3]
     forward = -view[2, :3]  # world-space viewing direction (view -z)
-    cos_fwd = dirs @ forward
-    t_near = camera.near / cos_fwd
-    t_far = camera.far / cos_fwd
 
     n = H * W
-    t = np.full(n, np.nan)
     face = np.full(n, -1, dtype=np.int32)
+    pos_w = np.full((n, 3), np.nan)
+    nrm_w = np.zeros((n, 3))
+    pos_v = np.full((n, 3), np.nan, dtype=np.float32)
+    nrm_v = np.zeros((n, 3), dtype=np.float32)
+    step = min(chunk_rays, _PRIMARY_BATCH)
     with ThreadPoolExecutor(scene.threads) as pool:
-        for a in range(0, n, chunk_rays):
-            b = min(n, a + chunk_rays)
+        for a in range(0, n, step):
+            b = min(n, a + step)
             d = dirs[a:b]
             # Start each ray on the near plane and stop it at the far plane.
-            org = np.ascontiguousarray(eye + t_near[a:b, None] * d, dtype=np.float32)
-            seg = np.ascontiguousarray(t_far[a:b] - t_near[a:b], dtype=np.float32)
+            cos_fwd = d @ forward
+            t_near = camera.near / cos_fwd
+            org = np.ascontiguousarray(eye + t_near[:, None] * d, dtype=np.float32)
+            seg = (camera.far / cos_fwd - t_near).astype(np.float32)
             th, fh = scene.first_hit(org, np.ascontiguousarray(d, dtype=np.float32), seg, pool)
-            ok = fh >= 0
-            face[a:b] = np.where(ok, fh, -1)
-            t[a:b] = np.where(ok, t_near[a:b] + th, np.nan)
+            del org, seg
+            ok = np.flatnonzero(fh >= 0)
+            if len(ok) == 0:
+                continue
+            rows = a + ok
+            dh = d[ok]
+            face[rows] = fh[ok]
+            p = eye + (t_near[ok] + th[ok])[:, None] * dh
+            fn = scene.face_normals[fh[ok]]
+            fn[np.einsum("ij,ij->i", fn, dh) > 0.0] *= -1.0  # face the camera
+            pos_w[rows] = p
+            nrm_w[rows] = fn
+            pos_v[rows] = p @ rot.T + trans
+            nrm_v[rows] = fn @ rot.T
 
-    hit = face >= 0
-    pos_w = np.full((n, 3), np.nan)
-    pos_w[hit] = eye + t[hit, None] * dirs[hit]
-    nrm_w = np.zeros((n, 3))
-    fn = scene.face_normals[face[hit]]
-    flip = np.einsum("ij,ij->i", fn, dirs[hit]) > 0.0
-    fn[flip] *= -1.0
-    nrm_w[hit] = fn
-
-    rot = view[:3, :3]
-    pos_v = pos_w @ rot.T + view[:3, 3]
-    nrm_v = nrm_w @ rot.T
     return {
-        "position_view": pos_v.reshape(H, W, 3).astype(np.float32),
-        "normal_view": nrm_v.reshape(H, W, 3).astype(np.float32),
-        "hit": hit.reshape(H, W),
-        "depth_view": (-pos_v[:, 2]).reshape(H, W).astype(np.float32),
+        "position_view": pos_v.reshape(H, W, 3),
+        "normal_view": nrm_v.reshape(H, W, 3),
+        "hit": (face >= 0).reshape(H, W),
+        "depth_view": (-pos_v[:, 2]).reshape(H, W),
         "position_world": pos_w.reshape(H, W, 3),
         "normal_world": nrm_w.reshape(H, W, 3),
         "face_index": face.reshape(H, W),
@@ -379,7 +392,8 @@ def trace_ao(
     """Ground-truth AO per pixel by Monte Carlo ray tracing.
 
     mesh: ``trimesh.Trimesh`` in world units (or a :class:`RayScene`, to
-    reuse one scene across calls).
+    reuse one scene across calls; building one for 1.3 M triangles takes
+    ~3 s).
     camera: the :class:`~hbao_wgpu.camera.Camera` (its width x height is the
     image size).
     radius: R, the maximum occluder distance in world units (> 0; ``inf``
@@ -397,20 +411,24 @@ def trace_ao(
     every hit within R (False).  Default: True for 'uniform', False for
     'cosine'.
     offset: ray origins are moved this far (world units) along the normal
-    off the surface.  Default: ``offset_rel * max(|p|_inf, |p - eye|)`` per
-    pixel, i.e. relative to the coordinate magnitudes that float32 rounding
-    scales with (a scene bounding box would be dominated by large ground
-    planes).
+    off the surface.  Default (None): ``offset_rel * max(|p|_inf, |p - eye|)``
+    per pixel, i.e. relative to the coordinate magnitudes that float32
+    rounding scales with (~6e-4 for the closed-form scenes; a scene bounding
+    box would be dominated by large ground planes).
+    offset_rel: the relative offset used when ``offset`` is None.
 
     Returns a dict:
     ``ao``      (H, W) float32 AO in [0, 1], 1 = unoccluded, 1 on background;
     ``stderr``  (H, W) float32 per-pixel Monte Carlo standard error (i.i.d.
-                formula, conservative for the stratified samples; 0 on
-                background; NaN if samples == 1);
+                formula, conservative for the stratified samples except for
+                rare occlusion, see the module docstring; 0 on background;
+                NaN if samples == 1);
     ``hit``     (H, W) bool, primary hit;
     ``time_s``  float, wall time of the whole call;
     ``rays``    int, AO rays cast (hit pixels x samples);
-    ``rays_per_s`` float, AO rays per second of AO tracing;
+    ``rays_per_s`` float, AO rays per second of wall time of the AO stage
+                (direction generation, tracing and scoring; primary rays
+                excluded);
     ``gbuffer`` the :func:`trace_gbuffer` dict the AO was computed on;
     plus the settings ``radius``, ``samples``, ``estimand``, ``attenuation``.
     """
@@ -434,71 +452,95 @@ def trace_ao(
     hit_flat = gb["hit"].reshape(-1)
     idx = np.flatnonzero(hit_flat)
     n_pix = len(idx)
-    pos = gb["position_world"].reshape(-1, 3)[idx]
-    nrm = gb["normal_world"].reshape(-1, 3)[idx]
     eye = np.asarray(camera.eye, dtype=np.float64)
-    if offset is None:
-        scale = np.maximum(np.abs(pos).max(axis=1), np.linalg.norm(pos - eye, axis=1))
-        eps = offset_rel * scale
-    else:
-        eps = np.full(n_pix, float(offset))
-    origins = (pos + eps[:, None] * nrm).astype(np.float32)
-    tang, bitang = orthonormal_basis(nrm)
-    tang, bitang, nrm32 = (a.astype(np.float32) for a in (tang, bitang, nrm))
-    # One Cranley-Patterson shift per hit pixel, drawn up front so that the
-    # result does not depend on how the work is chunked.
-    shifts = np.random.default_rng(seed).random((n_pix, 2), dtype=np.float32)
+    # Ray origins (float32, moved off the surface) and normals of the hit
+    # pixels, computed in batches to keep float64 temporaries small.
+    origins = np.empty((n_pix, 3), dtype=np.float32)
+    normals = np.empty((n_pix, 3), dtype=np.float32)
+    for a in range(0, n_pix, 1 << 18):
+        sel = idx[a:a + (1 << 18)]
+        p = gb["position_world"].reshape(-1, 3)[sel]
+        nr = gb["normal_world"].reshape(-1, 3)[sel]
+        if offset is None:
+            eps = offset_rel * np.maximum(np.abs(p).max(axis=1), np.linalg.norm(p - eye, axis=1))
+        else:
+            eps = np.full(len(sel), float(offset))
+        origins[a:a + len(sel)] = p + eps[:, None] * nr
+        normals[a:a + len(sel)] = nr
+    # Per hit pixel: a Cranley-Patterson shift of u1 and a rotation about the
+    # normal (the same as shifting u2), drawn up front so that the result does
+    # not depend on how the work is split.
+    rng = np.random.default_rng(seed)
+    shift = rng.random(n_pix, dtype=np.float32)
+    angle = rng.random(n_pix) * (2.0 * math.pi)
+    rot_c = np.cos(angle).astype(np.float32)
+    rot_s = np.sin(angle).astype(np.float32)
+    del angle
+    h1, h2 = _hammersley(0, samples, samples)
+    h1 = h1.astype(np.float32)
+    base_c = np.cos(2.0 * math.pi * h2).astype(np.float32)
+    base_s = np.sin(2.0 * math.pi * h2).astype(np.float32)
 
     finite = math.isfinite(radius)
     r32 = np.float32(radius) if finite else None
     tfar = float(r32) if finite else None
-    limit = r32 if finite else _MISS_T
+    limit = r32 if finite else np.float32(_MISS_T)
 
-    sum_w = np.zeros(n_pix)
-    sum_w2 = np.zeros(n_pix)
-    pix_block = max(1, chunk_rays // samples)
-    smp_block = min(samples, chunk_rays)
+    def block(p0, p1, s0, s1):
+        """Sums of W and W^2 over samples s0..s1-1 of hit pixels p0..p1-1."""
+        u1 = np.add.outer(shift[p0:p1], h1[s0:s1])
+        np.subtract(u1, np.float32(1.0), out=u1, where=u1 >= 1.0)
+        if estimand == "uniform":
+            z = u1
+            r = np.sqrt(np.maximum(1.0 - u1 * u1, 0.0))
+        else:
+            r = np.sqrt(u1)
+            z = np.sqrt(np.maximum(1.0 - u1, 0.0))
+        del u1
+        c, sn = rot_c[p0:p1, None], rot_s[p0:p1, None]
+        x = r * (base_c[s0:s1] * c - base_s[s0:s1] * sn)
+        y = r * (base_s[s0:s1] * c + base_c[s0:s1] * sn)
+        del r
+        nr = normals[p0:p1]
+        tg, bt = orthonormal_basis(nr)
+        d = np.empty((p1 - p0, s1 - s0, 3), dtype=np.float32)
+        for k in range(3):
+            d[..., k] = x * tg[:, None, k] + y * bt[:, None, k] + z * nr[:, None, k]
+        del x, y, z
+        d = d.reshape(-1, 3)
+        o = np.repeat(origins[p0:p1], s1 - s0, axis=0)
+        if attenuation:
+            t = scene.distance(o, d, tfar).reshape(p1 - p0, s1 - s0)
+            del o, d
+            inside = t < limit
+            if finite:
+                t /= r32
+                w = np.where(inside, 1.0 - t * t, np.float32(0.0))
+            else:
+                w = inside.astype(np.float32)
+            return w.sum(axis=1, dtype=np.float64), (w * w).sum(axis=1, dtype=np.float64)
+        occ = scene.occluded(o, d, tfar).reshape(p1 - p0, s1 - s0)
+        k = occ.sum(axis=1).astype(np.float64)
+        return k, k
+
+    # Each task holds at most chunk_rays / threads rays, and at most `threads`
+    # tasks run at once, so at most chunk_rays rays are in memory.
+    task_rays = max(1, chunk_rays // scene.threads)
+    pix_block = max(1, task_rays // samples)
+    smp_block = min(samples, task_rays)
     blocks = [(p0, min(n_pix, p0 + pix_block), s0, min(samples, s0 + smp_block))
               for p0 in range(0, n_pix, pix_block) for s0 in range(0, samples, smp_block)]
+    sum_w = np.zeros(n_pix)
+    sum_w2 = np.zeros(n_pix)
     bar = _progress(len(blocks), progress, "trace_ao")
-    t_trace = 0.0
+    t_ao = time.perf_counter()
     with ThreadPoolExecutor(scene.threads) as pool:
-        for p0, p1, s0, s1 in blocks:
-            h1, h2 = (h.astype(np.float32) for h in _hammersley(s0, s1, samples))
-            u1 = np.add.outer(shifts[p0:p1, 0], h1)
-            u2 = np.add.outer(shifts[p0:p1, 1], h2)
-            u1 -= np.floor(u1)
-            u2 -= np.floor(u2)
-            x, y, z = hemisphere_directions(u1, u2, estimand)
-            del u1, u2
-            d = np.empty((p1 - p0, s1 - s0, 3), dtype=np.float32)
-            for c in range(3):
-                d[..., c] = (x * tang[p0:p1, None, c] + y * bitang[p0:p1, None, c]
-                             + z * nrm32[p0:p1, None, c])
-            del x, y, z
-            d = d.reshape(-1, 3)
-            o = np.repeat(origins[p0:p1], s1 - s0, axis=0)
-            t0 = time.perf_counter()
-            if attenuation:
-                t = scene.distance(o, d, tfar, pool).reshape(p1 - p0, s1 - s0)
-                t_trace += time.perf_counter() - t0
-                inside = t < limit
-                if finite:
-                    q = t.astype(np.float64) / radius
-                    w = np.where(inside, 1.0 - q * q, 0.0)
-                else:
-                    w = inside.astype(np.float64)
-                sum_w[p0:p1] += w.sum(axis=1)
-                sum_w2[p0:p1] += (w * w).sum(axis=1)
-            else:
-                occ = scene.occluded(o, d, tfar, pool).reshape(p1 - p0, s1 - s0)
-                t_trace += time.perf_counter() - t0
-                k = occ.sum(axis=1)
-                sum_w[p0:p1] += k
-                sum_w2[p0:p1] += k
-            del o, d
+        for (p0, p1, _, _), (s_w, s_w2) in zip(blocks, pool.map(lambda b: block(*b), blocks)):
+            sum_w[p0:p1] += s_w
+            sum_w2[p0:p1] += s_w2
             if bar is not None:
                 bar.update(1)
+    t_ao = time.perf_counter() - t_ao
     if bar is not None:
         bar.close()
 
@@ -519,7 +561,7 @@ def trace_ao(
         "hit": gb["hit"],
         "time_s": time.perf_counter() - t_start,
         "rays": rays,
-        "rays_per_s": rays / t_trace if t_trace > 0 else float("nan"),
+        "rays_per_s": rays / t_ao if t_ao > 0 else float("nan"),
         "gbuffer": gb,
         "radius": radius,
         "samples": samples,
