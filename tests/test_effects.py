@@ -144,7 +144,7 @@ def test_switched_on_code_is_exactly_what_the_switch_adds(renderer, monkeypatch)
 @pytest.mark.skipif("not __import__('hbao_wgpu.gpu').gpu.default_renderer().has_timestamps")
 def test_switching_effects_off_lowers_hbao_pass_time(renderer):
     """HBAO pass GPU time with rotate/jitter/snap/attenuation off vs on, 128x128 demo.
-    Measured on lavapipe (2 cores): off ~0.78 x on (snap dominates); the assertion only
+    Measured on lavapipe (2 cores): off ~0.78 x on, also with a CPU hog running; the assertion only
     asks for off < 0.97 x on, a margin of ~4 standard errors of the medians of 9
     interleaved runs.  It fails if the switches were runtime branches with no cost
     difference, or if switching off added work."""
