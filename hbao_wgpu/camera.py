@@ -14,7 +14,7 @@ Conventions (used everywhere in the project, GPU and NumPy alike):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from pyglm import glm
 import numpy as np
@@ -69,11 +69,13 @@ class Camera:
             raise ValueError(f"camera near must be > 0, got {self.near}")
         if not self.far > self.near:
             raise ValueError(f"camera far must be > near ({self.near}), got {self.far}")
-        fwd = np.subtract(self.target, self.eye)
-        if np.linalg.norm(fwd) == 0.0:
-            raise ValueError("camera eye and target must differ")
-        if np.linalg.norm(np.cross(fwd, self.up)) <= 1e-12 * np.linalg.norm(fwd) * max(np.linalg.norm(self.up), 1e-300):
-            raise ValueError("camera up must not be parallel to the view direction (target - eye)")
+        with np.errstate(under="ignore"):  # tiny (subnormal) coordinates are valid input
+            fwd = np.subtract(self.target, self.eye)
+            if np.linalg.norm(fwd) == 0.0:
+                raise ValueError("camera eye and target must differ")
+            up_n = max(float(np.linalg.norm(self.up)), 1e-300)
+            if np.linalg.norm(np.cross(fwd, self.up)) <= 1e-12 * np.linalg.norm(fwd) * up_n:
+                raise ValueError("camera up must not be parallel to the view direction (target - eye)")
 
     # ----------------------------------------------------------- matrices
     @property
@@ -120,6 +122,10 @@ class Camera:
         """
         s, t = self.pixel_ndc()
         th = math.tan(self.fov_y / 2.0)
+        with np.errstate(under="ignore"):
+            return self._rays(s, t, th)
+
+    def _rays(self, s, t, th):
         d_view = np.stack([s * th * self.aspect, t * th, -np.ones_like(s)], axis=-1)
         inv = np.linalg.inv(self.view_np())
         d_world = d_view @ inv[:3, :3].T
@@ -131,7 +137,8 @@ class Camera:
         """A camera on a sphere of `radius` around `center`, looking at it."""
         c = np.asarray(center, dtype=np.float64)
         az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
-        eye = c + radius * np.array([math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az)])
+        with np.errstate(under="ignore"):  # subnormal angles underflow harmlessly to 0
+            eye = c + radius * np.array([math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az)])
         up = (0.0, 1.0, 0.0) if abs(elevation_deg) < 89.0 else (0.0, 0.0, -1.0 if elevation_deg > 0 else 1.0)
         kw.setdefault("near", radius * 0.01)
         kw.setdefault("far", radius * 4.0)

@@ -15,7 +15,9 @@ os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
 @pytest.fixture(autouse=True)
 def _numpy_strict():
     np.random.seed(0)
-    old = np.seterr(all="raise")  # silent NaN/overflow in a twin is a bug
+    # A silent NaN, Inf or division by zero in a twin is a bug; underflow to a
+    # subnormal or zero (tiny matrix entries, subnormal angles) is not.
+    old = np.seterr(all="raise", under="ignore")
     yield
     np.seterr(**old)
 
