@@ -120,6 +120,10 @@ def _march(gbuffer, bg, p, c, pos, center, dir_px, step_px, jit, n_steps, steps,
                 else:
                     w = np.where(dist2 * r2 < 1, f32(1), f32(0))
                 shc = np.sum(d * c["view_dir"], axis=-1, dtype=f32) / np.sqrt(dist2)
+                if c["SNAP"]:  # the face plane's own cosine off the slice (hbao.wgsl: march_gtao)
+                    tv = plane_dir(p, pos, c["nrm"], np.floor(qx) + f32(0.5), np.floor(qy) + f32(0.5))
+                    shc = shc + (init - np.sum(tv * c["view_dir"], -1, dtype=f32)
+                                 / np.sqrt(np.maximum(np.sum(tv * tv, -1, dtype=f32), f32(1e-30))))
                 mixed = init + (shc - init) * w
                 acc = np.where(use, np.maximum(acc, mixed), acc).astype(f32)
     return acc
@@ -160,6 +164,7 @@ def hbao(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> np.nd
     view_dir = -pos / np.linalg.norm(pos, axis=-1, keepdims=True).astype(f32)
     c["view_dir"] = view_dir
     total = np.zeros(len(iy), f32)
+    wsum = np.zeros(len(iy), f32)
     for k in range(dirs // 2):
         angle = (HALF_PI * (f32(k % 2) + (f32(k // 2) + rot) / groups)).astype(f32)
         dir_px = np.stack([np.cos(angle), np.sin(angle)], axis=-1).astype(f32)
@@ -178,17 +183,21 @@ def hbao(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> np.nd
             proj_len = np.linalg.norm(proj_n, axis=-1).astype(f32)
             cos_n = np.clip(np.sum(proj_n * view_dir, -1) / np.maximum(proj_len, f32(1e-20)), -1, 1).astype(f32)
             n = (np.where(np.sum(ortho * proj_n, -1) >= 0, f32(1), f32(-1)) * np.arccos(cos_n)).astype(f32)
+            c["nrm"] = nrm
             hc0 = _march(gbuffer, bg, p, c, pos, center, dir_px, step_px, jit, n_steps, steps, "gtao",
                          np.cos(n + HALF_PI).astype(f32))
             hc1 = _march(gbuffer, bg, p, c, pos, center, -dir_px, step_px, jit, n_steps, steps, "gtao",
                          np.cos(n - HALF_PI).astype(f32))
             h1 = n + np.minimum(np.arccos(np.clip(hc0, -1, 1)) - n, HALF_PI)
             h0 = n + np.maximum(-np.arccos(np.clip(hc1, -1, 1)) - n, -HALF_PI)
-            total += proj_len * (gtao_arc(h0, n, cos_n) + gtao_arc(h1, n, cos_n))
+            dv = np.sum(dir3 * view_dir, -1, dtype=f32)
+            jac = (view_dir[:, 2] / np.maximum(f32(1) - dv * dv, f32(1e-6))).astype(f32)
+            total += jac * proj_len * (gtao_arc(h0, n, cos_n) + gtao_arc(h1, n, cos_n))
+            wsum += jac
     if c["ESTIMATOR"] == 0:
         ao = f32(1) - p["strength"] * total / (f32(dirs) * (f32(1) - p["sin_bias"]))
     else:
-        ao = f32(1) - p["strength"] * (f32(1) - total / f32(dirs // 2))
+        ao = f32(1) - p["strength"] * (f32(1) - total / wsum)
     out[iy, ix] = np.clip(ao, 0, 1)
     return out
 

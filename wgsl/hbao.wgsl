@@ -120,11 +120,15 @@ fn march_hbao(pos: vec3<f32>, nrm: vec3<f32>, center: vec2<f32>, dir_px: vec2<f3
 
 // GTAO along one direction: the largest cosine between the view vector and a
 // sample, each sample blended towards low_cos by its falloff weight.
-fn march_gtao(pos: vec3<f32>, view_dir: vec3<f32>, center: vec2<f32>, dir_px: vec2<f32>,
+// As in march_hbao, a snapped sample sits off the slice, where the face plane
+// itself lies above the slice's horizon low_cos (a flat floor seen at a grazing
+// angle came out at AO 0.94): its cosine is corrected by the plane's.
+fn march_gtao(pos: vec3<f32>, nrm: vec3<f32>, view_dir: vec3<f32>, center: vec2<f32>, dir_px: vec2<f32>,
               step_px: f32, jit: f32, n_steps: u32, low_cos: f32) -> f32 {
     var hc = low_cos;
     for (var i = 0u; i < n_steps; i++) {
-        let s = fetch_sample(center + dir_px * ((f32(i) + jit) * step_px));
+        let q = center + dir_px * ((f32(i) + jit) * step_px);
+        let s = fetch_sample(q);
         if !s.inside {
             break;
         }
@@ -142,7 +146,12 @@ fn march_gtao(pos: vec3<f32>, view_dir: vec3<f32>, center: vec2<f32>, dir_px: ve
         } else {
             w = select(0.0, 1.0, dist2 * P.inv_r2 < 1.0);
         }
-        hc = max(hc, mix(low_cos, dot(d, view_dir) * inverseSqrt(dist2), w));
+        var cos_s = dot(d, view_dir) * inverseSqrt(dist2);
+        if SNAP {
+            let t = plane_dir(pos, nrm, floor(q) + 0.5);
+            cos_s += low_cos - dot(t, view_dir) * inverseSqrt(max(dot(t, t), 1e-30));
+        }
+        hc = max(hc, mix(low_cos, cos_s, w));
     }
     return hc;
 }
@@ -192,6 +201,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let groups = f32(DIRECTIONS / 4u);
     let view_dir = normalize(-pos);
     var total = 0.0;
+    var wsum = 0.0;
     // Slices: direction k and its opposite k + 2 of each group of 4.
     for (var k = 0u; k < DIRECTIONS / 2u; k++) {
         let angle = HALF_PI * (f32(k % 2u) + (f32(k / 2u) + rot) / groups);
@@ -207,18 +217,23 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             let proj_len = length(proj_n);
             let cos_n = clamp(dot(proj_n, view_dir) / max(proj_len, 1e-20), -1.0, 1.0);
             let n = select(-1.0, 1.0, dot(ortho, proj_n) >= 0.0) * acos(cos_n);
-            let hc0 = march_gtao(pos, view_dir, center, dir_px, step_px, jit, n_steps, cos(n + HALF_PI));
-            let hc1 = march_gtao(pos, view_dir, center, -dir_px, step_px, jit, n_steps, cos(n - HALF_PI));
+            let hc0 = march_gtao(pos, nrm, view_dir, center, dir_px, step_px, jit, n_steps, cos(n + HALF_PI));
+            let hc1 = march_gtao(pos, nrm, view_dir, center, -dir_px, step_px, jit, n_steps, cos(n - HALF_PI));
             let h1 = n + min(acos(clamp(hc0, -1.0, 1.0)) - n, HALF_PI);
             let h0 = n + max(-acos(clamp(hc1, -1.0, 1.0)) - n, -HALF_PI);
-            total += proj_len * (gtao_arc(h0, n, cos_n) + gtao_arc(h1, n, cos_n));
+            // Slices are evenly spaced in screen angle a, but the integral runs over
+            // the angle psi about the view vector: weight by d psi / d a (flat floor
+            // at the image edge: AO 0.977 -> 1.0 without it).
+            let jac = view_dir.z / max(1.0 - dot(dir3, view_dir) * dot(dir3, view_dir), 1e-6);
+            total += jac * proj_len * (gtao_arc(h0, n, cos_n) + gtao_arc(h1, n, cos_n));
+            wsum += jac;
         }
     }
     var ao: f32;
     if ESTIMATOR == 0u {
         ao = 1.0 - P.strength * total / (f32(DIRECTIONS) * (1.0 - P.sin_bias));
     } else {
-        ao = 1.0 - P.strength * (1.0 - total / f32(DIRECTIONS / 2u));
+        ao = 1.0 - P.strength * (1.0 - total / wsum);
     }
     textureStore(ao_out, px, vec4<f32>(clamp(ao, 0.0, 1.0)));
 }
