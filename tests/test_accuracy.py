@@ -1,0 +1,287 @@
+"""GPU HBAO / GTAO against closed-form AO, and the rasterised G-buffer against
+the ray-traced one (issue 3).
+
+Setting: many directions and steps, no randomisation, no bias, no blur
+(``ACCURATE`` below), so what is left is the error of screen-space AO itself:
+
+* HBAO (attenuation on) against the analytic ``'uniform'`` estimand with
+  ``W(t) = 1 - t^2/R^2``;
+* GTAO (attenuation off) against the analytic ``'cosine'`` estimand with a
+  hard radius R.
+
+Pixels scored (everything else is excluded, for the reason given):
+
+* the closed form covers the point (``analytic`` is finite) and the
+  rasterised and traced G-buffers both hit;
+* **screen space sees every occluder**: from each pixel 64 hemisphere rays
+  are traced to their first hit or to R; the points at 1/4, 1/2, 3/4 and all
+  of each segment must project inside the image (else the occluder, or the
+  absence of one, is off-screen) and must not lie behind the depth buffer
+  (else it is hidden: the heightfield that screen space assumes fills the
+  gap, e.g. the floor under the sphere's overhang);
+* **the projected radius is not clamped** (``max_radius_px`` is set far
+  above the image, so only the image-diagonal clamp could act) and is at
+  least 4 px (below that the horizon is resolved by <= 4 texels and the
+  march is a coarse Riemann sum);
+* **no silhouette or crease** within 2 px (the face normal is the same over
+  the 5 x 5 neighbourhood): at a crease the first samples straddle the
+  other face, and at a silhouette the background/foreground step is an
+  occluder screen space cannot place.
+
+The groove scene has a formula only at R = inf, where its occluders run off
+the image along the groove (every pixel would be excluded), so it is not
+scored here; the benchmark reports it.
+"""
+from __future__ import annotations
+
+import math
+
+import embreex  # noqa: F401  (the test extra's dependency; fail, don't skip)
+import numpy as np
+import pytest
+
+from hbao_wgpu import closed_form as cf
+from hbao_wgpu import twin
+from hbao_wgpu.params import Projection, gpu_constants
+from hbao_wgpu.reference import RayScene, hemisphere_directions, orthonormal_basis, trace_gbuffer
+from hbao_wgpu.settings import Settings
+
+SIZE = 128
+RADIUS = 1.0
+ACCURATE = Settings(directions=32, steps=32, radius=RADIUS, max_radius_px=4096.0, bias_deg=0.0,
+                    rotate=False, jitter=False, noise="none", blur="none")
+ESTIMATORS = {"hbao": ("uniform", True), "gtao": ("cosine", False)}
+VIS_RAYS = 64
+EDGE_PX = 2
+MIN_R_PX = 4.0
+
+
+def _project(camera, pts):
+    """World points (..., 3) -> (col, row) float pixel coords and view depth."""
+    v = camera.view_np()
+    pv = pts @ v[:3, :3].T + v[:3, 3]
+    depth = -pv[..., 2]
+    th = math.tan(camera.fov_y / 2.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = pv[..., 0] / (depth * th * camera.aspect)
+        t = pv[..., 1] / (depth * th)
+    return (s + 1.0) * 0.5 * camera.width, (1.0 - t) * 0.5 * camera.height, depth
+
+
+def _neighbourhood(a, r, fn, fill):
+    """fn-reduce a (H, W) array over its (2r+1)^2 neighbourhood (outside = fill)."""
+    h, w = a.shape
+    p = np.pad(a, r, constant_values=fill)
+    out = a.copy()
+    for dy in range(-r, r + 1):
+        for dx in range(-r, r + 1):
+            out = fn(out, p[r + dy:r + dy + h, r + dx:r + dx + w])
+    return out
+
+
+def screen_visible(rs: RayScene, camera, gb, radius, rays=VIS_RAYS, seed=3):
+    """(H, W) bool: every hemisphere ray segment (to its hit or to R) stays
+    on-screen and in front of the depth buffer at 4 points along it."""
+    hit = gb["hit"]
+    idx = np.flatnonzero(hit.ravel())
+    p = gb["position_world"].reshape(-1, 3)[idx]
+    n = gb["normal_world"].reshape(-1, 3)[idx]
+    rng = np.random.default_rng(seed)
+    k = np.arange(rays)
+    u1 = (k + 0.5) / rays
+    u2 = np.array([int(f"{i:016b}"[::-1], 2) / 2**16 for i in k])  # radical inverse
+    shift = rng.random((len(idx), 2))
+    x, y, z = hemisphere_directions((u1 + shift[:, :1]) % 1.0, (u2 + shift[:, 1:]) % 1.0, "uniform")
+    t_, b_ = orthonormal_basis(n)
+    dirs = x[..., None] * t_[:, None] + y[..., None] * b_[:, None] + z[..., None] * n[:, None]
+    # Off the surface by 1e-4 of the coordinate scale (as trace_ao does; ~6e-4 here).
+    eye = np.asarray(camera.eye, float)
+    scale = np.maximum(np.abs(p).max(axis=1), np.linalg.norm(p - eye, axis=1))
+    org = p[:, None, :] + (1e-4 * scale)[:, None, None] * n[:, None, :]
+    dist = rs.distance(np.ascontiguousarray(np.broadcast_to(org, dirs.shape).reshape(-1, 3), np.float32),
+                       np.ascontiguousarray(dirs.reshape(-1, 3), np.float32),
+                       np.full(dirs.shape[0] * rays, radius, np.float32)).reshape(len(idx), rays)
+    seg = np.minimum(dist.astype(np.float64), radius)
+    depth = np.where(hit, gb["depth_view"].astype(np.float64), np.inf)  # background hides nothing
+    deepest = _neighbourhood(depth, 1, np.maximum, np.inf)  # 1 px slack for the texel footprint
+    ok = np.ones(len(idx), bool)
+    H, W = hit.shape
+    for f in (0.25, 0.5, 0.75, 1.0):
+        pts = org + (f * seg * (1.0 - 1e-3))[..., None] * dirs
+        col, row, d = _project(camera, pts)
+        inside = (col >= 0) & (col < W) & (row >= 0) & (row < H) & (d > 0)
+        ci = np.clip(np.floor(col), 0, W - 1).astype(int)
+        ri = np.clip(np.floor(row), 0, H - 1).astype(int)
+        hidden = d > deepest[ri, ci] * (1.0 + 1e-3) + 1e-4
+        ok &= np.all(inside & ~hidden, axis=1)
+    out = np.zeros(H * W, bool)
+    out[idx] = ok
+    return out.reshape(H, W)
+
+
+@pytest.fixture(scope="module")
+def cases(renderer):
+    return build_cases(renderer)
+
+
+def build_cases(renderer):
+    """Per scene: the traced G-buffer, the exclusion masks and both renders."""
+    out = {}
+    for name in ("sphere_on_floor", "wall", "corner"):
+        sc = cf.ALL_SCENES[name](size=SIZE)
+        rs = RayScene(sc.mesh)
+        gb = trace_gbuffer(rs, sc.camera)
+        p = gpu_constants(ACCURATE, Projection.from_camera(sc.camera), SIZE, SIZE)
+        depth = np.where(gb["hit"], gb["depth_view"], np.inf)
+        r_px = RADIUS * float(p["proj_scale"]) / depth
+        nrm = gb["normal_world"]
+        same = np.ones(gb["hit"].shape, bool)
+        for dy in range(-EDGE_PX, EDGE_PX + 1):
+            for dx in range(-EDGE_PX, EDGE_PX + 1):
+                sh = np.roll(np.roll(nrm, dy, 0), dx, 1)
+                same &= np.einsum("ijk,ijk->ij", nrm, sh) > 0.999
+        border = np.zeros_like(same)
+        border[EDGE_PX:-EDGE_PX, EDGE_PX:-EDGE_PX] = True
+        masks = {
+            "hit": gb["hit"],
+            "visible": screen_visible(rs, sc.camera, gb, RADIUS),
+            "radius": (r_px >= MIN_R_PX) & (r_px <= math.hypot(SIZE, SIZE)),
+            "edges": same & border,
+        }
+        renders = {}
+        for est, (estimand, att) in ESTIMATORS.items():
+            res = renderer.render(sc.mesh, sc.camera, ACCURATE.replace(estimator=est, attenuation=att),
+                                  intermediates=True)
+            exact = sc.analytic(gb["position_world"], gb["normal_world"], RADIUS, estimand, att)
+            renders[est] = (res, exact)
+        out[name] = dict(scene=sc, gb=gb, masks=masks, renders=renders)
+    return out
+
+
+# (scene, estimator) -> (max |mean error|, max mean |error|, max p95 |error|)
+# measured on lavapipe at 128 x 128 (see the comment below the table).
+TOL = {
+    ("sphere_on_floor", "hbao"): (0.01, 0.015, 0.04),
+    ("sphere_on_floor", "gtao"): (0.01, 0.015, 0.04),
+    ("wall", "hbao"): (0.01, 0.015, 0.04),
+    ("wall", "gtao"): (0.01, 0.015, 0.04),
+    ("corner", "hbao"): (0.01, 0.015, 0.04),
+    ("corner", "gtao"): (0.01, 0.015, 0.04),
+}
+# Why these numbers: with 32 directions (16 slices) the azimuthal quadrature
+# of these smooth integrands errs by < 1e-3; with 32 steps over the projected
+# radius the horizon is found to within one step (r_px / 32, about 1 texel
+# here), so an occluder at distance a is seen at an elevation off by ~ step /
+# a: a few 1e-3 on average, more within a few texels of the occluder; float32
+# depth and the snapped-sample plane correction add < 1e-3.  So the mean error
+# (bias) must stay under 0.01, the mean |error| under 0.015 and 95% of the
+# pixels under 0.04.  A wrong estimand (uniform vs cosine differ by up to
+# 0.17 on the sphere's floor) or a wrong radius (W off by a factor) fails
+# these; test_wrong_estimand_fails checks that on the same pixels.
+
+
+def _scored(case):
+    m = case["masks"]
+    return m["hit"] & m["visible"] & m["radius"] & m["edges"]
+
+
+@pytest.mark.parametrize("name,est", list(TOL), ids=[f"{a}-{b}" for a, b in TOL])
+def test_gpu_matches_closed_form(cases, name, est, save_failure_images):
+    case = cases[name]
+    res, exact = case["renders"][est]
+    keep = _scored(case) & np.isfinite(exact)
+    # Enough pixels remain for the test to mean something.
+    assert keep.sum() >= 0.08 * SIZE * SIZE, {k: int(v.sum()) for k, v in case["masks"].items()}
+    err = res.raw_ao.astype(np.float64)[keep] - exact[keep]
+    stats = (abs(err.mean()), np.abs(err).mean(), np.percentile(np.abs(err), 95))
+    tol = TOL[(name, est)]
+    if not all(s <= t for s, t in zip(stats, tol)):
+        save_failure_images(gpu=res.raw_ao, exact=np.nan_to_num(exact, nan=1.0),
+                            diff=np.where(keep, res.raw_ao - np.nan_to_num(exact), 0.0))
+    assert all(s <= t for s, t in zip(stats, tol)), (name, est, int(keep.sum()), stats, tol)
+
+
+def test_wrong_estimand_fails(cases):
+    """The tolerances discriminate: HBAO scored against the cosine estimand
+    (and GTAO against the uniform one) fails them on the wall and corner (on
+    the sphere scene the scored pixels are nearly open, where both agree)."""
+    for (name, est), (estimand, att) in ((k, ESTIMATORS[k[1]]) for k in TOL if k[0] != "sphere_on_floor"):
+        case = cases[name]
+        gb = case["gb"]
+        other = "cosine" if estimand == "uniform" else "uniform"
+        wrong = case["scene"].analytic(gb["position_world"], gb["normal_world"], RADIUS, other, att)
+        res, _ = case["renders"][est]
+        keep = _scored(case) & np.isfinite(wrong)
+        err = res.raw_ao.astype(np.float64)[keep] - wrong[keep]
+        tol = TOL[(name, est)]
+        assert abs(err.mean()) > tol[0] or np.abs(err).mean() > tol[1] or np.percentile(np.abs(err), 95) > tol[2], \
+            (name, est, err.mean())
+
+
+def test_excluded_pixels_are_where_screen_space_fails(cases):
+    """Exclusions are not cosmetic: on the pixels the visibility rule drops
+    (off-screen or hidden occluders), the worst errors are much larger than on
+    the kept ones (the dropped set also holds open floor, error ~0, so the
+    mean says little; the 99th percentile is the occluders screen space missed)."""
+    for name in ("wall", "corner"):
+        case = cases[name]
+        m = case["masks"]
+        res, exact = case["renders"]["hbao"]
+        base = m["hit"] & m["radius"] & m["edges"] & np.isfinite(exact)
+        kept, dropped = base & m["visible"], base & ~m["visible"]
+        assert dropped.sum() > 100, name
+        e_kept = np.percentile(np.abs(res.raw_ao - exact)[kept], 99)
+        e_dropped = np.percentile(np.abs(res.raw_ao - exact)[dropped], 99)
+        assert e_dropped > 3 * e_kept, (name, e_kept, e_dropped)
+
+
+# --------------------------------------------------------------------------
+# G-buffer: rasterised against ray traced
+
+
+@pytest.mark.parametrize("encoding", ["linear", "ogl"])
+def test_rasterised_gbuffer_matches_ray_traced(renderer, encoding):
+    sc = cf.sphere_on_floor(size=SIZE)
+    gb = trace_gbuffer(RayScene(sc.mesh), sc.camera)
+    s = ACCURATE.replace(depth_encoding=encoding)
+    res = renderer.render(sc.mesh, sc.camera, s, intermediates=True)
+    p = gpu_constants(s, Projection.from_camera(sc.camera), SIZE, SIZE)
+    g = res.gbuffer
+    bg = twin.is_background(g)
+    # Silhouettes and triangle edges: a pixel whose 3x3 neighbourhood mixes
+    # hit and miss or two triangles is excluded: coverage at an edge is a tie,
+    # and the rasteriser's normal comes from derivatives over a 2x2 quad that
+    # may straddle the neighbouring face (1.4 deg off on the icosphere).
+    hit = gb["hit"]
+    nrm = gb["normal_view"].astype(np.float64)
+    face = gb["face_index"]
+    interior = hit.copy()
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            interior &= np.roll(np.roll(face, dy, 0), dx, 1) == face
+    interior[[0, -1], :] = False
+    interior[:, [0, -1]] = False
+    # Coverage agrees everywhere but on silhouette pixels.
+    edge = hit != _neighbourhood(hit, 1, np.logical_and, True) | (hit != _neighbourhood(hit, 1, np.logical_or, False))
+    assert np.all((~bg == hit) | edge)
+    assert interior.sum() > 0.5 * SIZE * SIZE
+    pos = twin.reconstruct(g, p, encoding).astype(np.float64)[interior]
+    ref = gb["position_view"].astype(np.float64)[interior]
+    depth = gb["depth_view"].astype(np.float64)[interior]
+    if encoding == "linear":
+        # float32 depth (relative 6e-8) and the rasteriser's interpolation
+        # of it: a few ulps; 1e-5 relative is 100 ulps.
+        tol = 1e-5 * depth
+    else:
+        # d = 0.5 + 0.5 (p22 z + p23) / -z in float32 (ulp 6e-8 near 1):
+        # dz/dd = 2 z^2 / |p23|, so a 16-ulp depth error moves z by this much.
+        tol = 16 * 2.0**-24 * 2.0 * depth ** 2 / abs(float(p["p23"])) + 1e-5 * depth
+    err = np.linalg.norm(pos - ref, axis=1)
+    assert np.all(err <= tol), (err.max(), np.max(err / tol))
+    # Normals: the face normal from screen-space derivatives (gbuffer.wgsl)
+    # against the exact face normal: float32 cross products of positions a
+    # pixel apart; 1e-3 rad is the error of a 1e-3 relative position error.
+    n_gpu = g[..., :3].astype(np.float64)[interior]
+    n_ref = nrm[interior]
+    cosang = np.einsum("ij,ij->i", n_gpu, n_ref) / np.linalg.norm(n_gpu, axis=1)
+    assert np.all(cosang >= math.cos(1e-3)), np.degrees(np.arccos(cosang.min()))
