@@ -378,15 +378,25 @@ def load_mesh(path: str):
     return soup
 
 
-def _render_one(renderer, gmesh, bounds, item: Item, cfg: BatchConfig):
-    """Render one item: (record with view/times, arrays dict) or raises."""
+def _submit_one(renderer, gmesh, bounds, item: Item, cfg: BatchConfig):
+    """Queue one item on the GPU: (camera, PendingRender) or raises."""
     cam = resolve_camera(item.view, bounds, cfg.width, cfg.height)
-    res = renderer.render(gmesh, cam, cfg.settings, intermediates=cfg.gbuffer)
+    return cam, renderer.submit(gmesh, cam, cfg.settings, intermediates=cfg.gbuffer)
+
+
+def _collect_one(cam, pending, cfg: BatchConfig):
+    """Read a queued item back: (camera, times, wall ms, arrays dict) or raises."""
+    res = pending.result()
     arrays = {"ao": res.ao}
     if cfg.gbuffer:
         arrays["gbuffer"] = res.gbuffer
     times = {k: float(v) for k, v in res.times_ms.items()} if res.times_ms else None
     return cam, times, float(res.wall_ms), arrays
+
+
+def _render_one(renderer, gmesh, bounds, item: Item, cfg: BatchConfig):
+    """Render one item at once: (camera, times, wall ms, arrays dict) or raises."""
+    return _collect_one(*_submit_one(renderer, gmesh, bounds, item, cfg), cfg)
 
 
 def _write_outputs(item: Item, arrays: dict, cfg: BatchConfig) -> None:
@@ -671,6 +681,19 @@ def _run_local(jobs, cfg, renderer, record, throttle_s, queue_size):
                 stop.set()
                 return
 
+    pending = []  # at most one item queued on the GPU and not read back yet
+
+    def flush_pending():
+        for rec, item, cam, pend, load_ms in pending:
+            try:
+                _, times, rms, arrays = _collect_one(cam, pend, cfg)
+            except Exception as e:
+                rec["error"] = f"rendering: {_err(e)}"
+                put(write_q, (rec, item, None))
+                continue
+            put(write_q, (rec, item, (cam, times, rms, arrays, load_ms)))
+        pending.clear()
+
     lt = threading.Thread(target=loader, name="hbao-batch-loader", daemon=True)
     wt = threading.Thread(target=writer, name="hbao-batch-writer", daemon=True)
     lt.start()
@@ -700,16 +723,19 @@ def _run_local(jobs, cfg, renderer, record, throttle_s, queue_size):
                     put(write_q, (rec, item, None))
                     continue
                 try:
-                    cam, times, rms, arrays = _render_one(renderer, gm, soup.bounds, item, cfg)
+                    cam, pend = _submit_one(renderer, gm, soup.bounds, item, cfg)
                 except Exception as e:
                     rec["error"] = f"rendering: {_err(e)}"
                     put(write_q, (rec, item, None))
                     continue
-                put(write_q, (rec, item, (cam, times, rms, arrays, load_ms)))
+                # The GPU now works on this item while the previous one is read back.
+                flush_pending()
+                pending[:] = [(rec, item, cam, pend, load_ms)]
                 if throttle_s > 0:
                     time.sleep(throttle_s)
             del gm
     finally:
+        flush_pending()  # the last queued item (also when interrupted: it is already rendered)
         # Let the writer finish what was rendered (those items then count as done),
         # unless it died; then stop the loader.
         if wt.is_alive():

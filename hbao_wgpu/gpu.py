@@ -120,6 +120,46 @@ class AOResult:
     draws: int = 0
 
 
+class PendingRender:
+    """A render queued on the GPU (Renderer.submit); `result()` reads it back once."""
+
+    def __init__(self, renderer, reads, query, passes, draws, t0, blur_ran, gpass_ran):
+        self._r, self._reads, self._query = renderer, reads, query
+        self._passes, self._draws, self._t0 = passes, draws, t0
+        self._blur_ran, self._gpass_ran = blur_ran, gpass_ran
+        self._result = None
+
+    def _read(self, buf, nbytes):
+        buf.map_sync(wgpu.MapMode.READ)
+        try:
+            data = np.frombuffer(buf.read_mapped(0, nbytes, copy=True), np.uint8)
+        finally:
+            buf.unmap()
+            self._r._staging_pool.setdefault(buf.size, []).append(buf)
+        return data
+
+    def result(self) -> "AOResult":
+        """Wait for the GPU and return the AOResult (the same object on later calls)."""
+        if self._result is not None:
+            return self._result
+        arrays = {}
+        for name, (buf, w, h, bpr, texel_bytes, channels) in self._reads.items():
+            rows = self._read(buf, bpr * h).reshape(h, bpr)[:, : w * texel_bytes]
+            a = np.ascontiguousarray(rows).view(np.float32)
+            arrays[name] = a.reshape(h, w) if channels == 1 else a.reshape(h, w, channels)
+        res = AOResult(ao=arrays["ao"], raw_ao=arrays.get("raw_ao"), gbuffer=arrays.get("gbuffer"),
+                       passes=self._passes, draws=self._draws)
+        if self._query is not None:
+            q = self._read(self._query, 48).view(np.uint64).astype(np.float64)
+            # wgpu-native reports timestamps already in nanoseconds.
+            ms = lambda i: max(q[2 * i + 1] - q[2 * i], 0.0) / 1e6
+            res.times_ms = {"gbuffer": ms(0) if self._gpass_ran else 0.0, "hbao": ms(1),
+                            "blur": ms(2) if self._blur_ran else 0.0}
+        res.wall_ms = (time.perf_counter() - self._t0) * 1e3
+        self._result = res
+        return res
+
+
 @dataclass
 class GpuMesh:
     """A mesh uploaded to the device (vertex and index buffers)."""
@@ -174,6 +214,7 @@ class Renderer:
         self._params_buffer = d.create_buffer(size=PARAMS_DTYPE.itemsize,
                                               usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
         self._kernel_buffers: dict = {}
+        self._staging_pool: dict = {}  # nbytes -> free MAP_READ buffers
         self._query_set = None
         if self.has_timestamps:
             self._query_set = d.create_query_set(type="timestamp", count=2 * 3)
@@ -377,30 +418,34 @@ class Renderer:
             src = dst
         return names, src
 
-    def _read_r32(self, tex, width, height) -> np.ndarray:
-        data = self.device.queue.read_texture({"texture": tex}, {"bytes_per_row": width * 4}, (width, height, 1))
-        return np.frombuffer(data, np.float32).reshape(height, width).copy()
+    def _staging(self, nbytes: int):
+        """A MAP_READ buffer of nbytes from the pool (returned by PendingRender.result)."""
+        free = self._staging_pool.setdefault(nbytes, [])
+        if free:
+            return free.pop()
+        return self.device.create_buffer(size=nbytes, usage=wgpu.BufferUsage.MAP_READ | wgpu.BufferUsage.COPY_DST)
 
-    def _read_gbuffer(self, t: _Targets, width, height) -> np.ndarray:
-        data = self.device.queue.read_texture({"texture": t.gbuffer}, {"bytes_per_row": width * 16}, (width, height, 1))
-        return np.frombuffer(data, np.float32).reshape(height, width, 4).copy()
+    def _encode_readback(self, enc, tex, width, height, texel_bytes, channels):
+        """Copy a texture into a staging buffer (rows padded to 256 bytes)."""
+        bpr = -(-width * texel_bytes // 256) * 256
+        buf = self._staging(bpr * height)
+        enc.copy_texture_to_buffer({"texture": tex},
+                                   {"buffer": buf, "offset": 0, "bytes_per_row": bpr, "rows_per_image": height},
+                                   (width, height, 1))
+        return (buf, width, height, bpr, texel_bytes, channels)
 
-    def _finish(self, enc, passes, final_tex, t, width, height, intermediates, t0, blur_ran, gpass_ran) -> AOResult:
+    def _submit(self, enc, passes, final_tex, t, width, height, intermediates, t0, blur_ran, gpass_ran, draws=0):
+        reads = {"ao": self._encode_readback(enc, final_tex, width, height, 4, 1)}
+        if intermediates:
+            reads["raw_ao"] = self._encode_readback(enc, t.ao[0], width, height, 4, 1)
+            reads["gbuffer"] = self._encode_readback(enc, t.gbuffer, width, height, 16, 4)
+        query = None
         if self.has_timestamps:
             enc.resolve_query_set(self._query_set, 0, 6, self._query_buffer, 0)
+            query = self._staging(48)
+            enc.copy_buffer_to_buffer(self._query_buffer, 0, query, 0, 48)
         self.device.queue.submit([enc.finish()])
-        ao = self._read_r32(final_tex, width, height)
-        res = AOResult(ao=ao, passes=passes)
-        if intermediates:
-            res.raw_ao = self._read_r32(t.ao[0], width, height)
-            res.gbuffer = self._read_gbuffer(t, width, height)
-        if self.has_timestamps:
-            q = np.frombuffer(self.device.queue.read_buffer(self._query_buffer), np.uint64).astype(np.float64)
-            # wgpu-native reports timestamps already in nanoseconds.
-            ms = lambda i: max(q[2 * i + 1] - q[2 * i], 0.0) / 1e6
-            res.times_ms = {"gbuffer": ms(0) if gpass_ran else 0.0, "hbao": ms(1), "blur": ms(2) if blur_ran else 0.0}
-        res.wall_ms = (time.perf_counter() - t0) * 1e3
-        return res
+        return PendingRender(self, reads, query, passes, draws, t0, blur_ran, gpass_ran)
 
     # ------------------------------------------------------------ public
     def render(self, scene, camera: Camera, settings: Settings | None = None,
@@ -410,6 +455,15 @@ class Renderer:
         scene: trimesh.Trimesh / Scene / path / list / TriangleSoup / GpuMesh.
         Returns an AOResult; `ao` is (camera.height, camera.width) float32 in [0, 1].
         """
+        return self.submit(scene, camera, settings, intermediates).result()
+
+    def submit(self, scene, camera: Camera, settings: Settings | None = None,
+               intermediates: bool = False) -> "PendingRender":
+        """Like `render`, but returns as soon as the work is queued on the GPU; call
+        `.result()` on the returned PendingRender to read it back.  Submitting the
+        next item before reading the previous one lets the GPU work while the CPU
+        reads back and writes files (the results stay valid: each submission copies
+        its outputs into staging buffers of its own)."""
         t0 = time.perf_counter()
         settings = settings or Settings()
         if not isinstance(camera, Camera):
@@ -424,10 +478,8 @@ class Renderer:
         enc = self.device.create_command_encoder(label="hbao-wgpu")
         draws = self._encode_gbuffer(enc, mesh, camera, settings, t)
         passes, final = self._encode_ao(enc, settings, t, w, h)
-        res = self._finish(enc, ["gbuffer"] + passes, final, t, w, h, intermediates, t0,
-                           blur_ran=len(passes) > 1, gpass_ran=True)
-        res.draws = draws
-        return res
+        return self._submit(enc, ["gbuffer"] + passes, final, t, w, h, intermediates, t0,
+                            blur_ran=len(passes) > 1, gpass_ran=True, draws=draws)
 
     def render_gbuffer_input(self, normals: np.ndarray, depth: np.ndarray, projection,
                              settings: Settings | None = None, intermediates: bool = False) -> AOResult:
@@ -461,5 +513,5 @@ class Renderer:
         self.device.queue.write_buffer(self._params_buffer, 0, gpu_constants(settings, projection, w, h).tobytes())
         enc = self.device.create_command_encoder(label="hbao-wgpu")
         passes, final = self._encode_ao(enc, settings, t, w, h)
-        return self._finish(enc, passes, final, t, w, h, intermediates, t0,
-                            blur_ran=len(passes) > 1, gpass_ran=False)
+        return self._submit(enc, passes, final, t, w, h, intermediates, t0,
+                            blur_ran=len(passes) > 1, gpass_ran=False).result()

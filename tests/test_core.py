@@ -412,3 +412,21 @@ def test_readme_settings_table_is_current():
     readme = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "README.md")
     with open(readme) as f:
         assert hb.Settings.table_markdown() in f.read()
+
+
+def test_submitted_renders_stay_valid_until_read(renderer):
+    """Two renders queued before either is read (the batch's overlap) give the same
+    arrays as renders read back at once: each submission has its own staging buffers."""
+    mesh, cam = demo()
+    other = hb.Camera(eye=(-2.0, 1.5, 3.0), target=(0, 0.4, 0), width=cam.width, height=cam.height)
+    s = hb.Settings()
+    a_ref, b_ref = renderer.render(mesh, cam, s, True), renderer.render(mesh, other, s, True)
+    pa = renderer.submit(mesh, cam, s, intermediates=True)
+    pb = renderer.submit(mesh, other, s, intermediates=True)
+    b, a = pb.result(), pa.result()  # read in the other order
+    assert not np.array_equal(a_ref.ao, b_ref.ao)
+    for got, ref in ((a, a_ref), (b, b_ref)):
+        np.testing.assert_array_equal(got.ao, ref.ao)
+        np.testing.assert_array_equal(got.raw_ao, ref.raw_ao)
+        np.testing.assert_array_equal(got.gbuffer, ref.gbuffer)
+    assert pa.result() is a  # read once
