@@ -59,7 +59,8 @@ def _add_settings_args(p: argparse.ArgumentParser) -> None:
 
 def settings_from_args(args) -> Settings:
     kw = {name: getattr(args, name) for name, _, _ in fields_for_cli() if getattr(args, name) is not None}
-    return Settings(**kw)
+    preset = getattr(args, "preset", None)  # --preset (render): the flags given override it
+    return Settings.preset(preset, **kw) if preset else Settings(**kw)
 
 
 def _render(args) -> int:
@@ -115,7 +116,9 @@ def _render_scene_file(args) -> int:
 
     scene = load_scene(args.mesh)
     cli = {name: getattr(args, name) for name, _, _ in fields_for_cli() if getattr(args, name) is not None}
-    settings = settings_from_table({**scene.settings_table, **cli}, "[settings] + command line")
+    from .settings import PRESETS
+    preset = PRESETS[args.preset] if getattr(args, "preset", None) else {}  # file < --preset < other flags
+    settings = settings_from_table({**scene.settings_table, **preset, **cli}, "[settings] + command line")
     if args.out:
         scene.outputs = [output_path(args.out, n, len(scene.cameras), os.getcwd()) for n, _ in scene.cameras]
     r = default_renderer()
@@ -226,6 +229,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--far", type=float, default=None)
     p.add_argument("--azimuth", type=float, default=35.0, help="orbit azimuth, degrees")
     p.add_argument("--elevation", type=float, default=25.0, help="orbit elevation, degrees")
+    p.add_argument("--preset", default=None, type=str.lower, choices=("low", "medium", "high", "ultra", "custom"),
+                   help="quality preset (README: Accuracy and cost); settings flags given as well override it")
     _add_settings_args(p)
     p.set_defaults(func=_render)
     _add_batch_parser(sub)

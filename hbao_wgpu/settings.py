@@ -102,6 +102,17 @@ class Settings:
         return self.blur != "none" and self.blur_passes > 0
 
     @staticmethod
+    def preset(name: str, **overrides) -> "Settings":
+        """A quality preset ('low', 'medium', 'high', 'ultra'; 'custom' = the
+        defaults), any case, with `overrides` applied on top.  The presets are
+        points of the measured accuracy-vs-time Pareto front (README, "Accuracy
+        and cost"); they set sampling and blur only, so radius etc. stay yours."""
+        key = str(name).lower()
+        if key not in PRESETS:
+            raise ValueError(f"preset must be one of {list(PRESETS)}, got {name!r}")
+        return Settings(**{**PRESETS[key], **overrides})
+
+    @staticmethod
     def table_markdown() -> str:
         """The settings table for the README (name, default, unit, range, meaning)."""
         rows = ["| setting | default | unit | range | what and why |", "| --- | --- | --- | --- | --- |"]
@@ -110,6 +121,19 @@ class Settings:
             rng = ", ".join(m["lo"]) if m["kind"] == "choice" else ("on/off" if m["kind"] == "bool" else f"{m['lo']} .. {m['hi']}")
             rows.append(f"| `{f.name}` | `{f.default!r}` | {m['unit']} | {rng} | {m['doc']} |")
         return "\n".join(rows)
+
+
+#: Quality presets: Settings overrides chosen from the Pareto front that
+#: benchmarks/accuracy_vs_time.py measured (lavapipe, 512 x 512, 4 scenes;
+#: README, "Accuracy and cost").  All lift max_radius_px to 256: at 64 px the
+#: clamp cut R short on most pixels at 512 x 512 and cost accuracy, not time.
+PRESETS: dict[str, dict] = {
+    "low": dict(directions=4, steps=4, max_radius_px=256.0, blur="gaussian", blur_passes=2),
+    "medium": dict(directions=8, steps=8, max_radius_px=256.0, blur="bilateral", blur_passes=2),
+    "high": dict(directions=16, steps=16, max_radius_px=256.0, blur="bilateral", blur_passes=2),
+    "ultra": dict(directions=32, steps=32, max_radius_px=256.0, blur="bilateral", blur_passes=2),
+    "custom": dict(),
+}
 
 
 def fields_for_cli():

@@ -285,3 +285,62 @@ def test_rasterised_gbuffer_matches_ray_traced(renderer, encoding):
     n_ref = nrm[interior]
     cosang = np.einsum("ij,ij->i", n_gpu, n_ref) / np.linalg.norm(n_gpu, axis=1)
     assert np.all(cosang >= math.cos(1e-3)), np.degrees(np.arccos(cosang.min()))
+
+
+# --------------------------------------------------------------------------
+# quality presets and the benchmark
+
+
+def test_presets():
+    from hbao_wgpu.settings import PRESETS
+    assert Settings.preset("custom") == Settings()
+    assert Settings.preset("HIGH") == Settings.preset("high")
+    with pytest.raises(ValueError, match="preset"):
+        Settings.preset("extreme")
+    names = ["low", "medium", "high", "ultra"]
+    assert set(names) < set(PRESETS)
+    cost = [Settings.preset(n).directions * Settings.preset(n).steps for n in names]
+    assert cost == sorted(cost) and cost[0] < cost[-1]  # each step up samples at least as much
+    # Overrides win, the rest of the preset stays.
+    s = Settings.preset("ultra", steps=3, radius=2.0)
+    assert (s.steps, s.radius, s.directions) == (3, 2.0, Settings.preset("ultra").directions)
+
+
+def test_cli_preset_flag_and_overrides():
+    from hbao_wgpu.cli import build_parser, settings_from_args
+    ap = build_parser()
+    assert settings_from_args(ap.parse_args(["render", "--preset", "low"])) == Settings.preset("low")
+    s = settings_from_args(ap.parse_args(["render", "--preset", "Ultra", "--steps", "5", "--no-rotate"]))
+    assert s == Settings.preset("ultra", steps=5, rotate=False)
+    assert settings_from_args(ap.parse_args(["render"])) == Settings()
+    with pytest.raises(SystemExit):
+        ap.parse_args(["render", "--preset", "extreme"])
+
+
+def test_benchmark_quick_smoke(renderer, tmp_path):
+    """benchmarks/accuracy_vs_time.py --quick writes its four outputs (~10 s)."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+    script = Path(__file__).resolve().parent.parent / "benchmarks" / "accuracy_vs_time.py"
+    if not script.exists():
+        pytest.skip("benchmarks/ not shipped with this install")
+    plot = tmp_path / "pareto.png"
+    r = subprocess.run([sys.executable, str(script), "--quick", "--out", str(tmp_path), "--plot", str(plot)],
+                       capture_output=True, text=True, timeout=120, env={**os.environ, "XDG_RUNTIME_DIR": "/tmp"})
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "adapter:" in r.stdout
+    data = json.loads((tmp_path / "accuracy_vs_time.json").read_text())
+    assert data["meta"]["adapter"] and data["meta"]["quick"]
+    rows = data["rows"]
+    assert {x["scene"] for x in rows} == {"demo", "sphere_on_floor", "corner", "city"}
+    assert {x["estimator"] for x in rows} == {"hbao", "gtao"} and {x["method"] for x in rows} == {"gpu", "raytrace"}
+    assert all(math.isfinite(x["mae"]) and 0 <= x["mae"] <= x["rmse"] + 1e-12 for x in rows)
+    if renderer.has_timestamps:
+        assert all(x["hbao_ms"] > 0 for x in rows if x["method"] == "gpu")
+    assert data["presets"]
+    assert (tmp_path / "accuracy_vs_time.csv").read_text().count("\n") == len(rows) + 1
+    assert "| setting |" in (tmp_path / "accuracy_vs_time.md").read_text()
+    assert plot.stat().st_size > 10_000
