@@ -52,7 +52,7 @@ except ImportError:  # progress is optional
         def set_postfix_str(self, s): pass
 
 ESTIMATORS = {"hbao": ("uniform", True), "gtao": ("cosine", False)}
-RT_SAMPLES = (16, 64, 256)
+RT_SAMPLES = (1, 2, 4, 16, 64, 256)
 
 
 def city(n: int = 12, seed: int = 1):
@@ -154,11 +154,20 @@ def main(argv=None):
     ap.add_argument("--only", default=None, help="comma-separated substrings: run only the settings whose label has one")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results"), help="results folder")
     ap.add_argument("--plot", default=str(ROOT / "docs" / "img" / "pareto.png"), help="Pareto plot PNG")
+    ap.add_argument("--replot", default=None, metavar="JSON",
+                    help="rewrite the table, CSV and plot from an earlier run's JSON (no rendering)")
     args = ap.parse_args(argv)
+    if args.replot:
+        data = json.loads(Path(args.replot).read_text())
+        m = data["meta"]
+        args.quick = m["quick"]
+        write_outputs(data["rows"], args, m["adapter"], m["machine"], m["size"], m["truth_samples"], m["reps"],
+                      m["elapsed_s"])
+        return 0
     size = args.size or (128 if args.quick else 512)
     reps = args.reps or (1 if args.quick else 3)
     n_truth = args.truth_samples or (256 if args.quick else 1024)
-    rt_samples = (16, 64) if args.quick else RT_SAMPLES
+    rt_samples = (1, 4, 16) if args.quick else RT_SAMPLES
 
     from hbao_wgpu.gpu import Renderer
     r = Renderer()
@@ -237,6 +246,7 @@ def summary(rows):
     for (est, method, setting), rs in keys.items():
         t = float(np.mean([x["gpu_ms"] if x["method"] == "gpu" else x["wall_ms"] for x in rs]))
         out.append(dict(estimator=est, method=method, setting=setting, scenes=len(rs), time_ms=t,
+                        res_div=rs[0]["res_div"],
                         wall_ms=float(np.mean([x["wall_ms"] for x in rs])),
                         hbao_ms=float(np.mean([x["hbao_ms"] for x in rs])) if method == "gpu" else None,
                         blur_ms=float(np.mean([x["blur_ms"] for x in rs])) if method == "gpu" else None,
@@ -281,8 +291,13 @@ def write_outputs(rows, args, adapter, machine, size, n_truth, reps, elapsed):
     for est in ESTIMATORS:
         sel = [s for s in summ if s["estimator"] == est]
         front = pareto([(s["time_ms"], s["mae"]) for s in sel])
+        # Presets can only pick Settings, not a lower resolution or the ray
+        # tracer: the front of the full-resolution GPU settings alone.
+        full = [i for i, s in enumerate(sel) if s["method"] == "gpu" and s["res_div"] == 1]
+        front_full = [full[j] for j in pareto([(sel[i]["time_ms"], sel[i]["mae"]) for i in full])]
         for i, s in enumerate(sel):
             s["pareto"] = i in front
+            s["pareto_settings"] = i in front_full
     meta = dict(adapter=adapter, machine=machine, size=size, truth_samples=n_truth, reps=reps,
                 quick=bool(args.quick), elapsed_s=elapsed, python=sys.version.split()[0],
                 time_note="GPU time = gbuffer + hbao + blur timestamp medians; raytrace rows: wall time")
@@ -302,7 +317,8 @@ def write_outputs(rows, args, adapter, machine, size, n_truth, reps, elapsed):
                        for est in ESTIMATORS) + ".",
              "Time: GPU timestamps (G-buffer + AO + blur, median of the timed renders) for HBAO/GTAO rows, wall time "
              "for ray-tracing rows.  Error: final AO minus truth over hit pixels.  * = on the Pareto front "
-             "(time, mean |e|) of its estimator.", ""]
+             "(time, mean |e|) of its estimator; + = on the front of the full-resolution GPU settings alone "
+             "(what a Settings preset can pick).", ""]
     for est, (estimand, att) in ESTIMATORS.items():
         lines += [f"**{est}** (against the {estimand} estimand, {'W(t)' if att else 'hard radius'})", "",
                   "| setting | time ms | AO pass ms | blur ms | wall ms | mean abs | RMSE | p99 | |",
@@ -312,7 +328,7 @@ def write_outputs(rows, args, adapter, machine, size, n_truth, reps, elapsed):
             f = lambda v: "" if v is None else f"{v:.1f}"
             lines.append(f"| {s['setting']} | {s['time_ms']:.1f} | {f(s['hbao_ms'])} | {f(s['blur_ms'])} | "
                          f"{s['wall_ms']:.1f} | {s['mae']:.4f} | {s['rmse']:.4f} | {s['p99']:.3f} | "
-                         f"{'*' if s['pareto'] else ''} |")
+                         f"{'*' if s['pareto'] else ''}{'+' if s['pareto_settings'] else ''} |")
         lines.append("")
     if presets:
         lines += ["**Presets** (Settings.preset(name); mean over the scenes; ray tracer: time its Monte Carlo "
@@ -323,6 +339,16 @@ def write_outputs(rows, args, adapter, machine, size, n_truth, reps, elapsed):
             rt = "" if p["raytrace_ms_same_error"] is None else f"{p['raytrace_ms_same_error']:.1f}"
             lines.append(f"| {p['preset']} | {p['estimator']} ({ESTIMATORS[p['estimator']][0]}) | {p['time_ms']:.1f} | "
                          f"{p['wall_ms']:.1f} | {p['mae']:.4f} | {p['rmse']:.4f} | {p['p99']:.3f} | {rt} |")
+        lines += ["", "Presets per scene (mean abs error; GPU ms):", "",
+                  "| preset | estimator | " + " | ".join(sorted({r['scene'] for r in rows})) + " |",
+                  "| --- | --- |" + " ---: |" * len({r['scene'] for r in rows})]
+        for p in presets:
+            cells = []
+            for sc in sorted({r['scene'] for r in rows}):
+                m = [r for r in rows if r["scene"] == sc and r["estimator"] == p["estimator"]
+                     and r["setting"] == f"preset {p['preset']}"]
+                cells.append(f"{m[0]['mae']:.4f} ({m[0]['gpu_ms']:.0f} ms)" if m else "")
+            lines.append(f"| {p['preset']} | {p['estimator']} | " + " | ".join(cells) + " |")
         lines.append("")
     (out / "accuracy_vs_time.md").write_text("\n".join(lines))
     try:
@@ -341,8 +367,22 @@ def write_outputs(rows, args, adapter, machine, size, n_truth, reps, elapsed):
                        label="HBAO/GTAO settings" if method == "gpu" else "ray tracer (spp)", alpha=0.8)
         front = sorted((s for s in sel if s["pareto"]), key=lambda s: s["time_ms"])
         ax.plot([s["time_ms"] for s in front], [s["mae"] for s in front], "k--", lw=1, label="Pareto front")
+        ff = sorted((s for s in sel if s["pareto_settings"]), key=lambda s: s["time_ms"])
+        ax.plot([s["time_ms"] for s in ff], [s["mae"] for s in ff], ":", c="tab:gray", lw=1,
+                label="front of full-resolution settings")
         for s in front:
-            ax.annotate(s["setting"], (s["time_ms"], s["mae"]), fontsize=7, xytext=(3, 3), textcoords="offset points")
+            if not s["setting"].startswith("preset"):
+                ax.annotate(s["setting"], (s["time_ms"], s["mae"]), fontsize=7, xytext=(3, 3),
+                            textcoords="offset points")
+        pre = [s for s in sel if s["setting"].startswith("preset")]
+        ax.scatter([s["time_ms"] for s in pre], [s["mae"] for s in pre], marker="*", s=140, c="tab:green",
+                   edgecolors="k", zorder=5, label="presets")
+        for s in pre:
+            ax.annotate(s["setting"].split()[1], (s["time_ms"], s["mae"]), fontsize=8, color="darkgreen",
+                        xytext=(4, -10), textcoords="offset points")
+        for s in (s for s in sel if s["method"] == "raytrace" and not s["pareto"]):
+            ax.annotate(s["setting"].replace("raytrace ", ""), (s["time_ms"], s["mae"]), fontsize=7,
+                        color="tab:red", xytext=(4, 2), textcoords="offset points")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("time per frame, ms (GPU timestamps; ray tracer: wall)")
