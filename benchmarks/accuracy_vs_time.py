@@ -1,7 +1,8 @@
 """What accuracy costs in time: HBAO / GTAO settings against ray-traced truth.
 
-    python benchmarks/accuracy_vs_time.py            # default, ~10 min on lavapipe (2 cores)
-    python benchmarks/accuracy_vs_time.py --quick    # 128 x 128, a few settings, ~1 min
+    python benchmarks/accuracy_vs_time.py            # default, 512 x 512, ~6 min on lavapipe (2 cores)
+    python benchmarks/accuracy_vs_time.py --quick    # 128 x 128, a few settings, ~10 s
+    python benchmarks/accuracy_vs_time.py --replot benchmarks/results/accuracy_vs_time.json  # outputs only
 
 For each scene (the demo scene, two closed-form scenes, a generated city of
 boxes) and estimator ('hbao' scored against the ray-traced 'uniform' estimand
@@ -12,10 +13,13 @@ median per-pass GPU time (timestamp queries) and whole-call wall time, and the
 error of the final AO against the truth over hit pixels: mean |e|, RMSE, p99.
 
 Truth: trace_ao with --truth-samples (default 1024) hemisphere rays per pixel;
-its mean per-pixel standard error is reported (``truth_stderr``).  The ray
-tracer's own rows (``method = 'raytrace'``) trace 16/64/256 samples with other
+its mean per-pixel standard error is reported (``truth_stderr``; the i.i.d.
+formula, which over-states the stratified sampler's real error about 4x).  The
+ray tracer's own rows (``method = 'raytrace'``) trace 1 to 256 samples with other
 seeds and are scored against the same truth (their error includes the truth's
-noise, sqrt(1 + n/N) of their own).
+noise).  Preset rows ("preset NAME") render Settings.preset(NAME); the presets
+table gives, per preset, the ray tracer's time for the same mean |e| (log-log
+interpolation between its sample counts).
 
 Outputs: benchmarks/results/accuracy_vs_time.{json,csv,md} and
 docs/img/pareto.png (error against time; Pareto fronts per estimator).
@@ -146,7 +150,7 @@ def upsample(a, f, shape):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="128 x 128, 5 settings, 64-sample truth (~1 min)")
+    ap.add_argument("--quick", action="store_true", help="128 x 128, 6 settings, 256-sample truth (~10 s)")
     ap.add_argument("--size", type=int, default=None, help="image side (default 512; quick 128)")
     ap.add_argument("--reps", type=int, default=None, help="timed renders per setting (default 3; quick 1)")
     ap.add_argument("--truth-samples", type=int, default=None, help="ray-traced truth samples (default 1024; quick 256)")
