@@ -172,10 +172,16 @@ TOL = {
 # of these smooth integrands errs by < 1e-3; with 32 steps over the projected
 # radius the horizon is found to within one step (r_px / 32, about 1 texel
 # here), so an occluder at distance a is seen at an elevation off by ~ step /
-# a: a few 1e-3 on average, more within a few texels of the occluder; float32
-# depth and the snapped-sample plane correction add < 1e-3.  So the mean error
-# (bias) must stay under 0.01, the mean |error| under 0.015 and 95% of the
-# pixels under 0.04.  A wrong estimand (uniform vs cosine differ by up to
+# a, more within a few texels of the occluder; float32 depth and the
+# snapped-sample plane correction add < 1e-3.  Measured (lavapipe): mean error
+# +0.005 (wall) / +0.009 (corner) for HBAO, +0.004 / +0.005 for GTAO, p95 <=
+# 0.016, unchanged at 64 directions x 64 steps: a residual bias of the
+# screen-space integration (elevation from the view plane, slices about the
+# view vector), not sampling noise, and deterministic (no randomisation).  So
+# the mean error (bias) must stay under 0.01, the mean |error| under 0.015 and
+# 95% of the pixels under 0.04; the GTAO sign bugs fixed with this test (snapped
+# samples off the slice, unweighted slices) gave -0.017 mean on the sphere's
+# floor and 0.94 on a flat floor.  A wrong estimand (uniform vs cosine differ by up to
 # 0.17 on the sphere's floor) or a wrong radius (W off by a factor) fails
 # these; test_wrong_estimand_fails checks that on the same pixels.
 
