@@ -180,8 +180,8 @@ TOL = {
 # view vector), not sampling noise, and deterministic (no randomisation).  So
 # the mean error (bias) must stay under 0.01, the mean |error| under 0.015 and
 # 95% of the pixels under 0.04; the two GTAO bugs fixed with this test (snapped
-# samples off the slice, unweighted slices) gave -0.017 mean over all the sphere scene.s
-# floor and 0.94 on a flat floor.  A wrong estimand (uniform vs cosine differ by up to
+# samples off the slice, unweighted slices) gave a -0.017 mean error over the
+# sphere scene's hit pixels and AO 0.94 on an open flat floor.  A wrong estimand (uniform vs cosine differ by up to
 # 0.17 on the sphere's floor) or a wrong radius (W off by a factor) fails
 # these; test_wrong_estimand_fails checks that on the same pixels.
 
