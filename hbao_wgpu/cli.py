@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import threading
 import time
 
 import numpy as np
@@ -11,30 +12,30 @@ import numpy as np
 from .settings import Settings, fields_for_cli
 
 
+def _atomic_write(path: str, ext: str, write) -> None:
+    """Call write(tmp_path) on a temporary file beside `path`, then rename it onto
+    `path`: readers (and an interrupted run) never see a half-written file."""
+    tmp = f"{path}.tmp{os.getpid()}-{threading.get_ident()}{ext}"
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
 def write_png(path: str, ao: np.ndarray, bits: int = 8) -> None:
-    """Write AO (H, W) in [0, 1] as a grey PNG, atomically (temporary file, then rename)."""
+    """Write AO (H, W) in [0, 1] as a grey 8- or 16-bit PNG, atomically."""
     import imageio.v3 as iio
 
     scale, dtype = (255, np.uint8) if bits == 8 else (65535, np.uint16)
     img = np.round(np.clip(ao, 0, 1) * scale).astype(dtype)
-    tmp = f"{path}.tmp{os.getpid()}.png"
-    try:
-        iio.imwrite(tmp, img)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+    _atomic_write(path, ".png", lambda tmp: iio.imwrite(tmp, img))
 
 
 def write_npy(path: str, arr: np.ndarray) -> None:
     """np.save, atomically."""
-    tmp = f"{path}.tmp{os.getpid()}.npy"
-    try:
-        np.save(tmp, arr)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+    _atomic_write(path, ".npy", lambda tmp: np.save(tmp, arr))
 
 
 def _parse_vec(text: str):
