@@ -29,7 +29,9 @@ has_adapter() {
     .venv/bin/python - <<'PY' 2>/dev/null
 import sys, wgpu
 a = wgpu.gpu.request_adapter_sync(power_preference="high-performance")
-sys.exit(0 if a is not None else 1)
+# wgpu falls back to an OpenGL adapter when there is no Vulkan driver; its downlevel
+# limits cannot render to rgba32float, so that does not count.
+sys.exit(0 if a is not None and a.info.get("backend_type") != "OpenGL" else 1)
 PY
 }
 if ! has_adapter; then

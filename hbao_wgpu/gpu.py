@@ -44,6 +44,10 @@ def request_device(adapter=None) -> wgpu.GPUDevice:
     if adapter is None:
         raise RuntimeError("no wgpu adapter found: install a Vulkan driver "
                            "(Debian: apt-get install mesa-vulkan-drivers)")
+    if adapter.info.get("backend_type") == "OpenGL":
+        # wgpu's fallback without Vulkan: its downlevel limits cannot render to rgba32float.
+        raise RuntimeError(f"only an OpenGL adapter was found ({adapter.info.get('device')}); hbao-wgpu needs "
+                           "Vulkan, Metal or D3D12: install a Vulkan driver (Debian: apt-get install mesa-vulkan-drivers)")
     features = [f for f in ("timestamp-query",) if f in adapter.features]
     limits = {"max-texture-dimension-2d": adapter.limits["max-texture-dimension-2d"]}
     return adapter.request_device_sync(required_features=features, required_limits=limits,
