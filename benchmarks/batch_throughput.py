@@ -33,11 +33,10 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.dirname(HERE))  # run from a checkout without installing
 
 import hbao_wgpu as hb  # noqa: E402
 from hbao_wgpu.batch import OrbitViews, collect_inputs, generate_meshes, resolve_camera, run_batch  # noqa: E402
-from hbao_wgpu.cli import write_png  # noqa: E402
+from hbao_wgpu.files import write_png  # noqa: E402
 
 VIEWS_PER_MESH = 5
 

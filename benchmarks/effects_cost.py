@@ -17,7 +17,6 @@ import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 import hbao_wgpu as hb  # noqa: E402
 import hbao_wgpu.gpu as gpu  # noqa: E402
 

@@ -54,12 +54,12 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from .camera import Camera
+from .files import is_temporary, write_text
 from .settings import Settings
 
 MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".glb", ".gltf", ".off")
 MANIFEST = "manifest.jsonl"
 SUMMARY = "summary.json"
-_TMP_RE = re.compile(r"\.tmp\d+\.(png|npy)$")  # write_png / write_npy temporaries
 
 
 # ====================================================================== inputs
@@ -321,13 +321,7 @@ def read_manifest(path: str) -> dict:
 
 
 def write_manifest_atomic(path: str, records: Iterable[dict]) -> None:
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w", encoding="utf-8") as fh:
-        for r in records:
-            fh.write(json.dumps(r) + "\n")
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    write_text(path, "".join(json.dumps(r) + "\n" for r in records), fsync=True)
 
 
 def item_complete(item: Item, rec: dict | None, out_dir: str) -> bool:
@@ -343,7 +337,7 @@ def item_complete(item: Item, rec: dict | None, out_dir: str) -> bool:
 def _clean_temporaries(out_dir: str) -> int:
     n = 0
     for f in os.listdir(out_dir):
-        if _TMP_RE.search(f) or re.search(r"\.tmp\d+$", f):
+        if is_temporary(f):
             try:
                 os.remove(os.path.join(out_dir, f))
                 n += 1
@@ -400,7 +394,7 @@ def _render_one(renderer, gmesh, bounds, item: Item, cfg: BatchConfig):
 
 
 def _write_outputs(item: Item, arrays: dict, cfg: BatchConfig) -> None:
-    from .cli import write_npy, write_png  # atomic: temporary file, then rename
+    from .files import write_npy, write_png  # atomic: temporary file, then rename
 
     for kind, name in item.outputs.items():
         path = os.path.join(cfg.out_dir, name)
@@ -462,7 +456,7 @@ def run_mesh_job(job: MeshJob, cfg: BatchConfig) -> list[dict]:
                 recs.append(rec)
                 continue
             try:
-                cam, times, rms, arrays = _render_one(r, gm, soup.bounds, item, cfg)
+                cam, times, rms, arrays = _render_one(r, gm, gm.bounds, item, cfg)
             except Exception as e:
                 rec["error"] = f"rendering: {_err(e)}"
                 recs.append(rec)
@@ -623,10 +617,7 @@ def run_batch(inputs, views, out_dir, settings: Settings | None = None, *, width
         "adapter": {k: (adapter or {}).get(k) for k in ("device", "adapter_type", "backend_type")} if adapter else None,
         "interrupted": interrupted,
     }
-    tmp = os.path.join(cfg.out_dir, SUMMARY)
-    with open(tmp + ".tmp", "w", encoding="utf-8") as fh:
-        json.dump(summary, fh, indent=1)
-    os.replace(tmp + ".tmp", tmp)
+    write_text(os.path.join(cfg.out_dir, SUMMARY), json.dumps(summary, indent=1))
     if interrupted:
         raise KeyboardInterrupt(summary)
     return summary
@@ -723,7 +714,7 @@ def _run_local(jobs, cfg, renderer, record, throttle_s, queue_size):
                     put(write_q, (rec, item, None))
                     continue
                 try:
-                    cam, pend = _submit_one(renderer, gm, soup.bounds, item, cfg)
+                    cam, pend = _submit_one(renderer, gm, gm.bounds, item, cfg)
                 except Exception as e:
                     rec["error"] = f"rendering: {_err(e)}"
                     put(write_q, (rec, item, None))

@@ -7,9 +7,8 @@ Conventions (used everywhere in the project, GPU and NumPy alike):
 * Image rows go top to bottom: pixel (row i, col j) has its centre at NDC
   ``s = (j + 0.5) / W * 2 - 1`` and ``t = 1 - (i + 0.5) / H * 2``.
 * ``proj_gl`` is ``glm.perspective`` (clip z in [-w, w]); it defines the seed's
-  depth encoding.  ``proj_zo`` is ``glm.perspectiveZO`` (clip z in [0, w]),
-  which is what WebGPU's rasterizer clips against, so the whole frustum
-  [near, far] is drawn.
+  depth encoding.  The rasterizer uses a WebGPU-style matrix (clip z in [0, w],
+  reversed Z: ``gpu.proj_reversed_z``), so the whole frustum [near, far] is drawn.
 """
 from __future__ import annotations
 
@@ -60,7 +59,7 @@ class Camera:
             object.__setattr__(self, name, int(v))
         for name in ("fov_y_deg", "near", "far"):
             v = getattr(self, name)
-            if not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
                 raise ValueError(f"camera {name} must be a finite number, got {v!r}")
             object.__setattr__(self, name, float(v))
         if not 0.0 < self.fov_y_deg < 180.0:
@@ -94,10 +93,6 @@ class Camera:
     def proj_gl(self) -> glm.mat4:
         """OpenGL-style projection (clip z in [-w, w]): defines the seed's depth."""
         return glm.perspective(self.fov_y, self.aspect, self.near, self.far)
-
-    def proj_zo(self) -> glm.mat4:
-        """WebGPU-style projection (clip z in [0, w]): used by the rasterizer."""
-        return glm.perspectiveZO(self.fov_y, self.aspect, self.near, self.far)
 
     def view_np(self) -> np.ndarray:
         """(4, 4) float64 view matrix, row-major maths layout (M @ p)."""

@@ -4,38 +4,12 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import threading
 import time
 
 import numpy as np
 
+from .files import write_npy, write_png  # noqa: F401  (re-exported for callers)
 from .settings import Settings, fields_for_cli
-
-
-def _atomic_write(path: str, ext: str, write) -> None:
-    """Call write(tmp_path) on a temporary file beside `path`, then rename it onto
-    `path`: readers (and an interrupted run) never see a half-written file."""
-    tmp = f"{path}.tmp{os.getpid()}-{threading.get_ident()}{ext}"
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-
-
-def write_png(path: str, ao: np.ndarray, bits: int = 8) -> None:
-    """Write AO (H, W) in [0, 1] as a grey 8- or 16-bit PNG, atomically."""
-    import imageio.v3 as iio
-
-    scale, dtype = (255, np.uint8) if bits == 8 else (65535, np.uint16)
-    img = np.round(np.clip(ao, 0, 1) * scale).astype(dtype)
-    _atomic_write(path, ".png", lambda tmp: iio.imwrite(tmp, img))
-
-
-def write_npy(path: str, arr: np.ndarray) -> None:
-    """np.save, atomically."""
-    _atomic_write(path, ".npy", lambda tmp: np.save(tmp, arr))
 
 
 def _parse_vec(text: str):
@@ -71,22 +45,25 @@ def _render(args) -> int:
     if args.mesh is not None and str(args.mesh).lower().endswith(".toml"):
         return _render_scene_file(args)
     args.out = args.out or "ao.png"
+    args.width, args.height = args.width or 512, args.height or 512
     settings = settings_from_args(args)
     if args.mesh is None:
-        scene, camera = demo_scene(), demo_camera(args.width, args.height)
+        scene, base = demo_scene(), demo_camera(args.width, args.height)
         what = "built-in demo scene"
     else:
         from .scene import to_soup
         scene = to_soup(args.mesh)
-        if args.eye is None:
-            lo, hi = scene.bounds
-            center, radius = (lo + hi) / 2, float(np.linalg.norm(hi - lo) / 2) or 1.0
-            camera = Camera.orbit(center, 2.5 * radius, args.azimuth, args.elevation,
-                                  fov_y_deg=args.fov, width=args.width, height=args.height)
-        else:
-            camera = Camera(eye=args.eye, target=args.target or (0, 0, 0), fov_y_deg=args.fov,
-                            near=args.near or 0.1, far=args.far or 100.0, width=args.width, height=args.height)
+        lo, hi = scene.bounds
+        center = args.target if args.target is not None else (lo + hi) / 2
+        radius = float(np.linalg.norm(hi - lo) / 2) or 1.0
+        base = Camera.orbit(center, 2.5 * radius, args.azimuth, args.elevation, width=args.width, height=args.height)
         what = args.mesh
+    # Every camera flag given overrides the demo's (or the orbit's) camera.
+    overrides = {name: getattr(args, name) for name in ("eye", "target", "near", "far") if getattr(args, name) is not None}
+    if args.fov is not None:
+        overrides["fov_y_deg"] = args.fov
+    camera = Camera(**{**{k: getattr(base, k) for k in ("eye", "target", "up", "fov_y_deg", "near", "far")},
+                       "width": args.width, "height": args.height, **overrides})
     r = default_renderer()
     t0 = time.perf_counter()
     res = r.render(scene, camera, settings, intermediates=bool(args.npy_gbuffer))
@@ -115,6 +92,17 @@ def _render_scene_file(args) -> int:
     from .gpu import default_renderer
     from .scenefile import load_scene, output_path, render_scene, settings_from_table
 
+    # The file decides resolution, cameras and outputs; a flag that would be ignored is an error.
+    fixed = {"width": "resolution", "height": "resolution", "eye": "[[camera]]", "target": "[[camera]]",
+             "near": "[[camera]]", "far": "[[camera]]", "fov": "[[camera]]", "npy": "output",
+             "npy_gbuffer": "output"}
+    given = [f"--{k.replace('_', '-')}" for k in fixed if getattr(args, k, None) is not None]
+    given += [f"--{k}" for k, default in (("bits", 8), ("azimuth", 35.0), ("elevation", 25.0))
+              if getattr(args, k) != default]
+    if given:
+        raise ValueError(f"{', '.join(given)} cannot be used with a scene file: set the resolution, "
+                         "cameras and output in the file (allowed with a scene file: --out, --preset "
+                         "and the settings flags)")
     scene = load_scene(args.mesh)
     cli = {name: getattr(args, name) for name, _, _ in fields_for_cli() if getattr(args, name) is not None}
     from .settings import PRESETS
@@ -221,13 +209,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--npy", default=None, help="also write the AO as float32 .npy here")
     p.add_argument("--npy-gbuffer", default=None, help="also write the G-buffer (H, W, 4) .npy here")
     p.add_argument("--bits", type=int, choices=(8, 16), default=8, help="PNG bit depth")
-    p.add_argument("--width", type=int, default=512)
-    p.add_argument("--height", type=int, default=512)
-    p.add_argument("--fov", type=float, default=50.0, help="vertical field of view, degrees")
-    p.add_argument("--eye", type=_parse_vec, default=None, help="camera position x,y,z (default: orbit)")
-    p.add_argument("--target", type=_parse_vec, default=None, help="camera target x,y,z")
-    p.add_argument("--near", type=float, default=None)
-    p.add_argument("--far", type=float, default=None)
+    p.add_argument("--width", type=int, default=None, help="image width, pixels (default 512)")
+    p.add_argument("--height", type=int, default=None, help="image height, pixels (default 512)")
+    p.add_argument("--fov", type=float, default=None, help="vertical field of view, degrees (default 50, or 60 for an orbit)")
+    p.add_argument("--eye", type=_parse_vec, default=None, help="camera position x,y,z (default: the demo's camera, or an orbit)")
+    p.add_argument("--target", type=_parse_vec, default=None, help="camera target x,y,z (default: the mesh's centre)")
+    p.add_argument("--near", type=float, default=None, help="near clip distance (default 0.1 for the demo, 1%% of the orbit distance)")
+    p.add_argument("--far", type=float, default=None, help="far clip distance (default 20 for the demo, 4x the orbit distance)")
     p.add_argument("--azimuth", type=float, default=35.0, help="orbit azimuth, degrees")
     p.add_argument("--elevation", type=float, default=25.0, help="orbit elevation, degrees")
     p.add_argument("--preset", default=None, type=str.lower, choices=("low", "medium", "high", "ultra", "custom"),
@@ -243,7 +231,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     try:
         return args.func(args)
-    except ValueError as e:
+    except (ValueError, OSError) as e:  # bad input, or an output that cannot be written
         print(f"hbao-wgpu: error: {e}", file=sys.stderr)
         return 2
 

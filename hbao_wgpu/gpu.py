@@ -17,13 +17,13 @@ from pyglm import glm
 
 from .camera import Camera
 from .noise import noise_texture
-from .params import PARAMS_DTYPE, Projection, blur_plan, gpu_constants, hbao_constants
+from .params import DEPTH_CODE, PARAMS_DTYPE, Projection, blur_plan, gpu_constants, hbao_constants
 from .scene import TriangleSoup, to_soup
 from .settings import Settings
 
 NOISE_SIZE = 64
 WORKGROUP = 8  # matches @workgroup_size(8, 8); a multiple of lavapipe's subgroup size
-_DEPTH_CODE = {"ogl": 0, "linear": 1}
+MAX_SIZES = 4  # image sizes whose textures are kept (least recently used are released)
 
 
 @lru_cache(maxsize=None)
@@ -124,6 +124,15 @@ class AOResult:
     draws: int = 0
 
 
+def _check_settings(settings) -> Settings:
+    if settings is None:
+        return Settings()
+    if not isinstance(settings, Settings):
+        raise ValueError(f"settings must be a hbao_wgpu.Settings (or None for the defaults), got "
+                         f"{type(settings).__name__}; e.g. Settings(radius=1.0) or Settings.preset('high')")
+    return settings
+
+
 class PendingRender:
     """A render queued on the GPU (Renderer.submit); `result()` reads it back once."""
 
@@ -136,16 +145,23 @@ class PendingRender:
     def _read(self, buf, nbytes):
         buf.map_sync(wgpu.MapMode.READ)
         try:
-            data = np.frombuffer(buf.read_mapped(0, nbytes, copy=True), np.uint8)
+            return np.frombuffer(buf.read_mapped(0, nbytes, copy=True), np.uint8)
         finally:
             buf.unmap()
-            self._r._staging_pool.setdefault(buf.size, []).append(buf)
-        return data
 
     def result(self) -> "AOResult":
         """Wait for the GPU and return the AOResult (the same object on later calls)."""
-        if self._result is not None:
-            return self._result
+        if self._result is None:
+            try:
+                self._result = self._read_all()
+            finally:  # the staging buffers go back to the pool whatever happened
+                bufs = [r[0] for r in self._reads.values()] + ([self._query] if self._query is not None else [])
+                for buf in bufs:
+                    self._r._release_staging(buf)
+                self._reads, self._query = {}, None
+        return self._result
+
+    def _read_all(self) -> "AOResult":
         arrays = {}
         for name, (buf, w, h, bpr, texel_bytes, channels) in self._reads.items():
             rows = self._read(buf, bpr * h).reshape(h, bpr)[:, : w * texel_bytes]
@@ -160,7 +176,6 @@ class PendingRender:
             res.times_ms = {"gbuffer": ms(0) if self._gpass_ran else 0.0, "hbao": ms(1),
                             "blur": ms(2) if self._blur_ran else 0.0}
         res.wall_ms = (time.perf_counter() - self._t0) * 1e3
-        self._result = res
         return res
 
 
@@ -209,10 +224,10 @@ class Renderer:
         self.pipeline_builds = 0
         self.cull = True  # frustum-cull whole mesh parts in the G-buffer pass
         self._pipelines: dict = {}
+        self._modules: dict = {}
         self._compiled: dict = {}
         self._targets: dict = {}
         self._noise: dict = {}
-        self._mesh_cache: tuple | None = None
         d = self.device
         self._cam_buffer = d.create_buffer(size=3 * 64, usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
         self._params_buffer = d.create_buffer(size=PARAMS_DTYPE.itemsize,
@@ -260,9 +275,10 @@ class Renderer:
         if pipe is not None:
             return pipe
         d = self.device
-        self._compiled[key] = (shader_source(name), dict(constants))
-        module = d.create_shader_module(code=shader_source(name), label=name)
-        layout = d.create_pipeline_layout(bind_group_layouts=[self._layouts[name]])
+        if name not in self._modules:  # one module per shader; pipelines differ only in constants
+            self._modules[name] = (d.create_shader_module(code=shader_source(name), label=name),
+                                   d.create_pipeline_layout(bind_group_layouts=[self._layouts[name]]))
+        module, layout = self._modules[name]
         if name == "gbuffer":
             pipe = d.create_render_pipeline(
                 layout=layout, label=name,
@@ -279,6 +295,7 @@ class Renderer:
                 layout=layout, label=name,
                 compute={"module": module, "entry_point": "main", "constants": constants})
         self._pipelines[key] = pipe
+        self._compiled[key] = (shader_source(name), dict(constants))
         self.pipeline_builds += 1
         return pipe
 
@@ -288,15 +305,18 @@ class Renderer:
         pipeline built so far: what each one was compiled from."""
         return MappingProxyType(self._compiled)
 
-    def pipeline_keys(self) -> list:
-        """The specialisation keys of the pipelines built so far."""
-        return list(self._pipelines)
-
     # ------------------------------------------------------------ resources
     def _targets_for(self, width, height) -> _Targets:
-        t = self._targets.get((width, height))
+        """The textures of this size, created once; only the MAX_SIZES most recently
+        used sizes are kept (a batch or a sweep over many sizes stays bounded)."""
+        key = (width, height)
+        t = self._targets.pop(key, None)
         if t is None:
-            t = self._targets[(width, height)] = _Targets(self.device, width, height)
+            t = _Targets(self.device, width, height)
+        self._targets[key] = t  # most recent last
+        while len(self._targets) > MAX_SIZES:
+            # dropped, not destroyed: a queued submission may still use them
+            self._targets.pop(next(iter(self._targets)))
         return t
 
     def _noise_view(self, kind: str, seed: int):
@@ -324,14 +344,11 @@ class Renderer:
         """Upload a mesh (anything `to_soup` accepts) to the device."""
         if isinstance(scene, GpuMesh):
             return scene
-        if self._mesh_cache is not None and self._mesh_cache[0] is scene:
-            return self._mesh_cache[1]
         soup = to_soup(scene)
         d = self.device
         vb = d.create_buffer_with_data(data=np.ascontiguousarray(soup.vertices, np.float32), usage=wgpu.BufferUsage.VERTEX)
         ib = d.create_buffer_with_data(data=np.ascontiguousarray(soup.faces, np.uint32).reshape(-1), usage=wgpu.BufferUsage.INDEX)
         mesh = GpuMesh(vb, ib, int(soup.faces.size), soup.bounds, tuple(soup.parts))
-        self._mesh_cache = (scene, mesh)
         return mesh
 
     def check_size(self, width: int, height: int):
@@ -348,7 +365,7 @@ class Renderer:
 
     def _encode_gbuffer(self, enc, mesh: GpuMesh, camera: Camera, settings: Settings, t: _Targets):
         self.device.queue.write_buffer(self._cam_buffer, 0, camera_block(camera))
-        pipe = self._pipeline("gbuffer", {"DEPTH_ENCODING": _DEPTH_CODE[settings.depth_encoding]})
+        pipe = self._pipeline("gbuffer", {"DEPTH_ENCODING": DEPTH_CODE[settings.depth_encoding]})
         bg = self.device.create_bind_group(layout=self._layouts["gbuffer"], entries=[
             {"binding": 0, "resource": {"buffer": self._cam_buffer}}])
         rp = enc.begin_render_pass(
@@ -389,7 +406,7 @@ class Renderer:
         names = ["hbao"]
         plan = blur_plan(settings)
         src, free = t.ao[0], [t.ao[1], t.ao[2]]
-        depth_code = _DEPTH_CODE[settings.depth_encoding]
+        depth_code = DEPTH_CODE[settings.depth_encoding]
         for i, (shader, axis, w) in enumerate(plan):
             dst = free[i % 2]
             consts = {"AXIS": axis, "RADIUS": len(w) - 1}
@@ -404,7 +421,7 @@ class Renderer:
                 entries.append({"binding": 4, "resource": {"buffer": self._params_buffer}})
             bg = d.create_bind_group(layout=self._layouts[shader], entries=entries)
             ts = None
-            if self.has_timestamps and len(plan):
+            if self.has_timestamps:
                 # One query pair spans all blur dispatches: begin on the first, end on the last.
                 ts = {"query_set": self._query_set}
                 if i == 0:
@@ -424,10 +441,18 @@ class Renderer:
 
     def _staging(self, nbytes: int):
         """A MAP_READ buffer of nbytes from the pool (returned by PendingRender.result)."""
-        free = self._staging_pool.setdefault(nbytes, [])
+        free = self._staging_pool.get(nbytes)
         if free:
             return free.pop()
         return self.device.create_buffer(size=nbytes, usage=wgpu.BufferUsage.MAP_READ | wgpu.BufferUsage.COPY_DST)
+
+    def _release_staging(self, buf):
+        """Return a staging buffer to the pool (at most 4 per size, 2 * MAX_SIZES sizes)."""
+        free = self._staging_pool.setdefault(buf.size, [])
+        if len(free) < 4 and len(self._staging_pool) <= 2 * MAX_SIZES + 1:
+            free.append(buf)
+        else:
+            buf.destroy()
 
     def _encode_readback(self, enc, tex, width, height, texel_bytes, channels):
         """Copy a texture into a staging buffer (rows padded to 256 bytes)."""
@@ -469,7 +494,7 @@ class Renderer:
         reads back and writes files (the results stay valid: each submission copies
         its outputs into staging buffers of its own)."""
         t0 = time.perf_counter()
-        settings = settings or Settings()
+        settings = _check_settings(settings)
         if not isinstance(camera, Camera):
             raise ValueError(f"camera must be a hbao_wgpu.Camera, got {type(camera).__name__}")
         self.check_size(camera.width, camera.height)
@@ -496,7 +521,7 @@ class Renderer:
         projection: a `Projection`, a `Camera`, or a (4, 4) OpenGL perspective matrix.
         """
         t0 = time.perf_counter()
-        settings = settings or Settings()
+        settings = _check_settings(settings)
         normals = np.asarray(normals, np.float32)
         depth = np.asarray(depth, np.float32)
         if normals.ndim != 3 or normals.shape[2] != 3:

@@ -19,6 +19,9 @@ PARAMS_FIELDS = ("width", "height", "inv_p00", "inv_p11", "p22", "p23", "radius"
                  "pad0", "pad1")
 PARAMS_DTYPE = np.dtype([(name, "<f4") for name in PARAMS_FIELDS])
 
+# The DEPTH_ENCODING override constant of the shaders, per Settings.depth_encoding.
+DEPTH_CODE = {"ogl": 0, "linear": 1}
+
 
 @dataclass(frozen=True)
 class Projection:
@@ -91,7 +94,7 @@ def hbao_constants(settings: Settings, noise_size: int) -> dict:
         "ATTENUATION": int(settings.attenuation),
         "ESTIMATOR": {"hbao": 0, "gtao": 1}[settings.estimator],
         "NOISE_SIZE": noise_size,
-        "DEPTH_ENCODING": {"ogl": 0, "linear": 1}[settings.depth_encoding],
+        "DEPTH_ENCODING": DEPTH_CODE[settings.depth_encoding],
     }
 
 

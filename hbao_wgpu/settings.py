@@ -2,7 +2,7 @@
 
 `Settings` is what a user chooses.  The GPU constants (uniform block) are
 filled from it and the camera in exactly one place, `gpu_constants()` in
-`hbao_wgpu/passes.py`; the NumPy twin reads the same `Settings`.
+`hbao_wgpu/params.py`; the NumPy twin reads the same `Settings`.
 """
 from __future__ import annotations
 

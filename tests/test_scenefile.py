@@ -39,7 +39,10 @@ def test_example_scene_renders_through_cli(renderer, tmp_path, capsys):
     # copy so the PNGs land in tmp_path (outputs are relative to the scene file)
     shutil.copy(EXAMPLES / "corner.toml", tmp_path / "corner.toml")
     shutil.copy(EXAMPLES / "ring.obj", tmp_path / "ring.obj")
-    assert main(["render", str(tmp_path / "corner.toml"), "--width", "999"]) == 0  # --width: ignored, file decides
+    assert main(["render", str(tmp_path / "corner.toml"), "--width", "999"]) == 2  # the file decides the size
+    assert "cannot be used with a scene file" in capsys.readouterr().err
+    assert not (tmp_path / "renders").exists()  # refused before anything was written
+    assert main(["render", str(tmp_path / "corner.toml")]) == 0
     out = capsys.readouterr().out
     for cam in ("front", "low"):
         png = tmp_path / "renders" / f"corner_{cam}.png"
