@@ -210,13 +210,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
 # ---------------------------------------------------------------- GPU vs twin
 
 # Tolerances for GPU vs twin.  Both run the same float32 arithmetic on the same
-# G-buffer and noise, so differences come from transcendental functions
-# (sin/atan2/acos differ in the last bits between LLVM's and NumPy's libm),
-# which can move a sample across a texel edge (floor) or flip a horizon
-# comparison on a few pixels.  HBAO: mean 2e-4 catches any systematic error
-# (a wrong sign or off-by-one shifts the mean by > 1e-2); max 0.1 allows one
-# flipped sample of one direction (<= 1/directions of the AO) on rare pixels.
-TOL = {"hbao": (0.1, 2e-4), "gtao": (0.1, 2e-4), "blur": (1e-5, 1e-6)}
+# G-buffer and noise; what differs is the last bits of transcendental functions
+# (sin/atan2/acos in LLVM's and NumPy's libm).  Measured on lavapipe over the three
+# scenes below: HBAO max 4e-7, mean 2e-8; GTAO max 1.1e-4, mean 1.4e-5 (GTAO goes
+# through acos and cos(2h - n), which amplify last-bit differences).  The bounds
+# leave 10-2000x headroom for other drivers; a sample landing in another texel or a
+# horizon test flipping on one pixel changes it by >= 1e-2 and fails them, so do a
+# wrong sign, an off-by-one or a missing term.  Blur: only summation order differs.
+TOL = {"hbao": (1e-3, 1e-5), "gtao": (2e-3, 1e-4), "blur": (1e-5, 1e-6)}
 
 
 @pytest.mark.parametrize("scene", ["demo", "sphere_on_floor", "mesh_file"])
@@ -335,12 +336,13 @@ def _bad_meshes():
 
 
 @pytest.mark.parametrize("name", list(_bad_meshes()))
-def test_bad_mesh_raises_before_gpu_work(renderer, name):
-    builds = renderer.pipeline_builds
+def test_bad_mesh_raises_before_gpu_work(renderer, monkeypatch, name):
+    # Any texture or submission for this render would mean GPU work began.
+    monkeypatch.setattr(renderer, "_targets_for", lambda *a: pytest.fail("textures touched before validation"))
+    monkeypatch.setattr(renderer, "_submit", lambda *a, **k: pytest.fail("work submitted before validation"))
     with pytest.raises(ValueError) as e:
         renderer.render(_bad_meshes()[name], hb.Camera(width=8, height=8))
     assert len(str(e.value)) > 20
-    assert renderer.pipeline_builds == builds
 
 
 @pytest.mark.parametrize("kw, needle", [
@@ -430,3 +432,44 @@ def test_submitted_renders_stay_valid_until_read(renderer):
         np.testing.assert_array_equal(got.raw_ao, ref.raw_ao)
         np.testing.assert_array_equal(got.gbuffer, ref.gbuffer)
     assert pa.result() is a  # read once
+
+
+def test_mesh_changed_in_place_is_rendered_anew(renderer):
+    """No stale upload: editing a trimesh in place between renders changes the image."""
+    box = trimesh.creation.box(extents=(1, 1, 1))
+    cam = hb.Camera(eye=(2, 2, 2), width=24, height=24)
+    a = renderer.render(box, cam, intermediates=True).gbuffer
+    box.apply_translation((0.3, 0, 0))
+    b = renderer.render(box, cam, intermediates=True).gbuffer
+    assert not np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("bad", [{"radius": 1.0}, "high", 3])
+def test_settings_of_the_wrong_type_raise_before_gpu_work(renderer, monkeypatch, bad):
+    monkeypatch.setattr(renderer, "upload", lambda *a: pytest.fail("mesh uploaded before the check"))
+    with pytest.raises(ValueError, match="settings must be a hbao_wgpu.Settings"):
+        renderer.render(trimesh.creation.box(), hb.Camera(width=8, height=8), bad)
+
+
+def test_atomic_write_temporaries_are_recognised(tmp_path, monkeypatch):
+    """A temporary left by a killed writer is found by is_temporary (the batch removes them)."""
+    from hbao_wgpu import files
+    seen = []
+    files.atomic_write(str(tmp_path / "a.png"), lambda tmp: (seen.append(os.path.basename(tmp)), open(tmp, "w").close()), ".png")
+    assert files.is_temporary(seen[0]) and not files.is_temporary("a.png") and not files.is_temporary("x.tmp.png")
+    assert os.listdir(tmp_path) == ["a.png"]
+
+
+def test_cli_camera_flags_apply_to_the_demo(renderer, tmp_path):
+    from hbao_wgpu.cli import main
+    main(["render", "--out", str(tmp_path / "a.png"), "--npy", str(tmp_path / "a.npy"), "--width", "32", "--height", "32"])
+    main(["render", "--out", str(tmp_path / "b.png"), "--npy", str(tmp_path / "b.npy"), "--width", "32", "--height", "32",
+          "--eye=-2,2,3", "--fov", "40"])  # "=": a leading minus would read as a flag
+    assert not np.array_equal(np.load(tmp_path / "a.npy"), np.load(tmp_path / "b.npy"))
+
+
+def test_cli_unwritable_output_is_a_clear_error(tmp_path, capsys):
+    from hbao_wgpu.cli import main
+    (tmp_path / "file").write_text("x")
+    assert main(["render", "--out", str(tmp_path / "file" / "ao.png"), "--width", "8", "--height", "8"]) == 2
+    assert "error" in capsys.readouterr().err

@@ -16,9 +16,9 @@ from hbao_wgpu.noise import noise_texture
 from hbao_wgpu.params import Projection, gpu_constants, hbao_constants
 
 # Same reasoning as test_core.TOL: GPU and twin run the same float32 arithmetic, so
-# only libm last-bit differences remain (max: one flipped sample on rare pixels; mean:
-# any systematic error is > 1e-2).  Blur on the GPU's own raw AO: summation order only.
-TOL_AO = (0.1, 2e-4)
+# only libm last-bit differences remain (measured max 1.1e-4, GTAO); one sample in
+# another texel or one flipped horizon test is >= 1e-2.  Blur: summation order only.
+TOL_AO = (2e-3, 1e-4)  # the looser (GTAO) bound of test_core.TOL
 TOL_BLUR = (1e-5, 1e-6)
 SWITCHES = ("ROTATE", "JITTER", "SNAP", "ATTENUATION", "ESTIMATOR", "DIRECTIONS", "STEPS")
 

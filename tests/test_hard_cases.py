@@ -38,8 +38,9 @@ TOL = _core_tol()
 
 EPS32 = float(np.finfo(np.float32).eps)
 # Same picture at another scale or distance: float32 rounding of positions can flip a
-# sample (snap floor, u32(r_px), a horizon comparison).  One flip moves one pixel by at
-# most 1/directions (max tol as TOL's); mean 1e-4 allows that on ~1 pixel in 1000.
+# sample (snap floor, u32(r_px), a horizon comparison).  One flip moves one pixel by a
+# part of one direction's share (1/directions of the AO): max 0.1; mean 1e-4 allows
+# that on ~1 pixel in 1000.
 SCALE_MAX_TOL, SCALE_MEAN_TOL = 0.1, 1e-4
 
 
