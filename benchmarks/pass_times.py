@@ -5,7 +5,7 @@
 Warms up (the first dispatch of a pipeline includes shader compilation), then
 reports the median and minimum over `--runs` of the timestamp-query time of
 each pass (G-buffer, HBAO, all blur dispatches) and the whole call's wall time
-(upload, passes and read-back of the AO).  Prints the adapter; writes JSON.
+(passes and read-back of the AO; the mesh is uploaded once beforehand).  Prints the adapter; writes JSON.
 """
 from __future__ import annotations
 

@@ -128,10 +128,10 @@ class Settings:
 #: README, "Accuracy and cost").  All lift max_radius_px to 256: at 64 px the
 #: clamp cut R short on most pixels at 512 x 512 and cost accuracy, not time.
 PRESETS: dict[str, dict] = {
-    "low": dict(directions=4, steps=4, max_radius_px=256.0, blur="gaussian", blur_passes=2),
-    "medium": dict(directions=8, steps=8, max_radius_px=256.0, blur="bilateral", blur_passes=2),
-    "high": dict(directions=16, steps=16, max_radius_px=256.0, blur="bilateral", blur_passes=2),
-    "ultra": dict(directions=32, steps=32, max_radius_px=256.0, blur="bilateral", blur_passes=2),
+    "low": dict(directions=4, steps=4, bias_deg=0.0, max_radius_px=256.0, blur="gaussian", blur_passes=2),
+    "medium": dict(directions=8, steps=8, bias_deg=0.0, max_radius_px=256.0, blur="bilateral", blur_passes=2),
+    "high": dict(directions=16, steps=16, bias_deg=0.0, max_radius_px=256.0, blur="bilateral", blur_passes=2),
+    "ultra": dict(directions=32, steps=32, bias_deg=0.0, max_radius_px=256.0, blur="bilateral", blur_passes=2),
     "custom": dict(),
 }
 
