@@ -85,48 +85,70 @@ def plane_sin(p, pos, nrm, qx, qy):
     return (tv[:, 2] / np.sqrt(np.maximum(np.sum(tv * tv, -1, dtype=f32), f32(1e-30)))).astype(f32)
 
 
-def _march(gbuffer, bg, p, c, pos, center, dir_px, step_px, jit, n_steps, steps, kind, init):
-    """One direction for all active pixels.  kind 'hbao': returns the AO sum with
-    `init` = sin of the start angle; kind 'gtao': returns the max horizon cosine
-    with `init` = low_cos (and `pos`-relative view_dir passed through c['view_dir'])."""
-    r2 = p["inv_r2"]
-    acc = np.zeros(len(pos), f32) if kind == "hbao" else init.copy()
-    sin_h = init.copy() if kind == "hbao" else None
+class _Ctx:
+    """What every march reads (the shader's bindings and override constants)."""
+
+    def __init__(self, gbuffer, p, c):
+        self.gbuffer, self.bg, self.p, self.c = gbuffer, is_background(gbuffer), p, c
+
+
+def _steps(ctx, pos, center, dir_px, step_px, jit, n_steps):
+    """The march loop shared by both estimators (hbao.wgsl: the head of the loops in
+    march_hbao / march_gtao): yields (use, d, dist2, qx, qy) per step; `use` marks the
+    pixels whose sample is inside, not background, and before the first exit."""
     alive = np.ones(len(pos), bool)
-    for i in range(steps):
+    for i in range(ctx.c["STEPS"]):
         live = alive & (i < n_steps)
         tpx = (f32(i) + jit) * step_px
         qx = center[:, 0] + dir_px[:, 0] * tpx
         qy = center[:, 1] + dir_px[:, 1] * tpx
-        spos, inside, valid = _fetch_sample(gbuffer, bg, p, qx, qy, c["SNAP"], c["depth"])
+        spos, inside, valid = _fetch_sample(ctx.gbuffer, ctx.bg, ctx.p, qx, qy, ctx.c["SNAP"], ctx.c["depth"])
         alive &= ~(live & ~inside)  # leaving the image ends the march
-        use = live & valid
         with np.errstate(invalid="ignore", over="ignore"):
             d = (spos - pos).astype(f32)
             dist2 = np.sum(d * d, axis=-1, dtype=f32)
-            if kind == "hbao":
-                use &= (dist2 > 0) & (dist2 * r2 < 1)
-                sin_s = d[:, 2] / np.sqrt(dist2)
-                if c["SNAP"]:
-                    sin_s = sin_s + (c["sin_t"] - plane_sin(p, pos, c["nrm"], np.floor(qx) + f32(0.5), np.floor(qy) + f32(0.5)))
-                rise = use & (sin_s > sin_h)
-                w = (f32(1) - dist2 * r2) if c["ATTENUATION"] else np.ones_like(dist2)
-                acc = np.where(rise, acc + w * (sin_s - sin_h), acc).astype(f32)
-                sin_h = np.where(rise, sin_s, sin_h).astype(f32)
+        yield live & valid, d, dist2, qx, qy
+
+
+def march_hbao(ctx, pos, nrm, center, dir_px, step_px, jit, n_steps):
+    """hbao.wgsl march_hbao: sum of W(r) (sin h_i - sin h_(i-1)) along one direction."""
+    p, c = ctx.p, ctx.c
+    tangent = tangent_angle(p, pos, nrm, center, dir_px)
+    sin_t = np.sin(tangent).astype(f32)
+    sin_h = np.sin(np.minimum(tangent + p["bias"], HALF_PI)).astype(f32)
+    ao = np.zeros(len(pos), f32)
+    for use, d, dist2, qx, qy in _steps(ctx, pos, center, dir_px, step_px, jit, n_steps):
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+            use = use & (dist2 > 0) & (dist2 * p["inv_r2"] < 1)  # not the centre texel, inside R
+            sin_s = d[:, 2] / np.sqrt(dist2)
+            if c["SNAP"]:
+                sin_s = sin_s + (sin_t - plane_sin(p, pos, nrm, np.floor(qx) + f32(0.5), np.floor(qy) + f32(0.5)))
+            rise = use & (sin_s > sin_h)
+            w = (f32(1) - dist2 * p["inv_r2"]) if c["ATTENUATION"] else np.ones_like(dist2)
+            ao = np.where(rise, ao + w * (sin_s - sin_h), ao).astype(f32)
+            sin_h = np.where(rise, sin_s, sin_h).astype(f32)
+    return ao
+
+
+def march_gtao(ctx, pos, nrm, view_dir, center, dir_px, step_px, jit, n_steps, low_cos):
+    """hbao.wgsl march_gtao: the largest (falloff-blended) horizon cosine along one direction."""
+    p, c = ctx.p, ctx.c
+    hc = low_cos.copy()
+    for use, d, dist2, qx, qy in _steps(ctx, pos, center, dir_px, step_px, jit, n_steps):
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+            use = use & (dist2 > 0)
+            if c["ATTENUATION"]:
+                w = np.maximum(f32(1) - dist2 * p["inv_r2"], f32(0))
             else:
-                use &= dist2 > 0
-                if c["ATTENUATION"]:
-                    w = np.maximum(f32(1) - dist2 * r2, f32(0))
-                else:
-                    w = np.where(dist2 * r2 < 1, f32(1), f32(0))
-                shc = np.sum(d * c["view_dir"], axis=-1, dtype=f32) / np.sqrt(dist2)
-                if c["SNAP"]:  # the face plane's own cosine off the slice (hbao.wgsl: march_gtao)
-                    tv = plane_dir(p, pos, c["nrm"], np.floor(qx) + f32(0.5), np.floor(qy) + f32(0.5))
-                    shc = shc + (init - np.sum(tv * c["view_dir"], -1, dtype=f32)
+                w = np.where(dist2 * p["inv_r2"] < 1, f32(1), f32(0))
+            cos_s = np.sum(d * view_dir, axis=-1, dtype=f32) / np.sqrt(dist2)
+            if c["SNAP"]:  # the face plane's own cosine off the slice
+                tv = plane_dir(p, pos, nrm, np.floor(qx) + f32(0.5), np.floor(qy) + f32(0.5))
+                cos_s = cos_s + (low_cos - np.sum(tv * view_dir, -1, dtype=f32)
                                  / np.sqrt(np.maximum(np.sum(tv * tv, -1, dtype=f32), f32(1e-30))))
-                mixed = init + (shc - init) * w
-                acc = np.where(use, np.maximum(acc, mixed), acc).astype(f32)
-    return acc
+            mixed = low_cos + (cos_s - low_cos) * w
+            hc = np.where(use, np.maximum(hc, mixed), hc).astype(f32)
+    return hc
 
 
 def gtao_arc(h, n, cos_n):
@@ -140,8 +162,7 @@ def hbao(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> np.nd
     c["depth"] = settings.depth_encoding
     h, w = gbuffer.shape[:2]
     out = np.ones((h, w), f32)
-    bg = is_background(gbuffer)
-    iy, ix = np.nonzero(~bg)
+    iy, ix = np.nonzero(~is_background(gbuffer))
     g = gbuffer[iy, ix].astype(f32)
     center = np.stack([ix.astype(f32) + f32(0.5), iy.astype(f32) + f32(0.5)], axis=-1)
     s, t = pixel_to_ndc(p, center[:, 0], center[:, 1])
@@ -153,8 +174,7 @@ def hbao(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> np.nd
     r_px = np.minimum(r_px, diag).astype(f32)
     act = r_px >= 1  # early-out below one pixel (NaN fails too)
     iy, ix, pos, nrm, r_px, center = iy[act], ix[act], pos[act], nrm[act], r_px[act], center[act]
-    steps = c["STEPS"]
-    n_steps = np.minimum(steps, r_px.astype(np.int64))
+    n_steps = np.minimum(c["STEPS"], r_px.astype(np.int64))
     step_px = (r_px / n_steps.astype(f32)).astype(f32)
     nz = noise[iy % c["NOISE_SIZE"], ix % c["NOISE_SIZE"]]
     rot = nz[:, 0].astype(f32) if c["ROTATE"] else np.zeros(len(iy), f32)
@@ -162,18 +182,15 @@ def hbao(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> np.nd
     dirs = c["DIRECTIONS"]
     groups = f32(dirs // 4)
     view_dir = -pos / np.linalg.norm(pos, axis=-1, keepdims=True).astype(f32)
-    c["view_dir"] = view_dir
+    ctx = _Ctx(gbuffer, p, c)
     total = np.zeros(len(iy), f32)
     wsum = np.zeros(len(iy), f32)
     for k in range(dirs // 2):
         angle = (HALF_PI * (f32(k % 2) + (f32(k // 2) + rot) / groups)).astype(f32)
         dir_px = np.stack([np.cos(angle), np.sin(angle)], axis=-1).astype(f32)
         if c["ESTIMATOR"] == 0:
-            for sd in (dir_px, -dir_px):
-                tangent = tangent_angle(p, pos, nrm, center, sd)
-                c["sin_t"], c["nrm"] = np.sin(tangent).astype(f32), nrm
-                sin_h = np.sin(np.minimum(tangent + p["bias"], HALF_PI)).astype(f32)
-                total += _march(gbuffer, bg, p, c, pos, center, sd, step_px, jit, n_steps, steps, "hbao", sin_h)
+            total += march_hbao(ctx, pos, nrm, center, dir_px, step_px, jit, n_steps)
+            total += march_hbao(ctx, pos, nrm, center, -dir_px, step_px, jit, n_steps)
         else:
             dir3 = np.stack([dir_px[:, 0], -dir_px[:, 1], np.zeros(len(iy), f32)], axis=-1)
             ortho = dir3 - np.sum(dir3 * view_dir, -1, keepdims=True) * view_dir
@@ -183,11 +200,10 @@ def hbao(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> np.nd
             proj_len = np.linalg.norm(proj_n, axis=-1).astype(f32)
             cos_n = np.clip(np.sum(proj_n * view_dir, -1) / np.maximum(proj_len, f32(1e-20)), -1, 1).astype(f32)
             n = (np.where(np.sum(ortho * proj_n, -1) >= 0, f32(1), f32(-1)) * np.arccos(cos_n)).astype(f32)
-            c["nrm"] = nrm
-            hc0 = _march(gbuffer, bg, p, c, pos, center, dir_px, step_px, jit, n_steps, steps, "gtao",
-                         np.cos(n + HALF_PI).astype(f32))
-            hc1 = _march(gbuffer, bg, p, c, pos, center, -dir_px, step_px, jit, n_steps, steps, "gtao",
-                         np.cos(n - HALF_PI).astype(f32))
+            hc0 = march_gtao(ctx, pos, nrm, view_dir, center, dir_px, step_px, jit, n_steps,
+                             np.cos(n + HALF_PI).astype(f32))
+            hc1 = march_gtao(ctx, pos, nrm, view_dir, center, -dir_px, step_px, jit, n_steps,
+                             np.cos(n - HALF_PI).astype(f32))
             h1 = n + np.minimum(np.arccos(np.clip(hc0, -1, 1)) - n, HALF_PI)
             h0 = n + np.maximum(-np.arccos(np.clip(hc1, -1, 1)) - n, -HALF_PI)
             dv = np.sum(dir3 * view_dir, -1, dtype=f32)
@@ -204,6 +220,8 @@ def hbao(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> np.nd
 
 # ----------------------------------------------------------------- blur.wgsl / bilateral_blur.wgsl
 def _blur_axis(ao, gbuffer, half_w, axis, depth_weight):
+    # Sums in float64 where the shader sums in f32: only the order and rounding of the
+    # additions differ (measured < 2e-7), and the twin stays simple.
     h, w = ao.shape
     bg = is_background(gbuffer)
     r = len(half_w) - 1
