@@ -399,7 +399,7 @@ def test_cli_renders_demo(renderer, tmp_path, capsys):
     assert img.shape == (48, 64) and img.min() < 200 and img.max() == 255
     assert np.load(tmp_path / "ao.npy").dtype == np.float32
     text = capsys.readouterr().out
-    assert "wrote" in text and "hbao" in text
+    assert "wrote" in text and ("GPU time: gbuffer" in text or "wall time" in text)
 
 
 def test_cli_bad_setting_is_a_clear_error(tmp_path, capsys):

@@ -209,6 +209,8 @@ def test_scene_at_near_and_far_invariants(renderer, save_failure_images, encodin
     # ogl the same at near, 5e-5 close to far at 1e3, 2.9e-2 (max 0.34) close to far at 1e6.
     if encoding == "linear" or ratio <= 10:
         assert d.mean() < SCALE_MEAN_TOL and d.max() < SCALE_MAX_TOL, (d.mean(), d.max())
+    else:  # ogl far away: bounded, not exact (measured 2.9e-2 at 1e6); 0.1 would mean breakage
+        assert d.mean() < 0.1, d.mean()
 
 
 def test_far_near_beyond_float32_is_a_clear_error(renderer):
@@ -458,7 +460,7 @@ def test_odd_and_tiny_image_sizes(renderer, save_failure_images, w, h, estimator
 @pytest.mark.parametrize("wide", [True, False], ids=["max_side_x1", "1x_max_side"])
 def test_largest_size_the_device_allows(renderer, save_failure_images, wide):
     """renderer.max_side (lavapipe: 16384) along one axis, 1 pixel along the other."""
-    n = min(renderer.max_side, hb.camera.MAX_SIDE) if hasattr(hb, "camera") else renderer.max_side
+    n = min(renderer.max_side, hb.camera.MAX_SIDE)
     w, h = (n, 1) if wide else (1, n)
     scene, cam = demo48(w, h)
     res, _, _ = check_case(renderer, save_failure_images, scene, cam, hb.Settings(radius=1.0), f"{w}x{h}")
