@@ -32,8 +32,13 @@ def _add_settings_args(p: argparse.ArgumentParser) -> None:
             g.add_argument(flag, dest=name, type=typ, default=None, help=help_)
 
 
+def _settings_flags(args) -> dict:
+    """The settings given as command-line flags (not the ones left at None)."""
+    return {name: getattr(args, name) for name, _, _ in fields_for_cli() if getattr(args, name) is not None}
+
+
 def settings_from_args(args) -> Settings:
-    kw = {name: getattr(args, name) for name, _, _ in fields_for_cli() if getattr(args, name) is not None}
+    kw = _settings_flags(args)
     preset = getattr(args, "preset", None)  # --preset (render): the flags given override it
     return Settings.preset(preset, **kw) if preset else Settings(**kw)
 
@@ -104,7 +109,7 @@ def _render_scene_file(args) -> int:
                          "cameras and output in the file (allowed with a scene file: --out, --preset "
                          "and the settings flags)")
     scene = load_scene(args.mesh)
-    cli = {name: getattr(args, name) for name, _, _ in fields_for_cli() if getattr(args, name) is not None}
+    cli = _settings_flags(args)
     from .settings import PRESETS
     preset = PRESETS[args.preset] if getattr(args, "preset", None) else {}  # file < --preset < other flags
     settings = settings_from_table({**scene.settings_table, **preset, **cli}, "[settings] + command line")

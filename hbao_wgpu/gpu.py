@@ -253,20 +253,17 @@ class Renderer:
         uni = {"type": "uniform"}
         gb = d.create_bind_group_layout(entries=[
             {"binding": 0, "visibility": S.VERTEX | S.FRAGMENT, "buffer": uni}])
-        hb = d.create_bind_group_layout(entries=[
-            {"binding": 0, "visibility": S.COMPUTE, "buffer": uni},
-            {"binding": 1, "visibility": S.COMPUTE, "texture": unf},
-            {"binding": 2, "visibility": S.COMPUTE, "texture": unf},
-            {"binding": 3, "visibility": S.COMPUTE, "storage_texture": store}])
-        blur_entries = [
+        # hbao and blur: constants (Params / Kernel), G-buffer, a second texture (noise /
+        # source AO), the output AO; the bilateral blur adds Params.
+        compute_entries = [
             {"binding": 0, "visibility": S.COMPUTE, "buffer": uni},
             {"binding": 1, "visibility": S.COMPUTE, "texture": unf},
             {"binding": 2, "visibility": S.COMPUTE, "texture": unf},
             {"binding": 3, "visibility": S.COMPUTE, "storage_texture": store}]
-        bl = d.create_bind_group_layout(entries=blur_entries)
-        bb = d.create_bind_group_layout(entries=blur_entries + [
+        compute = d.create_bind_group_layout(entries=compute_entries)
+        bb = d.create_bind_group_layout(entries=compute_entries + [
             {"binding": 4, "visibility": S.COMPUTE, "buffer": uni}])
-        return {"gbuffer": gb, "hbao": hb, "blur": bl, "bilateral_blur": bb}
+        return {"gbuffer": gb, "hbao": compute, "blur": compute, "bilateral_blur": bb}
 
     # ------------------------------------------------------------ pipelines
     def _pipeline(self, name: str, constants: dict):
