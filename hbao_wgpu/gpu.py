@@ -202,6 +202,7 @@ class _Targets:
         self.depth = device.create_texture(size=size, format="depth32float",
                                            usage=usage.RENDER_ATTACHMENT, label="zbuffer")
         ao_usage = usage.STORAGE_BINDING | usage.TEXTURE_BINDING | usage.COPY_SRC
+        self.zbuf = device.create_texture(size=size, format="r32float", usage=ao_usage, label="view_z")
         self.ao = [device.create_texture(size=size, format="r32float", usage=ao_usage, label=f"ao{i}")
                    for i in range(3)]
         self.views = {}
@@ -261,9 +262,13 @@ class Renderer:
             {"binding": 2, "visibility": S.COMPUTE, "texture": unf},
             {"binding": 3, "visibility": S.COMPUTE, "storage_texture": store}]
         compute = d.create_bind_group_layout(entries=compute_entries)
+        hbao = d.create_bind_group_layout(entries=compute_entries + [
+            {"binding": 4, "visibility": S.COMPUTE, "texture": unf}])  # linear view z
         bb = d.create_bind_group_layout(entries=compute_entries + [
             {"binding": 4, "visibility": S.COMPUTE, "buffer": uni}])
-        return {"gbuffer": gb, "hbao": compute, "blur": compute, "bilateral_blur": bb}
+        lin = d.create_bind_group_layout(entries=compute_entries[:2] + [
+            {"binding": 2, "visibility": S.COMPUTE, "storage_texture": store}])
+        return {"gbuffer": gb, "hbao": hbao, "blur": compute, "bilateral_blur": bb, "linearize_depth": lin}
 
     # ------------------------------------------------------------ pipelines
     def _pipeline(self, name: str, constants: dict):
@@ -385,56 +390,52 @@ class Renderer:
         return draws
 
     def _encode_ao(self, enc, settings: Settings, t: _Targets, width: int, height: int) -> tuple[list, object]:
-        """HBAO then the blur passes; returns (pass names, texture holding the final AO)."""
+        """The HBAO compute pass (depth linearisation, then HBAO) and the blur compute
+        pass (its dispatches in order); returns (dispatch names, texture with the final
+        AO).  Dispatches within a pass see each other's writes (each dispatch is its own
+        usage scope), and each pass has one timestamp pair."""
         d = self.device
         groups = ((width + WORKGROUP - 1) // WORKGROUP, (height + WORKGROUP - 1) // WORKGROUP, 1)
-        gview = t.view(t.gbuffer)
-        pipe = self._pipeline("hbao", hbao_constants(settings, NOISE_SIZE))
-        bg = d.create_bind_group(layout=self._layouts["hbao"], entries=[
-            {"binding": 0, "resource": {"buffer": self._params_buffer}},
-            {"binding": 1, "resource": gview},
-            {"binding": 2, "resource": self._noise_view(settings.noise, settings.noise_seed)},
-            {"binding": 3, "resource": t.view(t.ao[0])}])
-        cp = enc.begin_compute_pass(timestamp_writes=self._ts(1), label="hbao")
-        cp.set_pipeline(pipe)
-        cp.set_bind_group(0, bg)
-        cp.dispatch_workgroups(*groups)
-        cp.end()
-        names = ["hbao"]
-        plan = blur_plan(settings)
+        gview, zview = t.view(t.gbuffer), t.view(t.zbuf)
+        consts = hbao_constants(settings, NOISE_SIZE)
+        dispatches = [  # (name, shader, pipeline, bind group entries)
+            ("linearize_depth", "linearize_depth", self._pipeline("linearize_depth", {"DEPTH_ENCODING": consts["DEPTH_ENCODING"]}), [
+                {"binding": 0, "resource": {"buffer": self._params_buffer}},
+                {"binding": 1, "resource": gview},
+                {"binding": 2, "resource": zview}]),
+            ("hbao", "hbao", self._pipeline("hbao", consts), [
+                {"binding": 0, "resource": {"buffer": self._params_buffer}},
+                {"binding": 1, "resource": gview},
+                {"binding": 2, "resource": self._noise_view(settings.noise, settings.noise_seed)},
+                {"binding": 3, "resource": t.view(t.ao[0])},
+                {"binding": 4, "resource": zview}])]
+        self._encode_pass(enc, "hbao", 1, dispatches, groups)
+        names = [d_[0] for d_ in dispatches]
         src, free = t.ao[0], [t.ao[1], t.ao[2]]
-        depth_code = DEPTH_CODE[settings.depth_encoding]
-        for i, (shader, axis, w) in enumerate(plan):
+        dispatches = []
+        for i, (shader, axis, w) in enumerate(blur_plan(settings)):
             dst = free[i % 2]
-            consts = {"AXIS": axis, "RADIUS": len(w) - 1}
-            if shader == "bilateral_blur":
-                consts["DEPTH_ENCODING"] = depth_code
-            pipe = self._pipeline(shader, consts)
             entries = [{"binding": 0, "resource": {"buffer": self._kernel_buffer(w)}},
-                       {"binding": 1, "resource": gview},
+                       {"binding": 1, "resource": zview},
                        {"binding": 2, "resource": t.view(src)},
                        {"binding": 3, "resource": t.view(dst)}]
             if shader == "bilateral_blur":
                 entries.append({"binding": 4, "resource": {"buffer": self._params_buffer}})
-            bg = d.create_bind_group(layout=self._layouts[shader], entries=entries)
-            ts = None
-            if self.has_timestamps:
-                # One query pair spans all blur dispatches: begin on the first, end on the last.
-                ts = {"query_set": self._query_set}
-                if i == 0:
-                    ts["beginning_of_pass_write_index"] = 4
-                if i == len(plan) - 1:
-                    ts["end_of_pass_write_index"] = 5
-                if len(ts) == 1:
-                    ts = None
-            cp = enc.begin_compute_pass(timestamp_writes=ts, label=f"{shader}_{'xy'[axis]}")
-            cp.set_pipeline(pipe)
-            cp.set_bind_group(0, bg)
-            cp.dispatch_workgroups(*groups)
-            cp.end()
-            names.append(f"{shader}_{'xy'[axis]}")
+            dispatches.append((f"{shader}_{'xy'[axis]}", shader,
+                               self._pipeline(shader, {"AXIS": axis, "RADIUS": len(w) - 1}), entries))
             src = dst
-        return names, src
+        if dispatches:
+            self._encode_pass(enc, "blur", 2, dispatches, groups)
+        return names + [d_[0] for d_ in dispatches], src
+
+    def _encode_pass(self, enc, label, ts_index, dispatches, groups):
+        """One compute pass running `dispatches` [(name, shader, pipeline, entries)] in order."""
+        cp = enc.begin_compute_pass(timestamp_writes=self._ts(ts_index), label=label)
+        for _, shader, pipe, entries in dispatches:
+            cp.set_pipeline(pipe)
+            cp.set_bind_group(0, self.device.create_bind_group(layout=self._layouts[shader], entries=entries))
+            cp.dispatch_workgroups(*groups)
+        cp.end()
 
     def _staging(self, nbytes: int):
         """A MAP_READ buffer of nbytes from the pool (returned by PendingRender.result)."""
@@ -505,7 +506,7 @@ class Renderer:
         draws = self._encode_gbuffer(enc, mesh, camera, settings, t)
         passes, final = self._encode_ao(enc, settings, t, w, h)
         return self._submit(enc, ["gbuffer"] + passes, final, t, w, h, intermediates, t0,
-                            blur_ran=len(passes) > 1, gpass_ran=True, draws=draws)
+                            blur_ran=len(passes) > 2, gpass_ran=True, draws=draws)  # beyond linearize + hbao
 
     def render_gbuffer_input(self, normals: np.ndarray, depth: np.ndarray, projection,
                              settings: Settings | None = None, intermediates: bool = False) -> AOResult:
@@ -540,4 +541,4 @@ class Renderer:
         enc = self.device.create_command_encoder(label="hbao-wgpu")
         passes, final = self._encode_ao(enc, settings, t, w, h)
         return self._submit(enc, passes, final, t, w, h, intermediates, t0,
-                            blur_ran=len(passes) > 1, gpass_ran=False).result()
+                            blur_ran=len(passes) > 2, gpass_ran=False).result()

@@ -59,7 +59,7 @@ PASS_LISTS = [
 def test_pass_list_and_timestamps(renderer, kw, blur_passes):
     mesh, cam = demo(32)
     res = renderer.render(mesh, cam, hb.Settings(**kw))
-    assert res.passes == ["gbuffer", "hbao"] + blur_passes
+    assert res.passes == ["gbuffer", "linearize_depth", "hbao"] + blur_passes
     if renderer.has_timestamps:  # every pass kind that ran has its GPU time; none that did not
         t = res.times_ms
         assert t["gbuffer"] > 0 and t["hbao"] > 0
@@ -72,9 +72,9 @@ def test_no_blur_pipeline_is_even_built_without_blur(renderer):
     r = Renderer(renderer.device)
     mesh, cam = demo(16)
     r.render(mesh, cam, hb.Settings(blur="none"))
-    assert sorted(name for name, _ in r.compiled) == ["gbuffer", "hbao"]
+    assert sorted(name for name, _ in r.compiled) == ["gbuffer", "hbao", "linearize_depth"]
     r.render(mesh, cam, hb.Settings(blur="bilateral"))
-    assert sorted(name for name, _ in r.compiled) == ["bilateral_blur", "bilateral_blur", "gbuffer", "hbao"]
+    assert sorted(name for name, _ in r.compiled) == ["bilateral_blur", "bilateral_blur", "gbuffer", "hbao", "linearize_depth"]
 
 
 # ------------------------------------------------------------- the compiled shader
@@ -171,7 +171,7 @@ def test_effect_combination_matches_twin(renderer, compare, kw):
     p, noise = twin_inputs(cam, s)
     compare(res.raw_ao, twin.hbao(res.gbuffer, noise, p, s), *TOL_AO, what=f"{kw} raw AO")
     compare(res.ao, twin.blur(res.raw_ao, res.gbuffer, p, s), *TOL_BLUR, what=f"{kw} blur")
-    assert len(res.passes) - 2 == len(__import__("hbao_wgpu.params").params.blur_plan(s))
+    assert len(res.passes) - 3 == len(__import__("hbao_wgpu.params").params.blur_plan(s))  # gbuffer, linearize, hbao
 
 
 # ------------------------------------------------------------- cross-bilateral blur keeps edges

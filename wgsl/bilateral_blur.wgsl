@@ -12,7 +12,7 @@ struct Kernel {
 };
 
 @group(0) @binding(0) var<uniform> K: Kernel;
-@group(0) @binding(1) var gbuf: texture_2d<f32>;
+@group(0) @binding(1) var zbuf: texture_2d<f32>;  // view z, 0 = background (linearize_depth.wgsl)
 @group(0) @binding(2) var src: texture_2d<f32>;
 @group(0) @binding(3) var dst: texture_storage_2d<r32float, write>;
 @group(0) @binding(4) var<uniform> P: Params;
@@ -24,12 +24,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if px.x >= size.x || px.y >= size.y {
         return;
     }
-    let gc = textureLoad(gbuf, px, 0);
-    if is_background(gc) {
+    let zc = textureLoad(zbuf, px, 0).x;
+    if zc == 0.0 {
         textureStore(dst, px, vec4<f32>(1.0));
         return;
     }
-    let zc = view_z(P, gc.w);
     let step = select(vec2<i32>(0, 1), vec2<i32>(1, 0), AXIS == 0u);
     var sum = 0.0;
     var wsum = 0.0;
@@ -38,12 +37,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if any(q < vec2<i32>(0)) || any(q >= size) {
             continue;
         }
-        let g = textureLoad(gbuf, q, 0);
-        if is_background(g) {
+        let zq = textureLoad(zbuf, q, 0).x;
+        if zq == 0.0 {
             continue;
         }
         let a = abs(i);
-        let dz = (view_z(P, g.w) - zc) * P.sharpness;
+        let dz = (zq - zc) * P.sharpness;
         let w = K.w[a / 4][a % 4] * exp(-dz * dz);
         sum += w * textureLoad(src, q, 0).x;
         wsum += w;

@@ -12,7 +12,7 @@ struct Kernel {
 };
 
 @group(0) @binding(0) var<uniform> K: Kernel;
-@group(0) @binding(1) var gbuf: texture_2d<f32>;
+@group(0) @binding(1) var zbuf: texture_2d<f32>;  // view z, 0 = background (linearize_depth.wgsl)
 @group(0) @binding(2) var src: texture_2d<f32>;
 @group(0) @binding(3) var dst: texture_storage_2d<r32float, write>;
 
@@ -23,7 +23,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if px.x >= size.x || px.y >= size.y {
         return;
     }
-    if is_background(textureLoad(gbuf, px, 0)) {
+    if textureLoad(zbuf, px, 0).x == 0.0 {
         textureStore(dst, px, vec4<f32>(1.0));
         return;
     }
@@ -35,7 +35,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if any(q < vec2<i32>(0)) || any(q >= size) {
             continue;
         }
-        if is_background(textureLoad(gbuf, q, 0)) {
+        if textureLoad(zbuf, q, 0).x == 0.0 {
             continue;
         }
         let a = abs(i);

@@ -21,6 +21,7 @@ const HALF_PI: f32 = 1.5707963267948966;
 @group(0) @binding(1) var gbuf: texture_2d<f32>;
 @group(0) @binding(2) var noise_tex: texture_2d<f32>;
 @group(0) @binding(3) var ao_out: texture_storage_2d<r32float, write>;
+@group(0) @binding(4) var zbuf: texture_2d<f32>;  // view z per texel, 0 = background (linearize_depth.wgsl)
 
 struct Sample {
     pos: vec3<f32>,  // view-space position of the sample
@@ -37,8 +38,8 @@ fn fetch_sample(q: vec2<f32>) -> Sample {
     if !s.inside {
         return s;
     }
-    let g = textureLoad(gbuf, texel, 0);
-    if is_background(g) {
+    let z = textureLoad(zbuf, texel, 0).x;
+    if z == 0.0 {
         return s;  // background never occludes
     }
     var at = q;
@@ -46,7 +47,7 @@ fn fetch_sample(q: vec2<f32>) -> Sample {
         at = vec2<f32>(texel) + 0.5;
     }
     let ndc = pixel_to_ndc(P, at);
-    s.pos = view_pos(P, ndc.x, ndc.y, view_z(P, g.w));
+    s.pos = view_pos(P, ndc.x, ndc.y, z);
     s.valid = true;
     return s;
 }

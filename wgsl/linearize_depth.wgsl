@@ -1,0 +1,23 @@
+// Depth linearisation (prepended with common.wgsl): the view-space z of every
+// texel, decoded once from the G-buffer depth, into an r32float texture that the
+// HBAO pass samples (4 bytes a sample instead of the 16-byte G-buffer texel, and
+// no decode per sample).  Background texels get 0 (valid z is <= -near < 0).
+// The NumPy twin is twin.view_z on the G-buffer depth (the same f32 formula).
+
+@group(0) @binding(0) var<uniform> P: Params;
+@group(0) @binding(1) var gbuf: texture_2d<f32>;
+@group(0) @binding(2) var z_out: texture_storage_2d<r32float, write>;
+
+@compute @workgroup_size(8, 8)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let px = vec2<i32>(gid.xy);
+    if f32(px.x) >= P.width || f32(px.y) >= P.height {
+        return;
+    }
+    let g = textureLoad(gbuf, px, 0);
+    var z = 0.0;
+    if !is_background(g) {
+        z = view_z(P, g.w);
+    }
+    textureStore(z_out, px, vec4<f32>(z));
+}
