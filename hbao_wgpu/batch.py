@@ -25,7 +25,8 @@ textures for the whole run):
 Faults (a mesh that does not load or is invalid, a bad camera, a failed
 write) are recorded as ``status: "failed"`` with the error and the batch goes
 on.  Running the same batch again skips items whose manifest record is ``ok``,
-whose key (mesh, view, settings, outputs) matches and whose files exist;
+whose key (mesh path, size and modification time, view, settings, outputs)
+matches and whose files exist;
 everything else is (re)rendered.  The manifest is compacted (one line per item,
 latest record wins) at the start and the end of a run; a torn last line left by
 a killed run is dropped.
@@ -274,8 +275,18 @@ def _safe_stem(path: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "_", base) or "mesh"
 
 
+def _mesh_stamp(mesh: str):
+    """(size, mtime in ns) of a mesh file, so an edited mesh is rendered again on resume."""
+    try:
+        st = os.stat(mesh)
+        return [st.st_size, st.st_mtime_ns]
+    except OSError:
+        return None  # unreadable: the item fails and is recorded as such
+
+
 def _item_key(mesh: str, view: dict, cfg: BatchConfig, outputs: dict) -> str:
-    blob = json.dumps({"mesh": os.path.abspath(mesh), "view": view, "size": [cfg.width, cfg.height],
+    blob = json.dumps({"mesh": os.path.abspath(mesh), "stamp": _mesh_stamp(mesh), "view": view,
+                       "size": [cfg.width, cfg.height],
                        "settings": asdict(cfg.settings), "outputs": sorted(outputs), "bits": cfg.png_bits},
                       sort_keys=True)
     return hashlib.sha1(blob.encode()).hexdigest()[:16]

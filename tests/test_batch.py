@@ -124,6 +124,12 @@ def test_batch_matches_library_and_resumes(renderer, tmp_path, meshes):
                    png_bits=16, renderer=renderer, quiet=True)
     assert (s4["skipped"], s4["rendered"]) == (0, 6)
     assert len(_lines(out / MANIFEST)) == 6  # compacted: one line per item
+    # An edited mesh file (new modification time) re-renders its own views only.
+    st = os.stat(mesh_paths[0])
+    os.utime(mesh_paths[0], ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
+    s5 = run_batch(mesh_paths, views, out, Settings(radius=0.3), width=SIZE, height=40, npy=True, gbuffer=True,
+                   png_bits=16, renderer=renderer, quiet=True)
+    assert (s5["skipped"], s5["rendered"]) == (3, 3)
 
 
 # ------------------------------------------------------------------ faults (CLI)
