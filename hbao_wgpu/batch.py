@@ -54,7 +54,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from .camera import Camera
+from .camera import MAX_SIDE, Camera
 from .files import is_temporary, write_text
 from .settings import Settings
 
@@ -234,8 +234,8 @@ class BatchConfig:
             raise ValueError("choose at least one AO output: png and/or npy")
         for n in ("width", "height"):
             v = getattr(self, n)
-            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 16384:
-                raise ValueError(f"{n} must be an integer in [1, 16384], got {v!r}")
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= MAX_SIDE:
+                raise ValueError(f"{n} must be an integer in [1, {MAX_SIDE}], got {v!r}")
 
     def output_names(self, item_id: str) -> dict:
         d = {}
@@ -377,10 +377,7 @@ def load_mesh(path: str):
     """Read and validate a mesh (TriangleSoup); raises ValueError for bad files."""
     from .scene import to_soup
 
-    soup = to_soup(path)
-    if len(soup.faces) == 0:
-        raise ValueError("the mesh is empty")
-    return soup
+    return to_soup(path)  # raises ValueError for empty or invalid meshes
 
 
 def _submit_one(renderer, gmesh, bounds, item: Item, cfg: BatchConfig):

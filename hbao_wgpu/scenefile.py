@@ -37,7 +37,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 import trimesh
 
-from .camera import Camera
+from .camera import MAX_SIDE, Camera
 from .settings import Settings
 
 TOP_KEYS = ("resolution", "output", "settings", "mesh", "camera")
@@ -95,8 +95,8 @@ def _vec(v, n, at, positive=False):
 
 def _resolution(v, at):
     if (not isinstance(v, list) or len(v) != 2
-            or any(isinstance(x, bool) or not isinstance(x, int) or not 1 <= x <= 16384 for x in v)):
-        raise ValueError(f"{at} must be [width, height], two integers in [1, 16384], got {v!r}")
+            or any(isinstance(x, bool) or not isinstance(x, int) or not 1 <= x <= MAX_SIDE for x in v)):
+        raise ValueError(f"{at} must be [width, height], two integers in [1, {MAX_SIDE}], got {v!r}")
     return int(v[0]), int(v[1])
 
 

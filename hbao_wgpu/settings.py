@@ -9,8 +9,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, field, replace
 
+from .noise import NOISE_KINDS  # the kinds noise.py can generate
+
 ESTIMATORS = ("hbao", "gtao")
-NOISE_KINDS = ("blue", "white", "none")
 BLUR_KINDS = ("none", "gaussian", "gaussian_wide", "bilateral")
 DEPTH_ENCODINGS = ("ogl", "linear")
 

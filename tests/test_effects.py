@@ -281,9 +281,12 @@ def test_all_background_frame_costs_a_fraction_of_a_full_frame(renderer):
     """Same scene, 192x192: the camera turned away (every part culled, every pixel
     background, HBAO returns at once) vs looking into the corner (>90% covered).
     Measured on lavapipe (medians): HBAO pass ~1.0 vs ~10-16 ms, G-buffer ~0.2 vs
-    ~1.8 ms.  Asserted, on medians of 5 interleaved runs: HBAO below 1/4 and G-buffer
-    below 1/2 of the full frame's (it fails if background pixels ran the direction loop
-    or culled parts were rasterised).  The blur passes also return at once on background
+    ~1.8 ms.  Culling is proven by the draw count (0 draws), not by time: the G-buffer
+    times are a few tenths of a ms, where fixed pass overhead and other load on the
+    machine decide (a full-suite run once saw the ratio above 1/2).  Asserted: the
+    HBAO pass's minimum over 7 interleaved runs below 1/4 of the full frame's (other
+    load only adds time, so minima are the stable statistic; it fails if background
+    pixels ran the direction loop).  The blur passes also return at once on background
     pixels, but at this size their time is the fixed cost of 4 dispatches (~2.5 ms
     either way on lavapipe), so they are reported, not asserted."""
     if not renderer.has_timestamps:
@@ -299,8 +302,8 @@ def test_all_background_frame_costs_a_fraction_of_a_full_frame(renderer):
     assert away.draws == 0 and np.all(away.ao == 1.0)
     runs = {"full": [], "away": []}
     timed = lambda c, k: runs[k].append(renderer.render(mesh, c, s).times_ms) or 0.0
-    interleaved_medians(lambda: timed(full_cam, "full"), lambda: timed(away_cam, "away"), 5)
+    interleaved_medians(lambda: timed(full_cam, "full"), lambda: timed(away_cam, "away"), 7)
     med = {k: {p: float(np.median([t[p] for t in v[1:]])) for p in v[0]} for k, v in runs.items()}
-    print("all-background vs full frame, median GPU ms:", med)
-    assert med["away"]["hbao"] < 0.25 * med["full"]["hbao"], med
-    assert med["away"]["gbuffer"] < 0.5 * med["full"]["gbuffer"], med
+    low = {k: {p: float(np.min([t[p] for t in v[1:]])) for p in v[0]} for k, v in runs.items()}
+    print("all-background vs full frame, GPU ms: median", med, "min", low)
+    assert low["away"]["hbao"] < 0.25 * low["full"]["hbao"], (low, med)
