@@ -24,6 +24,7 @@ interpolation between its sample counts).
 Outputs: benchmarks/results/accuracy_vs_time.{json,csv,md} and
 docs/img/pareto.png (error against time; Pareto fronts per estimator).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -39,21 +40,28 @@ from pathlib import Path
 import numpy as np
 
 from hbao_wgpu import Camera, Settings, demo_camera, demo_scene
-from hbao_wgpu import closed_form as cf
-from hbao_wgpu.reference import RayScene, trace_ao
+from hbao_wgpu.validation import closed_form as cf
+from hbao_wgpu.validation.raytrace import RayScene, trace_ao
 
 ROOT = Path(__file__).resolve().parent.parent
 
 try:
     from tqdm import tqdm
 except ImportError:  # progress is optional
+
     def tqdm(it=None, total=None, desc=None, **kw):
         return it if it is not None else _NoBar()
 
     class _NoBar:
-        def update(self, n=1): pass
-        def close(self): pass
-        def set_postfix_str(self, s): pass
+        def update(self, n=1):
+            pass
+
+        def close(self):
+            pass
+
+        def set_postfix_str(self, s):
+            pass
+
 
 ESTIMATORS = {"hbao": ("uniform", True), "gtao": ("cosine", False)}
 RT_SAMPLES = (1, 2, 4, 16, 64, 256)
@@ -62,6 +70,7 @@ RT_SAMPLES = (1, 2, 4, 16, 64, 256)
 def city(n: int = 12, seed: int = 1):
     """A generated city: n x n boxes of random heights on a floor (~1.2e3 boxes' worth of detail)."""
     import trimesh
+
     rng = np.random.default_rng(seed)
     parts = [trimesh.creation.box((n + 2.0, 0.05, n + 2.0), trimesh.transformations.translation_matrix((0, -0.025, 0)))]
     for i in range(n):
@@ -80,8 +89,11 @@ def scenes(size: int):
     for name in ("sphere_on_floor", "corner"):
         sc = cf.ALL_SCENES[name](size=size)
         out[name] = (sc.mesh, sc.camera, 1.0)
-    out["city"] = (city(), Camera.orbit((0.0, 0.5, 0.0), 11.0, 35.0, 40.0, fov_y_deg=50.0, near=0.1, far=60.0,
-                                        width=size, height=size), 0.8)
+    out["city"] = (
+        city(),
+        Camera.orbit((0.0, 0.5, 0.0), 11.0, 35.0, 40.0, fov_y_deg=50.0, near=0.1, far=60.0, width=size, height=size),
+        0.8,
+    )
     return out
 
 
@@ -96,8 +108,14 @@ def sweep(quick: bool):
         return rows + preset_rows()[:1]
     for d, s in ((4, 2), (4, 4), (4, 8), (8, 4), (8, 8), (8, 16), (12, 6), (16, 8), (16, 16), (32, 16), (32, 32)):
         rows.append((f"d{d} s{s} gauss2", dict(directions=d, steps=s), 1))
-    for kind, k in (("none", 0), ("gaussian", 1), ("gaussian", 4), ("gaussian_wide", 4), ("bilateral", 2),
-                    ("bilateral", 4)):
+    for kind, k in (
+        ("none", 0),
+        ("gaussian", 1),
+        ("gaussian", 4),
+        ("gaussian_wide", 4),
+        ("bilateral", 2),
+        ("bilateral", 4),
+    ):
         tag = {"gaussian": "gauss", "gaussian_wide": "wide", "bilateral": "bilat", "none": "none"}[kind]
         rows.append((f"d8 s8 {tag}{k if k else ''}", dict(directions=8, steps=8, blur=kind, blur_passes=max(k, 1)), 1))
     for kind, k in (("none", 0), ("bilateral", 4)):
@@ -108,10 +126,16 @@ def sweep(quick: bool):
     # for most pixels of these scenes; 256 px lets the march reach R.
     for d, s in ((4, 4), (8, 4), (8, 8), (16, 8), (16, 16)):
         rows.append((f"d{d} s{s} gauss2 maxr256", dict(directions=d, steps=s, max_radius_px=256.0), 1))
-    rows.append(("d8 s8 bilat2 maxr256", dict(directions=8, steps=8, blur="bilateral", blur_passes=2,
-                                               max_radius_px=256.0), 1))
-    rows.append(("d16 s16 bilat2 maxr256", dict(directions=16, steps=16, blur="bilateral", blur_passes=2,
-                                                 max_radius_px=256.0), 1))
+    rows.append(
+        ("d8 s8 bilat2 maxr256", dict(directions=8, steps=8, blur="bilateral", blur_passes=2, max_radius_px=256.0), 1)
+    )
+    rows.append(
+        (
+            "d16 s16 bilat2 maxr256",
+            dict(directions=16, steps=16, blur="bilateral", blur_passes=2, max_radius_px=256.0),
+            1,
+        )
+    )
     rows.append(("d8 s8 R/2", dict(directions=8, steps=8, radius_scale=0.5), 1))
     rows.append(("d8 s8 max_r 16px", dict(directions=8, steps=8, max_radius_px=16.0), 1))
     rows.append(("d8 s8 half-res", dict(directions=8, steps=8), 2))
@@ -123,6 +147,7 @@ def sweep(quick: bool):
 
 def preset_rows():
     from hbao_wgpu.settings import PRESETS
+
     return [(f"preset {name}", dict(PRESETS[name]), 1) for name in PRESETS if name != "custom"]
 
 
@@ -140,12 +165,13 @@ def make_settings(R, est, over):
 def errors(ao, truth, hit):
     e = ao.astype(np.float64)[hit] - truth[hit]
     a = np.abs(e)
-    return dict(mae=float(a.mean()), rmse=float(np.sqrt(np.mean(e * e))), p99=float(np.percentile(a, 99)),
-                bias=float(e.mean()))
+    return dict(
+        mae=float(a.mean()), rmse=float(np.sqrt(np.mean(e * e))), p99=float(np.percentile(a, 99)), bias=float(e.mean())
+    )
 
 
 def upsample(a, f, shape):
-    return np.repeat(np.repeat(a, f, 0), f, 1)[:shape[0], :shape[1]]
+    return np.repeat(np.repeat(a, f, 0), f, 1)[: shape[0], : shape[1]]
 
 
 def main(argv=None):
@@ -153,20 +179,29 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="128 x 128, 6 settings, 256-sample truth (~10 s)")
     ap.add_argument("--size", type=int, default=None, help="image side (default 512; quick 128)")
     ap.add_argument("--reps", type=int, default=None, help="timed renders per setting (default 3; quick 1)")
-    ap.add_argument("--truth-samples", type=int, default=None, help="ray-traced truth samples (default 1024; quick 256)")
+    ap.add_argument(
+        "--truth-samples", type=int, default=None, help="ray-traced truth samples (default 1024; quick 256)"
+    )
     ap.add_argument("--scenes", default=None, help="comma-separated subset of demo,sphere_on_floor,corner,city")
-    ap.add_argument("--only", default=None, help="comma-separated substrings: run only the settings whose label has one")
+    ap.add_argument(
+        "--only", default=None, help="comma-separated substrings: run only the settings whose label has one"
+    )
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results"), help="results folder")
     ap.add_argument("--plot", default=str(ROOT / "docs" / "img" / "pareto.png"), help="Pareto plot PNG")
-    ap.add_argument("--replot", default=None, metavar="JSON",
-                    help="rewrite the table, CSV and plot from an earlier run's JSON (no rendering)")
+    ap.add_argument(
+        "--replot",
+        default=None,
+        metavar="JSON",
+        help="rewrite the table, CSV and plot from an earlier run's JSON (no rendering)",
+    )
     args = ap.parse_args(argv)
     if args.replot:
         data = json.loads(Path(args.replot).read_text())
         m = data["meta"]
         args.quick = m["quick"]
-        write_outputs(data["rows"], args, m["adapter"], m["machine"], m["size"], m["truth_samples"], m["reps"],
-                      m["elapsed_s"])
+        write_outputs(
+            data["rows"], args, m["adapter"], m["machine"], m["size"], m["truth_samples"], m["reps"], m["elapsed_s"]
+        )
         return 0
     size = args.size or (128 if args.quick else 512)
     reps = args.reps or (1 if args.quick else 3)
@@ -174,9 +209,12 @@ def main(argv=None):
     rt_samples = (1, 4, 16) if args.quick else RT_SAMPLES
 
     from hbao_wgpu.gpu import Renderer
+
     r = Renderer()
     info = r.adapter_info
-    adapter = f"{info.get('device')} ({info.get('adapter_type')}, {info.get('backend_type')}; {info.get('description')})"
+    adapter = (
+        f"{info.get('device')} ({info.get('adapter_type')}, {info.get('backend_type')}; {info.get('description')})"
+    )
     machine = f"{platform.machine()}, {os.cpu_count()} CPU cores, {platform.system()} {platform.release()}"
     print(f"adapter: {adapter}\nmachine: {machine}\ntimestamps: {r.has_timestamps}")
 
@@ -194,15 +232,40 @@ def main(argv=None):
             truth = trace_ao(rs, cam, R, samples=n_truth, estimand=estimand, attenuation=att, seed=1)
             hit = truth["hit"]
             t_stderr = float(truth["stderr"][hit].mean())
-            base = dict(scene=name, estimator=est, estimand=estimand, attenuation=att, radius=R, size=size,
-                        truth_samples=n_truth, truth_stderr=t_stderr, truth_time_s=truth["time_s"],
-                        hit_pixels=int(hit.sum()))
+            base = dict(
+                scene=name,
+                estimator=est,
+                estimand=estimand,
+                attenuation=att,
+                radius=R,
+                size=size,
+                truth_samples=n_truth,
+                truth_stderr=t_stderr,
+                truth_time_s=truth["time_s"],
+                hit_pixels=int(hit.sum()),
+            )
             bar.update(1)
             for n in rt_samples:
                 rt = trace_ao(rs, cam, R, samples=n, estimand=estimand, attenuation=att, seed=100 + n)
-                rows.append(dict(base, method="raytrace", setting=f"raytrace {n} spp", directions=None, steps=None,
-                                 blur=None, blur_passes=None, res_div=1, gbuffer_ms=None, hbao_ms=None, blur_ms=None,
-                                 gpu_ms=None, wall_ms=rt["time_s"] * 1e3, samples=n, **errors(rt["ao"], truth["ao"], hit)))
+                rows.append(
+                    dict(
+                        base,
+                        method="raytrace",
+                        setting=f"raytrace {n} spp",
+                        directions=None,
+                        steps=None,
+                        blur=None,
+                        blur_passes=None,
+                        res_div=1,
+                        gbuffer_ms=None,
+                        hbao_ms=None,
+                        blur_ms=None,
+                        gpu_ms=None,
+                        wall_ms=rt["time_s"] * 1e3,
+                        samples=n,
+                        **errors(rt["ao"], truth["ao"], hit),
+                    )
+                )
                 bar.update(1)
             for label, over, div in plan:
                 s = make_settings(R, est, over)
@@ -215,13 +278,28 @@ def main(argv=None):
                     walls.append(res.wall_ms)
                 med = {k: float(np.median([t.get(k, np.nan) for t in times])) for k in ("gbuffer", "hbao", "blur")}
                 ao = res.ao if div == 1 else upsample(res.ao, div, truth["ao"].shape)
-                rows.append(dict(base, method="gpu", setting=label, directions=s.directions, steps=s.steps,
-                                 blur=s.blur, blur_passes=s.blur_passes, res_div=div,
-                                 gbuffer_ms=med["gbuffer"], hbao_ms=med["hbao"], blur_ms=med["blur"],
-                                 gpu_ms=med["gbuffer"] + med["hbao"] + med["blur"],
-                                 wall_ms=float(np.median(walls)), samples=None, bias_deg=s.bias_deg,
-                                 radius_used=s.radius, max_radius_px=s.max_radius_px,
-                                 **errors(ao, truth["ao"], hit)))
+                rows.append(
+                    dict(
+                        base,
+                        method="gpu",
+                        setting=label,
+                        directions=s.directions,
+                        steps=s.steps,
+                        blur=s.blur,
+                        blur_passes=s.blur_passes,
+                        res_div=div,
+                        gbuffer_ms=med["gbuffer"],
+                        hbao_ms=med["hbao"],
+                        blur_ms=med["blur"],
+                        gpu_ms=med["gbuffer"] + med["hbao"] + med["blur"],
+                        wall_ms=float(np.median(walls)),
+                        samples=None,
+                        bias_deg=s.bias_deg,
+                        radius_used=s.radius,
+                        max_radius_px=s.max_radius_px,
+                        **errors(ao, truth["ao"], hit),
+                    )
+                )
                 bar.update(1)
     bar.close()
     elapsed = time.perf_counter() - t_start
@@ -249,13 +327,22 @@ def summary(rows):
     out = []
     for (est, method, setting), rs in keys.items():
         t = float(np.mean([x["gpu_ms"] if x["method"] == "gpu" else x["wall_ms"] for x in rs]))
-        out.append(dict(estimator=est, method=method, setting=setting, scenes=len(rs), time_ms=t,
-                        res_div=rs[0]["res_div"],
-                        wall_ms=float(np.mean([x["wall_ms"] for x in rs])),
-                        hbao_ms=float(np.mean([x["hbao_ms"] for x in rs])) if method == "gpu" else None,
-                        blur_ms=float(np.mean([x["blur_ms"] for x in rs])) if method == "gpu" else None,
-                        mae=float(np.mean([x["mae"] for x in rs])), rmse=float(np.mean([x["rmse"] for x in rs])),
-                        p99=float(np.mean([x["p99"] for x in rs]))))
+        out.append(
+            dict(
+                estimator=est,
+                method=method,
+                setting=setting,
+                scenes=len(rs),
+                time_ms=t,
+                res_div=rs[0]["res_div"],
+                wall_ms=float(np.mean([x["wall_ms"] for x in rs])),
+                hbao_ms=float(np.mean([x["hbao_ms"] for x in rs])) if method == "gpu" else None,
+                blur_ms=float(np.mean([x["blur_ms"] for x in rs])) if method == "gpu" else None,
+                mae=float(np.mean([x["mae"] for x in rs])),
+                rmse=float(np.mean([x["rmse"] for x in rs])),
+                p99=float(np.mean([x["p99"] for x in rs])),
+            )
+        )
     return out
 
 
@@ -263,14 +350,14 @@ def raytrace_time_for(summ, est, mae):
     """Ray-tracer time (ms) reaching mean |e| = mae for estimator est's
     estimand: log-log interpolation between its sample counts; beyond them,
     error ~ 1/sqrt(samples) (time ~ samples)."""
-    rt = sorted(((s["time_ms"], s["mae"]) for s in summ if s["estimator"] == est and s["method"] == "raytrace"))
+    rt = sorted((s["time_ms"], s["mae"]) for s in summ if s["estimator"] == est and s["method"] == "raytrace")
     if not rt or not mae > 0:
         return None
     if mae >= rt[0][1]:
         return rt[0][0] * (rt[0][1] / mae) ** 2
     if mae <= rt[-1][1]:
         return rt[-1][0] * (rt[-1][1] / mae) ** 2
-    for (t0, e0), (t1, e1) in zip(rt[:-1], rt[1:]):
+    for (t0, e0), (t1, e1) in zip(rt[:-1], rt[1:], strict=False):
         if e1 <= mae <= e0:
             f = math.log(mae / e0) / math.log(e1 / e0)
             return math.exp(math.log(t0) + f * math.log(t1 / t0))
@@ -282,9 +369,18 @@ def preset_table(summ):
     out = []
     for s in summ:
         if s["method"] == "gpu" and s["setting"].startswith("preset "):
-            out.append(dict(preset=s["setting"].split()[1], estimator=s["estimator"], time_ms=s["time_ms"],
-                            wall_ms=s["wall_ms"], mae=s["mae"], rmse=s["rmse"], p99=s["p99"],
-                            raytrace_ms_same_error=raytrace_time_for(summ, s["estimator"], s["mae"])))
+            out.append(
+                dict(
+                    preset=s["setting"].split()[1],
+                    estimator=s["estimator"],
+                    time_ms=s["time_ms"],
+                    wall_ms=s["wall_ms"],
+                    mae=s["mae"],
+                    rmse=s["rmse"],
+                    p99=s["p99"],
+                    raytrace_ms_same_error=raytrace_time_for(summ, s["estimator"], s["mae"]),
+                )
+            )
     return out
 
 
@@ -302,91 +398,156 @@ def write_outputs(rows, args, adapter, machine, size, n_truth, reps, elapsed):
         for i, s in enumerate(sel):
             s["pareto"] = i in front
             s["pareto_settings"] = i in front_full
-    meta = dict(adapter=adapter, machine=machine, size=size, truth_samples=n_truth, reps=reps,
-                quick=bool(args.quick), elapsed_s=elapsed, python=sys.version.split()[0],
-                time_note="GPU time = gbuffer + hbao + blur timestamp medians; raytrace rows: wall time")
+    meta = dict(
+        adapter=adapter,
+        machine=machine,
+        size=size,
+        truth_samples=n_truth,
+        reps=reps,
+        quick=bool(args.quick),
+        elapsed_s=elapsed,
+        python=sys.version.split()[0],
+        time_note="GPU time = gbuffer + hbao + blur timestamp medians; raytrace rows: wall time",
+    )
     presets = preset_table(summ)
-    (out / "accuracy_vs_time.json").write_text(json.dumps(dict(meta=meta, rows=rows, summary=summ, presets=presets),
-                                                          indent=1))
+    (out / "accuracy_vs_time.json").write_text(
+        json.dumps(dict(meta=meta, rows=rows, summary=summ, presets=presets), indent=1)
+    )
     cols = list(dict.fromkeys(k for row in rows for k in row))
     with open(out / "accuracy_vs_time.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=cols)
         w.writeheader()
         for row in rows:
             w.writerow(row)
-    lines = [f"Accuracy against time, {size} x {size}, mean over scenes ({', '.join(sorted({r['scene'] for r in rows}))}).",
-             f"Adapter: {adapter}; machine: {machine}.",
-             f"Truth: ray tracing, {n_truth} samples/pixel; mean per-pixel stderr of the truth: " +
-             ", ".join(f"{est} {np.mean([r['truth_stderr'] for r in rows if r['estimator'] == est]):.4f}"
-                       for est in ESTIMATORS) + ".",
-             "Time: GPU timestamps (G-buffer + AO + blur, median of the timed renders) for HBAO/GTAO rows, wall time "
-             "for ray-tracing rows.  Error: final AO minus truth over hit pixels.  * = on the Pareto front "
-             "(time, mean |e|) of its estimator; + = on the front of the full-resolution GPU settings alone "
-             "(what a Settings preset can pick).", ""]
+    lines = [
+        f"Accuracy against time, {size} x {size}, mean over scenes ({', '.join(sorted({r['scene'] for r in rows}))}).",
+        f"Adapter: {adapter}; machine: {machine}.",
+        f"Truth: ray tracing, {n_truth} samples/pixel; mean per-pixel stderr of the truth: "
+        + ", ".join(
+            f"{est} {np.mean([r['truth_stderr'] for r in rows if r['estimator'] == est]):.4f}" for est in ESTIMATORS
+        )
+        + ".",
+        "Time: GPU timestamps (G-buffer + AO + blur, median of the timed renders) for HBAO/GTAO rows, wall time "
+        "for ray-tracing rows.  Error: final AO minus truth over hit pixels.  * = on the Pareto front "
+        "(time, mean |e|) of its estimator; + = on the front of the full-resolution GPU settings alone "
+        "(what a Settings preset can pick).",
+        "",
+    ]
     for est, (estimand, att) in ESTIMATORS.items():
-        lines += [f"**{est}** (against the {estimand} estimand, {'W(t)' if att else 'hard radius'})", "",
-                  "| setting | time ms | AO pass ms | blur ms | wall ms | mean abs | RMSE | p99 | |",
-                  "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
+        lines += [
+            f"**{est}** (against the {estimand} estimand, {'W(t)' if att else 'hard radius'})",
+            "",
+            "| setting | time ms | AO pass ms | blur ms | wall ms | mean abs | RMSE | p99 | |",
+            "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+        ]
         sel = sorted((s for s in summ if s["estimator"] == est), key=lambda s: s["time_ms"])
         for s in sel:
             f = lambda v: "" if v is None else f"{v:.1f}"
-            lines.append(f"| {s['setting']} | {s['time_ms']:.1f} | {f(s['hbao_ms'])} | {f(s['blur_ms'])} | "
-                         f"{s['wall_ms']:.1f} | {s['mae']:.4f} | {s['rmse']:.4f} | {s['p99']:.3f} | "
-                         f"{'*' if s['pareto'] else ''}{'+' if s['pareto_settings'] else ''} |")
+            lines.append(
+                f"| {s['setting']} | {s['time_ms']:.1f} | {f(s['hbao_ms'])} | {f(s['blur_ms'])} | "
+                f"{s['wall_ms']:.1f} | {s['mae']:.4f} | {s['rmse']:.4f} | {s['p99']:.3f} | "
+                f"{'*' if s['pareto'] else ''}{'+' if s['pareto_settings'] else ''} |"
+            )
         lines.append("")
     if presets:
-        lines += ["**Presets** (Settings.preset(name); mean over the scenes; ray tracer: time its Monte Carlo "
-                  "estimate needs for the same mean |e| against the same truth)", "",
-                  "| preset | estimator (estimand) | time ms | wall ms | mean abs | RMSE | p99 | ray tracer ms, same error |",
-                  "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+        lines += [
+            "**Presets** (Settings.preset(name); mean over the scenes; ray tracer: time its Monte Carlo "
+            "estimate needs for the same mean |e| against the same truth)",
+            "",
+            "| preset | estimator (estimand) | time ms | wall ms | mean abs | RMSE | p99 | ray tracer ms, same error |",
+            "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+        ]
         for p in presets:
             rt = "" if p["raytrace_ms_same_error"] is None else f"{p['raytrace_ms_same_error']:.1f}"
-            lines.append(f"| {p['preset']} | {p['estimator']} ({ESTIMATORS[p['estimator']][0]}) | {p['time_ms']:.1f} | "
-                         f"{p['wall_ms']:.1f} | {p['mae']:.4f} | {p['rmse']:.4f} | {p['p99']:.3f} | {rt} |")
-        lines += ["", "Presets per scene (mean abs error; GPU ms):", "",
-                  "| preset | estimator | " + " | ".join(sorted({r['scene'] for r in rows})) + " |",
-                  "| --- | --- |" + " ---: |" * len({r['scene'] for r in rows})]
+            lines.append(
+                f"| {p['preset']} | {p['estimator']} ({ESTIMATORS[p['estimator']][0]}) | {p['time_ms']:.1f} | "
+                f"{p['wall_ms']:.1f} | {p['mae']:.4f} | {p['rmse']:.4f} | {p['p99']:.3f} | {rt} |"
+            )
+        lines += [
+            "",
+            "Presets per scene (mean abs error; GPU ms):",
+            "",
+            "| preset | estimator | " + " | ".join(sorted({r["scene"] for r in rows})) + " |",
+            "| --- | --- |" + " ---: |" * len({r["scene"] for r in rows}),
+        ]
         for p in presets:
             cells = []
-            for sc in sorted({r['scene'] for r in rows}):
-                m = [r for r in rows if r["scene"] == sc and r["estimator"] == p["estimator"]
-                     and r["setting"] == f"preset {p['preset']}"]
+            for sc in sorted({r["scene"] for r in rows}):
+                m = [
+                    r
+                    for r in rows
+                    if r["scene"] == sc and r["estimator"] == p["estimator"] and r["setting"] == f"preset {p['preset']}"
+                ]
                 cells.append(f"{m[0]['mae']:.4f} ({m[0]['gpu_ms']:.0f} ms)" if m else "")
             lines.append(f"| {p['preset']} | {p['estimator']} | " + " | ".join(cells) + " |")
         lines.append("")
     (out / "accuracy_vs_time.md").write_text("\n".join(lines))
     try:
         import matplotlib
+
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
         print("matplotlib missing (pip install hbao-wgpu[bench]): no plot")
         return
     fig, axes = plt.subplots(1, 2, figsize=(12, 5), sharey=False)
-    for ax, est in zip(axes, ESTIMATORS):
+    for ax, est in zip(axes, ESTIMATORS, strict=False):
         sel = [s for s in summ if s["estimator"] == est]
         for method, mk, col in (("gpu", "o", "tab:blue"), ("raytrace", "s", "tab:red")):
             pts = [s for s in sel if s["method"] == method]
-            ax.scatter([s["time_ms"] for s in pts], [s["mae"] for s in pts], marker=mk, c=col,
-                       label="HBAO/GTAO settings" if method == "gpu" else "ray tracer (spp)", alpha=0.8)
+            ax.scatter(
+                [s["time_ms"] for s in pts],
+                [s["mae"] for s in pts],
+                marker=mk,
+                c=col,
+                label="HBAO/GTAO settings" if method == "gpu" else "ray tracer (spp)",
+                alpha=0.8,
+            )
         front = sorted((s for s in sel if s["pareto"]), key=lambda s: s["time_ms"])
         ax.plot([s["time_ms"] for s in front], [s["mae"] for s in front], "k--", lw=1, label="Pareto front")
         ff = sorted((s for s in sel if s["pareto_settings"]), key=lambda s: s["time_ms"])
-        ax.plot([s["time_ms"] for s in ff], [s["mae"] for s in ff], ":", c="tab:gray", lw=1,
-                label="front of full-resolution settings")
+        ax.plot(
+            [s["time_ms"] for s in ff],
+            [s["mae"] for s in ff],
+            ":",
+            c="tab:gray",
+            lw=1,
+            label="front of full-resolution settings",
+        )
         for s in front:
             if not s["setting"].startswith("preset"):
-                ax.annotate(s["setting"], (s["time_ms"], s["mae"]), fontsize=7, xytext=(3, 3),
-                            textcoords="offset points")
+                ax.annotate(
+                    s["setting"], (s["time_ms"], s["mae"]), fontsize=7, xytext=(3, 3), textcoords="offset points"
+                )
         pre = [s for s in sel if s["setting"].startswith("preset")]
-        ax.scatter([s["time_ms"] for s in pre], [s["mae"] for s in pre], marker="*", s=140, c="tab:green",
-                   edgecolors="k", zorder=5, label="presets")
+        ax.scatter(
+            [s["time_ms"] for s in pre],
+            [s["mae"] for s in pre],
+            marker="*",
+            s=140,
+            c="tab:green",
+            edgecolors="k",
+            zorder=5,
+            label="presets",
+        )
         for s in pre:
-            ax.annotate(s["setting"].split()[1], (s["time_ms"], s["mae"]), fontsize=8, color="darkgreen",
-                        xytext=(4, -10), textcoords="offset points")
+            ax.annotate(
+                s["setting"].split()[1],
+                (s["time_ms"], s["mae"]),
+                fontsize=8,
+                color="darkgreen",
+                xytext=(4, -10),
+                textcoords="offset points",
+            )
         for s in (s for s in sel if s["method"] == "raytrace" and not s["pareto"]):
-            ax.annotate(s["setting"].replace("raytrace ", ""), (s["time_ms"], s["mae"]), fontsize=7,
-                        color="tab:red", xytext=(4, 2), textcoords="offset points")
+            ax.annotate(
+                s["setting"].replace("raytrace ", ""),
+                (s["time_ms"], s["mae"]),
+                fontsize=7,
+                color="tab:red",
+                xytext=(4, 2),
+                textcoords="offset points",
+            )
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("time per frame, ms (GPU timestamps; ray tracer: wall)")

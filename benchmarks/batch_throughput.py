@@ -17,6 +17,7 @@ loop and batch run in the same process on the same, already warm device (pipelin
 compiled by a warm-up render at each size), alternating, best of --repeat.
 Items/s = items / wall seconds.  Results go to benchmarks/results/batch_throughput.json.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,8 +36,9 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 import hbao_wgpu as hb  # noqa: E402
-from hbao_wgpu.batch import OrbitViews, collect_inputs, generate_meshes, resolve_camera, run_batch  # noqa: E402
+from hbao_wgpu.batch import OrbitViews, collect_inputs, resolve_camera, run_batch  # noqa: E402
 from hbao_wgpu.files import write_png  # noqa: E402
+from hbao_wgpu.validation.scenes import generate_meshes  # noqa: E402
 
 VIEWS_PER_MESH = 5
 
@@ -65,15 +67,29 @@ def plain_loop(paths, views, size, out_dir, settings):
 
 def batch_inproc(paths, views, size, out_dir, settings, renderer):
     t0 = time.perf_counter()
-    s = run_batch(paths, views, out_dir, settings, width=size, height=size, renderer=renderer, quiet=True,
-                  resume=False)
+    s = run_batch(paths, views, out_dir, settings, width=size, height=size, renderer=renderer, quiet=True, resume=False)
     assert s["ok"] == s["total"], s
     return s["total"], time.perf_counter() - t0
 
 
 def batch_cli(mesh_dir, size, out_dir):
-    cmd = [sys.executable, "-m", "hbao_wgpu.cli", "batch", mesh_dir, "--out", out_dir, "--views",
-           str(VIEWS_PER_MESH), "--width", str(size), "--height", str(size), "--quiet", "--no-resume"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "hbao_wgpu.cli",
+        "batch",
+        mesh_dir,
+        "--out",
+        out_dir,
+        "--views",
+        str(VIEWS_PER_MESH),
+        "--width",
+        str(size),
+        "--height",
+        str(size),
+        "--quiet",
+        "--no-resume",
+    ]
     t0 = time.perf_counter()
     p = subprocess.run(cmd, env=_env(), capture_output=True, text=True)
     wall = time.perf_counter() - t0
@@ -88,8 +104,10 @@ def throughput(args, work):
 
     r = default_renderer()
     info = r.adapter_info
-    print(f"adapter: {info.get('device')} ({info.get('adapter_type')}, {info.get('backend_type')}); "
-          f"{os.cpu_count()} CPU cores")
+    print(
+        f"adapter: {info.get('device')} ({info.get('adapter_type')}, {info.get('backend_type')}); "
+        f"{os.cpu_count()} CPU cores"
+    )
     load0 = os.getloadavg()  # other jobs on the machine make the numbers noisy; recorded
     settings = hb.Settings()
     views = OrbitViews(VIEWS_PER_MESH, elevations=(20.0, 40.0))
@@ -105,7 +123,7 @@ def throughput(args, work):
             paths = collect_inputs(mdir)
             best = {"loop": None, "batch": None}
             for rep in range(args.repeat):
-                for mode in (("loop", "batch") if rep % 2 == 0 else ("batch", "loop")):
+                for mode in ("loop", "batch") if rep % 2 == 0 else ("batch", "loop"):
                     od = os.path.join(work, f"out_{mode}_{size}_{n_items}")
                     shutil.rmtree(od, ignore_errors=True)
                     if mode == "loop":
@@ -114,10 +132,16 @@ def throughput(args, work):
                         n, wall = batch_inproc(paths, views, size, od, settings, r)
                     if best[mode] is None or wall < best[mode][1]:
                         best[mode] = (n, wall)
-            row = {"size": size, "items": best["loop"][0], "meshes": len(paths), "views_per_mesh": VIEWS_PER_MESH,
-                   "loop_items_per_s": best["loop"][0] / best["loop"][1],
-                   "batch_items_per_s": best["batch"][0] / best["batch"][1],
-                   "loop_wall_s": best["loop"][1], "batch_wall_s": best["batch"][1]}
+            row = {
+                "size": size,
+                "items": best["loop"][0],
+                "meshes": len(paths),
+                "views_per_mesh": VIEWS_PER_MESH,
+                "loop_items_per_s": best["loop"][0] / best["loop"][1],
+                "batch_items_per_s": best["batch"][0] / best["batch"][1],
+                "loop_wall_s": best["loop"][1],
+                "batch_wall_s": best["batch"][1],
+            }
             row["batch_over_loop"] = row["batch_items_per_s"] / row["loop_items_per_s"]
             if args.cli:
                 od = os.path.join(work, f"out_cli_{size}_{n_items}")
@@ -125,14 +149,28 @@ def throughput(args, work):
                 n, wall, inner = batch_cli(mdir, size, od)
                 row.update(cli_items_per_s_end_to_end=n / wall, cli_wall_s=wall, cli_run_batch_wall_s=inner)
             rows.append(row)
-            print(f"{size:4d}x{size:<4d} {row['items']:4d} items: loop {row['loop_items_per_s']:6.2f} items/s, "
-                  f"batch {row['batch_items_per_s']:6.2f} items/s (x{row['batch_over_loop']:.2f})"
-                  + (f", CLI end to end {row['cli_items_per_s_end_to_end']:6.2f} items/s "
-                     f"({row['cli_wall_s']:.1f} s incl. start-up)" if args.cli else ""), flush=True)
-    return {"adapter": {k: info.get(k) for k in ("device", "adapter_type", "backend_type", "description")},
-            "cpu_count": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
-            "settings": "defaults", "outputs": "8-bit PNG per item", "repeat": args.repeat,
-            "load_average_before_after": [load0, os.getloadavg()], "rows": rows}
+            print(
+                f"{size:4d}x{size:<4d} {row['items']:4d} items: loop {row['loop_items_per_s']:6.2f} items/s, "
+                f"batch {row['batch_items_per_s']:6.2f} items/s (x{row['batch_over_loop']:.2f})"
+                + (
+                    f", CLI end to end {row['cli_items_per_s_end_to_end']:6.2f} items/s "
+                    f"({row['cli_wall_s']:.1f} s incl. start-up)"
+                    if args.cli
+                    else ""
+                ),
+                flush=True,
+            )
+    return {
+        "adapter": {k: info.get(k) for k in ("device", "adapter_type", "backend_type", "description")},
+        "cpu_count": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "settings": "defaults",
+        "outputs": "8-bit PNG per item",
+        "repeat": args.repeat,
+        "load_average_before_after": [load0, os.getloadavg()],
+        "rows": rows,
+    }
 
 
 def _count_lines(path):
@@ -152,16 +190,36 @@ def kill_resume_demo(work, n_mesh=20, views=10, size=64):
     out = os.path.join(work, "demo_out")
     shutil.rmtree(out, ignore_errors=True)
     total = n_mesh * views
-    cmd = [sys.executable, "-m", "hbao_wgpu.cli", "batch", mdir, "--out", out, "--views", str(views),
-           "--elevations", "10,30,50", "--width", str(size), "--height", str(size), "--npy"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "hbao_wgpu.cli",
+        "batch",
+        mdir,
+        "--out",
+        out,
+        "--views",
+        str(views),
+        "--elevations",
+        "10,30,50",
+        "--width",
+        str(size),
+        "--height",
+        str(size),
+        "--npy",
+    ]
     print("demo command:", " ".join(cmd))
     log = {"items": total, "size": size, "runs": []}
     manifest = os.path.join(out, "manifest.jsonl")
     for sig, frac in ((signal.SIGKILL, 1 / 3), (signal.SIGINT, 2 / 3)):
-        p = subprocess.Popen(cmd + ["--throttle", "0.02", "--quiet"], env=_env(),
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                             # a backgrounded parent ignores SIGINT; the child must not inherit that
-                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        p = subprocess.Popen(
+            cmd + ["--throttle", "0.02", "--quiet"],
+            env=_env(),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            # a backgrounded parent ignores SIGINT; the child must not inherit that
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        )
         while p.poll() is None and _count_lines(manifest) < int(total * frac):
             time.sleep(0.01)
         if p.poll() is not None:
@@ -170,18 +228,34 @@ def kill_resume_demo(work, n_mesh=20, views=10, size=64):
         rc = p.wait()
         lines = _count_lines(manifest)
         leftovers = [f for f in os.listdir(out) if ".tmp" in f]
-        log["runs"].append({"signal": signal.Signals(sig).name, "rc": rc, "manifest_lines_after": lines,
-                            "temporaries_left": len(leftovers), "stderr_tail": p.stderr.read().decode()[-300:]})
+        log["runs"].append(
+            {
+                "signal": signal.Signals(sig).name,
+                "rc": rc,
+                "manifest_lines_after": lines,
+                "temporaries_left": len(leftovers),
+                "stderr_tail": p.stderr.read().decode()[-300:],
+            }
+        )
         print(f"  {signal.Signals(sig).name} -> rc {rc}; manifest has {lines} lines; {len(leftovers)} temporaries left")
     t0 = time.perf_counter()
     p = subprocess.run(cmd, env=_env(), capture_output=True, text=True)
     s = json.load(open(os.path.join(out, "summary.json")))
-    log["runs"].append({"signal": None, "rc": p.returncode, "wall_s": time.perf_counter() - t0,
-                        "skipped": s["skipped"], "rendered": s["rendered"], "ok": s["ok"], "failed": s["failed"],
-                        "stdout_tail": p.stdout[-400:]})
+    log["runs"].append(
+        {
+            "signal": None,
+            "rc": p.returncode,
+            "wall_s": time.perf_counter() - t0,
+            "skipped": s["skipped"],
+            "rendered": s["rendered"],
+            "ok": s["ok"],
+            "failed": s["failed"],
+            "stdout_tail": p.stdout[-400:],
+        }
+    )
     print(f"  final run -> rc {p.returncode}; skipped {s['skipped']}, rendered {s['rendered']}, ok {s['ok']}")
     # Verify: one ok record per item, every PNG decodes and equals the quantised .npy.
-    recs = [json.loads(l) for l in open(manifest)]
+    recs = [json.loads(line) for line in open(manifest)]
     ids = [r["id"] for r in recs]
     bad = []
     for r in recs:
@@ -193,12 +267,25 @@ def kill_resume_demo(work, n_mesh=20, views=10, size=64):
         except Exception as e:  # noqa: BLE001 - any failure to decode is a finding
             bad.append(f"{r['id']}: {e}")
     files = os.listdir(out)
-    check = {"manifest_records": len(recs), "unique_ids": len(set(ids)), "all_ok": all(r["status"] == "ok" for r in recs),
-             "png_files": sum(f.endswith(".png") for f in files), "npy_files": sum(f.endswith(".npy") for f in files),
-             "temporaries_left": sum(".tmp" in f for f in files), "bad_outputs": bad}
-    check["passed"] = (p.returncode == 0 and len(recs) == total and len(set(ids)) == total and check["all_ok"]
-                       and check["png_files"] == total and check["npy_files"] == total
-                       and not check["temporaries_left"] and not bad)
+    check = {
+        "manifest_records": len(recs),
+        "unique_ids": len(set(ids)),
+        "all_ok": all(r["status"] == "ok" for r in recs),
+        "png_files": sum(f.endswith(".png") for f in files),
+        "npy_files": sum(f.endswith(".npy") for f in files),
+        "temporaries_left": sum(".tmp" in f for f in files),
+        "bad_outputs": bad,
+    }
+    check["passed"] = (
+        p.returncode == 0
+        and len(recs) == total
+        and len(set(ids)) == total
+        and check["all_ok"]
+        and check["png_files"] == total
+        and check["npy_files"] == total
+        and not check["temporaries_left"]
+        and not bad
+    )
     log["check"] = check
     print(f"  verified: {check}")
     return log
@@ -207,11 +294,19 @@ def kill_resume_demo(work, n_mesh=20, views=10, size=64):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", type=lambda s: [int(x) for x in s.split(",")], default=[256, 512])
-    ap.add_argument("--items", type=lambda s: [int(x) for x in s.split(",")], default=[20, 60],
-                    help=f"item counts (multiples of {VIEWS_PER_MESH}: meshes x {VIEWS_PER_MESH} views)")
+    ap.add_argument(
+        "--items",
+        type=lambda s: [int(x) for x in s.split(",")],
+        default=[20, 60],
+        help=f"item counts (multiples of {VIEWS_PER_MESH}: meshes x {VIEWS_PER_MESH} views)",
+    )
     ap.add_argument("--repeat", type=int, default=2, help="best of this many runs per mode (alternating order)")
-    ap.add_argument("--cli", default=True, action=argparse.BooleanOptionalAction,
-                    help="also time the hbao-wgpu batch command end to end")
+    ap.add_argument(
+        "--cli",
+        default=True,
+        action=argparse.BooleanOptionalAction,
+        help="also time the hbao-wgpu batch command end to end",
+    )
     ap.add_argument("--kill-resume-demo", action="store_true", help="also run the 200-item kill/resume demo")
     ap.add_argument("--no-throughput", action="store_true", help="skip the throughput part")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "batch_throughput.json"))
@@ -226,7 +321,9 @@ def main(argv=None):
     with tempfile.TemporaryDirectory(prefix="hbao-batch-bench-") as work:
         if not args.no_throughput:
             result["throughput"] = throughput(args, work)
-            result["command"] = "python benchmarks/batch_throughput.py " + " ".join(argv if argv is not None else sys.argv[1:])
+            result["command"] = "python benchmarks/batch_throughput.py " + " ".join(
+                argv if argv is not None else sys.argv[1:]
+            )
         if args.kill_resume_demo:
             result["kill_resume_demo"] = kill_resume_demo(work)
     os.makedirs(os.path.dirname(args.out), exist_ok=True)

@@ -1,5 +1,6 @@
 """The README's demo pictures: docs/img/demo_passes.png (G-buffer normals, raw HBAO,
 blurred HBAO side by side) and docs/img/demo_ao.png, the demo scene at 512x384."""
+
 from __future__ import annotations
 
 import os

@@ -7,6 +7,7 @@ side with a 4-pixel grey gap.  Noise-related effects (rotate, jitter, noise) are
 without blur, so the sampling pattern they change is visible; the blur pictures show
 the blurred AO.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -34,6 +35,7 @@ PICTURES = {
 
 def main(argv=None):
     import imageio.v3 as iio
+
     ap = argparse.ArgumentParser()
     ap.add_argument("--size", type=int, default=192)
     args = ap.parse_args(argv)

@@ -7,6 +7,7 @@ reports the median and minimum over `--runs` of the timestamp-query time of
 each pass (G-buffer, HBAO, all blur dispatches) and the whole call's wall time
 (passes and read-back of the AO; the mesh is uploaded once beforehand).  Prints the adapter; writes JSON.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -52,11 +53,19 @@ def main(argv=None) -> int:
         w, h = (int(v) for v in size.lower().split("x"))
         row = measure(r, w, h, args.runs, settings)
         results.append(row)
-        print(f"{w}x{h}: gbuffer {row['gbuffer_ms_median']:.2f} ms, hbao {row['hbao_ms_median']:.2f} ms, "
-              f"blur {row['blur_ms_median']:.2f} ms (medians of {args.runs}); wall {row['wall_ms_median']:.1f} ms")
-    doc = {"adapter": adapter, "cpu_count": os.cpu_count(), "machine": platform.machine(),
-           "load_average": os.getloadavg(), "settings": settings.__dict__, "date": time.strftime("%Y-%m-%d %H:%M"),
-           "results": results}
+        print(
+            f"{w}x{h}: gbuffer {row['gbuffer_ms_median']:.2f} ms, hbao {row['hbao_ms_median']:.2f} ms, "
+            f"blur {row['blur_ms_median']:.2f} ms (medians of {args.runs}); wall {row['wall_ms_median']:.1f} ms"
+        )
+    doc = {
+        "adapter": adapter,
+        "cpu_count": os.cpu_count(),
+        "machine": platform.machine(),
+        "load_average": os.getloadavg(),
+        "settings": settings.__dict__,
+        "date": time.strftime("%Y-%m-%d %H:%M"),
+        "results": results,
+    }
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     tmp = args.out + ".tmp"
     with open(tmp, "w") as f:

@@ -1,8 +1,9 @@
 """hbao-wgpu: horizon-based ambient occlusion on the GPU through wgpu-py.
 
-    import hbao_wgpu as hb
-    ao = hb.render_ao(mesh, hb.Camera(eye=(3, 2, 3), width=512, height=512))
+import hbao_wgpu as hb
+ao = hb.render_ao(mesh, hb.Camera(eye=(3, 2, 3), width=512, height=512))
 """
+
 from __future__ import annotations
 
 from .camera import Camera
@@ -12,8 +13,20 @@ from .settings import Settings
 
 __version__ = "0.1.0"
 
-__all__ = ["Camera", "Settings", "Projection", "TriangleSoup", "Renderer", "AOResult",
-           "render_ao", "render", "ao_from_gbuffer", "demo_scene", "demo_camera", "to_soup"]
+__all__ = [
+    "Camera",
+    "Settings",
+    "Projection",
+    "TriangleSoup",
+    "Renderer",
+    "AOResult",
+    "render_ao",
+    "render",
+    "ao_from_gbuffer",
+    "demo_scene",
+    "demo_camera",
+    "to_soup",
+]
 
 
 def __getattr__(name):
@@ -21,6 +34,7 @@ def __getattr__(name):
     # can be built (and validated) without a driver.
     if name in ("Renderer", "AOResult", "GpuMesh", "default_renderer"):
         from . import gpu
+
         return getattr(gpu, name)
     raise AttributeError(name)
 
@@ -28,6 +42,7 @@ def __getattr__(name):
 def render(mesh, camera: Camera, settings: Settings | None = None, intermediates: bool = False):
     """Full result (AOResult: ao, raw_ao, gbuffer, times) on the default device."""
     from .gpu import default_renderer
+
     return default_renderer().render(mesh, camera, settings, intermediates=intermediates)
 
 
@@ -42,4 +57,5 @@ def render_ao(mesh, camera: Camera, settings: Settings | None = None):
 def ao_from_gbuffer(normals, depth, projection, settings: Settings | None = None, intermediates: bool = False):
     """HBAO on your own G-buffer (see Renderer.render_gbuffer_input); returns AOResult."""
     from .gpu import default_renderer
+
     return default_renderer().render_gbuffer_input(normals, depth, projection, settings, intermediates)

@@ -10,13 +10,14 @@ Conventions (used everywhere in the project, GPU and NumPy alike):
   depth encoding.  The rasterizer uses a WebGPU-style matrix (clip z in [0, w],
   reversed Z: ``gpu.proj_reversed_z``), so the whole frustum [near, far] is drawn.
 """
+
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
-from pyglm import glm
 import numpy as np
+from pyglm import glm
 
 # The largest image side we accept before asking the device; the device limit
 # (max-texture-dimension-2d) is checked again when rendering.
@@ -98,7 +99,7 @@ class Camera:
         """(4, 4) float64 view matrix, row-major maths layout (M @ p)."""
         return np.array(self.view_matrix(), dtype=np.float64)
 
-    def with_size(self, width: int, height: int) -> "Camera":
+    def with_size(self, width: int, height: int) -> Camera:
         return Camera(self.eye, self.target, self.up, self.fov_y_deg, self.near, self.far, width, height)
 
     # ----------------------------------------------------------- rays
@@ -128,7 +129,7 @@ class Camera:
         return np.array(self.eye, dtype=np.float64), d_world
 
     @staticmethod
-    def orbit(center, radius: float, azimuth_deg: float, elevation_deg: float, **kw) -> "Camera":
+    def orbit(center, radius: float, azimuth_deg: float, elevation_deg: float, **kw) -> Camera:
         """A camera on a sphere of `radius` around `center`, looking at it."""
         c = np.asarray(center, dtype=np.float64)
         az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
@@ -138,3 +139,16 @@ class Camera:
         kw.setdefault("near", radius * 0.01)
         kw.setdefault("far", radius * 4.0)
         return Camera(eye=tuple(eye), target=tuple(c), up=up, **kw)
+
+    @staticmethod
+    def around_bounds(
+        bounds, azimuth_deg: float, elevation_deg: float, distance: float = 2.5, center=None, **kw
+    ) -> Camera:
+        """An orbit camera framing an axis-aligned box (2, 3): it looks at the box's
+        centre (or `center`) from `distance` bounding radii (half the box diagonal;
+        1 for a point), near/far as `orbit` sets them.  The CLI's and the batch's
+        auto-framed cameras are this one."""
+        lo, hi = np.asarray(bounds, np.float64)
+        c = (lo + hi) / 2 if center is None else np.asarray(center, np.float64)
+        radius = float(np.linalg.norm(hi - lo) / 2) or 1.0
+        return Camera.orbit(c, distance * radius, azimuth_deg, elevation_deg, **kw)

@@ -1,4 +1,5 @@
 """Command line: `hbao-wgpu render [MESH] [options]`."""
+
 from __future__ import annotations
 
 import argparse
@@ -16,7 +17,7 @@ def _parse_vec(text: str):
     try:
         v = [float(x) for x in text.split(",")]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected three comma-separated numbers, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected three comma-separated numbers, got {text!r}") from None
     if len(v) != 3:
         raise argparse.ArgumentTypeError(f"expected three comma-separated numbers, got {text!r}")
     return tuple(v)
@@ -57,6 +58,7 @@ def _render(args) -> int:
         what = "built-in demo scene"
     else:
         from .scene import to_soup
+
         scene = to_soup(args.mesh)
         lo, hi = scene.bounds
         center = args.target if args.target is not None else (lo + hi) / 2
@@ -64,11 +66,19 @@ def _render(args) -> int:
         base = Camera.orbit(center, 2.5 * radius, args.azimuth, args.elevation, width=args.width, height=args.height)
         what = args.mesh
     # Every camera flag given overrides the demo's (or the orbit's) camera.
-    overrides = {name: getattr(args, name) for name in ("eye", "target", "near", "far") if getattr(args, name) is not None}
+    overrides = {
+        name: getattr(args, name) for name in ("eye", "target", "near", "far") if getattr(args, name) is not None
+    }
     if args.fov is not None:
         overrides["fov_y_deg"] = args.fov
-    camera = Camera(**{**{k: getattr(base, k) for k in ("eye", "target", "up", "fov_y_deg", "near", "far")},
-                       "width": args.width, "height": args.height, **overrides})
+    camera = Camera(
+        **{
+            **{k: getattr(base, k) for k in ("eye", "target", "up", "fov_y_deg", "near", "far")},
+            "width": args.width,
+            "height": args.height,
+            **overrides,
+        }
+    )
     r = default_renderer()
     t0 = time.perf_counter()
     res = r.render(scene, camera, settings, intermediates=bool(args.npy_gbuffer))
@@ -84,8 +94,10 @@ def _render(args) -> int:
     print(f"adapter: {info.get('device')} ({info.get('adapter_type')}, {info.get('backend_type')})")
     if res.times_ms:
         t = res.times_ms
-        print(f"GPU time: gbuffer {t['gbuffer']:.2f} ms, hbao {t['hbao']:.2f} ms, blur {t['blur']:.2f} ms "
-              f"(first call includes shader compilation)")
+        print(
+            f"GPU time: gbuffer {t['gbuffer']:.2f} ms, hbao {t['hbao']:.2f} ms, blur {t['blur']:.2f} ms "
+            f"(first call includes shader compilation)"
+        )
     print(f"wall time: {(time.perf_counter() - t0) * 1e3:.1f} ms; passes: {', '.join(res.passes)}")
     return 0
 
@@ -98,19 +110,31 @@ def _render_scene_file(args) -> int:
     from .scenefile import load_scene, output_path, render_scene, settings_from_table
 
     # The file decides resolution, cameras and outputs; a flag that would be ignored is an error.
-    fixed = {"width": "resolution", "height": "resolution", "eye": "[[camera]]", "target": "[[camera]]",
-             "near": "[[camera]]", "far": "[[camera]]", "fov": "[[camera]]", "npy": "output",
-             "npy_gbuffer": "output"}
+    fixed = {
+        "width": "resolution",
+        "height": "resolution",
+        "eye": "[[camera]]",
+        "target": "[[camera]]",
+        "near": "[[camera]]",
+        "far": "[[camera]]",
+        "fov": "[[camera]]",
+        "npy": "output",
+        "npy_gbuffer": "output",
+    }
     given = [f"--{k.replace('_', '-')}" for k in fixed if getattr(args, k, None) is not None]
-    given += [f"--{k}" for k, default in (("bits", 8), ("azimuth", 35.0), ("elevation", 25.0))
-              if getattr(args, k) != default]
+    given += [
+        f"--{k}" for k, default in (("bits", 8), ("azimuth", 35.0), ("elevation", 25.0)) if getattr(args, k) != default
+    ]
     if given:
-        raise ValueError(f"{', '.join(given)} cannot be used with a scene file: set the resolution, "
-                         "cameras and output in the file (allowed with a scene file: --out, --preset "
-                         "and the settings flags)")
+        raise ValueError(
+            f"{', '.join(given)} cannot be used with a scene file: set the resolution, "
+            "cameras and output in the file (allowed with a scene file: --out, --preset "
+            "and the settings flags)"
+        )
     scene = load_scene(args.mesh)
     cli = _settings_flags(args)
     from .settings import PRESETS
+
     preset = PRESETS[args.preset] if getattr(args, "preset", None) else {}  # file < --preset < other flags
     settings = settings_from_table({**scene.settings_table, **preset, **cli}, "[settings] + command line")
     if args.out:
@@ -119,8 +143,10 @@ def _render_scene_file(args) -> int:
     for name, png, res in render_scene(scene, r, settings):
         t = res.times_ms
         gpu = f"; GPU ms gbuffer {t['gbuffer']:.1f}, hbao {t['hbao']:.1f}, blur {t['blur']:.1f}" if t else ""
-        print(f"wrote {png} (camera {name}, {res.ao.shape[1]}x{res.ao.shape[0]}, "
-              f"{res.draws}/{len(scene.meshes)} meshes drawn{gpu}; passes: {', '.join(res.passes)})")
+        print(
+            f"wrote {png} (camera {name}, {res.ao.shape[1]}x{res.ao.shape[0]}, "
+            f"{res.draws}/{len(scene.meshes)} meshes drawn{gpu}; passes: {', '.join(res.passes)})"
+        )
     return 0
 
 
@@ -128,7 +154,7 @@ def _parse_floats(text: str):
     try:
         return tuple(float(x) for x in text.split(",") if x.strip())
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
 
 def _batch(args) -> int:
@@ -137,29 +163,56 @@ def _batch(args) -> int:
     from .batch import OrbitViews, run_batch
 
     settings = settings_from_args(args)
-    views = args.cameras if args.cameras else OrbitViews(args.views, args.elevations or (25.0,),
-                                                         args.distance, args.fov)
+    views = (
+        args.cameras if args.cameras else OrbitViews(args.views, args.elevations or (25.0,), args.distance, args.fov)
+    )
     # SIGTERM stops like Ctrl-C: finished items are recorded, the rerun resumes.
     signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
-        s = run_batch(args.inputs, views, args.out, settings, width=args.width, height=args.height,
-                      png=args.png, png_bits=args.bits, npy=args.npy, gbuffer=args.gbuffer,
-                      resume=args.resume, dask=args.dask, quiet=args.quiet, throttle_s=args.throttle,
-                      recursive=args.recursive)
+        s = run_batch(
+            args.inputs,
+            views,
+            args.out,
+            settings,
+            width=args.width,
+            height=args.height,
+            png=args.png,
+            png_bits=args.bits,
+            npy=args.npy,
+            gbuffer=args.gbuffer,
+            resume=args.resume,
+            dask=args.dask,
+            quiet=args.quiet,
+            throttle_s=args.throttle,
+            recursive=args.recursive,
+        )
     except KeyboardInterrupt as e:
         s = e.args[0] if e.args and isinstance(e.args[0], dict) else None
-        print("hbao-wgpu batch: interrupted" + (f"; {s['ok']}/{s['total']} items complete, "
-              f"run the same command again to resume (manifest: {s['manifest']})" if s else ""), file=sys.stderr)
+        print(
+            "hbao-wgpu batch: interrupted"
+            + (
+                f"; {s['ok']}/{s['total']} items complete, "
+                f"run the same command again to resume (manifest: {s['manifest']})"
+                if s
+                else ""
+            ),
+            file=sys.stderr,
+        )
         return 130
     if not args.quiet or s["failed"]:
         a = s["adapter"] or {}
-        print(f"batch: {s['total']} items: {s['ok']} ok ({s['skipped']} already complete, "
-              f"{s['rendered']} rendered this run), {s['failed']} failed; "
-              f"{s['wall_s']:.1f} s, {s['items_per_s'] or 0:.2f} items/s"
-              + (f"; adapter: {a.get('device')} ({a.get('adapter_type')}, {a.get('backend_type')})" if a else ""))
+        print(
+            f"batch: {s['total']} items: {s['ok']} ok ({s['skipped']} already complete, "
+            f"{s['rendered']} rendered this run), {s['failed']} failed; "
+            f"{s['wall_s']:.1f} s, {s['items_per_s'] or 0:.2f} items/s"
+            + (f"; adapter: {a.get('device')} ({a.get('adapter_type')}, {a.get('backend_type')})" if a else "")
+        )
     if s["failed"]:
-        print(f"hbao-wgpu batch: {s['failed']} item(s) failed; see {s['manifest']} "
-              f"(records with \"status\": \"failed\" carry the error), e.g.:", file=sys.stderr)
+        print(
+            f"hbao-wgpu batch: {s['failed']} item(s) failed; see {s['manifest']} "
+            f'(records with "status": "failed" carry the error), e.g.:',
+            file=sys.stderr,
+        )
         shown = {}
         for f in s["failed_items"]:
             shown.setdefault((f["mesh"], f["error"]), []).append(f["id"])
@@ -170,19 +223,30 @@ def _batch(args) -> int:
 
 
 def _add_batch_parser(sub) -> None:
-    p = sub.add_parser("batch", help="render AO for many meshes x views offscreen (resumable; manifest.jsonl)",
-                       description="Render AO for every (mesh, view) pair. Rerunning the same command "
-                                   "skips items already complete (resume). Exit status 1 if any item failed.")
-    p.add_argument("inputs", nargs="+", help="mesh folders, globs (quote them), mesh files, or list files "
-                                             "(one mesh path a line)")
+    p = sub.add_parser(
+        "batch",
+        help="render AO for many meshes x views offscreen (resumable; manifest.jsonl)",
+        description="Render AO for every (mesh, view) pair. Rerunning the same command "
+        "skips items already complete (resume). Exit status 1 if any item failed.",
+    )
+    p.add_argument(
+        "inputs", nargs="+", help="mesh folders, globs (quote them), mesh files, or list files (one mesh path a line)"
+    )
     p.add_argument("--out", required=True, help="output folder (files, manifest.jsonl, summary.json)")
     p.add_argument("--recursive", action="store_true", help="search input folders recursively")
     v = p.add_argument_group("views")
-    v.add_argument("--cameras", default=None, help="camera list JSON (absolute eye/target or orbit "
-                                                    "azimuth/elevation entries); overrides --views")
+    v.add_argument(
+        "--cameras",
+        default=None,
+        help="camera list JSON (absolute eye/target or orbit azimuth/elevation entries); overrides --views",
+    )
     v.add_argument("--views", type=int, default=8, help="orbit cameras per mesh around its bounding sphere (default 8)")
-    v.add_argument("--elevations", type=_parse_floats, default=None,
-                   help="orbit elevations in degrees, comma-separated, cycled over the views (default 25)")
+    v.add_argument(
+        "--elevations",
+        type=_parse_floats,
+        default=None,
+        help="orbit elevations in degrees, comma-separated, cycled over the views (default 25)",
+    )
     v.add_argument("--distance", type=float, default=2.5, help="orbit distance, bounding radii (default 2.5)")
     v.add_argument("--fov", type=float, default=50.0, help="vertical field of view, degrees (default 50)")
     v.add_argument("--width", type=int, default=256)
@@ -193,11 +257,21 @@ def _add_batch_parser(sub) -> None:
     o.add_argument("--npy", action="store_true", help="write <id>.npy (float32 AO)")
     o.add_argument("--gbuffer", action="store_true", help="write <id>.gbuffer.npy (H, W, 4: view normal, depth)")
     r = p.add_argument_group("run")
-    r.add_argument("--resume", default=True, action=argparse.BooleanOptionalAction,
-                   help="skip items already complete (default on; --no-resume renders all again)")
-    r.add_argument("--quiet", action="store_true", help="no progress output (errors and the failure summary still go to stderr)")
-    r.add_argument("--dask", default=None, metavar="ADDRESS",
-                   help="run on Dask distributed: a scheduler address, or local:N for a local cluster of N workers")
+    r.add_argument(
+        "--resume",
+        default=True,
+        action=argparse.BooleanOptionalAction,
+        help="skip items already complete (default on; --no-resume renders all again)",
+    )
+    r.add_argument(
+        "--quiet", action="store_true", help="no progress output (errors and the failure summary still go to stderr)"
+    )
+    r.add_argument(
+        "--dask",
+        default=None,
+        metavar="ADDRESS",
+        help="run on Dask distributed: a scheduler address, or local:N for a local cluster of N workers",
+    )
     r.add_argument("--throttle", type=float, default=0.0, help="pause after each item, seconds (demos of interruption)")
     _add_settings_args(p)
     p.set_defaults(func=_batch)
@@ -207,24 +281,47 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="hbao-wgpu", description="Horizon-based ambient occlusion on the GPU (wgpu).")
     sub = ap.add_subparsers(dest="command", required=True)
     p = sub.add_parser("render", help="render AO of a mesh, a scene file (.toml) or the built-in demo scene to PNG")
-    p.add_argument("mesh", nargs="?", default=None,
-                   help="mesh file (OBJ, PLY, STL, GLB...) or scene file (.toml, one PNG per camera); none: the demo scene")
-    p.add_argument("--out", default=None,
-                   help="output PNG path (default ao.png; for a scene file: the file's output, {camera} = camera name)")
+    p.add_argument(
+        "mesh",
+        nargs="?",
+        default=None,
+        help="mesh file (OBJ, PLY, STL, GLB...) or scene file (.toml, one PNG per camera); none: the demo scene",
+    )
+    p.add_argument(
+        "--out",
+        default=None,
+        help="output PNG path (default ao.png; for a scene file: the file's output, {camera} = camera name)",
+    )
     p.add_argument("--npy", default=None, help="also write the AO as float32 .npy here")
     p.add_argument("--npy-gbuffer", default=None, help="also write the G-buffer (H, W, 4) .npy here")
     p.add_argument("--bits", type=int, choices=(8, 16), default=8, help="PNG bit depth")
     p.add_argument("--width", type=int, default=None, help="image width, pixels (default 512)")
     p.add_argument("--height", type=int, default=None, help="image height, pixels (default 512)")
-    p.add_argument("--fov", type=float, default=None, help="vertical field of view, degrees (default 50, or 60 for an orbit)")
-    p.add_argument("--eye", type=_parse_vec, default=None, help="camera position x,y,z (default: the demo's camera, or an orbit)")
+    p.add_argument(
+        "--fov", type=float, default=None, help="vertical field of view, degrees (default 50, or 60 for an orbit)"
+    )
+    p.add_argument(
+        "--eye", type=_parse_vec, default=None, help="camera position x,y,z (default: the demo's camera, or an orbit)"
+    )
     p.add_argument("--target", type=_parse_vec, default=None, help="camera target x,y,z (default: the mesh's centre)")
-    p.add_argument("--near", type=float, default=None, help="near clip distance (default 0.1 for the demo, 1%% of the orbit distance)")
-    p.add_argument("--far", type=float, default=None, help="far clip distance (default 20 for the demo, 4x the orbit distance)")
+    p.add_argument(
+        "--near",
+        type=float,
+        default=None,
+        help="near clip distance (default 0.1 for the demo, 1%% of the orbit distance)",
+    )
+    p.add_argument(
+        "--far", type=float, default=None, help="far clip distance (default 20 for the demo, 4x the orbit distance)"
+    )
     p.add_argument("--azimuth", type=float, default=35.0, help="orbit azimuth, degrees")
     p.add_argument("--elevation", type=float, default=25.0, help="orbit elevation, degrees")
-    p.add_argument("--preset", default=None, type=str.lower, choices=("low", "medium", "high", "ultra", "custom"),
-                   help="quality preset (README: Accuracy and cost); settings flags given as well override it")
+    p.add_argument(
+        "--preset",
+        default=None,
+        type=str.lower,
+        choices=("low", "medium", "high", "ultra", "custom"),
+        help="quality preset (README: Accuracy and cost); settings flags given as well override it",
+    )
     _add_settings_args(p)
     p.set_defaults(func=_render)
     _add_batch_parser(sub)

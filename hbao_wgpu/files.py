@@ -1,5 +1,6 @@
 """Atomic file output: a temporary file beside the target, then a rename, so a
 reader (or an interrupted run) never sees a half-written file."""
+
 from __future__ import annotations
 
 import os
@@ -33,12 +34,14 @@ def atomic_write(path: str, write, ext: str = "") -> None:
 
 def write_text(path: str, text: str, fsync: bool = False) -> None:
     """Write a text file atomically (optionally fsynced before the rename)."""
+
     def write(tmp):
         with open(tmp, "w", encoding="utf-8") as fh:
             fh.write(text)
             if fsync:
                 fh.flush()
                 os.fsync(fh.fileno())
+
     atomic_write(path, write)
 
 

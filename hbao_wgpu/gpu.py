@@ -3,12 +3,13 @@
 A `Renderer` owns one device; it creates pipelines once per specialisation key
 and textures once per image size, and reuses both across calls.
 """
+
 from __future__ import annotations
 
 import importlib.resources
 import time
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache
 from types import MappingProxyType
 
 import numpy as np
@@ -18,7 +19,7 @@ from pyglm import glm
 from .camera import Camera
 from .noise import noise_texture
 from .params import DEPTH_CODE, PARAMS_DTYPE, Projection, blur_plan, gpu_constants, hbao_constants
-from .scene import TriangleSoup, to_soup
+from .scene import to_soup
 from .settings import Settings
 
 NOISE_SIZE = 64
@@ -26,11 +27,19 @@ WORKGROUP = 8  # matches @workgroup_size(8, 8); a multiple of lavapipe's subgrou
 MAX_SIZES = 4  # image sizes whose textures are kept (least recently used are released)
 
 
-@lru_cache(maxsize=None)
+def _shader_dir():
+    """The shaders: inside the installed package (hbao_wgpu/wgsl), or the top-level
+    wgsl/ folder of a source checkout (the package imported from the repository)."""
+    packaged = importlib.resources.files("hbao_wgpu") / "wgsl"
+    if packaged.is_dir():
+        return packaged
+    return importlib.resources.files("hbao_wgpu").joinpath("..", "wgsl")
+
+
+@cache
 def shader_source(name: str) -> str:
-    """WGSL source of a pass, read from the installed package (compute passes get
-    wgsl/common.wgsl in front)."""
-    root = importlib.resources.files("hbao_wgpu") / "wgsl"
+    """WGSL source of a pass (compute passes get wgsl/common.wgsl in front)."""
+    root = _shader_dir()
     text = (root / f"{name}.wgsl").read_text()
     if name != "gbuffer":
         text = (root / "common.wgsl").read_text() + "\n" + text
@@ -42,16 +51,18 @@ def request_device(adapter=None) -> wgpu.GPUDevice:
     the adapter's full 2-D texture size limit."""
     adapter = adapter or wgpu.gpu.request_adapter_sync(power_preference="high-performance")
     if adapter is None:
-        raise RuntimeError("no wgpu adapter found: install a Vulkan driver "
-                           "(Debian: apt-get install mesa-vulkan-drivers)")
+        raise RuntimeError(
+            "no wgpu adapter found: install a Vulkan driver (Debian: apt-get install mesa-vulkan-drivers)"
+        )
     if adapter.info.get("backend_type") == "OpenGL":
         # wgpu's fallback without Vulkan: its downlevel limits cannot render to rgba32float.
-        raise RuntimeError(f"only an OpenGL adapter was found ({adapter.info.get('device')}); hbao-wgpu needs "
-                           "Vulkan, Metal or D3D12: install a Vulkan driver (Debian: apt-get install mesa-vulkan-drivers)")
+        raise RuntimeError(
+            f"only an OpenGL adapter was found ({adapter.info.get('device')}); hbao-wgpu needs "
+            "Vulkan, Metal or D3D12: install a Vulkan driver (Debian: apt-get install mesa-vulkan-drivers)"
+        )
     features = [f for f in ("timestamp-query",) if f in adapter.features]
     limits = {"max-texture-dimension-2d": adapter.limits["max-texture-dimension-2d"]}
-    return adapter.request_device_sync(required_features=features, required_limits=limits,
-                                       label="hbao-wgpu")
+    return adapter.request_device_sync(required_features=features, required_limits=limits, label="hbao-wgpu")
 
 
 def mat4_bytes(m) -> bytes:
@@ -79,21 +90,21 @@ def aabb_in_frustum(bounds, camera: Camera) -> bool:
     clip volume (WebGPU: -w <= x, y <= w, 0 <= z <= w); conservative, so a part that
     may cover a pixel is always drawn."""
     lo, hi = np.asarray(bounds, np.float64)
-    corners = np.array([[(lo, hi)[i][0], (lo, hi)[j][1], (lo, hi)[k][2], 1.0]
-                        for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+    corners = np.array(
+        [[(lo, hi)[i][0], (lo, hi)[j][1], (lo, hi)[k][2], 1.0] for i in (0, 1) for j in (0, 1) for k in (0, 1)]
+    )
     m = np.array(proj_reversed_z(camera), np.float64) @ camera.view_np()  # the rasterizer's matrix: float32
     # rounding of the conventional one put surfaces near far beyond w (culled at far/near 1e7)
     c = corners @ m.T
     x, y, z, w = c.T
-    outside = (np.all(x < -w) or np.all(x > w) or np.all(y < -w) or np.all(y > w)
-               or np.all(z < 0) or np.all(z > w))
+    outside = np.all(x < -w) or np.all(x > w) or np.all(y < -w) or np.all(y > w) or np.all(z < 0) or np.all(z > w)
     return not outside
 
 
 _default_renderer = None
 
 
-def default_renderer() -> "Renderer":
+def default_renderer() -> Renderer:
     """The process-wide Renderer (one device), created on first use."""
     global _default_renderer
     if _default_renderer is None:
@@ -128,8 +139,10 @@ def _check_settings(settings) -> Settings:
     if settings is None:
         return Settings()
     if not isinstance(settings, Settings):
-        raise ValueError(f"settings must be a hbao_wgpu.Settings (or None for the defaults), got "
-                         f"{type(settings).__name__}; e.g. Settings(radius=1.0) or Settings.preset('high')")
+        raise ValueError(
+            f"settings must be a hbao_wgpu.Settings (or None for the defaults), got "
+            f"{type(settings).__name__}; e.g. Settings(radius=1.0) or Settings.preset('high')"
+        )
     return settings
 
 
@@ -149,7 +162,7 @@ class PendingRender:
         finally:
             buf.unmap()
 
-    def result(self) -> "AOResult":
+    def result(self) -> AOResult:
         """Wait for the GPU and return the AOResult (the same object on later calls)."""
         if self._result is None:
             try:
@@ -161,20 +174,28 @@ class PendingRender:
                 self._reads, self._query = {}, None
         return self._result
 
-    def _read_all(self) -> "AOResult":
+    def _read_all(self) -> AOResult:
         arrays = {}
         for name, (buf, w, h, bpr, texel_bytes, channels) in self._reads.items():
             rows = self._read(buf, bpr * h).reshape(h, bpr)[:, : w * texel_bytes]
             a = np.ascontiguousarray(rows).view(np.float32)
             arrays[name] = a.reshape(h, w) if channels == 1 else a.reshape(h, w, channels)
-        res = AOResult(ao=arrays["ao"], raw_ao=arrays.get("raw_ao"), gbuffer=arrays.get("gbuffer"),
-                       passes=self._passes, draws=self._draws)
+        res = AOResult(
+            ao=arrays["ao"],
+            raw_ao=arrays.get("raw_ao"),
+            gbuffer=arrays.get("gbuffer"),
+            passes=self._passes,
+            draws=self._draws,
+        )
         if self._query is not None:
             q = self._read(self._query, 48).view(np.uint64).astype(np.float64)
             # wgpu-native reports timestamps already in nanoseconds.
             ms = lambda i: max(q[2 * i + 1] - q[2 * i], 0.0) / 1e6
-            res.times_ms = {"gbuffer": ms(0) if self._gpass_ran else 0.0, "hbao": ms(1),
-                            "blur": ms(2) if self._blur_ran else 0.0}
+            res.times_ms = {
+                "gbuffer": ms(0) if self._gpass_ran else 0.0,
+                "hbao": ms(1),
+                "blur": ms(2) if self._blur_ran else 0.0,
+            }
         res.wall_ms = (time.perf_counter() - self._t0) * 1e3
         return res
 
@@ -197,14 +218,19 @@ class _Targets:
         usage = wgpu.TextureUsage
         size = (width, height, 1)
         self.gbuffer = device.create_texture(
-            size=size, format="rgba32float", label="gbuffer",
-            usage=usage.RENDER_ATTACHMENT | usage.TEXTURE_BINDING | usage.COPY_SRC | usage.COPY_DST)
-        self.depth = device.create_texture(size=size, format="depth32float",
-                                           usage=usage.RENDER_ATTACHMENT, label="zbuffer")
+            size=size,
+            format="rgba32float",
+            label="gbuffer",
+            usage=usage.RENDER_ATTACHMENT | usage.TEXTURE_BINDING | usage.COPY_SRC | usage.COPY_DST,
+        )
+        self.depth = device.create_texture(
+            size=size, format="depth32float", usage=usage.RENDER_ATTACHMENT, label="zbuffer"
+        )
         ao_usage = usage.STORAGE_BINDING | usage.TEXTURE_BINDING | usage.COPY_SRC
         self.zbuf = device.create_texture(size=size, format="r32float", usage=ao_usage, label="view_z")
-        self.ao = [device.create_texture(size=size, format="r32float", usage=ao_usage, label=f"ao{i}")
-                   for i in range(3)]
+        self.ao = [
+            device.create_texture(size=size, format="r32float", usage=ao_usage, label=f"ao{i}") for i in range(3)
+        ]
         self.views = {}
 
     def view(self, tex):
@@ -231,14 +257,17 @@ class Renderer:
         self._noise: dict = {}
         d = self.device
         self._cam_buffer = d.create_buffer(size=3 * 64, usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
-        self._params_buffer = d.create_buffer(size=PARAMS_DTYPE.itemsize,
-                                              usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
+        self._params_buffer = d.create_buffer(
+            size=PARAMS_DTYPE.itemsize, usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST
+        )
         self._kernel_buffers: dict = {}
         self._staging_pool: dict = {}  # nbytes -> free MAP_READ buffers
         self._query_set = None
         if self.has_timestamps:
             self._query_set = d.create_query_set(type="timestamp", count=2 * 3)
-            self._query_buffer = d.create_buffer(size=8 * 6, usage=wgpu.BufferUsage.QUERY_RESOLVE | wgpu.BufferUsage.COPY_SRC)
+            self._query_buffer = d.create_buffer(
+                size=8 * 6, usage=wgpu.BufferUsage.QUERY_RESOLVE | wgpu.BufferUsage.COPY_SRC
+            )
         self._layouts = self._make_layouts()
 
     # ------------------------------------------------------------ info
@@ -252,22 +281,25 @@ class Renderer:
         unf = {"sample_type": "unfilterable-float", "view_dimension": "2d"}
         store = {"access": "write-only", "format": "r32float", "view_dimension": "2d"}
         uni = {"type": "uniform"}
-        gb = d.create_bind_group_layout(entries=[
-            {"binding": 0, "visibility": S.VERTEX | S.FRAGMENT, "buffer": uni}])
+        gb = d.create_bind_group_layout(entries=[{"binding": 0, "visibility": S.VERTEX | S.FRAGMENT, "buffer": uni}])
         # hbao and blur: constants (Params / Kernel), G-buffer, a second texture (noise /
         # source AO), the output AO; the bilateral blur adds Params.
         compute_entries = [
             {"binding": 0, "visibility": S.COMPUTE, "buffer": uni},
             {"binding": 1, "visibility": S.COMPUTE, "texture": unf},
             {"binding": 2, "visibility": S.COMPUTE, "texture": unf},
-            {"binding": 3, "visibility": S.COMPUTE, "storage_texture": store}]
+            {"binding": 3, "visibility": S.COMPUTE, "storage_texture": store},
+        ]
         compute = d.create_bind_group_layout(entries=compute_entries)
-        hbao = d.create_bind_group_layout(entries=compute_entries + [
-            {"binding": 4, "visibility": S.COMPUTE, "texture": unf}])  # linear view z
-        bb = d.create_bind_group_layout(entries=compute_entries + [
-            {"binding": 4, "visibility": S.COMPUTE, "buffer": uni}])
-        lin = d.create_bind_group_layout(entries=compute_entries[:2] + [
-            {"binding": 2, "visibility": S.COMPUTE, "storage_texture": store}])
+        hbao = d.create_bind_group_layout(
+            entries=compute_entries + [{"binding": 4, "visibility": S.COMPUTE, "texture": unf}]
+        )  # linear view z
+        bb = d.create_bind_group_layout(
+            entries=compute_entries + [{"binding": 4, "visibility": S.COMPUTE, "buffer": uni}]
+        )
+        lin = d.create_bind_group_layout(
+            entries=compute_entries[:2] + [{"binding": 2, "visibility": S.COMPUTE, "storage_texture": store}]
+        )
         return {"gbuffer": gb, "hbao": hbao, "blur": compute, "bilateral_blur": bb, "linearize_depth": lin}
 
     # ------------------------------------------------------------ pipelines
@@ -278,24 +310,40 @@ class Renderer:
             return pipe
         d = self.device
         if name not in self._modules:  # one module per shader; pipelines differ only in constants
-            self._modules[name] = (d.create_shader_module(code=shader_source(name), label=name),
-                                   d.create_pipeline_layout(bind_group_layouts=[self._layouts[name]]))
+            self._modules[name] = (
+                d.create_shader_module(code=shader_source(name), label=name),
+                d.create_pipeline_layout(bind_group_layouts=[self._layouts[name]]),
+            )
         module, layout = self._modules[name]
         if name == "gbuffer":
             pipe = d.create_render_pipeline(
-                layout=layout, label=name,
-                vertex={"module": module, "entry_point": "vs_main", "constants": constants,
-                        "buffers": [{"array_stride": 12, "step_mode": "vertex",
-                                     "attributes": [{"format": "float32x3", "offset": 0, "shader_location": 0}]}]},
+                layout=layout,
+                label=name,
+                vertex={
+                    "module": module,
+                    "entry_point": "vs_main",
+                    "constants": constants,
+                    "buffers": [
+                        {
+                            "array_stride": 12,
+                            "step_mode": "vertex",
+                            "attributes": [{"format": "float32x3", "offset": 0, "shader_location": 0}],
+                        }
+                    ],
+                },
                 primitive={"topology": "triangle-list", "cull_mode": "none"},
                 depth_stencil={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"},
-                fragment={"module": module, "entry_point": "fs_main", "constants": constants,
-                          "targets": [{"format": "rgba32float"}]},
+                fragment={
+                    "module": module,
+                    "entry_point": "fs_main",
+                    "constants": constants,
+                    "targets": [{"format": "rgba32float"}],
+                },
             )
         else:
             pipe = d.create_compute_pipeline(
-                layout=layout, label=name,
-                compute={"module": module, "entry_point": "main", "constants": constants})
+                layout=layout, label=name, compute={"module": module, "entry_point": "main", "constants": constants}
+            )
         self._pipelines[key] = pipe
         self._compiled[key] = (shader_source(name), dict(constants))
         self.pipeline_builds += 1
@@ -325,10 +373,14 @@ class Renderer:
         key = (kind, seed)
         if key not in self._noise:
             data = np.ascontiguousarray(noise_texture(kind, NOISE_SIZE, seed), dtype=np.float32)
-            tex = self.device.create_texture(size=(NOISE_SIZE, NOISE_SIZE, 1), format="rgba32float",
-                                             usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST)
-            self.device.queue.write_texture({"texture": tex}, data, {"bytes_per_row": NOISE_SIZE * 16},
-                                            (NOISE_SIZE, NOISE_SIZE, 1))
+            tex = self.device.create_texture(
+                size=(NOISE_SIZE, NOISE_SIZE, 1),
+                format="rgba32float",
+                usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST,
+            )
+            self.device.queue.write_texture(
+                {"texture": tex}, data, {"bytes_per_row": NOISE_SIZE * 16}, (NOISE_SIZE, NOISE_SIZE, 1)
+            )
             self._noise[key] = tex.create_view()
         return self._noise[key]
 
@@ -348,34 +400,51 @@ class Renderer:
             return scene
         soup = to_soup(scene)
         d = self.device
-        vb = d.create_buffer_with_data(data=np.ascontiguousarray(soup.vertices, np.float32), usage=wgpu.BufferUsage.VERTEX)
-        ib = d.create_buffer_with_data(data=np.ascontiguousarray(soup.faces, np.uint32).reshape(-1), usage=wgpu.BufferUsage.INDEX)
+        vb = d.create_buffer_with_data(
+            data=np.ascontiguousarray(soup.vertices, np.float32), usage=wgpu.BufferUsage.VERTEX
+        )
+        ib = d.create_buffer_with_data(
+            data=np.ascontiguousarray(soup.faces, np.uint32).reshape(-1), usage=wgpu.BufferUsage.INDEX
+        )
         mesh = GpuMesh(vb, ib, int(soup.faces.size), soup.bounds, tuple(soup.parts))
         return mesh
 
     def check_size(self, width: int, height: int):
         if not (1 <= width <= self.max_side and 1 <= height <= self.max_side):
-            raise ValueError(f"image size {width}x{height} is outside what this device allows: "
-                             f"each side must be in [1, {self.max_side}] (max-texture-dimension-2d)")
+            raise ValueError(
+                f"image size {width}x{height} is outside what this device allows: "
+                f"each side must be in [1, {self.max_side}] (max-texture-dimension-2d)"
+            )
 
     # ------------------------------------------------------------ passes
     def _ts(self, i):
         if not self.has_timestamps:
             return None
-        return {"query_set": self._query_set, "beginning_of_pass_write_index": 2 * i,
-                "end_of_pass_write_index": 2 * i + 1}
+        return {
+            "query_set": self._query_set,
+            "beginning_of_pass_write_index": 2 * i,
+            "end_of_pass_write_index": 2 * i + 1,
+        }
 
     def _encode_gbuffer(self, enc, mesh: GpuMesh, camera: Camera, settings: Settings, t: _Targets):
         self.device.queue.write_buffer(self._cam_buffer, 0, camera_block(camera))
         pipe = self._pipeline("gbuffer", {"DEPTH_ENCODING": DEPTH_CODE[settings.depth_encoding]})
-        bg = self.device.create_bind_group(layout=self._layouts["gbuffer"], entries=[
-            {"binding": 0, "resource": {"buffer": self._cam_buffer}}])
+        bg = self.device.create_bind_group(
+            layout=self._layouts["gbuffer"], entries=[{"binding": 0, "resource": {"buffer": self._cam_buffer}}]
+        )
         rp = enc.begin_render_pass(
-            color_attachments=[{"view": t.view(t.gbuffer), "clear_value": (0, 0, 0, 1),
-                                "load_op": "clear", "store_op": "store"}],
-            depth_stencil_attachment={"view": t.view(t.depth), "depth_clear_value": 0.0,  # reversed Z: 0 is far
-                                      "depth_load_op": "clear", "depth_store_op": "store"},
-            timestamp_writes=self._ts(0), label="gbuffer")
+            color_attachments=[
+                {"view": t.view(t.gbuffer), "clear_value": (0, 0, 0, 1), "load_op": "clear", "store_op": "store"}
+            ],
+            depth_stencil_attachment={
+                "view": t.view(t.depth),
+                "depth_clear_value": 0.0,  # reversed Z: 0 is far
+                "depth_load_op": "clear",
+                "depth_store_op": "store",
+            },
+            timestamp_writes=self._ts(0),
+            label="gbuffer",
+        )
         rp.set_pipeline(pipe)
         rp.set_bind_group(0, bg)
         rp.set_vertex_buffer(0, mesh.vertex_buffer)
@@ -394,35 +463,55 @@ class Renderer:
         pass (its dispatches in order); returns (dispatch names, texture with the final
         AO).  Dispatches within a pass see each other's writes (each dispatch is its own
         usage scope), and each pass has one timestamp pair."""
-        d = self.device
         groups = ((width + WORKGROUP - 1) // WORKGROUP, (height + WORKGROUP - 1) // WORKGROUP, 1)
         gview, zview = t.view(t.gbuffer), t.view(t.zbuf)
         consts = hbao_constants(settings, NOISE_SIZE)
         dispatches = [  # (name, shader, pipeline, bind group entries)
-            ("linearize_depth", "linearize_depth", self._pipeline("linearize_depth", {"DEPTH_ENCODING": consts["DEPTH_ENCODING"]}), [
-                {"binding": 0, "resource": {"buffer": self._params_buffer}},
-                {"binding": 1, "resource": gview},
-                {"binding": 2, "resource": zview}]),
-            ("hbao", "hbao", self._pipeline("hbao", consts), [
-                {"binding": 0, "resource": {"buffer": self._params_buffer}},
-                {"binding": 1, "resource": gview},
-                {"binding": 2, "resource": self._noise_view(settings.noise, settings.noise_seed)},
-                {"binding": 3, "resource": t.view(t.ao[0])},
-                {"binding": 4, "resource": zview}])]
+            (
+                "linearize_depth",
+                "linearize_depth",
+                self._pipeline("linearize_depth", {"DEPTH_ENCODING": consts["DEPTH_ENCODING"]}),
+                [
+                    {"binding": 0, "resource": {"buffer": self._params_buffer}},
+                    {"binding": 1, "resource": gview},
+                    {"binding": 2, "resource": zview},
+                ],
+            ),
+            (
+                "hbao",
+                "hbao",
+                self._pipeline("hbao", consts),
+                [
+                    {"binding": 0, "resource": {"buffer": self._params_buffer}},
+                    {"binding": 1, "resource": gview},
+                    {"binding": 2, "resource": self._noise_view(settings.noise, settings.noise_seed)},
+                    {"binding": 3, "resource": t.view(t.ao[0])},
+                    {"binding": 4, "resource": zview},
+                ],
+            ),
+        ]
         self._encode_pass(enc, "hbao", 1, dispatches, groups)
         names = [d_[0] for d_ in dispatches]
         src, free = t.ao[0], [t.ao[1], t.ao[2]]
         dispatches = []
         for i, (shader, axis, w) in enumerate(blur_plan(settings)):
             dst = free[i % 2]
-            entries = [{"binding": 0, "resource": {"buffer": self._kernel_buffer(w)}},
-                       {"binding": 1, "resource": zview},
-                       {"binding": 2, "resource": t.view(src)},
-                       {"binding": 3, "resource": t.view(dst)}]
+            entries = [
+                {"binding": 0, "resource": {"buffer": self._kernel_buffer(w)}},
+                {"binding": 1, "resource": zview},
+                {"binding": 2, "resource": t.view(src)},
+                {"binding": 3, "resource": t.view(dst)},
+            ]
             if shader == "bilateral_blur":
                 entries.append({"binding": 4, "resource": {"buffer": self._params_buffer}})
-            dispatches.append((f"{shader}_{'xy'[axis]}", shader,
-                               self._pipeline(shader, {"AXIS": axis, "RADIUS": len(w) - 1}), entries))
+            dispatches.append(
+                (
+                    f"{shader}_{'xy'[axis]}",
+                    shader,
+                    self._pipeline(shader, {"AXIS": axis, "RADIUS": len(w) - 1}),
+                    entries,
+                )
+            )
             src = dst
         if dispatches:
             self._encode_pass(enc, "blur", 2, dispatches, groups)
@@ -456,9 +545,11 @@ class Renderer:
         """Copy a texture into a staging buffer (rows padded to 256 bytes)."""
         bpr = -(-width * texel_bytes // 256) * 256
         buf = self._staging(bpr * height)
-        enc.copy_texture_to_buffer({"texture": tex},
-                                   {"buffer": buf, "offset": 0, "bytes_per_row": bpr, "rows_per_image": height},
-                                   (width, height, 1))
+        enc.copy_texture_to_buffer(
+            {"texture": tex},
+            {"buffer": buf, "offset": 0, "bytes_per_row": bpr, "rows_per_image": height},
+            (width, height, 1),
+        )
         return (buf, width, height, bpr, texel_bytes, channels)
 
     def _submit(self, enc, passes, final_tex, t, width, height, intermediates, t0, blur_ran, gpass_ran, draws=0):
@@ -475,8 +566,7 @@ class Renderer:
         return PendingRender(self, reads, query, passes, draws, t0, blur_ran, gpass_ran)
 
     # ------------------------------------------------------------ public
-    def render(self, scene, camera: Camera, settings: Settings | None = None,
-               intermediates: bool = False) -> AOResult:
+    def render(self, scene, camera: Camera, settings: Settings | None = None, intermediates: bool = False) -> AOResult:
         """Rasterise `scene` from `camera`, run HBAO and the blur, read back.
 
         scene: trimesh.Trimesh / Scene / path / list / TriangleSoup / GpuMesh.
@@ -484,8 +574,9 @@ class Renderer:
         """
         return self.submit(scene, camera, settings, intermediates).result()
 
-    def submit(self, scene, camera: Camera, settings: Settings | None = None,
-               intermediates: bool = False) -> "PendingRender":
+    def submit(
+        self, scene, camera: Camera, settings: Settings | None = None, intermediates: bool = False
+    ) -> PendingRender:
         """Like `render`, but returns as soon as the work is queued on the GPU; call
         `.result()` on the returned PendingRender to read it back.  Submitting the
         next item before reading the previous one lets the GPU work while the CPU
@@ -505,11 +596,28 @@ class Renderer:
         enc = self.device.create_command_encoder(label="hbao-wgpu")
         draws = self._encode_gbuffer(enc, mesh, camera, settings, t)
         passes, final = self._encode_ao(enc, settings, t, w, h)
-        return self._submit(enc, ["gbuffer"] + passes, final, t, w, h, intermediates, t0,
-                            blur_ran=len(passes) > 2, gpass_ran=True, draws=draws)  # beyond linearize + hbao
+        return self._submit(
+            enc,
+            ["gbuffer"] + passes,
+            final,
+            t,
+            w,
+            h,
+            intermediates,
+            t0,
+            blur_ran=len(passes) > 2,
+            gpass_ran=True,
+            draws=draws,
+        )  # beyond linearize + hbao
 
-    def render_gbuffer_input(self, normals: np.ndarray, depth: np.ndarray, projection,
-                             settings: Settings | None = None, intermediates: bool = False) -> AOResult:
+    def render_gbuffer_input(
+        self,
+        normals: np.ndarray,
+        depth: np.ndarray,
+        projection,
+        settings: Settings | None = None,
+        intermediates: bool = False,
+    ) -> AOResult:
         """HBAO on a G-buffer from elsewhere.
 
         normals: (H, W, 3) view-space unit normals facing the camera (OpenGL view
@@ -536,9 +644,12 @@ class Renderer:
         self.check_size(w, h)
         t = self._targets_for(w, h)
         g = np.concatenate([normals, depth[..., None]], axis=-1)
-        self.device.queue.write_texture({"texture": t.gbuffer}, np.ascontiguousarray(g), {"bytes_per_row": w * 16}, (w, h, 1))
+        self.device.queue.write_texture(
+            {"texture": t.gbuffer}, np.ascontiguousarray(g), {"bytes_per_row": w * 16}, (w, h, 1)
+        )
         self.device.queue.write_buffer(self._params_buffer, 0, gpu_constants(settings, projection, w, h).tobytes())
         enc = self.device.create_command_encoder(label="hbao-wgpu")
         passes, final = self._encode_ao(enc, settings, t, w, h)
-        return self._submit(enc, passes, final, t, w, h, intermediates, t0,
-                            blur_ran=len(passes) > 2, gpass_ran=False).result()
+        return self._submit(
+            enc, passes, final, t, w, h, intermediates, t0, blur_ran=len(passes) > 2, gpass_ran=False
+        ).result()

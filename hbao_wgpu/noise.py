@@ -12,6 +12,7 @@ screen.  Channel layout of :func:`noise_texture` (float32, shape (size, size, 4)
 Blue noise is generated with Ulichney's void-and-cluster algorithm (1993) on a
 torus, so the mask tiles seamlessly and has almost no low-frequency energy.
 """
+
 from __future__ import annotations
 
 import functools
@@ -31,10 +32,7 @@ _INITIAL_FRACTION = 0.1
 
 def _check_size(size) -> int:
     if isinstance(size, bool) or not isinstance(size, (int, np.integer)):
-        raise ValueError(
-            f"noise size must be an integer power of two between {MIN_SIZE} and "
-            f"{MAX_SIZE}, got {size!r}"
-        )
+        raise ValueError(f"noise size must be an integer power of two between {MIN_SIZE} and {MAX_SIZE}, got {size!r}")
     n = int(size)
     if n < MIN_SIZE or n > MAX_SIZE or (n & (n - 1)) != 0:
         raise ValueError(
@@ -63,13 +61,11 @@ class _Energy:
         self.n = pattern.shape[0]
         self.tiled = np.tile(kernel, (2, 2))
         # Circular convolution via FFT for the starting field (kernel is symmetric).
-        self.field = np.real(
-            np.fft.ifft2(np.fft.fft2(pattern.astype(np.float64)) * np.fft.fft2(kernel))
-        )
+        self.field = np.real(np.fft.ifft2(np.fft.fft2(pattern.astype(np.float64)) * np.fft.fft2(kernel)))
 
     def shifted(self, y: int, x: int) -> np.ndarray:
         n = self.n
-        return self.tiled[n - y:2 * n - y, n - x:2 * n - x]
+        return self.tiled[n - y : 2 * n - y, n - x : 2 * n - x]
 
     def add(self, y: int, x: int) -> None:
         self.field += self.shifted(y, x)
@@ -174,10 +170,7 @@ def noise_texture(kind: str, size: int = 64, seed: int = 0) -> np.ndarray:
     * ``'none'``: rotation 0 and jitter exactly 1.0 (no rotation, full first step)
     """
     if kind not in NOISE_KINDS:
-        raise ValueError(
-            f"unknown noise kind {kind!r}; allowed values are "
-            + ", ".join(repr(k) for k in NOISE_KINDS)
-        )
+        raise ValueError(f"unknown noise kind {kind!r}; allowed values are " + ", ".join(repr(k) for k in NOISE_KINDS))
     n = _check_size(size)
     tex = np.zeros((n, n, 4), dtype=np.float32)
     if kind == "blue":

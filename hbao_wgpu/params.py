@@ -3,6 +3,7 @@
 `Projection` is the part of a projection matrix the passes need; it comes from
 a `Camera` or from a user's own OpenGL-style 4x4 matrix.
 """
+
 from __future__ import annotations
 
 import math
@@ -14,9 +15,24 @@ from .settings import Settings
 
 # Field order and names must match `struct Params` in wgsl/common.wgsl
 # (all f32, so the WGSL layout is the packed one); a test checks it.
-PARAMS_FIELDS = ("width", "height", "inv_p00", "inv_p11", "p22", "p23", "radius", "inv_r2",
-                 "max_radius_px", "proj_scale", "bias", "sin_bias", "strength", "sharpness",
-                 "pad0", "pad1")
+PARAMS_FIELDS = (
+    "width",
+    "height",
+    "inv_p00",
+    "inv_p11",
+    "p22",
+    "p23",
+    "radius",
+    "inv_r2",
+    "max_radius_px",
+    "proj_scale",
+    "bias",
+    "sin_bias",
+    "strength",
+    "sharpness",
+    "pad0",
+    "pad1",
+)
 PARAMS_DTYPE = np.dtype([(name, "<f4") for name in PARAMS_FIELDS])
 
 # The DEPTH_ENCODING override constant of the shaders, per Settings.depth_encoding.
@@ -37,11 +53,11 @@ class Projection:
     p23: float
 
     @staticmethod
-    def from_camera(camera) -> "Projection":
+    def from_camera(camera) -> Projection:
         return Projection.from_matrix(np.array(camera.proj_gl(), dtype=np.float64))
 
     @staticmethod
-    def from_matrix(m) -> "Projection":
+    def from_matrix(m) -> Projection:
         """From a (4, 4) OpenGL-style perspective matrix in row-major maths layout
         (the matrix M with clip = M @ [x, y, z, 1])."""
         m = np.asarray(m, dtype=np.float64)
@@ -49,16 +65,20 @@ class Projection:
             raise ValueError(f"projection must be a finite (4, 4) matrix, got shape {m.shape}")
         expect_zero = [(0, 1), (0, 2), (0, 3), (1, 0), (1, 2), (1, 3), (2, 0), (2, 1), (3, 0), (3, 1), (3, 3)]
         if any(abs(m[i, j]) > 1e-6 * max(1.0, abs(m[0, 0])) for i, j in expect_zero) or abs(m[3, 2] + 1) > 1e-6:
-            raise ValueError("projection must be a symmetric OpenGL perspective matrix (glm.perspective "
-                             "layout: only [0,0], [1,1], [2,2], [2,3] free and [3,2] = -1); "
-                             "off-centre or orthographic projections are not supported")
+            raise ValueError(
+                "projection must be a symmetric OpenGL perspective matrix (glm.perspective "
+                "layout: only [0,0], [1,1], [2,2], [2,3] free and [3,2] = -1); "
+                "off-centre or orthographic projections are not supported"
+            )
         if not (m[0, 0] > 0 and m[1, 1] > 0):
             raise ValueError("projection [0,0] and [1,1] must be > 0")
         if not m[2, 2] < -1.0:
             # -(f+n)/(f-n) rounds to -1 in float32 once far/near > ~3.4e7 (or a bad matrix):
             # far would be 1/0 (a FloatingPointError, not a message, under np.seterr raise)
-            raise ValueError(f"projection [2,2] = {m[2, 2]!r} must be < -1: far/near is too large for a "
-                             "float32 projection (keep far/near below about 1e7)")
+            raise ValueError(
+                f"projection [2,2] = {m[2, 2]!r} must be < -1: far/near is too large for a "
+                "float32 projection (keep far/near below about 1e7)"
+            )
         near = m[2, 3] / (m[2, 2] - 1.0)
         far = m[2, 3] / (m[2, 2] + 1.0)
         if not (near > 0 and far > near):

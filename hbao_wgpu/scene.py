@@ -3,6 +3,7 @@
 Also the built-in demo scene: objects resting on a floor in a corner of two
 walls, built from trimesh primitives.
 """
+
 from __future__ import annotations
 
 import os
@@ -39,7 +40,7 @@ class TriangleSoup:
         ranges = self.part_ranges or ((0, len(self.faces)),)
         out = []
         for first, count in ranges:
-            v = self.vertices[self.faces[first:first + count].reshape(-1)]
+            v = self.vertices[self.faces[first : first + count].reshape(-1)]
             out.append((int(first), int(count), np.stack([v.min(0), v.max(0)]).astype(np.float64)))
         return out
 
@@ -76,7 +77,8 @@ def _as_parts(obj) -> list:
         return [part for o in obj for part in _as_parts(o)]
     raise ValueError(
         f"cannot use {type(obj).__name__} as a mesh: pass a trimesh.Trimesh, a trimesh.Scene, "
-        "a file path trimesh can load (OBJ, PLY, STL, GLB, ...), or a list of these")
+        "a file path trimesh can load (OBJ, PLY, STL, GLB, ...), or a list of these"
+    )
 
 
 def to_soup(obj) -> TriangleSoup:
@@ -89,7 +91,7 @@ def to_soup(obj) -> TriangleSoup:
     parts = _as_parts(obj)
     m = parts[0] if len(parts) == 1 else trimesh.util.concatenate(parts)
     counts = np.array([len(p.faces) for p in parts])
-    ranges = tuple((int(a), int(n)) for a, n in zip(np.cumsum(counts) - counts, counts) if n > 0)
+    ranges = tuple((int(a), int(n)) for a, n in zip(np.cumsum(counts) - counts, counts, strict=False) if n > 0)
     v = np.asarray(m.vertices, dtype=np.float64)
     f = np.asarray(m.faces)
     if len(f) == 0 or len(v) == 0:
@@ -138,5 +140,6 @@ def demo_scene() -> trimesh.Trimesh:
 
 def demo_camera(width: int = 512, height: int = 512) -> Camera:
     """The camera the demo scene is shown with."""
-    return Camera(eye=(2.6, 2.2, 3.0), target=(-0.3, 0.4, -0.6), fov_y_deg=50.0,
-                  near=0.1, far=20.0, width=width, height=height)
+    return Camera(
+        eye=(2.6, 2.2, 3.0), target=(-0.3, 0.4, -0.6), fov_y_deg=50.0, near=0.1, far=20.0, width=width, height=height
+    )

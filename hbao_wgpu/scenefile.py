@@ -27,6 +27,7 @@ values raise ValueError naming the key with its table path and what is allowed.
 `render_scene(scene)` renders one PNG per camera.  The format is documented in
 docs/effects.md.
 """
+
 from __future__ import annotations
 
 import math
@@ -46,16 +47,24 @@ TRANSFORM_KEYS = ("translate", "rotate_deg", "scale")
 PRIMITIVES = {
     "box": {"size": ("vec3+", (1.0, 1.0, 1.0), "edge lengths x, y, z")},
     "sphere": {"radius": ("num+", 0.5, "radius"), "subdivisions": ("int", 3, "icosphere subdivisions, 0..6")},
-    "cylinder": {"radius": ("num+", 0.5, "radius"), "height": ("num+", 1.0, "height along y"),
-                 "sections": ("int", 32, "segments around, 3..512")},
+    "cylinder": {
+        "radius": ("num+", 0.5, "radius"),
+        "height": ("num+", 1.0, "height along y"),
+        "sections": ("int", 32, "segments around, 3..512"),
+    },
     "plane": {"size": ("vec2+", (1.0, 1.0), "extent x, z of a quad at y = 0 facing +y")},
 }
 INT_RANGES = {"subdivisions": (0, 6), "sections": (3, 512)}
-CAMERA_KEYS = {"name": "a unique name (string), used in {camera} of the output",
-               "eye": "camera position [x, y, z]", "target": "point looked at [x, y, z] (default [0, 0, 0])",
-               "up": "up vector [x, y, z] (default [0, 1, 0])", "fov_y_deg": "vertical field of view, degrees (default 50)",
-               "near": "near clip distance (default 0.1)", "far": "far clip distance (default 100)",
-               "resolution": "[width, height] for this camera (default: the file's resolution)"}
+CAMERA_KEYS = {
+    "name": "a unique name (string), used in {camera} of the output",
+    "eye": "camera position [x, y, z]",
+    "target": "point looked at [x, y, z] (default [0, 0, 0])",
+    "up": "up vector [x, y, z] (default [0, 1, 0])",
+    "fov_y_deg": "vertical field of view, degrees (default 50)",
+    "near": "near clip distance (default 0.1)",
+    "far": "far clip distance (default 100)",
+    "resolution": "[width, height] for this camera (default: the file's resolution)",
+}
 DEFAULT_RESOLUTION = (512, 512)
 
 
@@ -64,11 +73,11 @@ class SceneFile:
     """A loaded, validated scene file."""
 
     path: str
-    meshes: list            # world-space trimesh.Trimesh parts, one per [[mesh]]
-    cameras: list           # [(name, Camera), ...]
+    meshes: list  # world-space trimesh.Trimesh parts, one per [[mesh]]
+    cameras: list  # [(name, Camera), ...]
     settings: Settings
-    outputs: list           # output PNG path per camera, absolute
-    settings_table: dict    # the [settings] table as given (for CLI overrides)
+    outputs: list  # output PNG path per camera, absolute
+    settings_table: dict  # the [settings] table as given (for CLI overrides)
 
 
 def _where(path, table):
@@ -94,8 +103,11 @@ def _vec(v, n, at, positive=False):
 
 
 def _resolution(v, at):
-    if (not isinstance(v, list) or len(v) != 2
-            or any(isinstance(x, bool) or not isinstance(x, int) or not 1 <= x <= MAX_SIDE for x in v)):
+    if (
+        not isinstance(v, list)
+        or len(v) != 2
+        or any(isinstance(x, bool) or not isinstance(x, int) or not 1 <= x <= MAX_SIDE for x in v)
+    ):
         raise ValueError(f"{at} must be [width, height], two integers in [1, {MAX_SIDE}], got {v!r}")
     return int(v[0]), int(v[1])
 
@@ -117,7 +129,7 @@ def _transform(t, at) -> np.ndarray:
         m = np.diag([*sv, 1.0]) @ m
     if "rotate_deg" in t:
         r = _vec(t["rotate_deg"], 3, f"{at}.rotate_deg")
-        for angle, axis in zip(r, np.eye(3)):
+        for angle, axis in zip(r, np.eye(3), strict=False):
             m = trimesh.transformations.rotation_matrix(math.radians(angle), axis) @ m
     if "translate" in t:
         m = trimesh.transformations.translation_matrix(_vec(t["translate"], 3, f"{at}.translate")) @ m
@@ -159,8 +171,9 @@ def _mesh(t, i, path) -> trimesh.Trimesh:
     if not isinstance(t, dict):
         raise ValueError(f"{at} must be a table, got {t!r}")
     if ("file" in t) == ("primitive" in t):
-        raise ValueError(f"{at}: give exactly one of 'file' (a mesh file path) or 'primitive' "
-                         f"(one of {', '.join(PRIMITIVES)})")
+        raise ValueError(
+            f"{at}: give exactly one of 'file' (a mesh file path) or 'primitive' (one of {', '.join(PRIMITIVES)})"
+        )
     if "file" in t:
         _check_keys(t, ("file",) + TRANSFORM_KEYS, at)
         f = t["file"]
@@ -170,6 +183,7 @@ def _mesh(t, i, path) -> trimesh.Trimesh:
         if not os.path.exists(full):
             raise ValueError(f"{at}.file: mesh file not found: {full} (paths are relative to the scene file)")
         from .scene import _as_trimesh
+
         mesh = _as_trimesh(full).copy()
     else:
         name = t["primitive"]
@@ -190,10 +204,14 @@ def _camera(t, i, path, resolution):
     if "eye" not in t:
         raise ValueError(f"{at}.eye is required: {CAMERA_KEYS['eye']}")
     w, h = _resolution(t["resolution"], f"{at}.resolution") if "resolution" in t else resolution
-    kw = dict(eye=_vec(t["eye"], 3, f"{at}.eye"), target=_vec(t.get("target", [0, 0, 0]), 3, f"{at}.target"),
-              up=_vec(t.get("up", [0, 1, 0]), 3, f"{at}.up"),
-              fov_y_deg=_num(t.get("fov_y_deg", 50.0), f"{at}.fov_y_deg"),
-              near=_num(t.get("near", 0.1), f"{at}.near"), far=_num(t.get("far", 100.0), f"{at}.far"))
+    kw = dict(
+        eye=_vec(t["eye"], 3, f"{at}.eye"),
+        target=_vec(t.get("target", [0, 0, 0]), 3, f"{at}.target"),
+        up=_vec(t.get("up", [0, 1, 0]), 3, f"{at}.up"),
+        fov_y_deg=_num(t.get("fov_y_deg", 50.0), f"{at}.fov_y_deg"),
+        near=_num(t.get("near", 0.1), f"{at}.near"),
+        far=_num(t.get("far", 100.0), f"{at}.far"),
+    )
     try:
         return name, Camera(width=w, height=h, **kw)
     except ValueError as e:
@@ -225,13 +243,16 @@ def load_scene(path) -> SceneFile:
     settings = settings_from_table(table, _where(path, "[settings]"))
     meshes = doc.get("mesh", [])
     if not isinstance(meshes, list) or not meshes:
-        raise ValueError(f"{_where(path, '[[mesh]]')}: at least one [[mesh]] table is required "
-                         f"(keys: file or primitive, {', '.join(TRANSFORM_KEYS)})")
+        raise ValueError(
+            f"{_where(path, '[[mesh]]')}: at least one [[mesh]] table is required "
+            f"(keys: file or primitive, {', '.join(TRANSFORM_KEYS)})"
+        )
     parts = [_mesh(t, i, path) for i, t in enumerate(meshes)]
     cams = doc.get("camera", [])
     if not isinstance(cams, list) or not cams:
-        raise ValueError(f"{_where(path, '[[camera]]')}: at least one [[camera]] table is required "
-                         f"(keys: {', '.join(CAMERA_KEYS)})")
+        raise ValueError(
+            f"{_where(path, '[[camera]]')}: at least one [[camera]] table is required (keys: {', '.join(CAMERA_KEYS)})"
+        )
     cameras = [_camera(t, i, path, res) for i, t in enumerate(cams)]
     names = [n for n, _ in cameras]
     if len(set(names)) != len(names):
@@ -239,7 +260,9 @@ def load_scene(path) -> SceneFile:
     stem = os.path.splitext(os.path.basename(path))[0]
     out = doc.get("output", stem + "_{camera}.png")
     if not isinstance(out, str) or not out.lower().endswith(".png"):
-        raise ValueError(f"{_where(path, 'output')} must be a path ending in .png (may contain {{camera}}), got {out!r}")
+        raise ValueError(
+            f"{_where(path, 'output')} must be a path ending in .png (may contain {{camera}}), got {out!r}"
+        )
     outputs = [output_path(out, n, len(cameras), os.path.dirname(os.path.abspath(path))) for n in names]
     return SceneFile(os.path.abspath(path), parts, cameras, settings, outputs, dict(table))
 
@@ -265,7 +288,7 @@ def render_scene(scene: SceneFile, renderer=None, settings: Settings | None = No
     r = renderer or default_renderer()
     s = settings or scene.settings
     out = []
-    for (name, cam), png in zip(scene.cameras, scene.outputs):
+    for (name, cam), png in zip(scene.cameras, scene.outputs, strict=False):
         res = r.render(scene.meshes, cam, s)
         if write:
             os.makedirs(os.path.dirname(png) or ".", exist_ok=True)

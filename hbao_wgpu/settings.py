@@ -4,10 +4,11 @@
 filled from it and the camera in exactly one place, `gpu_constants()` in
 `hbao_wgpu/params.py`; the NumPy twin reads the same `Settings`.
 """
+
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 from .noise import NOISE_KINDS  # the kinds noise.py can generate
 
@@ -23,55 +24,138 @@ def _f(default, unit, lo, hi, doc, kind="num"):
 @dataclass(frozen=True)
 class Settings:
     # ---- sampling ------------------------------------------------------
-    directions: int = _f(8, "count", 4, 64,
+    directions: int = _f(
+        8,
+        "count",
+        4,
+        64,
         "Sampling directions per pixel, a multiple of 4 (groups of 4 orthogonal "
-        "directions, as in the seed). 8 balances noise and cost; 12 is the seed's default.", "int4")
-    steps: int = _f(6, "count", 1, 64,
+        "directions, as in the seed). 8 balances noise and cost; 12 is the seed's default.",
+        "int4",
+    )
+    steps: int = _f(
+        6,
+        "count",
+        1,
+        64,
         "Samples marched along each direction (fewer when the radius projects to fewer "
-        "pixels). 6 is the seed's default.", "int")
-    radius: float = _f(0.5, "view-space units", 1e-9, 1e12,
-        "AO radius R: occluders farther than R do not count. Scene-dependent; 0.5 suits "
-        "objects of about unit size.")
-    max_radius_px: float = _f(64.0, "pixels", 1.0, 4096.0,
+        "pixels). 6 is the seed's default.",
+        "int",
+    )
+    radius: float = _f(
+        0.5,
+        "view-space units",
+        1e-9,
+        1e12,
+        "AO radius R: occluders farther than R do not count. Scene-dependent; 0.5 suits objects of about unit size.",
+    )
+    max_radius_px: float = _f(
+        64.0,
+        "pixels",
+        1.0,
+        4096.0,
         "Clamp of the radius projected on screen; bounds cost and cache misses for "
-        "pixels near the camera (later HBAO versions clamp at about 50 px).")
-    bias_deg: float = _f(30.0, "degrees", 0.0, 89.0,
+        "pixels near the camera (later HBAO versions clamp at about 50 px).",
+    )
+    bias_deg: float = _f(
+        30.0,
+        "degrees",
+        0.0,
+        89.0,
         "Tangent angle bias: hides false occlusion from coarse tessellation at the cost "
-        "of some true occlusion. 30 is the seed's default; use 0 to measure accuracy.")
-    strength: float = _f(1.0, "factor", 0.0, 10.0,
-        "Contrast multiplier of the occlusion (1 = the physical estimate).")
+        "of some true occlusion. 30 is the seed's default; use 0 to measure accuracy.",
+    )
+    strength: float = _f(1.0, "factor", 0.0, 10.0, "Contrast multiplier of the occlusion (1 = the physical estimate).")
     # ---- effects (each may be switched off; issue 5) ---------------------
-    attenuation: bool = _f(True, "switch", None, None,
-        "Per-sample attenuation W(r) = 1 - r^2/R^2, so AO fades out smoothly at the radius.", "bool")
-    rotate: bool = _f(True, "switch", None, None,
-        "Rotate the direction set per pixel by a noise angle in [0, 90deg / groups).", "bool")
-    jitter: bool = _f(True, "switch", None, None,
-        "Offset the first step per pixel by a noise fraction in [0.1, 1.0] of a step.", "bool")
-    snap: bool = _f(True, "switch", None, None,
-        "Snap every sample to its texel centre and unproject it, so the depth read "
-        "belongs to the position used.", "bool")
-    noise: str = _f("blue", "choice", NOISE_KINDS, None,
+    attenuation: bool = _f(
+        True,
+        "switch",
+        None,
+        None,
+        "Per-sample attenuation W(r) = 1 - r^2/R^2, so AO fades out smoothly at the radius.",
+        "bool",
+    )
+    rotate: bool = _f(
+        True,
+        "switch",
+        None,
+        None,
+        "Rotate the direction set per pixel by a noise angle in [0, 90deg / groups).",
+        "bool",
+    )
+    jitter: bool = _f(
+        True,
+        "switch",
+        None,
+        None,
+        "Offset the first step per pixel by a noise fraction in [0.1, 1.0] of a step.",
+        "bool",
+    )
+    snap: bool = _f(
+        True,
+        "switch",
+        None,
+        None,
+        "Snap every sample to its texel centre and unproject it, so the depth read belongs to the position used.",
+        "bool",
+    )
+    noise: str = _f(
+        "blue",
+        "choice",
+        NOISE_KINDS,
+        None,
         "Per-pixel randomness: a tiled 64x64 void-and-cluster blue-noise texture (least "
-        "visible structure), white noise, or none.", "choice")
+        "visible structure), white noise, or none.",
+        "choice",
+    )
     noise_seed: int = _f(0, "integer", 0, 2**31 - 1, "Seed of the noise texture.", "int")
-    estimator: str = _f("hbao", "choice", ESTIMATORS, None,
+    estimator: str = _f(
+        "hbao",
+        "choice",
+        ESTIMATORS,
+        None,
         "'hbao': the original's uniform (solid-angle) estimator; 'gtao': cosine-weighted "
-        "integration of the same horizons (Jimenez et al. 2016).", "choice")
+        "integration of the same horizons (Jimenez et al. 2016).",
+        "choice",
+    )
     # ---- blur ------------------------------------------------------------
-    blur: str = _f("gaussian", "choice", BLUR_KINDS, None,
+    blur: str = _f(
+        "gaussian",
+        "choice",
+        BLUR_KINDS,
+        None,
         "'gaussian': k separable passes of the seed's 5-tap kernel; 'gaussian_wide': one "
         "pass of the equivalent wider kernel (sigma = sqrt(k)); 'bilateral': depth-aware "
-        "cross-bilateral blur; 'none'.", "choice")
-    blur_passes: int = _f(2, "count", 0, 64,
+        "cross-bilateral blur; 'none'.",
+        "choice",
+    )
+    blur_passes: int = _f(
+        2,
+        "count",
+        0,
+        64,
         "k: number of 5-tap Gaussian passes (sigma 1 each) or the sigma^2 of the wide and "
-        "bilateral kernels. 0 disables the blur.", "int")
-    blur_sharpness: float = _f(8.0, "1 / AO radius", 0.0, 1e4,
+        "bilateral kernels. 0 disables the blur.",
+        "int",
+    )
+    blur_sharpness: float = _f(
+        8.0,
+        "1 / AO radius",
+        0.0,
+        1e4,
         "Bilateral only: weight falls as exp(-(dz * sharpness / R)^2) with dz the view-depth "
-        "difference, so the edge-stopping scales with the scene like the radius does.")
+        "difference, so the edge-stopping scales with the scene like the radius does.",
+    )
     # ---- G-buffer ----------------------------------------------------------
-    depth_encoding: str = _f("ogl", "choice", DEPTH_ENCODINGS, None,
+    depth_encoding: str = _f(
+        "ogl",
+        "choice",
+        DEPTH_ENCODINGS,
+        None,
         "'ogl': the seed's (z_clip / w) * 0.5 + 0.5 with the OpenGL matrix (loses precision "
-        "far away in float32); 'linear': view depth -z, bounded relative error.", "choice")
+        "far away in float32); 'linear': view depth -z, bounded relative error.",
+        "choice",
+    )
 
     def __post_init__(self):
         for f in fields(self):
@@ -89,13 +173,15 @@ class Settings:
                     if isinstance(v, bool) or not isinstance(v, int):
                         raise ValueError(f"settings.{f.name} must be an integer in [{m['lo']}, {m['hi']}], got {v!r}")
                 elif isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                    raise ValueError(f"settings.{f.name} must be a finite number in [{m['lo']}, {m['hi']}] {m['unit']}, got {v!r}")
+                    raise ValueError(
+                        f"settings.{f.name} must be a finite number in [{m['lo']}, {m['hi']}] {m['unit']}, got {v!r}"
+                    )
                 if not m["lo"] <= v <= m["hi"]:
                     raise ValueError(f"settings.{f.name} must be in [{m['lo']}, {m['hi']}] {m['unit']}, got {v!r}")
                 if kind == "int4" and v % 4:
                     raise ValueError(f"settings.{f.name} must be a multiple of 4 in [{m['lo']}, {m['hi']}], got {v!r}")
 
-    def replace(self, **kw) -> "Settings":
+    def replace(self, **kw) -> Settings:
         return replace(self, **kw)
 
     @property
@@ -103,7 +189,7 @@ class Settings:
         return self.blur != "none" and self.blur_passes > 0
 
     @staticmethod
-    def preset(name: str, **overrides) -> "Settings":
+    def preset(name: str, **overrides) -> Settings:
         """A quality preset ('low', 'medium', 'high', 'ultra'; 'custom' = the
         defaults), any case, with `overrides` applied on top.  The presets are
         points of the measured accuracy-vs-time Pareto front (README, "Accuracy
@@ -119,7 +205,11 @@ class Settings:
         rows = ["| setting | default | unit | range | what and why |", "| --- | --- | --- | --- | --- |"]
         for f in fields(Settings):
             m = f.metadata
-            rng = ", ".join(m["lo"]) if m["kind"] == "choice" else ("on/off" if m["kind"] == "bool" else f"{m['lo']} .. {m['hi']}")
+            rng = (
+                ", ".join(m["lo"])
+                if m["kind"] == "choice"
+                else ("on/off" if m["kind"] == "bool" else f"{m['lo']} .. {m['hi']}")
+            )
             rows.append(f"| `{f.name}` | `{f.default!r}` | {m['unit']} | {rng} | {m['doc']} |")
         return "\n".join(rows)
 

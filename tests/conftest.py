@@ -1,4 +1,5 @@
 """Shared fixtures: one Renderer for the session, seeded NumPy, failure images."""
+
 from __future__ import annotations
 
 import os
@@ -7,7 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ON_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
+from helpers import ON_CI
+from helpers import compare as _compare
+
 ARTIFACTS = Path(os.environ.get("HBAO_TEST_ARTIFACTS", Path(__file__).resolve().parent.parent / "test-artifacts"))
 os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
 
@@ -32,6 +35,7 @@ def renderer():
     if _renderer is None:
         try:
             from hbao_wgpu.gpu import Renderer
+
             _renderer = Renderer()
         except Exception as e:  # no driver, no adapter
             if ON_CI:
@@ -43,8 +47,10 @@ def renderer():
 @pytest.fixture
 def save_failure_images(request):
     """Call with name -> (H, W) arrays; writes PNGs to test-artifacts/<test>/ (CI prints the folder)."""
+
     def save(**images):
         import imageio.v3 as iio
+
         out = ARTIFACTS / request.node.name.replace("/", "_")
         out.mkdir(parents=True, exist_ok=True)
         for name, img in images.items():
@@ -53,6 +59,7 @@ def save_failure_images(request):
                 a = a / max(np.abs(a).max(), 1e-12)
             iio.imwrite(out / f"{name}.png", np.round(np.clip(np.abs(a), 0, 1) * 255).astype(np.uint8))
         return out
+
     return save
 
 
@@ -63,13 +70,14 @@ def compare(save_failure_images):
     return lambda gpu, cpu, max_tol, mean_tol, what="": _compare(gpu, cpu, max_tol, mean_tol, save_failure_images, what)
 
 
-def _compare(gpu, cpu, max_tol, mean_tol, save=None, what=""):
-    assert gpu.shape == cpu.shape
-    assert np.all(np.isfinite(gpu)) and np.all(np.isfinite(cpu))
-    d = np.abs(gpu.astype(np.float64) - cpu.astype(np.float64))
-    ok = d.max() <= max_tol and d.mean() <= mean_tol
-    if not ok and save is not None:
-        where = save(gpu=gpu, twin=cpu, diff=d)
-        print(f"images written to {where}")
-    assert ok, f"{what}: max |diff| {d.max():.3g} (tol {max_tol}), mean {d.mean():.3g} (tol {mean_tol})"
-    return d
+GPU_FOLDERS = ("gpu", "accuracy", "integration")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark `gpu` every test that needs a wgpu adapter (it uses the renderer fixture or
+    lives in a folder whose tests render), `slow` stays explicit; so
+    `pytest -m "not gpu"` runs the CPU-only tests without a driver."""
+    for item in items:
+        folder = Path(str(item.fspath)).parent.name
+        if "renderer" in getattr(item, "fixturenames", ()) or folder in GPU_FOLDERS:
+            item.add_marker(pytest.mark.gpu)

@@ -7,6 +7,7 @@ Bit equality only means something on the adapter that wrote the file, so the tes
 skips on another one.  A change that alters outputs on purpose regenerates the file
 in the same commit and says why in its message.
 """
+
 from __future__ import annotations
 
 import sys
@@ -32,22 +33,33 @@ def _scenes():
     box.apply_translation((0.6, 0.5, -0.4))
     return {
         "demo": (hb.demo_scene(), hb.demo_camera(SIZE, SIZE)),
-        "sphere_floor": ([sphere, floor], hb.Camera(eye=(1.8, 1.5, 2.2), target=(0, 0.3, 0), fov_y_deg=45,
-                                                      near=0.1, far=20, width=SIZE, height=SIZE)),
-        "ring_box": ([ring, box, floor], hb.Camera(eye=(-1.5, 2.0, 1.8), target=(0.1, 0.2, 0), fov_y_deg=55,
-                                                     near=0.05, far=30, width=SIZE + 16, height=SIZE)),
+        "sphere_floor": (
+            [sphere, floor],
+            hb.Camera(eye=(1.8, 1.5, 2.2), target=(0, 0.3, 0), fov_y_deg=45, near=0.1, far=20, width=SIZE, height=SIZE),
+        ),
+        "ring_box": (
+            [ring, box, floor],
+            hb.Camera(
+                eye=(-1.5, 2.0, 1.8),
+                target=(0.1, 0.2, 0),
+                fov_y_deg=55,
+                near=0.05,
+                far=30,
+                width=SIZE + 16,
+                height=SIZE,
+            ),
+        ),
     }
 
 
 SETTINGS = {
     "default": hb.Settings(),
     "gtao_bilateral": hb.Settings(estimator="gtao", blur="bilateral", blur_passes=3, radius=0.8),
-    "wide_linear": hb.Settings(blur="gaussian_wide", blur_passes=4, depth_encoding="linear", noise="white",
-                               noise_seed=3, bias_deg=10.0),
-    "plain": hb.Settings(rotate=False, jitter=False, snap=False, attenuation=False, blur="none", directions=4,
-                         steps=3),
-    "gtao_noatt_gauss": hb.Settings(estimator="gtao", attenuation=False, blur="gaussian", blur_passes=1,
-                                    noise="none"),
+    "wide_linear": hb.Settings(
+        blur="gaussian_wide", blur_passes=4, depth_encoding="linear", noise="white", noise_seed=3, bias_deg=10.0
+    ),
+    "plain": hb.Settings(rotate=False, jitter=False, snap=False, attenuation=False, blur="none", directions=4, steps=3),
+    "gtao_noatt_gauss": hb.Settings(estimator="gtao", attenuation=False, blur="gaussian", blur_passes=1, noise="none"),
     "high": hb.Settings.preset("high"),
 }
 
@@ -69,6 +81,7 @@ def render_cases() -> dict[str, np.ndarray]:
 
 def adapter_key() -> str:
     from hbao_wgpu.gpu import default_renderer
+
     info = default_renderer().adapter_info
     return f"{info.get('device')} | {info.get('description')} | {info.get('backend_type')}"
 
@@ -77,5 +90,4 @@ if __name__ == "__main__":
     arrays = render_cases()
     GOLDEN.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(GOLDEN, __adapter__=np.array(adapter_key()), **arrays)
-    print(f"wrote {len(arrays)} arrays to {GOLDEN} ({GOLDEN.stat().st_size} bytes) on {adapter_key()}",
-          file=sys.stderr)
+    print(f"wrote {len(arrays)} arrays to {GOLDEN} ({GOLDEN.stat().st_size} bytes) on {adapter_key()}", file=sys.stderr)

@@ -1,8 +1,9 @@
-"""Ray-traced ground truth (hbao_wgpu.reference) against closed-form AO.
+"""Ray-traced ground truth (hbao_wgpu.validation.raytrace) against closed-form AO.
 
 embreex is a declared dependency of the test extra, so it is imported
 normally: a missing install fails here instead of skipping the checks.
 """
+
 from __future__ import annotations
 
 import math
@@ -13,13 +14,12 @@ import embreex  # noqa: F401
 import numpy as np
 import pytest
 
-from hbao_wgpu import closed_form as cf
 from hbao_wgpu.camera import Camera
-from hbao_wgpu.reference import (RayScene, samples_for_stderr, stderr_bound, trace_ao,
-                                 trace_gbuffer)
+from hbao_wgpu.validation import closed_form as cf
+from hbao_wgpu.validation.raytrace import RayScene, samples_for_stderr, stderr_bound, trace_ao, trace_gbuffer
 
-SIZE = 96       # 9216 pixels per image: enough for the statistics below, fast on 2 cores
-SAMPLES = 256   # stderr_bound(256) = 0.031 per pixel
+SIZE = 96  # 9216 pixels per image: enough for the statistics below, fast on 2 cores
+SAMPLES = 256  # stderr_bound(256) = 0.031 per pixel
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +37,7 @@ def scenes():
 
 # --------------------------------------------------------------------------
 # error rule
+
 
 def test_stderr_bound_and_inverse():
     assert stderr_bound(256) == pytest.approx(0.03125)
@@ -62,8 +63,14 @@ def test_missing_embreex_names_the_extra(monkeypatch):
 def test_argument_checks(scenes):
     sc, rs = scenes("wall")
     cam = sc.camera.with_size(8, 8)
-    for kw in ({"radius": 0.0}, {"radius": float("nan")}, {"samples": 0}, {"estimand": "gtao"},
-               {"chunk_rays": 0}, {"offset": -1.0}):
+    for kw in (
+        {"radius": 0.0},
+        {"radius": float("nan")},
+        {"samples": 0},
+        {"estimand": "gtao"},
+        {"chunk_rays": 0},
+        {"offset": -1.0},
+    ):
         args = {"radius": 1.0, **kw}
         with pytest.raises(ValueError):
             trace_ao(rs, cam, **args)
@@ -72,8 +79,10 @@ def test_argument_checks(scenes):
 # --------------------------------------------------------------------------
 # closed forms against brute-force quadrature (no ray tracing)
 
-@pytest.mark.parametrize("estimand,attenuation", [("uniform", True), ("uniform", False),
-                                                  ("cosine", False), ("cosine", True)])
+
+@pytest.mark.parametrize(
+    "estimand,attenuation", [("uniform", True), ("uniform", False), ("cosine", False), ("cosine", True)]
+)
 def test_closed_forms_match_quadrature(estimand, attenuation):
     # The midpoint quadrature on 256 x 512 cells is within ~1e-4 of the
     # exact integral even where W jumps (hard radius); 1e-3 is a wide margin
@@ -91,7 +100,7 @@ def test_closed_forms_match_quadrature(estimand, attenuation):
     for a, b in ((0.3, 0.5), (0.1, 0.9), (0.7, 0.8)):
         f1 = cf._plane_distance((a, 0, b), (0, 0, 0), (1, 0, 0))
         f2 = cf._plane_distance((a, 0, b), (0, 0, 0), (0, 0, 1))
-        num = q((0, 1, 0), lambda w: np.minimum(f1(w), f2(w)), 1.0, estimand, attenuation)
+        num = q((0, 1, 0), lambda w, f1=f1, f2=f2: np.minimum(f1(w), f2(w)), 1.0, estimand, attenuation)
         assert float(cf.two_walls_ao(a, b, 1.0, estimand, attenuation)) == pytest.approx(num, abs=1e-3)
     # Known values at R = inf (REFERENCE.md): wall 1/2, corner 1/4, groove centre.
     assert float(cf.wall_ao(0.0, estimand, attenuation)) == pytest.approx(0.5)
@@ -128,8 +137,11 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize("name,radius,estimand,attenuation,bias", CASES,
-                         ids=[f"{c[0]}-R{c[1]}-{c[2]}-{'att' if c[3] else 'hard'}" for c in CASES])
+@pytest.mark.parametrize(
+    "name,radius,estimand,attenuation,bias",
+    CASES,
+    ids=[f"{c[0]}-R{c[1]}-{c[2]}-{'att' if c[3] else 'hard'}" for c in CASES],
+)
 def test_trace_matches_closed_form(scenes, name, radius, estimand, attenuation, bias):
     sc, rs = scenes(name)
     r = trace_ao(rs, sc.camera, radius, samples=SAMPLES, estimand=estimand, attenuation=attenuation, seed=7)
@@ -149,21 +161,22 @@ def test_trace_matches_closed_form(scenes, name, radius, estimand, attenuation, 
     # 1. No bias: pixels are independent (one random rotation each), so the
     # mean error has standard deviation sqrt(sum sigma^2)/n (~2e-4 here);
     # 5 of those is a one-in-a-million false alarm for an unbiased tracer.
-    tol_mean = 5.0 * math.sqrt(np.sum(sigma ** 2)) / n + bias
+    tol_mean = 5.0 * math.sqrt(np.sum(sigma**2)) / n + bias
     assert abs(err.mean()) <= tol_mean, (err.mean(), tol_mean)
     # 2. The reported stderr is honest: for i.i.d. samples rms(err) ~
     # rms(sigma) with a relative spread of ~1/sqrt(2n) ~ 1% over n ~ 9000
     # pixels; the stratified samples do better (about a quarter).  A 20%
     # margin is >10 spreads, and a wrong weighting (uniform/cosine differ by
     # up to 0.06) or radius still fails.
-    rms_err = math.sqrt(np.mean(err ** 2))
-    assert rms_err <= 1.2 * math.sqrt(np.mean(sigma ** 2)) + bias, rms_err
+    rms_err = math.sqrt(np.mean(err**2))
+    assert rms_err <= 1.2 * math.sqrt(np.mean(sigma**2)) + bias, rms_err
     # 3. No outliers: a 5-sigma pixel error has probability ~6e-7 per pixel.
     assert np.mean(np.abs(err) > 5.0 * sigma + bias) <= 1e-3
 
 
 # --------------------------------------------------------------------------
 # (b) the two estimands differ as the closed forms say
+
 
 def test_uniform_and_cosine_differ_like_closed_forms(scenes):
     sc, rs = scenes("sphere_on_floor")
@@ -182,7 +195,7 @@ def test_uniform_and_cosine_differ_like_closed_forms(scenes):
         sel = floor & (d > lo) & (d < hi)
         assert sel.sum() > 200, (lo, hi)
         D2 = d[sel] ** 2 + 1.0
-        expect = np.sqrt(1.0 - 1.0 / D2) - (1.0 - D2 ** -1.5)
+        expect = np.sqrt(1.0 - 1.0 / D2) - (1.0 - D2**-1.5)
         assert np.all(sign * expect > 0.01)
         got = ru["ao"][sel].astype(np.float64) - rc["ao"][sel]
         # Independent seeds: the per-pixel variance of the difference is the
@@ -197,6 +210,7 @@ def test_uniform_and_cosine_differ_like_closed_forms(scenes):
 
 # --------------------------------------------------------------------------
 # (c) chunking and threading do not change results
+
 
 @pytest.mark.parametrize("estimand", ["cosine", "uniform"])
 def test_chunking_does_not_change_results(estimand):
@@ -225,6 +239,7 @@ def test_chunking_does_not_change_results(estimand):
 
 # --------------------------------------------------------------------------
 # (d) chunk_rays bounds memory
+
 
 def _peak_bytes(fn):
     tracemalloc.start()
@@ -259,6 +274,7 @@ def test_chunk_rays_bounds_memory(scenes):
 # --------------------------------------------------------------------------
 # G-buffer
 
+
 def test_gbuffer_geometry(scenes):
     sc, rs = scenes("sphere_on_floor")
     cam = sc.camera
@@ -266,8 +282,12 @@ def test_gbuffer_geometry(scenes):
     hit = gb["hit"]
     assert 0.5 * hit.size < hit.sum() < hit.size  # floor, sphere, and some sky
     H, W = cam.height, cam.width
-    for key, shape, dtype in (("position_view", (H, W, 3), np.float32), ("normal_view", (H, W, 3), np.float32),
-                              ("depth_view", (H, W), np.float32), ("hit", (H, W), np.bool_)):
+    for key, shape, dtype in (
+        ("position_view", (H, W, 3), np.float32),
+        ("normal_view", (H, W, 3), np.float32),
+        ("depth_view", (H, W), np.float32),
+        ("hit", (H, W), np.bool_),
+    ):
         assert gb[key].shape == shape and gb[key].dtype == dtype, key
     pv, nv = gb["position_view"].astype(np.float64), gb["normal_view"].astype(np.float64)
     assert np.all(np.isnan(pv[~hit])) and np.all(nv[~hit] == 0) and np.all(np.isnan(gb["depth_view"][~hit]))

@@ -1,35 +1,26 @@
 """The core pipeline: packaging, layouts, G-buffer, reconstruction, HBAO and blur
 against the NumPy twin, reuse, bad input, CLI."""
+
 from __future__ import annotations
 
 import importlib.resources
 import math
 import os
 import re
-import sys
 
-from pyglm import glm
 import numpy as np
 import pytest
 import trimesh
+from pyglm import glm
 
 import hbao_wgpu as hb
-from hbao_wgpu import twin
-from hbao_wgpu.noise import noise_texture
 from hbao_wgpu.params import PARAMS_FIELDS, Projection, gpu_constants
+from hbao_wgpu.validation import twin
 
-ON_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
+from helpers import ON_CI, REPO, TOL, demo, quad, sphere_on_floor
+from helpers import twin_inputs as _twin_inputs
 
 # ---------------------------------------------------------------- scenes
-
-
-def sphere_on_floor():
-    floor = trimesh.creation.box(extents=(8, 0.1, 8))
-    floor.apply_translation((0, -0.05, 0))
-    sph = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
-    sph.apply_translation((0, 1, 0))
-    mesh = trimesh.util.concatenate([floor, sph])
-    return mesh, hb.Camera(eye=(0, 4, 5), target=(0, 0.5, 0), near=0.5, far=30, width=96, height=80)
 
 
 def mesh_file_scene(tmp_path):
@@ -42,13 +33,8 @@ def mesh_file_scene(tmp_path):
     return str(path), hb.Camera(eye=(1.5, 2.5, 2.5), target=(0, 0, 0), near=0.2, far=20, width=80, height=72)
 
 
-def demo():
-    return hb.demo_scene(), hb.demo_camera(96, 96)
-
-
 def twin_inputs(res, camera, settings):
-    p = gpu_constants(settings, Projection.from_camera(camera), camera.width, camera.height)
-    return p, noise_texture(settings.noise, 64, settings.noise_seed)
+    return _twin_inputs(camera, settings)
 
 
 # ---------------------------------------------------------------- packaging
@@ -56,7 +42,7 @@ def twin_inputs(res, camera, settings):
 
 def test_tests_use_the_installed_package():
     """The package under test is the installed copy, and its shaders came with it."""
-    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    repo = str(REPO)
     assert not os.path.abspath(hb.__file__).startswith(os.path.join(repo, "hbao_wgpu")), hb.__file__
     names = {p.name for p in (importlib.resources.files("hbao_wgpu") / "wgsl").iterdir()}
     assert {"common.wgsl", "gbuffer.wgsl", "hbao.wgsl", "blur.wgsl", "bilateral_blur.wgsl"} <= names
@@ -71,6 +57,7 @@ def test_params_struct_matches_wgsl():
 
 def test_mat4_upload_is_column_major():
     from hbao_wgpu.gpu import mat4_bytes
+
     m = glm.perspective(glm.radians(60.0), 1.5, 0.1, 10.0)
     assert mat4_bytes(m) == m.to_bytes()  # PyGLM's own bytes are column-major, as WGSL wants
     a = np.frombuffer(mat4_bytes(m), np.float32).reshape(4, 4)  # a[col][row]
@@ -90,11 +77,6 @@ def test_ci_runs_on_lavapipe(renderer):
 # ---------------------------------------------------------------- G-buffer
 
 
-def _quad(z_world, half=1000.0):
-    v = np.array([[-half, -half, z_world], [half, -half, z_world], [half, half, z_world], [-half, half, z_world]])
-    return trimesh.Trimesh(v, [[0, 1, 2], [0, 2, 3]], process=False)
-
-
 @pytest.mark.parametrize("encoding", ["ogl", "linear"])
 @pytest.mark.parametrize("dist_frac", [1.001, 0.5, 0.999])
 def test_whole_frustum_is_drawn(renderer, encoding, dist_frac):
@@ -103,7 +85,7 @@ def test_whole_frustum_is_drawn(renderer, encoding, dist_frac):
     cam = hb.Camera(eye=(0, 0, 0), target=(0, 0, -1), near=1.0, far=100.0, width=16, height=16)
     z = -(cam.near * dist_frac if dist_frac > 1 else cam.far * dist_frac)
     s = hb.Settings(depth_encoding=encoding, blur="none")
-    res = renderer.render(_quad(z), cam, s, intermediates=True)
+    res = renderer.render(quad(z), cam, s, intermediates=True)
     g = res.gbuffer
     assert np.all(np.abs(g[..., 2] - 1.0) < 1e-6), "every pixel sees the plane, normal +z"
     zr = twin.view_z(gpu_constants(s, Projection.from_camera(cam), 16, 16), g[..., 3], encoding)
@@ -116,7 +98,8 @@ def test_gbuffer_normals_and_positions_match_analytic_plane(renderer):
     reconstructed position of each pixel is the ray-plane intersection."""
     cam = hb.Camera(eye=(0.3, 2.0, 4.0), target=(0, 0, 0), near=0.1, far=50, width=40, height=30)
     n_world = np.array([0.2, 1.0, 0.1]) / np.linalg.norm([0.2, 1.0, 0.1])
-    u = np.cross(n_world, [1, 0, 0]); u /= np.linalg.norm(u)
+    u = np.cross(n_world, [1, 0, 0])
+    u /= np.linalg.norm(u)
     w = np.cross(n_world, u)
     verts = np.array([a * u * 40 + b * w * 40 for a, b in [(-1, -1), (1, -1), (1, 1), (-1, 1)]])
     plane = trimesh.Trimesh(verts, [[0, 1, 2], [0, 2, 3]], process=False)
@@ -163,9 +146,13 @@ def test_reconstruction_round_trip_numpy(encoding):
 def test_reconstruction_round_trip_wgsl(renderer):
     """The shipped WGSL view_z/view_pos give the same positions as the twin."""
     import wgpu
+
     from hbao_wgpu.gpu import shader_source
+
     common = shader_source("blur").split("\n// Separable Gaussian")[0]
-    src = common + """
+    src = (
+        common
+        + """
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read> depth: array<f32>;
 @group(0) @binding(2) var<storage, read_write> out: array<vec4<f32>>;
@@ -178,6 +165,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     out[i] = vec4<f32>(view_pos(P, ndc.x, ndc.y, view_z(P, depth[i])), 0.0);
 }
 """
+    )
     cam = hb.Camera(fov_y_deg=55, near=0.2, far=80, width=24, height=16)
     rng = np.random.default_rng(2)
     for enc, code in (("ogl", 0), ("linear", 1)):
@@ -185,13 +173,16 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         p = gpu_constants(hb.Settings(), Projection.from_camera(cam), 24, 16)
         dev = renderer.device
         mod = dev.create_shader_module(code=src)
-        pipe = dev.create_compute_pipeline(layout="auto", compute={"module": mod, "entry_point": "main",
-                                                                   "constants": {"DEPTH_ENCODING": code}})
+        pipe = dev.create_compute_pipeline(
+            layout="auto", compute={"module": mod, "entry_point": "main", "constants": {"DEPTH_ENCODING": code}}
+        )
         ub = dev.create_buffer_with_data(data=p.tobytes(), usage=wgpu.BufferUsage.UNIFORM)
         db = dev.create_buffer_with_data(data=d, usage=wgpu.BufferUsage.STORAGE)
         ob = dev.create_buffer(size=d.size * 16, usage=wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_SRC)
-        bg = dev.create_bind_group(layout=pipe.get_bind_group_layout(0), entries=[
-            {"binding": i, "resource": {"buffer": b}} for i, b in enumerate((ub, db, ob))])
+        bg = dev.create_bind_group(
+            layout=pipe.get_bind_group_layout(0),
+            entries=[{"binding": i, "resource": {"buffer": b}} for i, b in enumerate((ub, db, ob))],
+        )
         enc_ = dev.create_command_encoder()
         cp = enc_.begin_compute_pass()
         cp.set_pipeline(pipe)
@@ -209,22 +200,15 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
 
 # ---------------------------------------------------------------- GPU vs twin
 
-# Tolerances for GPU vs twin.  Both run the same float32 arithmetic on the same
-# G-buffer and noise; what differs is the last bits of transcendental functions
-# (sin/atan2/acos in LLVM's and NumPy's libm).  Measured on lavapipe over the three
-# scenes below: HBAO max 4e-7, mean 2e-8; GTAO max 1.1e-4, mean 1.4e-5 (GTAO goes
-# through acos and cos(2h - n), which amplify last-bit differences).  The bounds
-# leave 10-2000x headroom for other drivers; a sample landing in another texel or a
-# horizon test flipping on one pixel changes it by >= 1e-2 and fails them, so do a
-# wrong sign, an off-by-one or a missing term.  Blur: only summation order differs.
-TOL = {"hbao": (1e-3, 1e-5), "gtao": (2e-3, 1e-4), "blur": (1e-5, 1e-6)}
+# Tolerances: helpers.TOL (with the reasons for each bound).
 
 
 @pytest.mark.parametrize("scene", ["demo", "sphere_on_floor", "mesh_file"])
 @pytest.mark.parametrize("estimator", ["hbao", "gtao"])
 def test_gpu_matches_twin(renderer, compare, tmp_path, scene, estimator):
-    mesh, cam = {"demo": demo, "sphere_on_floor": sphere_on_floor,
-                 "mesh_file": lambda: mesh_file_scene(tmp_path)}[scene]()
+    mesh, cam = {"demo": demo, "sphere_on_floor": sphere_on_floor, "mesh_file": lambda: mesh_file_scene(tmp_path)}[
+        scene
+    ]()
     s = hb.Settings(estimator=estimator, radius=0.8, blur="gaussian", blur_passes=2)
     res = renderer.render(mesh, cam, s, intermediates=True)
     assert np.all(np.isfinite(res.gbuffer))
@@ -266,7 +250,7 @@ def test_k_gaussian_passes_equal_one_wide_kernel(renderer, k):
 def test_background_is_one_and_never_darkens(renderer):
     """A single plane facing the camera, background all around: no occlusion anywhere."""
     cam = hb.Camera(eye=(0, 0, 3), target=(0, 0, 0), width=48, height=48)
-    plane = _quad(0.0, half=0.6)
+    plane = quad(0.0, half=0.6)
     s = hb.Settings(bias_deg=0.0, blur="none")
     res = renderer.render(plane, cam, s, intermediates=True)
     bg = np.sum(res.gbuffer[..., :3] ** 2, -1) < 0.25
@@ -313,7 +297,9 @@ def test_mesh_formats_load(renderer, tmp_path, ext):
 
 def test_scene_transforms_are_applied():
     sc = trimesh.Scene()
-    sc.add_geometry(trimesh.creation.box(extents=(1, 1, 1)), transform=trimesh.transformations.translation_matrix((5, 0, 0)))
+    sc.add_geometry(
+        trimesh.creation.box(extents=(1, 1, 1)), transform=trimesh.transformations.translation_matrix((5, 0, 0))
+    )
     sc.add_geometry(trimesh.creation.box(extents=(1, 1, 1)))
     b = hb.to_soup(sc).bounds
     np.testing.assert_allclose(b, [[-0.5, -0.5, -0.5], [5.5, 0.5, 0.5]])
@@ -324,15 +310,19 @@ def test_scene_transforms_are_applied():
 
 def _bad_meshes():
     v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
-    nan = v.copy(); nan[1, 0] = np.nan
-    inf = v.copy(); inf[2, 2] = np.inf
-    return {"nan": trimesh.Trimesh(nan, [[0, 1, 2]], process=False),
-            "inf": trimesh.Trimesh(inf, [[0, 1, 2]], process=False),
-            "empty": trimesh.Trimesh(),
-            "empty_list": [],
-            "empty_scene": trimesh.Scene(),
-            "missing_file": "/nonexistent/mesh.obj",
-            "not_a_mesh": 42}
+    nan = v.copy()
+    nan[1, 0] = np.nan
+    inf = v.copy()
+    inf[2, 2] = np.inf
+    return {
+        "nan": trimesh.Trimesh(nan, [[0, 1, 2]], process=False),
+        "inf": trimesh.Trimesh(inf, [[0, 1, 2]], process=False),
+        "empty": trimesh.Trimesh(),
+        "empty_list": [],
+        "empty_scene": trimesh.Scene(),
+        "missing_file": "/nonexistent/mesh.obj",
+        "not_a_mesh": 42,
+    }
 
 
 @pytest.mark.parametrize("name", list(_bad_meshes()))
@@ -345,11 +335,19 @@ def test_bad_mesh_raises_before_gpu_work(renderer, monkeypatch, name):
     assert len(str(e.value)) > 20
 
 
-@pytest.mark.parametrize("kw, needle", [
-    ({"near": 0.0}, "near must be > 0"), ({"near": -1.0}, "near must be > 0"),
-    ({"near": 1.0, "far": 1.0}, "far must be > near"), ({"width": 0}, "width"),
-    ({"height": 100000}, "height"), ({"fov_y_deg": 180}, "fov_y_deg"),
-    ({"eye": (0, 0, 0)}, "eye and target"), ({"eye": (0, float("nan"), 1)}, "finite")])
+@pytest.mark.parametrize(
+    "kw, needle",
+    [
+        ({"near": 0.0}, "near must be > 0"),
+        ({"near": -1.0}, "near must be > 0"),
+        ({"near": 1.0, "far": 1.0}, "far must be > near"),
+        ({"width": 0}, "width"),
+        ({"height": 100000}, "height"),
+        ({"fov_y_deg": 180}, "fov_y_deg"),
+        ({"eye": (0, 0, 0)}, "eye and target"),
+        ({"eye": (0, float("nan"), 1)}, "finite"),
+    ],
+)
 def test_bad_camera(kw, needle):
     with pytest.raises(ValueError, match=needle):
         hb.Camera(**kw)
@@ -370,12 +368,23 @@ def test_size_beyond_device_limit(renderer):
             renderer.render(trimesh.creation.box(), hb.Camera(width=side, height=16))
 
 
-@pytest.mark.parametrize("kw, needle", [
-    ({"directions": 6}, "multiple of 4"), ({"directions": 0}, "directions"), ({"steps": 0}, "steps"),
-    ({"radius": 0.0}, "radius"), ({"radius": float("nan")}, "radius"), ({"bias_deg": 90}, "bias_deg"),
-    ({"blur": "box"}, "blur must be one of"), ({"noise": "pink"}, "noise must be one of"),
-    ({"estimator": "ssao"}, "estimator"), ({"rotate": 1}, "True or False"), ({"blur_passes": -1}, "blur_passes"),
-    ({"steps": 2.5}, "integer")])
+@pytest.mark.parametrize(
+    "kw, needle",
+    [
+        ({"directions": 6}, "multiple of 4"),
+        ({"directions": 0}, "directions"),
+        ({"steps": 0}, "steps"),
+        ({"radius": 0.0}, "radius"),
+        ({"radius": float("nan")}, "radius"),
+        ({"bias_deg": 90}, "bias_deg"),
+        ({"blur": "box"}, "blur must be one of"),
+        ({"noise": "pink"}, "noise must be one of"),
+        ({"estimator": "ssao"}, "estimator"),
+        ({"rotate": 1}, "True or False"),
+        ({"blur_passes": -1}, "blur_passes"),
+        ({"steps": 2.5}, "integer"),
+    ],
+)
 def test_bad_settings(kw, needle):
     with pytest.raises(ValueError, match=needle):
         hb.Settings(**kw)
@@ -391,10 +400,14 @@ def test_bad_projection_matrix():
 
 
 def test_cli_renders_demo(renderer, tmp_path, capsys):
-    from hbao_wgpu.cli import main
     import imageio.v3 as iio
+
+    from hbao_wgpu.cli import main
+
     out = tmp_path / "ao.png"
-    assert main(["render", "--out", str(out), "--npy", str(tmp_path / "ao.npy"), "--width", "64", "--height", "48"]) == 0
+    assert (
+        main(["render", "--out", str(out), "--npy", str(tmp_path / "ao.npy"), "--width", "64", "--height", "48"]) == 0
+    )
     img = iio.imread(out)
     assert img.shape == (48, 64) and img.min() < 200 and img.max() == 255
     assert np.load(tmp_path / "ao.npy").dtype == np.float32
@@ -404,6 +417,7 @@ def test_cli_renders_demo(renderer, tmp_path, capsys):
 
 def test_cli_bad_setting_is_a_clear_error(tmp_path, capsys):
     from hbao_wgpu.cli import main
+
     assert main(["render", "--out", str(tmp_path / "x.png"), "--directions", "6"]) == 2
     assert "multiple of 4" in capsys.readouterr().err
     assert not (tmp_path / "x.png").exists()
@@ -411,7 +425,7 @@ def test_cli_bad_setting_is_a_clear_error(tmp_path, capsys):
 
 def test_readme_settings_table_is_current():
     """The README's settings table is the one Settings generates (no drift)."""
-    readme = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "README.md")
+    readme = str(REPO / "README.md")
     with open(readme) as f:
         assert hb.Settings.table_markdown() in f.read()
 
@@ -454,22 +468,53 @@ def test_settings_of_the_wrong_type_raise_before_gpu_work(renderer, monkeypatch,
 def test_atomic_write_temporaries_are_recognised(tmp_path, monkeypatch):
     """A temporary left by a killed writer is found by is_temporary (the batch removes them)."""
     from hbao_wgpu import files
+
     seen = []
-    files.atomic_write(str(tmp_path / "a.png"), lambda tmp: (seen.append(os.path.basename(tmp)), open(tmp, "w").close()), ".png")
+    files.atomic_write(
+        str(tmp_path / "a.png"), lambda tmp: (seen.append(os.path.basename(tmp)), open(tmp, "w").close()), ".png"
+    )
     assert files.is_temporary(seen[0]) and not files.is_temporary("a.png") and not files.is_temporary("x.tmp.png")
     assert os.listdir(tmp_path) == ["a.png"]
 
 
 def test_cli_camera_flags_apply_to_the_demo(renderer, tmp_path):
     from hbao_wgpu.cli import main
-    main(["render", "--out", str(tmp_path / "a.png"), "--npy", str(tmp_path / "a.npy"), "--width", "32", "--height", "32"])
-    main(["render", "--out", str(tmp_path / "b.png"), "--npy", str(tmp_path / "b.npy"), "--width", "32", "--height", "32",
-          "--eye=-2,2,3", "--fov", "40"])  # "=": a leading minus would read as a flag
+
+    main(
+        [
+            "render",
+            "--out",
+            str(tmp_path / "a.png"),
+            "--npy",
+            str(tmp_path / "a.npy"),
+            "--width",
+            "32",
+            "--height",
+            "32",
+        ]
+    )
+    main(
+        [
+            "render",
+            "--out",
+            str(tmp_path / "b.png"),
+            "--npy",
+            str(tmp_path / "b.npy"),
+            "--width",
+            "32",
+            "--height",
+            "32",
+            "--eye=-2,2,3",
+            "--fov",
+            "40",
+        ]
+    )  # "=": a leading minus would read as a flag
     assert not np.array_equal(np.load(tmp_path / "a.npy"), np.load(tmp_path / "b.npy"))
 
 
 def test_cli_unwritable_output_is_a_clear_error(tmp_path, capsys):
     from hbao_wgpu.cli import main
+
     (tmp_path / "file").write_text("x")
     assert main(["render", "--out", str(tmp_path / "file" / "ao.png"), "--width", "8", "--height", "8"]) == 2
     assert "error" in capsys.readouterr().err

@@ -42,6 +42,7 @@ standard error of a mean of n samples is at most ``0.5 / sqrt(n)``
 Work is split into blocks of pixels run on a thread pool (embreex releases
 the GIL), one thread per usable core.
 """
+
 from __future__ import annotations
 
 import math
@@ -51,7 +52,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from .camera import Camera
+from ..camera import Camera
 
 __all__ = [
     "ESTIMANDS",
@@ -65,10 +66,7 @@ __all__ = [
     "DEFAULT_SAMPLES",
 ]
 
-_INSTALL_HINT = (
-    "ground-truth ray tracing needs the optional dependency embreex: "
-    "pip install hbao-wgpu[reference]"
-)
+_INSTALL_HINT = "ground-truth ray tracing needs the optional dependency embreex: pip install hbao-wgpu[reference]"
 
 #: Default AO samples per pixel: stderr_bound(256) = 0.03125.
 DEFAULT_SAMPLES = 256
@@ -245,13 +243,14 @@ class RayScene:
 
         def one(sl):
             d = tfar[sl] if tfar_is_array else tfar
-            return self._scene.run(origins[sl], directions[sl], dists=d, query=query,
-                                   output=1 if query == "INTERSECT" else None)
+            return self._scene.run(
+                origins[sl], directions[sl], dists=d, query=query, output=1 if query == "INTERSECT" else None
+            )
 
         if parts == 1:
             return one(slice(0, m))
         edges = np.linspace(0, m, parts + 1).astype(int)
-        results = list(pool.map(one, [slice(a, b) for a, b in zip(edges[:-1], edges[1:])]))
+        results = list(pool.map(one, [slice(a, b) for a, b in zip(edges[:-1], edges[1:], strict=False)]))
         if query == "INTERSECT":
             return {k: np.concatenate([r[k] for r in results]) for k in ("primID", "tfar")}
         return np.concatenate(results)
@@ -458,15 +457,15 @@ def trace_ao(
     origins = np.empty((n_pix, 3), dtype=np.float32)
     normals = np.empty((n_pix, 3), dtype=np.float32)
     for a in range(0, n_pix, 1 << 18):
-        sel = idx[a:a + (1 << 18)]
+        sel = idx[a : a + (1 << 18)]
         p = gb["position_world"].reshape(-1, 3)[sel]
         nr = gb["normal_world"].reshape(-1, 3)[sel]
         if offset is None:
             eps = offset_rel * np.maximum(np.abs(p).max(axis=1), np.linalg.norm(p - eye, axis=1))
         else:
             eps = np.full(len(sel), float(offset))
-        origins[a:a + len(sel)] = p + eps[:, None] * nr
-        normals[a:a + len(sel)] = nr
+        origins[a : a + len(sel)] = p + eps[:, None] * nr
+        normals[a : a + len(sel)] = nr
     # Per hit pixel: a Cranley-Patterson shift of u1 and a rotation about the
     # normal (the same as shifting u2), drawn up front so that the result does
     # not depend on how the work is split.
@@ -528,14 +527,17 @@ def trace_ao(
     task_rays = max(1, chunk_rays // scene.threads)
     pix_block = max(1, task_rays // samples)
     smp_block = min(samples, task_rays)
-    blocks = [(p0, min(n_pix, p0 + pix_block), s0, min(samples, s0 + smp_block))
-              for p0 in range(0, n_pix, pix_block) for s0 in range(0, samples, smp_block)]
+    blocks = [
+        (p0, min(n_pix, p0 + pix_block), s0, min(samples, s0 + smp_block))
+        for p0 in range(0, n_pix, pix_block)
+        for s0 in range(0, samples, smp_block)
+    ]
     sum_w = np.zeros(n_pix)
     sum_w2 = np.zeros(n_pix)
     bar = _progress(len(blocks), progress, "trace_ao")
     t_ao = time.perf_counter()
     with ThreadPoolExecutor(scene.threads) as pool:
-        for (p0, p1, _, _), (s_w, s_w2) in zip(blocks, pool.map(lambda b: block(*b), blocks)):
+        for (p0, p1, _, _), (s_w, s_w2) in zip(blocks, pool.map(lambda b: block(*b), blocks), strict=False):
             sum_w[p0:p1] += s_w
             sum_w2[p0:p1] += s_w2
             if bar is not None:

@@ -36,6 +36,7 @@ With ``dask=`` (a `distributed.Client`, a scheduler address, or
 own Renderer (module-level cache), renders and writes to the shared
 ``out_dir``; the client gathers the records and writes the same manifest.
 """
+
 from __future__ import annotations
 
 import glob as _glob
@@ -49,14 +50,14 @@ import socket
 import sys
 import threading
 import time
+from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Iterable, Sequence
 
 import numpy as np
 
-from .camera import MAX_SIDE, Camera
-from .files import is_temporary, write_text
-from .settings import Settings
+from ..camera import MAX_SIDE, Camera
+from ..files import is_temporary, write_text
+from ..settings import Settings
 
 MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".glb", ".gltf", ".off")
 MANIFEST = "manifest.jsonl"
@@ -98,8 +99,10 @@ def collect_inputs(inputs, recursive: bool = False) -> list[str]:
                     if line and not line.startswith("#"):
                         out.append(line if os.path.isabs(line) else os.path.join(base, line))
         else:
-            raise ValueError(f"input {s!r} is not a folder, a glob that matches files, a mesh file "
-                             f"({', '.join(MESH_EXTENSIONS)}) or a list file")
+            raise ValueError(
+                f"input {s!r} is not a folder, a glob that matches files, a mesh file "
+                f"({', '.join(MESH_EXTENSIONS)}) or a list file"
+            )
     seen, uniq = set(), []
     for p in out:
         k = os.path.abspath(p)
@@ -137,10 +140,16 @@ class OrbitViews:
             raise ValueError(f"orbit distance must be > 1 bounding radius, got {self.distance!r}")
 
     def specs(self) -> list[dict]:
-        return [{"kind": "orbit", "azimuth": self.azimuth0 + 360.0 * k / self.count,
-                 "elevation": self.elevations[k % len(self.elevations)],
-                 "distance": float(self.distance), "fov_y_deg": float(self.fov_y_deg)}
-                for k in range(self.count)]
+        return [
+            {
+                "kind": "orbit",
+                "azimuth": self.azimuth0 + 360.0 * k / self.count,
+                "elevation": self.elevations[k % len(self.elevations)],
+                "distance": float(self.distance),
+                "fov_y_deg": float(self.fov_y_deg),
+            }
+            for k in range(self.count)
+        ]
 
 
 def load_camera_list(path) -> list[dict]:
@@ -167,7 +176,9 @@ def load_camera_list(path) -> list[dict]:
         elif "azimuth" in c and "elevation" in c:
             specs.append({"kind": "orbit", "distance": 2.5, "fov_y_deg": 50.0, **c})
         else:
-            raise ValueError(f"camera list {path}: entry {i} needs 'eye' (absolute) or 'azimuth' and 'elevation' (orbit)")
+            raise ValueError(
+                f"camera list {path}: entry {i} needs 'eye' (absolute) or 'azimuth' and 'elevation' (orbit)"
+            )
     return specs
 
 
@@ -184,19 +195,36 @@ def _view_specs(views) -> list[dict]:
             if isinstance(v, Camera):
                 out.append({"kind": "absolute", **camera_dict(v)})
             elif isinstance(v, dict):
-                out.append(dict(v) if "kind" in v else ({"kind": "absolute", **v} if "eye" in v else
-                                                       {"kind": "orbit", "distance": 2.5, "fov_y_deg": 50.0, **v}))
+                out.append(
+                    dict(v)
+                    if "kind" in v
+                    else (
+                        {"kind": "absolute", **v}
+                        if "eye" in v
+                        else {"kind": "orbit", "distance": 2.5, "fov_y_deg": 50.0, **v}
+                    )
+                )
             else:
                 raise ValueError(f"a view must be a Camera or a dict, got {type(v).__name__}")
         if not out:
             raise ValueError("no views given")
         return out
-    raise ValueError(f"views must be OrbitViews, an int (orbit count), a camera list file or a list of cameras, got {views!r}")
+    raise ValueError(
+        f"views must be OrbitViews, an int (orbit count), a camera list file or a list of cameras, got {views!r}"
+    )
 
 
 def camera_dict(c: Camera) -> dict:
-    return {"eye": list(c.eye), "target": list(c.target), "up": list(c.up), "fov_y_deg": c.fov_y_deg,
-            "near": c.near, "far": c.far, "width": c.width, "height": c.height}
+    return {
+        "eye": list(c.eye),
+        "target": list(c.target),
+        "up": list(c.up),
+        "fov_y_deg": c.fov_y_deg,
+        "near": c.near,
+        "far": c.far,
+        "width": c.width,
+        "height": c.height,
+    }
 
 
 def resolve_camera(spec: dict, bounds, width: int, height: int) -> Camera:
@@ -206,9 +234,15 @@ def resolve_camera(spec: dict, bounds, width: int, height: int) -> Camera:
         lo, hi = np.asarray(bounds, np.float64)
         center = (lo + hi) / 2
         radius = float(np.linalg.norm(hi - lo) / 2) or 1.0
-        return Camera.orbit(center, float(spec["distance"]) * radius, float(spec["azimuth"]),
-                            float(spec["elevation"]), fov_y_deg=float(spec.get("fov_y_deg", 50.0)),
-                            width=w, height=h)
+        return Camera.orbit(
+            center,
+            float(spec["distance"]) * radius,
+            float(spec["azimuth"]),
+            float(spec["elevation"]),
+            fov_y_deg=float(spec.get("fov_y_deg", 50.0)),
+            width=w,
+            height=h,
+        )
     kw = {k: spec[k] for k in ("eye", "target", "up", "fov_y_deg", "near", "far") if k in spec}
     return Camera(width=w, height=h, **kw)
 
@@ -285,10 +319,18 @@ def _mesh_stamp(mesh: str):
 
 
 def _item_key(mesh: str, view: dict, cfg: BatchConfig, outputs: dict) -> str:
-    blob = json.dumps({"mesh": os.path.abspath(mesh), "stamp": _mesh_stamp(mesh), "view": view,
-                       "size": [cfg.width, cfg.height],
-                       "settings": asdict(cfg.settings), "outputs": sorted(outputs), "bits": cfg.png_bits},
-                      sort_keys=True)
+    blob = json.dumps(
+        {
+            "mesh": os.path.abspath(mesh),
+            "stamp": _mesh_stamp(mesh),
+            "view": view,
+            "size": [cfg.width, cfg.height],
+            "settings": asdict(cfg.settings),
+            "outputs": sorted(outputs),
+            "bits": cfg.png_bits,
+        },
+        sort_keys=True,
+    )
     return hashlib.sha1(blob.encode()).hexdigest()[:16]
 
 
@@ -300,7 +342,7 @@ def plan(meshes: list[str], view_specs: list[dict], cfg: BatchConfig) -> list[Me
     for s in stems:
         counts[s] = counts.get(s, 0) + 1
     jobs = []
-    for mi, (m, s) in enumerate(zip(meshes, stems)):
+    for mi, (m, s) in enumerate(zip(meshes, stems, strict=False)):
         stem = s if counts[s] == 1 else f"{s}-{mi}"
         items = []
         for vi, v in enumerate(view_specs):
@@ -341,8 +383,10 @@ def item_complete(item: Item, rec: dict | None, out_dir: str) -> bool:
         return False
     if rec.get("outputs") != item.outputs:
         return False
-    return all(os.path.isfile(os.path.join(out_dir, f)) and os.path.getsize(os.path.join(out_dir, f)) > 0
-               for f in item.outputs.values())
+    return all(
+        os.path.isfile(os.path.join(out_dir, f)) and os.path.getsize(os.path.join(out_dir, f)) > 0
+        for f in item.outputs.values()
+    )
 
 
 def _clean_temporaries(out_dir: str) -> int:
@@ -363,10 +407,24 @@ def _worker_name() -> str:
 
 
 def _base_record(item: Item, cfg: BatchConfig) -> dict:
-    return {"id": item.id, "mesh": item.mesh, "mesh_index": item.mesh_index, "view_index": item.view_index,
-            "view_spec": item.view, "view": None, "outputs": {}, "settings": asdict(cfg.settings),
-            "times_ms": None, "render_ms": None, "load_ms": None, "write_ms": None,
-            "status": "failed", "error": None, "worker": _worker_name(), "key": item.key}
+    return {
+        "id": item.id,
+        "mesh": item.mesh,
+        "mesh_index": item.mesh_index,
+        "view_index": item.view_index,
+        "view_spec": item.view,
+        "view": None,
+        "outputs": {},
+        "settings": asdict(cfg.settings),
+        "times_ms": None,
+        "render_ms": None,
+        "load_ms": None,
+        "write_ms": None,
+        "status": "failed",
+        "error": None,
+        "worker": _worker_name(),
+        "key": item.key,
+    }
 
 
 def _err(e: BaseException) -> str:
@@ -375,7 +433,7 @@ def _err(e: BaseException) -> str:
 
 def load_mesh(path: str):
     """Read and validate a mesh (TriangleSoup); raises ValueError for bad files."""
-    from .scene import to_soup
+    from ..scene import to_soup
 
     return to_soup(path)  # raises ValueError for empty or invalid meshes
 
@@ -402,7 +460,7 @@ def _render_one(renderer, gmesh, bounds, item: Item, cfg: BatchConfig):
 
 
 def _write_outputs(item: Item, arrays: dict, cfg: BatchConfig) -> None:
-    from .files import write_npy, write_png  # atomic: temporary file, then rename
+    from ..files import write_npy, write_png  # atomic: temporary file, then rename
 
     for kind, name in item.outputs.items():
         path = os.path.join(cfg.out_dir, name)
@@ -421,8 +479,13 @@ def _finish_record(rec, item, cam, times, render_ms, arrays, cfg, load_ms) -> di
         rec.update(status="ok", outputs=dict(item.outputs), error=None)
     except Exception as e:  # a full disk, a permission problem...
         rec.update(status="failed", error=f"writing outputs: {_err(e)}")
-    rec.update(view=camera_dict(cam), times_ms=times, render_ms=render_ms, load_ms=load_ms,
-               write_ms=(time.perf_counter() - t0) * 1e3)
+    rec.update(
+        view=camera_dict(cam),
+        times_ms=times,
+        render_ms=render_ms,
+        load_ms=load_ms,
+        write_ms=(time.perf_counter() - t0) * 1e3,
+    )
     return rec
 
 
@@ -433,7 +496,8 @@ _WORKER = {"renderer": None, "lock": threading.Lock()}
 def worker_renderer():
     """This process's Renderer, created on first use (each Dask worker holds one device)."""
     if _WORKER["renderer"] is None:
-        from .gpu import Renderer
+        from ..gpu import Renderer
+
         _WORKER["renderer"] = Renderer()
     return _WORKER["renderer"]
 
@@ -487,6 +551,7 @@ class Progress:
         self.bar = None
         if not quiet and getattr(self.stream, "isatty", lambda: False)():
             from tqdm import tqdm
+
             self.bar = tqdm(total=total, desc=desc, unit="item", file=self.stream, dynamic_ncols=True)
 
     def log(self, msg: str):
@@ -511,8 +576,12 @@ class Progress:
                 el = now - self.t0
                 rate = self.n / el if el > 0 else float("nan")
                 eta = (self.total - self.n) / rate if rate > 0 else float("nan")
-                print(f"{self.desc}: {self.n}/{self.total} items ({100 * self.n / max(self.total, 1):.0f}%), "
-                      f"{rate:.2f} items/s, ETA {eta:.0f} s, {self.failed} failed", file=self.stream, flush=True)
+                print(
+                    f"{self.desc}: {self.n}/{self.total} items ({100 * self.n / max(self.total, 1):.0f}%), "
+                    f"{rate:.2f} items/s, ETA {eta:.0f} s, {self.failed} failed",
+                    file=self.stream,
+                    flush=True,
+                )
 
     def close(self):
         if self.bar is not None:
@@ -537,11 +606,27 @@ class _ManifestWriter:
             self.fh.close()
 
 
-def run_batch(inputs, views, out_dir, settings: Settings | None = None, *, width: int = 256,
-              height: int = 256, png: bool = True, png_bits: int = 8, npy: bool = False,
-              gbuffer: bool = False, resume: bool = True, renderer=None, dask=None,
-              quiet: bool = False, progress_stream=None, throttle_s: float = 0.0,
-              recursive: bool = False, queue_size: int = 8) -> dict:
+def run_batch(
+    inputs,
+    views,
+    out_dir,
+    settings: Settings | None = None,
+    *,
+    width: int = 256,
+    height: int = 256,
+    png: bool = True,
+    png_bits: int = 8,
+    npy: bool = False,
+    gbuffer: bool = False,
+    resume: bool = True,
+    renderer=None,
+    dask=None,
+    quiet: bool = False,
+    progress_stream=None,
+    throttle_s: float = 0.0,
+    recursive: bool = False,
+    queue_size: int = 8,
+) -> dict:
     """Render AO for every (mesh, view) of a batch; see the module docstring.
 
     inputs: folder / glob / list file / mesh path, or a list of these (`collect_inputs`).
@@ -558,8 +643,16 @@ def run_batch(inputs, views, out_dir, settings: Settings | None = None, *, width
     Raises KeyboardInterrupt after recording what finished when interrupted.
     """
     t_start = time.perf_counter()
-    cfg = BatchConfig(os.fspath(out_dir), settings or Settings(), int(width), int(height), bool(png),
-                      int(png_bits), bool(npy), bool(gbuffer))
+    cfg = BatchConfig(
+        os.fspath(out_dir),
+        settings or Settings(),
+        int(width),
+        int(height),
+        bool(png),
+        int(png_bits),
+        bool(npy),
+        bool(gbuffer),
+    )
     meshes = collect_inputs(inputs, recursive=recursive)
     if not meshes:
         raise ValueError(f"no mesh files found in {inputs!r}")
@@ -578,8 +671,10 @@ def run_batch(inputs, views, out_dir, settings: Settings | None = None, *, width
     write_manifest_atomic(mpath, old.values())
 
     prog = Progress(n_todo, quiet=quiet, stream=progress_stream)
-    prog.log(f"batch: {len(meshes)} meshes x {len(specs)} views = {len(all_items)} items; "
-             f"{len(done)} already complete, {n_todo} to render -> {cfg.out_dir}")
+    prog.log(
+        f"batch: {len(meshes)} meshes x {len(specs)} views = {len(all_items)} items; "
+        f"{len(done)} already complete, {n_todo} to render -> {cfg.out_dir}"
+    )
     new: dict = {}
     interrupted = False
     adapter = None
@@ -597,7 +692,8 @@ def run_batch(inputs, views, out_dir, settings: Settings | None = None, *, width
             adapter = _run_dask(todo_jobs, cfg, dask, record)
         else:
             if renderer is None:
-                from .gpu import default_renderer
+                from ..gpu import default_renderer
+
                 renderer = default_renderer()
             adapter = renderer.adapter_info
             _run_local(todo_jobs, cfg, renderer, record, throttle_s, queue_size)
@@ -617,10 +713,16 @@ def run_batch(inputs, views, out_dir, settings: Settings | None = None, *, width
     ok = sum(1 for r in cur if r is not None and r.get("status") == "ok")
     wall = time.perf_counter() - t_start
     summary = {
-        "total": len(all_items), "skipped": len(done), "rendered": len(new), "ok": ok,
-        "failed": len(failed), "missing": sum(1 for r in cur if r is None),
+        "total": len(all_items),
+        "skipped": len(done),
+        "rendered": len(new),
+        "ok": ok,
+        "failed": len(failed),
+        "missing": sum(1 for r in cur if r is None),
         "failed_items": [{"id": r["id"], "mesh": r["mesh"], "error": r["error"]} for r in failed[:20]],
-        "manifest": mpath, "out_dir": cfg.out_dir, "wall_s": wall,
+        "manifest": mpath,
+        "out_dir": cfg.out_dir,
+        "wall_s": wall,
         "items_per_s": len(new) / wall if wall > 0 else None,
         "adapter": {k: (adapter or {}).get(k) for k in ("device", "adapter_type", "backend_type")} if adapter else None,
         "interrupted": interrupted,
@@ -760,6 +862,7 @@ def _run_dask(jobs, cfg, dask, record):
     if isinstance(dask, str):
         if dask.startswith("local"):
             from distributed import LocalCluster
+
             n = int(dask.split(":", 1)[1]) if ":" in dask else 2
             own = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
             client = Client(own)
@@ -767,8 +870,12 @@ def _run_dask(jobs, cfg, dask, record):
             client = Client(dask)
             own = client
     try:
-        futs = [client.submit(run_mesh_job, j, cfg, pure=False, key=f"hbao-mesh-{j.mesh_index}-{os.getpid()}-{time.time_ns()}")
-                for j in jobs]
+        futs = [
+            client.submit(
+                run_mesh_job, j, cfg, pure=False, key=f"hbao-mesh-{j.mesh_index}-{os.getpid()}-{time.time_ns()}"
+            )
+            for j in jobs
+        ]
         adapter = None
         try:
             for fut in as_completed(futs):
@@ -800,35 +907,3 @@ def _run_dask(jobs, cfg, dask, record):
 
 def _worker_adapter():
     return worker_renderer().adapter_info
-
-
-# ====================================================================== demo data
-def generate_meshes(folder, n: int, seed: int = 0, fmt: str = "ply") -> list[str]:
-    """Write `n` small test scenes (random primitives on a floor) as mesh files; returns the paths."""
-    import trimesh
-
-    os.makedirs(folder, exist_ok=True)
-    rng = np.random.default_rng(seed)
-    paths = []
-    for i in range(n):
-        parts = []
-        floor = trimesh.creation.box(extents=(3.0, 0.1, 3.0))
-        floor.apply_translation((0, -0.05, 0))
-        parts.append(floor)
-        for _ in range(int(rng.integers(2, 5))):
-            kind = rng.integers(0, 3)
-            if kind == 0:
-                m = trimesh.creation.icosphere(subdivisions=2, radius=float(rng.uniform(0.2, 0.5)))
-            elif kind == 1:
-                m = trimesh.creation.box(extents=rng.uniform(0.2, 0.8, 3))
-            else:
-                m = trimesh.creation.cylinder(radius=float(rng.uniform(0.1, 0.3)),
-                                              height=float(rng.uniform(0.4, 1.2)), sections=16)
-            m.apply_transform(trimesh.transformations.rotation_matrix(float(rng.uniform(0, np.pi)), (0, 1, 0)))
-            lo = m.bounds[0]
-            m.apply_translation((float(rng.uniform(-1, 1)), -lo[1], float(rng.uniform(-1, 1))))
-            parts.append(m)
-        p = os.path.join(os.fspath(folder), f"scene{i:03d}.{fmt}")
-        trimesh.util.concatenate(parts).export(p)
-        paths.append(p)
-    return paths

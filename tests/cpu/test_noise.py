@@ -1,4 +1,5 @@
 """Tests for hbao_wgpu.noise (CPU only, fast: ~1 s)."""
+
 from __future__ import annotations
 
 import numpy as np

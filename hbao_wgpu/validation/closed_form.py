@@ -5,7 +5,7 @@ analytic)``: a ``trimesh.Trimesh`` in world units, a :class:`Camera` looking
 down at the occluder, and an :class:`AnalyticAO` callable that gives the exact
 AO at given surface points (NaN where no formula applies).
 
-AO conventions match :mod:`hbao_wgpu.reference` (1 = unoccluded, R = maximum
+AO conventions match :mod:`hbao_wgpu.validation.raytrace` (1 = unoccluded, R = maximum
 occluder distance, ``W(t) = 1 - t^2/R^2`` with attenuation, ``W = 1`` within
 R without):
 
@@ -37,17 +37,19 @@ points within 980 units of the origin, so they are exact for R <= 20; at
 larger R (and R = inf) rays passing the planes' edges are lost, which changes
 AO by < 2e-3 for the points the cameras see.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from functools import lru_cache
-from typing import Callable, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 import trimesh
 
-from .camera import Camera
-from .reference import ESTIMANDS, hemisphere_directions, orthonormal_basis
+from ..camera import Camera
+from .raytrace import ESTIMANDS, hemisphere_directions, orthonormal_basis
 
 __all__ = [
     "ClosedFormScene",
@@ -91,14 +93,21 @@ def _check_radius(radius):
 # general numerical quadrature
 
 
-def hemisphere_quadrature(normal, distance_fn: Callable, radius: float, estimand: str = "uniform",
-                          attenuation: bool | None = None, n_mu: int = 256, n_phi: int = 512) -> float:
+def hemisphere_quadrature(
+    normal,
+    distance_fn: Callable,
+    radius: float,
+    estimand: str = "uniform",
+    attenuation: bool | None = None,
+    n_mu: int = 256,
+    n_phi: int = 512,
+) -> float:
     """AO at one point by midpoint quadrature over the hemisphere.
 
     normal: (3,) unit normal at the point.
     distance_fn: maps unit directions (K, 3) to first-hit distances (K,)
     (``inf`` for no hit), with the point as origin.
-    radius, estimand, attenuation: as in :func:`hbao_wgpu.reference.trace_ao`.
+    radius, estimand, attenuation: as in :func:`hbao_wgpu.validation.raytrace.trace_ao`.
     n_mu x n_phi cells of equal weight (equal solid angle for 'uniform',
     equal projected area for 'cosine'); the error is O(1/n) where W jumps
     (hard radius) and smaller where it is continuous.
@@ -163,8 +172,7 @@ def _tabulate(fn, xs):
 # sphere resting on a plane
 
 
-def sphere_floor_ao(d, radius: float = math.inf, estimand: str = "uniform",
-                    attenuation: bool | None = None):
+def sphere_floor_ao(d, radius: float = math.inf, estimand: str = "uniform", attenuation: bool | None = None):
     """AO at a floor point a horizontal distance ``d`` from where a unit
     sphere touches the floor (sphere centre at height 1).  Scale d and radius
     by the sphere radius for other sizes.
@@ -204,16 +212,24 @@ def sphere_floor_ao(d, radius: float = math.inf, estimand: str = "uniform",
     if not attenuation or not math.isfinite(radius):
         return u0
     q = np.sqrt(np.maximum(D * D * u0 * u0 - k, 0.0))
-    i2 = 2.0 * D * D * (1.0 - u0 ** 3) / 3.0 - k * (1.0 - u0) - 2.0 / (3.0 * D) * (1.0 - q ** 3)
+    i2 = 2.0 * D * D * (1.0 - u0**3) / 3.0 - k * (1.0 - u0) - 2.0 / (3.0 * D) * (1.0 - q**3)
     return 1.0 - ((1.0 - u0) - i2 / (radius * radius))
 
 
 @lru_cache(maxsize=16)
 def _sphere_floor_table(radius, estimand, attenuation):
     ds = np.concatenate([np.linspace(0.0, 4.0, 81), np.linspace(4.1, 12.0, 80)])
-    vals = _tabulate(lambda d: hemisphere_quadrature(
-        (0, 1, 0), _sphere_distance((d, 0.0, 0.0), (0.0, 1.0, 0.0), 1.0), radius, estimand, attenuation,
-        *_TABLE_GRID), ds)
+    vals = _tabulate(
+        lambda d: hemisphere_quadrature(
+            (0, 1, 0),
+            _sphere_distance((d, 0.0, 0.0), (0.0, 1.0, 0.0), 1.0),
+            radius,
+            estimand,
+            attenuation,
+            *_TABLE_GRID,
+        ),
+        ds,
+    )
     return ds, vals
 
 
@@ -223,8 +239,7 @@ def _sphere_floor_quadrature(d, radius, estimand, attenuation):
     return np.where(d <= ds[-1], out, np.nan)
 
 
-def sphere_surface_ao(n_y, radius: float = math.inf, estimand: str = "uniform",
-                      attenuation: bool | None = None):
+def sphere_surface_ao(n_y, radius: float = math.inf, estimand: str = "uniform", attenuation: bool | None = None):
     """AO at a point of a unit sphere resting on an infinite plane (y = 0),
     where the outward normal has vertical component ``n_y``.
 
@@ -251,8 +266,9 @@ def _sphere_surface_table(radius, estimand, attenuation):
         nx = math.sqrt(max(1.0 - ny * ny, 0.0))
         n = np.array([nx, ny, 0.0])
         p = np.array([0.0, 1.0, 0.0]) + n
-        return hemisphere_quadrature(n, _plane_distance(p, (0, 0, 0), (0, 1, 0)), radius, estimand, attenuation,
-                                     *_TABLE_GRID)
+        return hemisphere_quadrature(
+            n, _plane_distance(p, (0, 0, 0), (0, 1, 0)), radius, estimand, attenuation, *_TABLE_GRID
+        )
 
     return ys, _tabulate(one, ys)
 
@@ -283,8 +299,7 @@ def wall_ao(c, estimand: str = "uniform", attenuation: bool | None = None):
     return 1.0 - ((1.0 - c) ** 2 / 2.0 if attenuation else (1.0 - c) / 2.0)
 
 
-def two_walls_ao(a, b, radius: float, estimand: str = "uniform", attenuation: bool | None = None,
-                 n_phi: int = 4096):
+def two_walls_ao(a, b, radius: float, estimand: str = "uniform", attenuation: bool | None = None, n_phi: int = 4096):
     """AO at a point with two perpendicular occluding planes, both
     perpendicular to its surface, at distances ``a`` and ``b`` (arrays of the
     same shape, >= 0): a floor point in a 90-degree corner, or a wall point.
@@ -315,8 +330,10 @@ def two_walls_ao(a, b, radius: float, estimand: str = "uniform", attenuation: bo
     out = np.empty(c1.shape)
     step = max(1, 2_000_000 // n_phi)
     for i in range(0, len(c1), step):
-        g = np.minimum(np.where(towards1, c1[i:i + step, None] / cos1, np.inf),
-                       np.where(towards2, c2[i:i + step, None] / cos2, np.inf))
+        g = np.minimum(
+            np.where(towards1, c1[i : i + step, None] / cos1, np.inf),
+            np.where(towards2, c2[i : i + step, None] / cos2, np.inf),
+        )
         inside = g < 1.0
         g = np.where(inside, g, 1.0)
         g2 = g * g
@@ -330,7 +347,7 @@ def two_walls_ao(a, b, radius: float, estimand: str = "uniform", attenuation: bo
                 with np.errstate(divide="ignore", invalid="ignore"):
                     h = h + np.where(g > 0, g2 * np.log(g), 0.0)
             e = 2.0 * np.where(inside, h, 0.0).mean(axis=1)
-        out[i:i + step] = 1.0 - e
+        out[i : i + step] = 1.0 - e
     return out.reshape(shape)
 
 
@@ -360,7 +377,7 @@ class AnalyticAO:
 
     Call as ``analytic(position, normal, radius=None, estimand='uniform',
     attenuation=None, space='world')``: position and normal (..., 3) (e.g.
-    (H, W, 3) from :func:`hbao_wgpu.reference.trace_gbuffer`; NaN positions
+    (H, W, 3) from :func:`hbao_wgpu.validation.raytrace.trace_gbuffer`; NaN positions
     allowed), in world space, or view space of the scene's camera with
     ``space='view'``.  radius defaults to ``self.radius``.  Returns float64
     AO of shape (...), NaN where no formula applies (background, points too
@@ -377,8 +394,15 @@ class AnalyticAO:
         self._fn = fn
         self._camera = camera
 
-    def __call__(self, position, normal, radius: float | None = None, estimand: str = "uniform",
-                 attenuation: bool | None = None, space: str = "world"):
+    def __call__(
+        self,
+        position,
+        normal,
+        radius: float | None = None,
+        estimand: str = "uniform",
+        attenuation: bool | None = None,
+        space: str = "world",
+    ):
         attenuation = _check(estimand, attenuation)
         radius = _check_radius(self.radius if radius is None else radius)
         p = np.asarray(position, dtype=np.float64)
@@ -407,6 +431,7 @@ class AnalyticAO:
 
 class ClosedFormScene(NamedTuple):
     """(mesh, camera, analytic): see the module docstring."""
+
     mesh: trimesh.Trimesh
     camera: Camera
     analytic: AnalyticAO
@@ -509,11 +534,13 @@ def corner(size: int = 128, radius: float = 1.0) -> ClosedFormScene:
     ``radius``: the suggested R (default 1).
     """
     B = _BIG
-    mesh = _combine([
-        _floor(x0=0.0, z0=0.0),
-        _quad([[0, 0, 0], [0, B, 0], [0, B, B], [0, 0, B]]),
-        _quad([[0, 0, 0], [B, 0, 0], [B, B, 0], [0, B, 0]]),
-    ])
+    mesh = _combine(
+        [
+            _floor(x0=0.0, z0=0.0),
+            _quad([[0, 0, 0], [0, B, 0], [0, B, B], [0, 0, B]]),
+            _quad([[0, 0, 0], [B, 0, 0], [B, B, 0], [0, B, 0]]),
+        ]
+    )
     camera = Camera.orbit((0.6, 0.4, 0.6), 3.5, 45.0, 30.0, width=size, height=size)
 
     def fn(p, n, R, estimand, attenuation):
@@ -523,8 +550,7 @@ def corner(size: int = 128, radius: float = 1.0) -> ClosedFormScene:
         for axis, (i, j) in ((1, (0, 2)), (0, (1, 2)), (2, (0, 1))):
             sel = ~taken & inner & _on_plane(p, n, axis, 0.0)
             taken |= sel
-            out[sel] = two_walls_ao(np.maximum(p[sel, i], 0.0), np.maximum(p[sel, j], 0.0), R,
-                                    estimand, attenuation)
+            out[sel] = two_walls_ao(np.maximum(p[sel, i], 0.0), np.maximum(p[sel, j], 0.0), R, estimand, attenuation)
         return out
 
     return ClosedFormScene(mesh, camera, AnalyticAO("corner", fn, camera, radius, "any R"))
@@ -542,13 +568,15 @@ def groove(size: int = 128, width: float = 1.0, depth: float = 1.0, length: floa
     from 55 degrees up.
     """
     w2, D, L = width / 2.0, float(depth), float(length)
-    mesh = _combine([
-        _quad([[-w2, 0, -L], [-w2, 0, L], [w2, 0, L], [w2, 0, -L]]),
-        _quad([[-w2, 0, -L], [-w2, D, -L], [-w2, D, L], [-w2, 0, L]]),
-        _quad([[w2, 0, -L], [w2, 0, L], [w2, D, L], [w2, D, -L]]),
-        _quad([[-L, D, -L], [-L, D, L], [-w2, D, L], [-w2, D, -L]]),
-        _quad([[w2, D, -L], [w2, D, L], [L, D, L], [L, D, -L]]),
-    ])
+    mesh = _combine(
+        [
+            _quad([[-w2, 0, -L], [-w2, 0, L], [w2, 0, L], [w2, 0, -L]]),
+            _quad([[-w2, 0, -L], [-w2, D, -L], [-w2, D, L], [-w2, 0, L]]),
+            _quad([[w2, 0, -L], [w2, 0, L], [w2, D, L], [w2, D, -L]]),
+            _quad([[-L, D, -L], [-L, D, L], [-w2, D, L], [-w2, D, -L]]),
+            _quad([[w2, D, -L], [w2, D, L], [L, D, L], [L, D, -L]]),
+        ]
+    )
     camera = Camera.orbit((0.0, 0.4 * D, 0.0), 2.5 * max(width, D), 12.0, 55.0, width=size, height=size)
 
     def fn(p, n, R, estimand, attenuation):
@@ -559,8 +587,14 @@ def groove(size: int = 128, width: float = 1.0, depth: float = 1.0, length: floa
         floor = inner & _on_plane(p, n, 1, 0.0) & (np.abs(p[:, 0]) <= w2)
         x = p[floor, 0]
         out[floor] = profile_ao(-np.arctan((w2 + x) / D), np.arctan((w2 - x) / D), estimand)
-        walls = inner & ~floor & (np.abs(np.abs(p[:, 0]) - w2) < _PLANE_TOL) & (np.abs(n[:, 0]) > _NORMAL_TOL) \
-            & (p[:, 1] >= 0.0) & (p[:, 1] <= D)
+        walls = (
+            inner
+            & ~floor
+            & (np.abs(np.abs(p[:, 0]) - w2) < _PLANE_TOL)
+            & (np.abs(n[:, 0]) > _NORMAL_TOL)
+            & (p[:, 1] >= 0.0)
+            & (p[:, 1] <= D)
+        )
         e = np.arctan((D - p[walls, 1]) / width)
         out[walls] = profile_ao(e, math.pi / 2.0, estimand)
         ground = inner & ~floor & _on_plane(p, n, 1, D) & (np.abs(p[:, 0]) >= w2)

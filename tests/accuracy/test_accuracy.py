@@ -32,6 +32,7 @@ The groove scene has a formula only at R = inf, where its occluders run off
 the image along the groove (every pixel would be excluded), so it is not
 scored here; the benchmark reports it.
 """
+
 from __future__ import annotations
 
 import math
@@ -40,16 +41,27 @@ import embreex  # noqa: F401  (the test extra's dependency; fail, don't skip)
 import numpy as np
 import pytest
 
-from hbao_wgpu import closed_form as cf
-from hbao_wgpu import twin
 from hbao_wgpu.params import Projection, gpu_constants
-from hbao_wgpu.reference import RayScene, hemisphere_directions, orthonormal_basis, trace_gbuffer
 from hbao_wgpu.settings import Settings
+from hbao_wgpu.validation import closed_form as cf
+from hbao_wgpu.validation import twin
+from hbao_wgpu.validation.raytrace import RayScene, hemisphere_directions, orthonormal_basis, trace_gbuffer
+
+from helpers import REPO
 
 SIZE = 128
 RADIUS = 1.0
-ACCURATE = Settings(directions=32, steps=32, radius=RADIUS, max_radius_px=4096.0, bias_deg=0.0,
-                    rotate=False, jitter=False, noise="none", blur="none")
+ACCURATE = Settings(
+    directions=32,
+    steps=32,
+    radius=RADIUS,
+    max_radius_px=4096.0,
+    bias_deg=0.0,
+    rotate=False,
+    jitter=False,
+    noise="none",
+    blur="none",
+)
 ESTIMATORS = {"hbao": ("uniform", True), "gtao": ("cosine", False)}
 VIS_RAYS = 64
 EDGE_PX = 2
@@ -75,7 +87,7 @@ def _neighbourhood(a, r, fn, fill):
     out = a.copy()
     for dy in range(-r, r + 1):
         for dx in range(-r, r + 1):
-            out = fn(out, p[r + dy:r + dy + h, r + dx:r + dx + w])
+            out = fn(out, p[r + dy : r + dy + h, r + dx : r + dx + w])
     return out
 
 
@@ -98,9 +110,11 @@ def screen_visible(rs: RayScene, camera, gb, radius, rays=VIS_RAYS, seed=3):
     eye = np.asarray(camera.eye, float)
     scale = np.maximum(np.abs(p).max(axis=1), np.linalg.norm(p - eye, axis=1))
     org = p[:, None, :] + (1e-4 * scale)[:, None, None] * n[:, None, :]
-    dist = rs.distance(np.ascontiguousarray(np.broadcast_to(org, dirs.shape).reshape(-1, 3), np.float32),
-                       np.ascontiguousarray(dirs.reshape(-1, 3), np.float32),
-                       np.full(dirs.shape[0] * rays, radius, np.float32)).reshape(len(idx), rays)
+    dist = rs.distance(
+        np.ascontiguousarray(np.broadcast_to(org, dirs.shape).reshape(-1, 3), np.float32),
+        np.ascontiguousarray(dirs.reshape(-1, 3), np.float32),
+        np.full(dirs.shape[0] * rays, radius, np.float32),
+    ).reshape(len(idx), rays)
     seg = np.minimum(dist.astype(np.float64), radius)
     depth = np.where(hit, gb["depth_view"].astype(np.float64), np.inf)  # background hides nothing
     deepest = _neighbourhood(depth, 1, np.maximum, np.inf)  # 1 px slack for the texel footprint
@@ -150,8 +164,9 @@ def build_cases(renderer):
         }
         renders = {}
         for est, (estimand, att) in ESTIMATORS.items():
-            res = renderer.render(sc.mesh, sc.camera, ACCURATE.replace(estimator=est, attenuation=att),
-                                  intermediates=True)
+            res = renderer.render(
+                sc.mesh, sc.camera, ACCURATE.replace(estimator=est, attenuation=att), intermediates=True
+            )
             exact = sc.analytic(gb["position_world"], gb["normal_world"], RADIUS, estimand, att)
             renders[est] = (res, exact)
         out[name] = dict(scene=sc, gb=gb, masks=masks, renders=renders)
@@ -201,10 +216,13 @@ def test_gpu_matches_closed_form(cases, name, est, save_failure_images):
     err = res.raw_ao.astype(np.float64)[keep] - exact[keep]
     stats = (abs(err.mean()), np.abs(err).mean(), np.percentile(np.abs(err), 95))
     tol = TOL[(name, est)]
-    if not all(s <= t for s, t in zip(stats, tol)):
-        save_failure_images(gpu=res.raw_ao, exact=np.nan_to_num(exact, nan=1.0),
-                            diff=np.where(keep, res.raw_ao - np.nan_to_num(exact), 0.0))
-    assert all(s <= t for s, t in zip(stats, tol)), (name, est, int(keep.sum()), stats, tol)
+    if not all(s <= t for s, t in zip(stats, tol, strict=False)):
+        save_failure_images(
+            gpu=res.raw_ao,
+            exact=np.nan_to_num(exact, nan=1.0),
+            diff=np.where(keep, res.raw_ao - np.nan_to_num(exact), 0.0),
+        )
+    assert all(s <= t for s, t in zip(stats, tol, strict=False)), (name, est, int(keep.sum()), stats, tol)
 
 
 def test_wrong_estimand_fails(cases):
@@ -220,8 +238,11 @@ def test_wrong_estimand_fails(cases):
         keep = _scored(case) & np.isfinite(wrong)
         err = res.raw_ao.astype(np.float64)[keep] - wrong[keep]
         tol = TOL[(name, est)]
-        assert abs(err.mean()) > tol[0] or np.abs(err).mean() > tol[1] or np.percentile(np.abs(err), 95) > tol[2], \
-            (name, est, err.mean())
+        assert abs(err.mean()) > tol[0] or np.abs(err).mean() > tol[1] or np.percentile(np.abs(err), 95) > tol[2], (
+            name,
+            est,
+            err.mean(),
+        )
 
 
 def test_excluded_pixels_are_where_screen_space_fails(cases):
@@ -281,7 +302,7 @@ def test_rasterised_gbuffer_matches_ray_traced(renderer, encoding):
     else:
         # d = 0.5 + 0.5 (p22 z + p23) / -z in float32 (ulp 6e-8 near 1):
         # dz/dd = 2 z^2 / |p23|, so a 16-ulp depth error moves z by this much.
-        tol = 16 * 2.0**-24 * 2.0 * depth ** 2 / abs(float(p["p23"])) + 1e-5 * depth
+        tol = 16 * 2.0**-24 * 2.0 * depth**2 / abs(float(p["p23"])) + 1e-5 * depth
     err = np.linalg.norm(pos - ref, axis=1)
     assert np.all(err <= tol), (err.max(), np.max(err / tol))
     # Normals: the face normal from screen-space derivatives (gbuffer.wgsl)
@@ -299,6 +320,7 @@ def test_rasterised_gbuffer_matches_ray_traced(renderer, encoding):
 
 def test_presets():
     from hbao_wgpu.settings import PRESETS
+
     assert Settings.preset("custom") == Settings()
     assert Settings.preset("HIGH") == Settings.preset("high")
     with pytest.raises(ValueError, match="preset"):
@@ -314,6 +336,7 @@ def test_presets():
 
 def test_cli_preset_flag_and_overrides():
     from hbao_wgpu.cli import build_parser, settings_from_args
+
     ap = build_parser()
     assert settings_from_args(ap.parse_args(["render", "--preset", "low"])) == Settings.preset("low")
     s = settings_from_args(ap.parse_args(["render", "--preset", "Ultra", "--steps", "5", "--no-rotate"]))
@@ -329,13 +352,18 @@ def test_benchmark_quick_smoke(renderer, tmp_path):
     import os
     import subprocess
     import sys
-    from pathlib import Path
-    script = Path(__file__).resolve().parent.parent / "benchmarks" / "accuracy_vs_time.py"
+
+    script = REPO / "benchmarks" / "accuracy_vs_time.py"
     if not script.exists():
         pytest.skip("benchmarks/ not shipped with this install")
     plot = tmp_path / "pareto.png"
-    r = subprocess.run([sys.executable, str(script), "--quick", "--out", str(tmp_path), "--plot", str(plot)],
-                       capture_output=True, text=True, timeout=120, env={**os.environ, "XDG_RUNTIME_DIR": "/tmp"})
+    r = subprocess.run(
+        [sys.executable, str(script), "--quick", "--out", str(tmp_path), "--plot", str(plot)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "XDG_RUNTIME_DIR": "/tmp"},
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     assert "adapter:" in r.stdout
     data = json.loads((tmp_path / "accuracy_vs_time.json").read_text())

@@ -5,12 +5,13 @@ operations) and works in float32 on the same G-buffer and noise texture the GPU
 used, so GPU and twin can be compared pixel by pixel.  Vectorised over pixels;
 loops only over directions and steps, as the shader does.
 """
+
 from __future__ import annotations
 
 import numpy as np
 
-from .params import blur_plan, hbao_constants
-from .settings import Settings
+from ..params import blur_plan, hbao_constants
+from ..settings import Settings
 
 f32 = np.float32
 HALF_PI = f32(np.pi / 2)
@@ -144,8 +145,11 @@ def march_gtao(ctx, pos, nrm, view_dir, center, dir_px, step_px, jit, n_steps, l
             cos_s = np.sum(d * view_dir, axis=-1, dtype=f32) / np.sqrt(dist2)
             if c["SNAP"]:  # the face plane's own cosine off the slice
                 tv = plane_dir(p, pos, nrm, np.floor(qx) + f32(0.5), np.floor(qy) + f32(0.5))
-                cos_s = cos_s + (low_cos - np.sum(tv * view_dir, -1, dtype=f32)
-                                 / np.sqrt(np.maximum(np.sum(tv * tv, -1, dtype=f32), f32(1e-30))))
+                cos_s = cos_s + (
+                    low_cos
+                    - np.sum(tv * view_dir, -1, dtype=f32)
+                    / np.sqrt(np.maximum(np.sum(tv * tv, -1, dtype=f32), f32(1e-30)))
+                )
             mixed = low_cos + (cos_s - low_cos) * w
             hc = np.where(use, np.maximum(hc, mixed), hc).astype(f32)
     return hc
@@ -200,10 +204,12 @@ def hbao(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> np.nd
             proj_len = np.linalg.norm(proj_n, axis=-1).astype(f32)
             cos_n = np.clip(np.sum(proj_n * view_dir, -1) / np.maximum(proj_len, f32(1e-20)), -1, 1).astype(f32)
             n = (np.where(np.sum(ortho * proj_n, -1) >= 0, f32(1), f32(-1)) * np.arccos(cos_n)).astype(f32)
-            hc0 = march_gtao(ctx, pos, nrm, view_dir, center, dir_px, step_px, jit, n_steps,
-                             np.cos(n + HALF_PI).astype(f32))
-            hc1 = march_gtao(ctx, pos, nrm, view_dir, center, -dir_px, step_px, jit, n_steps,
-                             np.cos(n - HALF_PI).astype(f32))
+            hc0 = march_gtao(
+                ctx, pos, nrm, view_dir, center, dir_px, step_px, jit, n_steps, np.cos(n + HALF_PI).astype(f32)
+            )
+            hc1 = march_gtao(
+                ctx, pos, nrm, view_dir, center, -dir_px, step_px, jit, n_steps, np.cos(n - HALF_PI).astype(f32)
+            )
             h1 = n + np.minimum(np.arccos(np.clip(hc0, -1, 1)) - n, HALF_PI)
             h0 = n + np.maximum(-np.arccos(np.clip(hc1, -1, 1)) - n, -HALF_PI)
             dv = np.sum(dir3 * view_dir, -1, dtype=f32)

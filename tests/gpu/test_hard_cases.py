@@ -4,9 +4,10 @@ and degenerate-but-valid settings.
 
 Every case runs the GPU passes and the NumPy twin and checks the invariants
 (`check_case`): all AO finite in [0, 1]; no NaN/Inf in the G-buffer or raw AO;
-GPU == twin within the core tolerances (test_core.TOL); bit-identical output
+GPU == twin within the core tolerances (helpers.TOL); bit-identical output
 run to run.  Failures write gpu / twin / diff images to test-artifacts/<test>/.
 """
+
 from __future__ import annotations
 
 import math
@@ -14,27 +15,17 @@ import math
 import numpy as np
 import pytest
 import trimesh
-from hypothesis import HealthCheck, given, settings as hsettings, strategies as st
+from hypothesis import HealthCheck, given
+from hypothesis import settings as hsettings
+from hypothesis import strategies as st
 
 import hbao_wgpu as hb
-from hbao_wgpu import twin
 from hbao_wgpu.noise import noise_texture
 from hbao_wgpu.params import Projection, gpu_constants
+from hbao_wgpu.validation import twin
 
-
-
-def _core_tol():
-    """TOL of tests/test_core.py (the core issue's GPU-vs-twin tolerances, with their reasons);
-    loaded by path because pytest runs in importlib mode (tests/ is not on sys.path)."""
-    import importlib.util
-    from pathlib import Path
-    spec = importlib.util.spec_from_file_location("_hbao_test_core", Path(__file__).with_name("test_core.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.TOL
-
-
-TOL = _core_tol()
+from helpers import TOL, demo, fg_mask, plane_mesh, quad
+from helpers import compare as _compare
 
 EPS32 = float(np.finfo(np.float32).eps)
 # Same picture at another scale or distance: float32 rounding of positions can flip a
@@ -90,36 +81,6 @@ def check_case(renderer, save, scene, cam, s, what=""):
     return r1, raw, p
 
 
-def _compare(gpu, cpu, max_tol, mean_tol, save, what):
-    d = np.abs(gpu.astype(np.float64) - cpu.astype(np.float64))
-    if not (d.max() <= max_tol and d.mean() <= mean_tol):
-        where = save(gpu=gpu, twin=cpu, diff=d)
-        pytest.fail(f"{what}: GPU vs twin max |diff| {d.max():.3g} (tol {max_tol}), "
-                    f"mean {d.mean():.3g} (tol {mean_tol}); images in {where}")
-
-
-def fg_mask(g):
-    return np.sum(g[..., :3] ** 2, -1) >= 0.25
-
-
-def quad(z_world, half):
-    v = np.array([[-half, -half, z_world], [half, -half, z_world], [half, half, z_world], [-half, half, z_world]])
-    return trimesh.Trimesh(v, [[0, 1, 2], [0, 2, 3]], process=False)
-
-
-def plane_mesh(normal, point, half, u_hint=(1.0, 0.0, 0.0)):
-    """A square of side 2*half in the plane through `point` with `normal`."""
-    n = np.asarray(normal, float) / np.linalg.norm(normal)
-    u = np.cross(n, u_hint)
-    if np.linalg.norm(u) < 1e-6:
-        u = np.cross(n, (0.0, 0.0, 1.0))
-    u /= np.linalg.norm(u)
-    w = np.cross(n, u)
-    c = np.asarray(point, float)
-    v = np.array([c + half * (a * u + b * w) for a, b in [(-1, -1), (1, -1), (1, 1), (-1, 1)]])
-    return trimesh.Trimesh(v, [[0, 1, 2], [0, 2, 3]], process=False)
-
-
 def scaled(mesh, k):
     m = mesh.copy()
     m.apply_scale(k)
@@ -127,7 +88,7 @@ def scaled(mesh, k):
 
 
 def demo48(width=48, height=48):
-    return hb.demo_scene(), hb.demo_camera(width, height)
+    return demo(width, height)
 
 
 # ---------------------------------------------------------------- depth precision
@@ -197,8 +158,7 @@ def test_scene_at_near_and_far_invariants(renderer, save_failure_images, encodin
     dv = np.linalg.norm(scene.vertices - eye0, axis=1)  # every vertex is in front (demo camera)
     # scale the scene about the eye: nearest vertex 1.001 near, or farthest 0.999 far
     k = 1.001 / dv.min() if where == "at_near" else 0.999 * ratio / dv.max()
-    cam = hb.Camera(eye=tuple(eye0 * k), target=tuple(tgt0 * k), fov_y_deg=50, near=1.0, far=ratio,
-                    width=40, height=32)
+    cam = hb.Camera(eye=tuple(eye0 * k), target=tuple(tgt0 * k), fov_y_deg=50, near=1.0, far=ratio, width=40, height=32)
     s = hb.Settings(depth_encoding=encoding, radius=0.5 * k)
     res, raw, _ = check_case(renderer, save_failure_images, scaled(scene, k), cam, s, f"{where} {ratio:g}")
     assert fg_mask(res.gbuffer).mean() > 0.5
@@ -234,8 +194,15 @@ def test_scene_scale_invariance(renderer, save_failure_images, k, encoding, esti
     scene, cam = demo48(40, 40)
     s = hb.Settings(estimator=estimator, depth_encoding=encoding, radius=0.6)
     ref = renderer.render(scene, cam, s, intermediates=True)
-    cam_k = hb.Camera(eye=tuple(np.multiply(cam.eye, k)), target=tuple(np.multiply(cam.target, k)),
-                      fov_y_deg=cam.fov_y_deg, near=cam.near * k, far=cam.far * k, width=40, height=40)
+    cam_k = hb.Camera(
+        eye=tuple(np.multiply(cam.eye, k)),
+        target=tuple(np.multiply(cam.target, k)),
+        fov_y_deg=cam.fov_y_deg,
+        near=cam.near * k,
+        far=cam.far * k,
+        width=40,
+        height=40,
+    )
     s_k = s.replace(radius=0.6 * k)
     res, _, _ = check_case(renderer, save_failure_images, scaled(scene, k), cam_k, s_k, f"scale {k:g}")
     d = np.abs(res.raw_ao.astype(np.float64) - ref.raw_ao)
@@ -290,8 +257,15 @@ def test_surface_edge_on_to_the_camera(renderer, save_failure_images):
 def test_walls_parallel_to_the_view_direction(renderer, save_failure_images):
     """A corridor looking down its axis: walls, floor and ceiling at grazing incidence
     towards the vanishing point; flat, so unoccluded away from the corners."""
-    parts = [plane_mesh(n, c, 50.0) for n, c in [((1, 0, 0), (-1, 0, -50)), ((-1, 0, 0), (1, 0, -50)),
-                                                 ((0, 1, 0), (0, -1, -50)), ((0, -1, 0), (0, 1, -50))]]
+    parts = [
+        plane_mesh(n, c, 50.0)
+        for n, c in [
+            ((1, 0, 0), (-1, 0, -50)),
+            ((-1, 0, 0), (1, 0, -50)),
+            ((0, 1, 0), (0, -1, -50)),
+            ((0, -1, 0), (0, 1, -50)),
+        ]
+    ]
     cam = hb.Camera(eye=(0, 0, 0), target=(0, 0, -1), near=0.05, far=200, width=41, height=41)
     s = hb.Settings(depth_encoding="linear", radius=0.3)
     res, _, _ = check_case(renderer, save_failure_images, parts, cam, s, "corridor")
@@ -332,8 +306,10 @@ def test_no_halo_behind_silhouette_beyond_attenuation(renderer, save_failure_ima
         on_wall = fg_mask(res.gbuffer) & (np.abs(z + 10) < 1e-3)
         assert (fg_mask(res.gbuffer) & ~on_wall).sum() > 100, "the occluder must be in view"
         lo = res.ao[on_wall].min()  # all wall pixels, the ones at the edge included
-        print(f"gap {gap} blur {blur}: wall min AO {lo:.5f}, allowed {1 - w_max:.5f}; "
-              f"occluder min AO {res.ao[~on_wall & fg_mask(res.gbuffer)].min():.3f}")
+        print(
+            f"gap {gap} blur {blur}: wall min AO {lo:.5f}, allowed {1 - w_max:.5f}; "
+            f"occluder min AO {res.ao[~on_wall & fg_mask(res.gbuffer)].min():.3f}"
+        )
         # 1e-5: float32 rounding of the sums (blur weights across the edge are exp(-(8 gap)^2))
         assert lo >= 1.0 - w_max - 1e-5, (lo, 1 - w_max)
         if gap <= 0.5 and blur == "none":  # well within R the occluder does darken the wall: the bound bites
@@ -343,6 +319,7 @@ def test_no_halo_behind_silhouette_beyond_attenuation(renderer, save_failure_ima
 
 
 # ---------------------------------------------------------------- awkward geometry
+
 
 def _box_in_view():
     cam = hb.Camera(eye=(2.0, 1.5, 3.0), target=(0, 0, 0), near=0.1, far=20, width=40, height=36)
@@ -435,12 +412,24 @@ def test_inverted_winding(renderer, save_failure_images):
 
 def test_non_manifold_mesh(renderer, save_failure_images):
     """Three fins sharing one edge, a T-junction and a lone face on a floor."""
-    v = np.array([[0, -0.5, 0], [0, 0.7, 0], [0.8, 0.1, 0], [-0.6, 0.1, 0.5], [-0.3, 0.1, -0.7],
-                  [0.4, 0.3, 0], [0.4, -0.5, 0.6], [0.4, -0.5, -0.6]], float)
+    v = np.array(
+        [
+            [0, -0.5, 0],
+            [0, 0.7, 0],
+            [0.8, 0.1, 0],
+            [-0.6, 0.1, 0.5],
+            [-0.3, 0.1, -0.7],
+            [0.4, 0.3, 0],
+            [0.4, -0.5, 0.6],
+            [0.4, -0.5, -0.6],
+        ],
+        float,
+    )
     f = [[0, 1, 2], [0, 1, 3], [0, 1, 4], [5, 6, 7], [2, 6, 7]]
     _, floor, cam = _box_in_view()
-    res, _, _ = check_case(renderer, save_failure_images, [trimesh.Trimesh(v, f, process=False), floor], cam,
-                           hb.Settings(), "non-manifold")
+    res, _, _ = check_case(
+        renderer, save_failure_images, [trimesh.Trimesh(v, f, process=False), floor], cam, hb.Settings(), "non-manifold"
+    )
     assert (res.raw_ao < 0.9).any()  # the fins occlude the floor
 
 
@@ -471,8 +460,9 @@ def test_beyond_the_device_limit_is_a_clear_error(renderer):
     builds = renderer.pipeline_builds
     n = renderer.max_side + 1
     with pytest.raises(ValueError, match="max-texture-dimension-2d|width|height"):
-        renderer.render_gbuffer_input(np.zeros((1, n, 3), np.float32), np.ones((1, n), np.float32),
-                                      hb.Camera(width=4, height=4))
+        renderer.render_gbuffer_input(
+            np.zeros((1, n, 3), np.float32), np.ones((1, n), np.float32), hb.Camera(width=4, height=4)
+        )
     assert renderer.pipeline_builds == builds
 
 
@@ -500,8 +490,14 @@ def test_radius_larger_than_the_image(renderer, save_failure_images, max_px, est
 def test_empty_view(renderer, save_failure_images):
     """The scene is entirely behind the camera."""
     scene, cam = demo48()
-    away = hb.Camera(eye=cam.eye, target=tuple(2 * np.array(cam.eye) - np.array(cam.target)),
-                     near=cam.near, far=cam.far, width=48, height=48)
+    away = hb.Camera(
+        eye=cam.eye,
+        target=tuple(2 * np.array(cam.eye) - np.array(cam.target)),
+        near=cam.near,
+        far=cam.far,
+        width=48,
+        height=48,
+    )
     res, _, _ = check_case(renderer, save_failure_images, scene, away, hb.Settings(), "looking away")
     assert not fg_mask(res.gbuffer).any() and np.all(res.ao == 1.0)
 
@@ -519,8 +515,9 @@ def test_camera_inside_a_closed_mesh(renderer, save_failure_images, estimator):
     """Inside a sphere: every pixel sees its inner (back-facing) side; concave, so occluded."""
     sph = trimesh.creation.icosphere(subdivisions=3, radius=3.0)
     cam = hb.Camera(eye=(0.5, 0.2, 0.1), target=(0, 0, -1), near=0.05, far=20, width=32, height=32)
-    res, _, _ = check_case(renderer, save_failure_images, sph, cam,
-                           hb.Settings(estimator=estimator, radius=4.0, bias_deg=0.0), "inside")
+    res, _, _ = check_case(
+        renderer, save_failure_images, sph, cam, hb.Settings(estimator=estimator, radius=4.0, bias_deg=0.0), "inside"
+    )
     assert fg_mask(res.gbuffer).all()
     assert res.raw_ao.mean() < 0.99
 
@@ -579,34 +576,52 @@ def random_case(draw):
             mesh = trimesh.util.concatenate([mesh, plane_mesh((0, 1, 0), (0, -1, 0), 4.0)])
     mesh.apply_scale(k)
     dist = draw(st.floats(1.5, 8.0))
-    cam = hb.Camera.orbit((0, 0, 0), dist * k, draw(st.floats(0, 360)), draw(st.floats(-80, 80)),
-                          fov_y_deg=draw(st.floats(15, 120)), width=draw(st.integers(1, 48)),
-                          height=draw(st.integers(1, 48)), near=0.05 * k, far=dist * k * 4)
-    s = hb.Settings(radius=draw(st.floats(0.05, 2.0)) * k,
-                    estimator=draw(st.sampled_from(["hbao", "gtao"])),
-                    depth_encoding=draw(st.sampled_from(["ogl", "linear"])),
-                    blur=draw(st.sampled_from(["gaussian", "bilateral", "none"])),
-                    bias_deg=draw(st.sampled_from([0.0, 30.0])))
+    cam = hb.Camera.orbit(
+        (0, 0, 0),
+        dist * k,
+        draw(st.floats(0, 360)),
+        draw(st.floats(-80, 80)),
+        fov_y_deg=draw(st.floats(15, 120)),
+        width=draw(st.integers(1, 48)),
+        height=draw(st.integers(1, 48)),
+        near=0.05 * k,
+        far=dist * k * 4,
+    )
+    s = hb.Settings(
+        radius=draw(st.floats(0.05, 2.0)) * k,
+        estimator=draw(st.sampled_from(["hbao", "gtao"])),
+        depth_encoding=draw(st.sampled_from(["ogl", "linear"])),
+        blur=draw(st.sampled_from(["gaussian", "bilateral", "none"])),
+        bias_deg=draw(st.sampled_from([0.0, 30.0])),
+    )
     return mesh, cam, s
 
 
 # Property tests: the invariants on random scenes, cameras and scales.  Derandomized so CI
 # is reproducible; 60 examples of <= 48x48 take ~5 s on lavapipe.
-@hsettings(max_examples=60, deadline=None, derandomize=True,
-           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@hsettings(
+    max_examples=60,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 @given(case=random_case())
 def test_property_random_scenes_keep_the_invariants(renderer, save_failure_images, case):
     mesh, cam, s = case
     check_case(renderer, save_failure_images, mesh, cam, s, f"random {cam} {s}")
 
 
-@hsettings(max_examples=15, deadline=None, derandomize=True,
-           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@hsettings(
+    max_examples=15,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 @given(k=st.floats(-3, 4), az=st.floats(0, 360), el=st.floats(5, 60))
 def test_property_scale_invariance(renderer, save_failure_images, k, az, el):
     """Random view of the demo scene, then the same at scale 10^k (radius alike)."""
     scene = hb.demo_scene()
-    k = 10.0 ** k
+    k = 10.0**k
     cam = hb.Camera.orbit((0, 0.5, 0), 5.0, az, el, width=32, height=24, near=0.1, far=30)
     cam_k = hb.Camera.orbit((0, 0.5 * k, 0), 5.0 * k, az, el, width=32, height=24, near=0.1 * k, far=30 * k)
     s = hb.Settings(radius=0.6, depth_encoding="linear")

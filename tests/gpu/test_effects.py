@@ -1,6 +1,7 @@
 """Issue 5: effects compiled in only when asked, the cross-bilateral blur keeps depth
 edges, every effect combination matches the NumPy twin, and no work is done where
 it cannot change the result (early-outs, frustum culling of whole meshes)."""
+
 from __future__ import annotations
 
 import re
@@ -10,36 +11,25 @@ import pytest
 import trimesh
 
 import hbao_wgpu as hb
-from hbao_wgpu import twin
 from hbao_wgpu.gpu import NOISE_SIZE, Renderer, aabb_in_frustum, shader_source
-from hbao_wgpu.noise import noise_texture
-from hbao_wgpu.params import Projection, gpu_constants, hbao_constants
+from hbao_wgpu.params import hbao_constants
+from hbao_wgpu.validation import twin
 
-# Same reasoning as test_core.TOL: GPU and twin run the same float32 arithmetic, so
-# only libm last-bit differences remain (measured max 1.1e-4, GTAO); one sample in
-# another texel or one flipped horizon test is >= 1e-2.  Blur: summation order only.
-TOL_AO = (2e-3, 1e-4)  # the looser (GTAO) bound of test_core.TOL
-TOL_BLUR = (1e-5, 1e-6)
+from helpers import TOL, interleaved_medians
+from helpers import demo as _demo
+from helpers import twin_inputs as _twin_inputs
+
+TOL_AO = TOL["gtao"]  # the looser (GTAO) bound of helpers.TOL
+TOL_BLUR = TOL["blur"]
 SWITCHES = ("ROTATE", "JITTER", "SNAP", "ATTENUATION", "ESTIMATOR", "DIRECTIONS", "STEPS")
 
 
 def demo(size=48):
-    return hb.demo_scene(), hb.demo_camera(size, size)
+    return _demo(size)
 
 
 def twin_inputs(cam, s):
-    return gpu_constants(s, Projection.from_camera(cam), cam.width, cam.height), noise_texture(s.noise, 64, s.noise_seed)
-
-
-def interleaved_medians(fn_a, fn_b, n):
-    """Medians of n alternating runs of two timed callables (alternating, so load from
-    other processes on the machine hits both alike)."""
-    a, b = [], []
-    fn_a(), fn_b()  # warm-up: pipelines, textures, driver caches
-    for _ in range(n):
-        a.append(fn_a())
-        b.append(fn_b())
-    return float(np.median(a)), float(np.median(b))
+    return _twin_inputs(cam, s)
 
 
 # ------------------------------------------------------------- the pass list
@@ -55,7 +45,9 @@ PASS_LISTS = [
 ]
 
 
-@pytest.mark.parametrize("kw, blur_passes", PASS_LISTS, ids=[f"{k['blur']}{k.get('blur_passes', '')}" for k, _ in PASS_LISTS])
+@pytest.mark.parametrize(
+    "kw, blur_passes", PASS_LISTS, ids=[f"{k['blur']}{k.get('blur_passes', '')}" for k, _ in PASS_LISTS]
+)
 def test_pass_list_and_timestamps(renderer, kw, blur_passes):
     mesh, cam = demo(32)
     res = renderer.render(mesh, cam, hb.Settings(**kw))
@@ -74,7 +66,13 @@ def test_no_blur_pipeline_is_even_built_without_blur(renderer):
     r.render(mesh, cam, hb.Settings(blur="none"))
     assert sorted(name for name, _ in r.compiled) == ["gbuffer", "hbao", "linearize_depth"]
     r.render(mesh, cam, hb.Settings(blur="bilateral"))
-    assert sorted(name for name, _ in r.compiled) == ["bilateral_blur", "bilateral_blur", "gbuffer", "hbao", "linearize_depth"]
+    assert sorted(name for name, _ in r.compiled) == [
+        "bilateral_blur",
+        "bilateral_blur",
+        "gbuffer",
+        "hbao",
+        "linearize_depth",
+    ]
 
 
 # ------------------------------------------------------------- the compiled shader
@@ -127,14 +125,21 @@ def test_switched_on_code_is_exactly_what_the_switch_adds(renderer, monkeypatch)
     ROTATE/JITTER code computes what the compiled-out default does, so forcing those
     constants on must give the identical image: the switch only adds that code."""
     import hbao_wgpu.gpu as gpu
+
     mesh, cam = demo(32)
     s = hb.Settings(noise="none", blur="none")
     off = renderer.render(mesh, cam, s).ao
     orig = gpu.hbao_constants
     monkeypatch.setattr(gpu, "hbao_constants", lambda st, n: {**orig(st, n), "ROTATE": 1, "JITTER": 1})
     res = renderer.render(mesh, cam, s)
-    key = [k for k in renderer.compiled if k[0] == "hbao" and dict(k[1])["ROTATE"] == 1
-           and dict(k[1])["NOISE_SIZE"] == NOISE_SIZE and dict(k[1])["DIRECTIONS"] == 8]
+    key = [
+        k
+        for k in renderer.compiled
+        if k[0] == "hbao"
+        and dict(k[1])["ROTATE"] == 1
+        and dict(k[1])["NOISE_SIZE"] == NOISE_SIZE
+        and dict(k[1])["DIRECTIONS"] == 8
+    ]
     assert key, "the forced-on pipeline must have been built"
     np.testing.assert_array_equal(res.ao, off)
 
@@ -183,8 +188,7 @@ def edge_scene():
     band running across the view; camera above the floor looking down at it."""
     wall = np.array([[-6, -1, -4], [6, -1, -4], [6, 4, -4], [-6, 4, -4]], float)
     floor = np.array([[-6, -1, 0], [6, -1, 0], [6, -1, -4], [-6, -1, -4]], float)
-    quads = trimesh.Trimesh(np.concatenate([wall, floor]), [[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]],
-                            process=False)
+    quads = trimesh.Trimesh(np.concatenate([wall, floor]), [[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]], process=False)
     box = trimesh.creation.box(extents=(3.0, 6.0, 0.5))
     box.apply_translation((-1.5, 0.0, -1.75))  # right face at x = 0: silhouette at the view's centre
     # looking down at the corner (a grazing floor would make the dark band one row thin);
@@ -208,28 +212,28 @@ def test_bilateral_blur_keeps_the_depth_edge(renderer):
     near = np.sum(alone[..., :3] ** 2, -1) > 0.25
     assert np.all(near.sum(axis=1) == 32) and near[:, :32].all(), "the box must cover exactly the left half"
     e = 32  # first far-side column
-    dark = np.nonzero(g.raw_ao[:, e:e + 3].mean(1) < 0.9)[0]  # the corner's rows
+    dark = np.nonzero(g.raw_ao[:, e : e + 3].mean(1) < 0.9)[0]  # the corner's rows
     assert len(dark) >= 3, "the wall-floor corner must be dark next to the edge"
     raw = g.raw_ao[dark].mean(0)
     prof_g, prof_b = g.ao[dark].mean(0), b.ao[dark].mean(0)
-    assert np.all(g.raw_ao[dark, e - 6:e] == 1.0), "box side must be open in the raw AO"
-    contrast = 1.0 - raw[e:e + 3].mean()
+    assert np.all(g.raw_ao[dark, e - 6 : e] == 1.0), "box side must be open in the raw AO"
+    contrast = 1.0 - raw[e : e + 3].mean()
     # Box side, 3 px next to the edge: the Gaussian bleeds corner darkness in; sigma 2 px
     # puts ~30% of the weight across the edge at the last box pixel (less after the
     # vertical pass mixes in open rows; measured bleed 0.05 = 0.23 x contrast), so
     # asserted: >= 0.1 x contrast.
-    bleed_g = 1.0 - prof_g[e - 3:e].min()
-    bleed_b = 1.0 - prof_b[e - 3:e].min()
+    bleed_g = 1.0 - prof_g[e - 3 : e].min()
+    bleed_b = 1.0 - prof_b[e - 3 : e].min()
     assert bleed_g > 0.1 * contrast, (bleed_g, contrast)
     assert bleed_b < 1e-4, f"bilateral must not darken the box side: {bleed_b}"  # weights exp(-1600) underflow to 0
     # Far side, first 2 px: the Gaussian lifts the corner towards the open box side
     # (about half the weight there lies across the edge); the bilateral keeps it dark.
     # Measured: contrast 0.23, Gaussian 0.90, bilateral 0.79 (a gap of 0.5 x contrast);
     # asserted: a gap of at least 0.25 x contrast.
-    assert prof_b[e:e + 2].mean() < prof_g[e:e + 2].mean() - 0.25 * contrast, (prof_b[e:e + 2], prof_g[e:e + 2])
+    assert prof_b[e : e + 2].mean() < prof_g[e : e + 2].mean() - 0.25 * contrast, (prof_b[e : e + 2], prof_g[e : e + 2])
     # Both blurs blur within a side: away from the edge they agree closely (the
     # bilateral differs only where depth changes fast, so this is loose).
-    assert np.abs(prof_b[e + 8:e + 20] - prof_g[e + 8:e + 20]).max() < 0.5 * contrast
+    assert np.abs(prof_b[e + 8 : e + 20] - prof_g[e + 8 : e + 20]).max() < 0.5 * contrast
 
 
 # ------------------------------------------------------------- no work where it cannot matter
@@ -267,14 +271,14 @@ def test_frustum_culling_draws_only_visible_parts(renderer):
 def test_aabb_frustum_test_is_conservative():
     cam = hb.Camera(eye=(0, 0, 0), target=(0, 0, -1), fov_y_deg=90, near=1, far=10, width=10, height=10)
     box = lambda lo, hi: np.array([lo, hi], float)
-    assert aabb_in_frustum(box((-1, -1, -6), (1, 1, -4)), cam)            # inside
-    assert aabb_in_frustum(box((-1, -1, -2), (1, 1, 5)), cam)             # straddles the near plane
-    assert aabb_in_frustum(box((-50, -50, -50), (50, 50, 50)), cam)       # contains the frustum
-    assert aabb_in_frustum(box((4.5, -1, -5.5), (6, 1, -4.5)), cam)       # pokes in at the right edge
-    assert not aabb_in_frustum(box((-1, -1, 1), (1, 1, 3)), cam)          # behind the camera
-    assert not aabb_in_frustum(box((-1, -1, -20), (1, 1, -11)), cam)      # beyond far
-    assert not aabb_in_frustum(box((6, -1, -5.5), (8, 1, -4.5)), cam)     # right of the frustum
-    assert not aabb_in_frustum(box((-1, 3, -2.5), (1, 4, -2)), cam)       # above it
+    assert aabb_in_frustum(box((-1, -1, -6), (1, 1, -4)), cam)  # inside
+    assert aabb_in_frustum(box((-1, -1, -2), (1, 1, 5)), cam)  # straddles the near plane
+    assert aabb_in_frustum(box((-50, -50, -50), (50, 50, 50)), cam)  # contains the frustum
+    assert aabb_in_frustum(box((4.5, -1, -5.5), (6, 1, -4.5)), cam)  # pokes in at the right edge
+    assert not aabb_in_frustum(box((-1, -1, 1), (1, 1, 3)), cam)  # behind the camera
+    assert not aabb_in_frustum(box((-1, -1, -20), (1, 1, -11)), cam)  # beyond far
+    assert not aabb_in_frustum(box((6, -1, -5.5), (8, 1, -4.5)), cam)  # right of the frustum
+    assert not aabb_in_frustum(box((-1, 3, -2.5), (1, 4, -2)), cam)  # above it
 
 
 def test_all_background_frame_costs_a_fraction_of_a_full_frame(renderer):
@@ -293,7 +297,9 @@ def test_all_background_frame_costs_a_fraction_of_a_full_frame(renderer):
         pytest.skip("this adapter has no timestamp queries")
     mesh = hb.to_soup(hb.demo_scene().split(only_watertight=False))  # one part per object
     assert len(mesh.parts) == 7
-    full_cam = hb.Camera(eye=(0.5, 1.0, 0.5), target=(-2, 0.5, -2), fov_y_deg=60, near=0.1, far=20, width=192, height=192)
+    full_cam = hb.Camera(
+        eye=(0.5, 1.0, 0.5), target=(-2, 0.5, -2), fov_y_deg=60, near=0.1, far=20, width=192, height=192
+    )
     away_cam = hb.Camera(eye=(0.5, 1.0, 0.5), target=(3, 3.5, 3), fov_y_deg=60, near=0.1, far=20, width=192, height=192)
     s = hb.Settings()
     full = renderer.render(mesh, full_cam, s, intermediates=True)

@@ -1,18 +1,19 @@
 """Scene files (hbao_wgpu/scenefile.py): the shipped example renders through the CLI,
 transforms and primitives are what they say, and every mistake names its key."""
+
 from __future__ import annotations
 
 import os
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-import hbao_wgpu as hb
 from hbao_wgpu.scenefile import load_scene, render_scene
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+from helpers import REPO
+
+EXAMPLES = REPO / "examples"
 
 MINIMAL = """
 resolution = [40, 32]
@@ -34,6 +35,7 @@ def test_example_scene_renders_through_cli(renderer, tmp_path, capsys):
     """`hbao-wgpu render examples/corner.toml`: one PNG per camera, some AO, the mesh
     behind both cameras culled."""
     import imageio.v3 as iio
+
     from hbao_wgpu.cli import main
 
     # copy so the PNGs land in tmp_path (outputs are relative to the scene file)
@@ -55,6 +57,7 @@ def test_example_scene_renders_through_cli(renderer, tmp_path, capsys):
 
 def test_cli_flags_override_file_settings(renderer, tmp_path, capsys):
     from hbao_wgpu.cli import main
+
     p = write(tmp_path, MINIMAL + '[settings]\nblur = "bilateral"\n')
     assert main(["render", str(p), "--blur", "none", "--out", str(tmp_path / "o_{camera}.png")]) == 0
     out = capsys.readouterr().out
@@ -104,16 +107,21 @@ resolution = [16, 8]
 
 def test_mesh_file_relative_to_scene_file(renderer, tmp_path):
     import trimesh
+
     sub = tmp_path / "models"
     sub.mkdir()
     trimesh.creation.box(extents=(1, 2, 3)).export(sub / "b.ply")
     scene_dir = tmp_path / "scenes"
     scene_dir.mkdir()
-    p = write(scene_dir, MINIMAL.replace('primitive = "box"\nsize = [1.0, 1.0, 1.0]',
-                                         'file = "../models/b.ply"\ntranslate = [0.0, 1.0, 0.0]'))
+    p = write(
+        scene_dir,
+        MINIMAL.replace(
+            'primitive = "box"\nsize = [1.0, 1.0, 1.0]', 'file = "../models/b.ply"\ntranslate = [0.0, 1.0, 0.0]'
+        ),
+    )
     s = load_scene(p)
     np.testing.assert_allclose(s.meshes[0].bounds, [[-0.5, 0, -1.5], [0.5, 2, 1.5]], atol=1e-6)
-    (name, png, res), = render_scene(s, renderer)
+    ((name, png, res),) = render_scene(s, renderer)
     assert os.path.exists(png) and res.ao.shape == (32, 40) and res.draws == 1
 
 
@@ -125,12 +133,18 @@ BAD = [
     ("resolution = [10]\n", "resolution must be [width, height]"),
     ("output = 'x.jpg'\n", "output must be a path ending in .png"),
     ("[[mesh]]\nprimitive = 'cone'\n", "[[mesh]] #2.primitive must be one of box, sphere, cylinder, plane"),
-    ("[[mesh]]\nprimitive = 'box'\nsizes = [1, 1, 1]\n", "[[mesh]] #2.sizes: unknown key; allowed: primitive, size, translate"),
+    (
+        "[[mesh]]\nprimitive = 'box'\nsizes = [1, 1, 1]\n",
+        "[[mesh]] #2.sizes: unknown key; allowed: primitive, size, translate",
+    ),
     ("[[mesh]]\nprimitive = 'box'\nsize = [1, -1, 1]\n", "[[mesh]] #2.size must be a list of 3 finite numbers > 0"),
     ("[[mesh]]\nprimitive = 'sphere'\nsubdivisions = 9\n", "[[mesh]] #2.subdivisions must be an integer in [0, 6]"),
     ("[[mesh]]\nfile = 'nope.obj'\n", "[[mesh]] #2.file: mesh file not found"),
     ("[[mesh]]\nfile = 'a.obj'\nprimitive = 'box'\n", "[[mesh]] #2: give exactly one of 'file'"),
-    ("[[mesh]]\nprimitive = 'box'\nrotate_deg = [0, 'x', 0]\n", "[[mesh]] #2.rotate_deg must be a list of 3 finite numbers"),
+    (
+        "[[mesh]]\nprimitive = 'box'\nrotate_deg = [0, 'x', 0]\n",
+        "[[mesh]] #2.rotate_deg must be a list of 3 finite numbers",
+    ),
     ("[[mesh]]\nprimitive = 'box'\nscale = 0\n", "[[mesh]] #2.scale must be a finite number > 0"),
     ("[[camera]]\nname = 'camera1'\neye = [1, 1, 1]\n", "camera names must be unique"),
     ("[[camera]]\ntarget = [1, 1, 1]\n", "[[camera]] #2.eye is required"),
@@ -161,6 +175,7 @@ def test_missing_tables(tmp_path):
 
 def test_cli_bad_scene_file_is_a_clear_error(tmp_path, capsys):
     from hbao_wgpu.cli import main
+
     p = write(tmp_path, MINIMAL + "[settings]\nsteps = 0\n")
     assert main(["render", str(p)]) == 2
     err = capsys.readouterr().err
