@@ -6,7 +6,9 @@ walls, built from trimesh primitives.
 
 from __future__ import annotations
 
+import numbers
 import os
+import stat
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,20 +16,46 @@ import trimesh
 
 from .camera import Camera
 
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
 
 @dataclass(frozen=True)
 class TriangleSoup:
-    """World-space geometry ready for upload.
+    """World-space geometry ready for upload, validated when constructed.
 
-    vertices: (N, 3) float32, finite.  faces: (M, 3) uint32 indices into vertices.
+    vertices: (N, 3) real numbers, finite and within float32 range; stored as float32.
+    faces: (M, 3) integer indices into vertices, each in [0, N), M >= 1; stored as uint32.
+    part_ranges: per-part face ranges of the flattened input (one part per mesh given),
+    for frustum culling: ((first_face, face_count), ...) in order, together covering
+    every face; empty = one part, everything.
     bounds: (2, 3) float64 axis-aligned box (min, max).
+
+    A wrong type raises TypeError, a bad value ValueError (tests/cpu/test_inputs.py).
     """
 
     vertices: np.ndarray
     faces: np.ndarray
-    # Per-part face ranges of the flattened input (one part per mesh given), for
-    # frustum culling: ((first_face, face_count), ...); empty = one part, everything.
     part_ranges: tuple = ()
+
+    def __post_init__(self):
+        v = _real_array("vertices", self.vertices)
+        if v.ndim != 2 or v.shape[1] != 3:
+            raise ValueError(f"TriangleSoup vertices must have shape (N, 3), got {v.shape}")
+        bad = ~np.isfinite(v).all(axis=1)
+        if bad.any():
+            raise ValueError(
+                f"TriangleSoup vertices must be finite: {int(bad.sum())} of {len(v)} have NaN or Inf "
+                f"coordinates (first: vertex {int(np.argmax(bad))})"
+            )
+        if len(v) and np.abs(v).max() > FLOAT32_MAX:
+            raise ValueError(
+                f"TriangleSoup vertex coordinates must lie within float32 range (|x| <= {FLOAT32_MAX:.4g}), "
+                f"got {np.abs(v).max():.4g}"
+            )
+        f = _index_array(self.faces, len(v))
+        object.__setattr__(self, "vertices", np.ascontiguousarray(v, np.float32))
+        object.__setattr__(self, "faces", np.ascontiguousarray(f, np.uint32))
+        object.__setattr__(self, "part_ranges", _part_ranges(self.part_ranges, len(f)))
 
     @property
     def bounds(self) -> np.ndarray:
@@ -45,6 +73,67 @@ class TriangleSoup:
         return out
 
 
+def _array(what: str, a) -> np.ndarray:
+    try:
+        return np.asarray(a)
+    except ValueError as e:  # ragged nested lists
+        raise ValueError(f"TriangleSoup {what} must be a rectangular array, got {type(a).__name__}: {e}") from None
+
+
+def _real_array(what: str, a) -> np.ndarray:
+    arr = _array(what, a)
+    if arr.dtype == np.bool_ or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+        raise TypeError(f"TriangleSoup {what} must be an array of real numbers, got dtype {arr.dtype}")
+    return arr
+
+
+def _index_array(faces, n_vertices: int) -> np.ndarray:
+    f = _array("faces", faces)
+    if f.dtype == np.bool_ or not np.issubdtype(f.dtype, np.integer):
+        raise TypeError(f"TriangleSoup faces must be an array of integer vertex indices, got dtype {f.dtype}")
+    if f.ndim != 2 or f.shape[1] != 3:
+        raise ValueError(
+            f"TriangleSoup faces must have shape (M, 3), one row of 3 vertex indices a triangle, got {f.shape}"
+        )
+    if len(f) == 0:
+        raise ValueError("TriangleSoup faces must hold at least one triangle, got none (the mesh is empty)")
+    lo, hi = int(f.min()), int(f.max())
+    if lo < 0 or hi >= n_vertices:
+        raise ValueError(
+            f"TriangleSoup faces must be vertex indices in [0, {n_vertices}) ({n_vertices} vertices), "
+            f"got indices in [{lo}, {hi}]"
+        )
+    return f
+
+
+def _part_ranges(ranges, n_faces: int) -> tuple:
+    if not isinstance(ranges, (tuple, list)):
+        raise TypeError(
+            f"TriangleSoup part_ranges must be a tuple of (first_face, face_count), got {type(ranges).__name__}"
+        )
+    out, nxt = [], 0
+    for r in ranges:
+        if (
+            not isinstance(r, (tuple, list))
+            or len(r) != 2
+            or not all(isinstance(x, numbers.Integral) and not isinstance(x, (bool, np.bool_)) for x in r)
+        ):
+            raise TypeError(
+                f"TriangleSoup part_ranges entries must be (first_face, face_count) integer pairs, got {r!r}"
+            )
+        first, count = int(r[0]), int(r[1])
+        if first != nxt or count < 1:
+            raise ValueError(
+                f"TriangleSoup part_ranges must be consecutive (first_face, face_count >= 1) ranges starting at 0, "
+                f"got {tuple(ranges)!r}"
+            )
+        out.append((first, count))
+        nxt = first + count
+    if out and nxt != n_faces:
+        raise ValueError(f"TriangleSoup part_ranges must cover all {n_faces} faces, they cover {nxt}")
+    return tuple(out)
+
+
 def _as_trimesh(obj) -> trimesh.Trimesh:
     parts = _as_parts(obj)
     return parts[0] if len(parts) == 1 else trimesh.util.concatenate(parts)
@@ -56,16 +145,9 @@ def _as_parts(obj) -> list:
     if isinstance(obj, TriangleSoup):
         return [trimesh.Trimesh(obj.vertices, obj.faces, process=False)]
     if isinstance(obj, (str, os.PathLike)):
-        path = os.fspath(obj)
-        if not os.path.exists(path):
-            raise ValueError(f"mesh file not found: {path}")
-        try:
-            obj = trimesh.load(path, process=False)
-        except Exception as e:  # trimesh raises many types for bad files
-            raise ValueError(f"could not load mesh file {path}: {e}") from e
+        return _load_file(os.fspath(obj))
     if isinstance(obj, trimesh.Scene):
-        # dump() applies every node's transform; an empty scene gives [].
-        geoms = [g for g in obj.dump() if isinstance(g, trimesh.Trimesh)]
+        geoms = scene_parts(obj)
         if not geoms:
             raise ValueError("the scene holds no triangle meshes (points or lines only, or empty)")
         return geoms
@@ -81,31 +163,103 @@ def _as_parts(obj) -> list:
     )
 
 
+def regular_file(path: str, what: str) -> os.stat_result:
+    """os.stat of `path` (symlinks followed) if it is a regular file; ValueError naming
+    `what` and the path otherwise.  A FIFO, a device (/dev/zero) or a folder would
+    block, never end or fail obscurely when read (tests/cpu/test_inputs.py)."""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise ValueError(f"{what} not found: {path}") from None
+    except OSError as e:
+        raise ValueError(f"{what} cannot be read: {path}: {e.strerror}") from None
+    if not stat.S_ISREG(st.st_mode):
+        kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file (a FIFO, device or socket)"
+        raise ValueError(f"{what} must be a regular file, but {path} is {kind}")
+    return st
+
+
+def _load_file(path: str) -> list:
+    """The world-space Trimesh parts of a mesh file, each checked as a TriangleSoup
+    would check it, so a bad file's message names the file (tests/cpu/test_inputs.py)."""
+    regular_file(path, "mesh file")
+    kind = os.path.splitext(path)[1].lstrip(".").upper() or "mesh"
+    try:
+        loaded = trimesh.load(path, process=False)
+    except ImportError:
+        # trimesh sniffs a text encoding with an optional module it may lack: what it
+        # reads is binary garbage, not text of the format the extension names.
+        raise ValueError(f"could not load mesh file {path}: not a valid {kind} file") from None
+    except Exception as e:  # trimesh raises many types for bad files
+        raise ValueError(f"could not load mesh file {path}: not a valid {kind} file ({e})") from None
+    try:
+        parts = _as_parts(loaded) if isinstance(loaded, (trimesh.Scene, trimesh.Trimesh)) else None
+        if parts is None:
+            raise ValueError(f"it holds {type(loaded).__name__}, not triangles")
+        for p in parts:
+            if len(p.faces):
+                TriangleSoup(p.vertices, p.faces)
+        if not any(len(p.faces) for p in parts):
+            raise ValueError("it holds no triangles (the mesh is empty)")
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"mesh file {path}: {e}") from None
+    return parts
+
+
+def scene_parts(scene: trimesh.Scene) -> list:
+    """Every Trimesh of `scene` moved to its instance position, in Scene.dump()'s order
+    and with its transforms, in time linear in the number of nodes: one walk from the
+    base frame multiplies each child's edge matrix onto its parent's world matrix.
+    (Scene.dump() asks the graph for each node's path anew, which grows like depth^4
+    on a deep chain: tests/cpu/test_inputs.py::test_deep_gltf_hierarchy_loads_fast.)"""
+    graph = scene.graph
+    forest = graph.transforms
+    children = forest.children
+    edges = forest.edge_data
+    world = {graph.base_frame: np.eye(4)}
+    stack = [graph.base_frame]
+    while stack:
+        node = stack.pop()
+        for child in children.get(node, ()):
+            if child in world:  # a cycle cannot happen in trimesh's forest; guard the walk anyway
+                continue
+            m = edges.get((node, child), {}).get("matrix")
+            world[child] = world[node] if m is None else world[node] @ m
+            stack.append(child)
+    out = []
+    for node in graph.nodes_geometry:
+        name = forest.node_data[node]["geometry"]
+        geom = scene.geometry.get(name)
+        if not isinstance(geom, trimesh.Trimesh) or node not in world:
+            continue
+        m = world[node]
+        if graph.repair_rigid is not None:
+            m = trimesh.scene.transforms.fix_rigid(m, max_deviance=graph.repair_rigid)
+        part = geom.copy()
+        part.apply_transform(m)
+        part.metadata["name"], part.metadata["node"] = name, node
+        out.append(part)
+    return out
+
+
 def to_soup(obj) -> TriangleSoup:
     """Flatten `obj` (Trimesh, Scene, path, list, TriangleSoup) to world-space triangles.
 
-    Raises ValueError for empty geometry, non-finite vertices or bad indices.
+    Raises ValueError for empty geometry, non-finite vertices or bad indices (the
+    checks are TriangleSoup's), naming the file for a mesh file.
     """
     if isinstance(obj, TriangleSoup):
         return obj
     parts = _as_parts(obj)
     m = parts[0] if len(parts) == 1 else trimesh.util.concatenate(parts)
     counts = np.array([len(p.faces) for p in parts])
-    ranges = tuple((int(a), int(n)) for a, n in zip(np.cumsum(counts) - counts, counts, strict=False) if n > 0)
-    v = np.asarray(m.vertices, dtype=np.float64)
-    f = np.asarray(m.faces)
-    if len(f) == 0 or len(v) == 0:
-        raise ValueError("the mesh is empty (no faces); give at least one triangle")
-    if not np.all(np.isfinite(v)):
-        bad = int((~np.isfinite(v)).any(axis=1).sum())
-        raise ValueError(f"the mesh has {bad} vertices with NaN or Inf coordinates; all must be finite")
-    if np.abs(v).max() > 3e38:
-        raise ValueError("the mesh has vertex coordinates beyond float32 range (|x| > 3e38)")
-    if f.ndim != 2 or f.shape[1] != 3 or f.min() < 0 or f.max() >= len(v):
-        raise ValueError("the mesh faces must be (M, 3) indices into its vertices")
-    if counts.sum() != len(f):  # concatenate dropped or merged something: one part
+    ranges = tuple((int(a), int(n)) for a, n in zip(np.cumsum(counts) - counts, counts, strict=True) if n > 0)
+    if counts.sum() != len(m.faces):  # concatenate dropped or merged something: one part
         ranges = ()
-    return TriangleSoup(v.astype(np.float32), f.astype(np.uint32), ranges)
+    try:
+        return TriangleSoup(m.vertices, m.faces, ranges)
+    except ValueError as e:  # a Trimesh's arrays are float64 and int64: no TypeError here
+        raise ValueError(f"the mesh is not valid: {e}") from None
 
 
 def demo_scene() -> trimesh.Trimesh:
