@@ -49,7 +49,14 @@ import numpy as np
 import trimesh
 
 from ..camera import Camera
-from .raytrace import ESTIMANDS, hemisphere_directions, orthonormal_basis
+from .sampling import (
+    check_estimand,
+    check_radius,
+    hemisphere_directions,
+    orthonormal_basis,
+    resolve_attenuation,
+    to_world,
+)
 
 __all__ = [
     "ClosedFormScene",
@@ -76,19 +83,6 @@ _NORMAL_TOL = 0.999  # |n . plane normal| accepted as "faces like the plane"
 _TABLE_GRID = (192, 384)
 
 
-def _check(estimand, attenuation):
-    if estimand not in ESTIMANDS:
-        raise ValueError(f"estimand must be one of {ESTIMANDS}, got {estimand!r}")
-    return (estimand == "uniform") if attenuation is None else bool(attenuation)
-
-
-def _check_radius(radius):
-    radius = float(radius)
-    if not radius > 0.0 or math.isnan(radius):
-        raise ValueError(f"radius must be > 0 (inf allowed), got {radius!r}")
-    return radius
-
-
 # --------------------------------------------------------------------------
 # general numerical quadrature
 
@@ -112,15 +106,15 @@ def hemisphere_quadrature(
     equal projected area for 'cosine'); the error is O(1/n) where W jumps
     (hard radius) and smaller where it is continuous.
     """
-    attenuation = _check(estimand, attenuation)
-    radius = _check_radius(radius)
+    attenuation = resolve_attenuation(estimand, attenuation)
+    radius = check_radius(radius)
     n = np.asarray(normal, dtype=np.float64)
     u1 = (np.arange(n_mu) + 0.5) / n_mu
     u2 = (np.arange(n_phi) + 0.5) / n_phi
     u1, u2 = np.meshgrid(u1, u2, indexing="ij")
     x, y, z = hemisphere_directions(u1.ravel(), u2.ravel(), estimand)
     t_, b_ = orthonormal_basis(n)
-    dirs = x[:, None] * t_ + y[:, None] * b_ + z[:, None] * n
+    dirs = to_world(x, y, z, t_, b_, n)
     t = np.asarray(distance_fn(dirs), dtype=np.float64)
     return 1.0 - float(np.mean(_weight(t, radius, attenuation)))
 
@@ -194,8 +188,8 @@ def sphere_floor_ao(d, radius: float = math.inf, estimand: str = "uniform", atte
     #   cosine, hard:        AO = 1 - sin^2(psi) cos(theta0) = 1 - (1 - u0^2)/D
     #       (a cap entirely above the horizon projects to an ellipse of area
     #        pi sin^2(psi) cos(theta0))
-    attenuation = _check(estimand, attenuation)
-    radius = _check_radius(radius)
+    attenuation = resolve_attenuation(estimand, attenuation)
+    radius = check_radius(radius)
     d = np.asarray(d, dtype=np.float64)
     k = d * d
     D = np.sqrt(k + 1.0)
@@ -249,8 +243,8 @@ def sphere_surface_ao(n_y, radius: float = math.inf, estimand: str = "uniform", 
     R: quadrature tabulated over n_y (error ~1e-4), with the point's height
     ``1 + n_y``.
     """
-    attenuation = _check(estimand, attenuation)
-    radius = _check_radius(radius)
+    attenuation = resolve_attenuation(estimand, attenuation)
+    radius = check_radius(radius)
     n_y = np.clip(np.asarray(n_y, dtype=np.float64), -1.0, 1.0)
     if not math.isfinite(radius):
         return (1.0 + n_y) / 2.0 if estimand == "cosine" else 1.0 - np.arccos(n_y) / math.pi
@@ -290,7 +284,7 @@ def wall_ao(c, estimand: str = "uniform", attenuation: bool | None = None):
     symmetric in it), so P = (1 - c)/2 and E[W] = (1/2) int_c^1 (1 - c^2/x^2)
     dx = (1 - c)^2 / 2.
     """
-    attenuation = _check(estimand, attenuation)
+    attenuation = resolve_attenuation(estimand, attenuation)
     c = np.clip(np.asarray(c, dtype=np.float64), 0.0, 1.0)
     s = np.sqrt(1.0 - c * c)
     if estimand == "cosine":
@@ -315,8 +309,8 @@ def two_walls_ao(a, b, radius: float, estimand: str = "uniform", attenuation: bo
     and E[W] = (1/2pi) int h dphi (uniform) or (1/pi) int h dphi (cosine),
     done by the midpoint rule on n_phi azimuths (error < 1e-4 at 4096).
     """
-    attenuation = _check(estimand, attenuation)
-    radius = _check_radius(radius)
+    attenuation = resolve_attenuation(estimand, attenuation)
+    radius = check_radius(radius)
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     shape = np.broadcast(a, b).shape
@@ -360,7 +354,7 @@ def profile_ao(alpha1, alpha2, estimand: str = "uniform"):
     uniform ``(alpha2 - alpha1)/pi`` (lune area 2(alpha2 - alpha1) over 2pi),
     cosine ``(sin alpha2 - sin alpha1)/2`` (its projection onto the disk).
     """
-    _check(estimand, None)
+    check_estimand(estimand)
     a1 = np.asarray(alpha1, dtype=np.float64)
     a2 = np.asarray(alpha2, dtype=np.float64)
     if estimand == "cosine":
@@ -403,8 +397,8 @@ class AnalyticAO:
         attenuation: bool | None = None,
         space: str = "world",
     ):
-        attenuation = _check(estimand, attenuation)
-        radius = _check_radius(self.radius if radius is None else radius)
+        attenuation = resolve_attenuation(estimand, attenuation)
+        radius = check_radius(self.radius if radius is None else radius)
         p = np.asarray(position, dtype=np.float64)
         n = np.asarray(normal, dtype=np.float64)
         if p.shape != n.shape or p.shape[-1:] != (3,):

@@ -5,7 +5,7 @@ This module is the project's reference: it traces the same pinhole camera as
 like the rasterizer) and estimates ambient occlusion at each primary hit by
 Monte Carlo over the hemisphere about the geometric face normal.
 
-Two estimands (see REFERENCE.md section 1, "What HBAO estimates"):
+Two estimands (docs/validation.md, "What the ground truth estimates"):
 
 ``'uniform'``
     Directions uniform in solid angle over the hemisphere,
@@ -23,8 +23,9 @@ AO is 1 for an unoccluded point and 1 on background pixels.
 embreex is an optional dependency (the ``reference`` extra); it is imported
 only when a function here needs it.
 
-Sampling: each pixel uses the same ``samples``-point Hammersley set on the unit
-square (u1 -> polar angle, u2 -> azimuth), shifted by a per-pixel uniform
+Sampling (:mod:`hbao_wgpu.validation.sampling`): each pixel uses the same
+``samples``-point Hammersley set on the unit square (u1 -> polar angle,
+u2 -> azimuth), shifted by a per-pixel uniform
 random offset modulo 1 (Cranley-Patterson rotation; the shift of u2 is a
 random rotation about the normal).  Each pixel's estimate is therefore
 unbiased and stratified; the reported ``stderr`` is the i.i.d. formula
@@ -51,8 +52,22 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from ..camera import Camera
+from ..checks import integer, number
+from .sampling import (
+    ESTIMANDS,
+    OFFSET_REL,
+    check_radius,
+    hammersley,
+    hemisphere_directions,
+    offset_origins,
+    orthonormal_basis,
+    polar_map,
+    resolve_attenuation,
+    to_world,
+)
 
 __all__ = [
     "ESTIMANDS",
@@ -78,8 +93,6 @@ _MIN_RAYS_PER_THREAD = 8192
 # Largest batch of primary rays (each needs ~250 bytes of temporaries; they
 # are few, so small batches cost nothing).
 _PRIMARY_BATCH = 1 << 18
-
-ESTIMANDS = ("uniform", "cosine")
 
 
 def _embreex():
@@ -110,7 +123,7 @@ def stderr_bound(samples) -> float:
     ``0.5 / sqrt(samples)`` (AO units, 0..1).  64 -> 0.0625, 256 -> 0.03125,
     1024 -> 0.0156.
     """
-    n = _positive_int("samples", samples)
+    n = integer("samples", samples, lo=1)
     return 0.5 / math.sqrt(n)
 
 
@@ -120,71 +133,11 @@ def samples_for_stderr(target: float) -> int:
     ``target`` is a standard error in AO units, in (0, 0.5].
     ``samples_for_stderr(0.03125) == 256``.
     """
-    target = float(target)
-    if not 0.0 < target <= 0.5 or not math.isfinite(target):
+    target = number("target", target, hi=0.5)
+    if not target > 0.0:
         raise ValueError(f"target must be in (0, 0.5], got {target!r}")
     n = math.ceil((0.5 / target) ** 2 - 1e-9)
     return max(1, n)
-
-
-# --------------------------------------------------------------------------
-# hemisphere sampling
-
-
-def orthonormal_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit tangents (t, b) with (t, b, n) right-handed and orthonormal.
-
-    n: (..., 3) unit vectors.  Returns two (..., 3) arrays of n's dtype.
-    Branch-free construction of Duff et al., "Building an Orthonormal Basis,
-    Revisited" (JCGT 2017).
-    """
-    n = np.asarray(n)
-    nx, ny, nz = n[..., 0], n[..., 1], n[..., 2]
-    sign = np.where(nz >= 0, 1.0, -1.0).astype(n.dtype)
-    a = -1.0 / (sign + nz)
-    b = nx * ny * a
-    t = np.stack([1.0 + sign * nx * nx * a, sign * b, -sign * nx], axis=-1)
-    bt = np.stack([b, sign + ny * ny * a, -ny], axis=-1)
-    return t.astype(n.dtype, copy=False), bt.astype(n.dtype, copy=False)
-
-
-def hemisphere_directions(u1, u2, estimand: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Map points of the unit square to local hemisphere directions.
-
-    u1, u2: arrays of the same shape, values in [0, 1).
-    estimand: ``'uniform'`` (uniform in solid angle: cos(theta) = u1) or
-    ``'cosine'`` (Malley: disk radius sqrt(u1), cos(theta) = sqrt(1 - u1)).
-    Returns (x, y, z) with z along the normal (z >= 0), unit length.
-    """
-    u1 = np.asarray(u1)
-    u2 = np.asarray(u2)
-    phi = (2.0 * math.pi) * u2
-    if estimand == "uniform":
-        z = u1
-        r = np.sqrt(np.maximum(1.0 - u1 * u1, 0.0))
-    elif estimand == "cosine":
-        r = np.sqrt(u1)
-        z = np.sqrt(np.maximum(1.0 - u1, 0.0))
-    else:
-        raise ValueError(f"estimand must be one of {ESTIMANDS}, got {estimand!r}")
-    return r * np.cos(phi), r * np.sin(phi), z
-
-
-def _radical_inverse_base2(k: np.ndarray) -> np.ndarray:
-    """Van der Corput radical inverse of non-negative integers k (< 2^32)."""
-    v = np.asarray(k, dtype=np.uint64) & np.uint64(0xFFFFFFFF)
-    v = ((v >> np.uint64(1)) & np.uint64(0x55555555)) | ((v & np.uint64(0x55555555)) << np.uint64(1))
-    v = ((v >> np.uint64(2)) & np.uint64(0x33333333)) | ((v & np.uint64(0x33333333)) << np.uint64(2))
-    v = ((v >> np.uint64(4)) & np.uint64(0x0F0F0F0F)) | ((v & np.uint64(0x0F0F0F0F)) << np.uint64(4))
-    v = ((v >> np.uint64(8)) & np.uint64(0x00FF00FF)) | ((v & np.uint64(0x00FF00FF)) << np.uint64(8))
-    v = ((v >> np.uint64(16)) & np.uint64(0x0000FFFF)) | ((v & np.uint64(0x0000FFFF)) << np.uint64(16))
-    return v.astype(np.float64) * (1.0 / 4294967296.0)
-
-
-def _hammersley(k0: int, k1: int, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Points k0..k1-1 of the n-point Hammersley set, each (k1 - k0,) float64."""
-    k = np.arange(k0, k1)
-    return (k + 0.5) / n, _radical_inverse_base2(k)
 
 
 # --------------------------------------------------------------------------
@@ -218,7 +171,7 @@ class RayScene:
         if len(vertices) >= 2**31 or len(faces) >= 2**31:
             raise ValueError("mesh too large for Embree's 32-bit indices")
         faces = faces.astype(np.int32)
-        self.threads = _cpu_count() if threads is None else _positive_int("threads", threads)
+        self.threads = _cpu_count() if threads is None else integer("threads", threads, lo=1)
         # Robust traversal: no rays slip through the shared edges of large,
         # coarse triangles (the ground planes of the closed-form scenes).
         self._scene = rtcs.EmbreeScene(robust=True)
@@ -273,22 +226,6 @@ def _as_scene(mesh) -> RayScene:
     return mesh if isinstance(mesh, RayScene) else RayScene(mesh)
 
 
-def _positive_int(name, v) -> int:
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-        raise ValueError(f"{name} must be a positive integer, got {v!r}")
-    return int(v)
-
-
-def _progress(total, enabled, desc):
-    if not enabled:
-        return None
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:
-        return None
-    return tqdm(total=total, desc=desc, unit="chunk")
-
-
 # --------------------------------------------------------------------------
 # primary rays
 
@@ -320,14 +257,12 @@ def trace_gbuffer(mesh, camera: Camera, chunk_rays: int = 2_000_000) -> dict:
     ``face_index``     (H, W) int32 hit triangle, -1 on background.
     """
     scene = _as_scene(mesh)
-    chunk_rays = _positive_int("chunk_rays", chunk_rays)
+    chunk_rays = integer("chunk_rays", chunk_rays, lo=1)
     H, W = camera.height, camera.width
     eye, dirs = camera.pixel_rays()
     dirs = dirs.reshape(-1, 3)
     view = camera.view_np()
     rot, trans = view[:3, :3], view[:3, 3]
-    forward = -view[2, :3]  # world-space viewing direction (view -z)
-
     n = H * W
     face = np.full(n, -1, dtype=np.int32)
     pos_w = np.full((n, 3), np.nan)
@@ -337,29 +272,11 @@ def trace_gbuffer(mesh, camera: Camera, chunk_rays: int = 2_000_000) -> dict:
     step = min(chunk_rays, _PRIMARY_BATCH)
     with ThreadPoolExecutor(scene.threads) as pool:
         for a in range(0, n, step):
-            b = min(n, a + step)
-            d = dirs[a:b]
-            # Start each ray on the near plane and stop it at the far plane.
-            cos_fwd = d @ forward
-            t_near = camera.near / cos_fwd
-            org = np.ascontiguousarray(eye + t_near[:, None] * d, dtype=np.float32)
-            seg = (camera.far / cos_fwd - t_near).astype(np.float32)
-            th, fh = scene.first_hit(org, np.ascontiguousarray(d, dtype=np.float32), seg, pool)
-            del org, seg
-            ok = np.flatnonzero(fh >= 0)
-            if len(ok) == 0:
-                continue
+            ok, fh, p, fn = _primary_hits(scene, camera, eye, dirs[a : a + step], pool)
             rows = a + ok
-            dh = d[ok]
-            face[rows] = fh[ok]
-            p = eye + (t_near[ok] + th[ok])[:, None] * dh
-            fn = scene.face_normals[fh[ok]]
-            fn[np.einsum("ij,ij->i", fn, dh) > 0.0] *= -1.0  # face the camera
-            pos_w[rows] = p
-            nrm_w[rows] = fn
+            face[rows], pos_w[rows], nrm_w[rows] = fh, p, fn
             pos_v[rows] = p @ rot.T + trans
             nrm_v[rows] = fn @ rot.T
-
     return {
         "position_view": pos_v.reshape(H, W, 3),
         "normal_view": nrm_v.reshape(H, W, 3),
@@ -369,6 +286,25 @@ def trace_gbuffer(mesh, camera: Camera, chunk_rays: int = 2_000_000) -> dict:
         "normal_world": nrm_w.reshape(H, W, 3),
         "face_index": face.reshape(H, W),
     }
+
+
+def _primary_hits(scene, camera, eye, d, pool):
+    """Closest hits of the rays eye + t d (d: (M, 3) float64) between the camera's near
+    and far planes: (indices into d of the hits, their faces, world points, face
+    normals flipped to face the camera)."""
+    # Start each ray on the near plane and stop it at the far plane.
+    cos_fwd = d @ -camera.view_np()[2, :3]  # world-space viewing direction (view -z)
+    t_near = camera.near / cos_fwd
+    org = np.ascontiguousarray(eye + t_near[:, None] * d, dtype=np.float32)
+    seg = (camera.far / cos_fwd - t_near).astype(np.float32)
+    th, fh = scene.first_hit(org, np.ascontiguousarray(d, dtype=np.float32), seg, pool)
+    del org, seg
+    ok = np.flatnonzero(fh >= 0)
+    dh = d[ok]
+    p = eye + (t_near[ok] + th[ok])[:, None] * dh
+    fn = scene.face_normals[fh[ok]]
+    fn[np.einsum("ij,ij->i", fn, dh) > 0.0] *= -1.0  # face the camera
+    return ok, fh[ok], p, fn
 
 
 # --------------------------------------------------------------------------
@@ -386,177 +322,55 @@ def trace_ao(
     progress: bool = False,
     attenuation: bool | None = None,
     offset: float | None = None,
-    offset_rel: float = 1e-4,
+    offset_rel: float = OFFSET_REL,
 ) -> dict:
     """Ground-truth AO per pixel by Monte Carlo ray tracing.
 
-    mesh: ``trimesh.Trimesh`` in world units (or a :class:`RayScene`, to
-    reuse one scene across calls; building one for 1.3 M triangles takes
-    ~3 s).
-    camera: the :class:`~hbao_wgpu.camera.Camera` (its width x height is the
-    image size).
-    radius: R, the maximum occluder distance in world units (> 0; ``inf``
-    allowed: every hit counts with W = 1).
-    samples: hemisphere rays per pixel (>= 2 for a standard error);
-    :func:`stderr_bound` gives the worst-case standard error.
-    estimand: ``'uniform'`` (solid-angle weighting, HBAO's) or ``'cosine'``
-    (cosine weighting, a diffuse ray tracer's); see the module docstring.
+    mesh: ``trimesh.Trimesh`` in world units, or a :class:`RayScene` to reuse
+    one scene across calls (building one for 1.3 M triangles takes ~3 s).
+    camera: the :class:`~hbao_wgpu.camera.Camera` (its width x height is the image size).
+    radius: R, the maximum occluder distance in world units (> 0; ``inf``: every hit counts with W = 1).
+    samples: hemisphere rays per pixel (>= 2 for a standard error; :func:`stderr_bound`).
+    estimand: ``'uniform'`` (solid angle, HBAO's) or ``'cosine'`` (a diffuse ray tracer's).
     seed: seed of the per-pixel random rotations (same seed, same result).
-    chunk_rays: AO rays traced per batch; temporary memory is about
-    ``70 * chunk_rays`` bytes on top of the per-pixel images, whatever the
-    image size and sample count.
-    progress: show a tqdm bar over batches (if tqdm is installed).
-    attenuation: weight hits by ``W(t) = 1 - t^2/R^2`` (True) or count
-    every hit within R (False).  Default: True for 'uniform', False for
-    'cosine'.
-    offset: ray origins are moved this far (world units) along the normal
-    off the surface.  Default (None): ``offset_rel * max(|p|_inf, |p - eye|)``
-    per pixel, i.e. relative to the coordinate magnitudes that float32
-    rounding scales with (~6e-4 for the closed-form scenes; a scene bounding
-    box would be dominated by large ground planes).
-    offset_rel: the relative offset used when ``offset`` is None.
+    chunk_rays: AO rays traced per batch; temporary memory is about ``70 * chunk_rays``
+    bytes on top of the per-pixel images, whatever the image size and sample count.
+    progress: show a tqdm bar over batches.
+    attenuation: weight hits by ``W(t) = 1 - t^2/R^2`` (True) or count every hit
+    within R (False).  Default: True for 'uniform', False for 'cosine'.
+    offset: ray origins are moved this far (world units) along the normal off the
+    surface; None: ``offset_rel * max(|p|_inf, |p - eye|)`` per pixel
+    (:func:`hbao_wgpu.validation.sampling.offset_origins`, ~6e-4 for the closed-form scenes).
 
     Returns a dict:
     ``ao``      (H, W) float32 AO in [0, 1], 1 = unoccluded, 1 on background;
-    ``stderr``  (H, W) float32 per-pixel Monte Carlo standard error (i.i.d.
-                formula, conservative for the stratified samples except for
-                rare occlusion, see the module docstring; 0 on background;
-                NaN if samples == 1);
+    ``stderr``  (H, W) float32 per-pixel standard error (i.i.d. formula, see the
+                module docstring; 0 on background; NaN if samples == 1);
     ``hit``     (H, W) bool, primary hit;
     ``time_s``  float, wall time of the whole call;
     ``rays``    int, AO rays cast (hit pixels x samples);
-    ``rays_per_s`` float, AO rays per second of wall time of the AO stage
-                (direction generation, tracing and scoring; primary rays
-                excluded);
+    ``rays_per_s`` float, AO rays per second of the AO stage (primary rays excluded);
     ``gbuffer`` the :func:`trace_gbuffer` dict the AO was computed on;
     plus the settings ``radius``, ``samples``, ``estimand``, ``attenuation``.
     """
     t_start = time.perf_counter()
-    if estimand not in ESTIMANDS:
-        raise ValueError(f"estimand must be one of {ESTIMANDS}, got {estimand!r}")
-    radius = float(radius)
-    if not radius > 0.0 or math.isnan(radius):
-        raise ValueError(f"radius must be > 0 (inf allowed), got {radius!r}")
-    samples = _positive_int("samples", samples)
-    chunk_rays = _positive_int("chunk_rays", chunk_rays)
-    if attenuation is None:
-        attenuation = estimand == "uniform"
-    attenuation = bool(attenuation)
-    if offset is not None and not (float(offset) >= 0.0 and math.isfinite(float(offset))):
-        raise ValueError(f"offset must be a finite number >= 0, got {offset!r}")
-
+    radius, samples, attenuation = _check_ao_args(radius, samples, estimand, attenuation, offset, offset_rel)
+    chunk_rays = integer("chunk_rays", chunk_rays, lo=1)
     scene = _as_scene(mesh)
     gb = trace_gbuffer(scene, camera, chunk_rays=chunk_rays)
-    H, W = camera.height, camera.width
-    hit_flat = gb["hit"].reshape(-1)
-    idx = np.flatnonzero(hit_flat)
-    n_pix = len(idx)
-    eye = np.asarray(camera.eye, dtype=np.float64)
-    # Ray origins (float32, moved off the surface) and normals of the hit
-    # pixels, computed in batches to keep float64 temporaries small.
-    origins = np.empty((n_pix, 3), dtype=np.float32)
-    normals = np.empty((n_pix, 3), dtype=np.float32)
-    for a in range(0, n_pix, 1 << 18):
-        sel = idx[a : a + (1 << 18)]
-        p = gb["position_world"].reshape(-1, 3)[sel]
-        nr = gb["normal_world"].reshape(-1, 3)[sel]
-        if offset is None:
-            eps = offset_rel * np.maximum(np.abs(p).max(axis=1), np.linalg.norm(p - eye, axis=1))
-        else:
-            eps = np.full(len(sel), float(offset))
-        origins[a : a + len(sel)] = p + eps[:, None] * nr
-        normals[a : a + len(sel)] = nr
-    # Per hit pixel: a Cranley-Patterson shift of u1 and a rotation about the
-    # normal (the same as shifting u2), drawn up front so that the result does
-    # not depend on how the work is split.
-    rng = np.random.default_rng(seed)
-    shift = rng.random(n_pix, dtype=np.float32)
-    angle = rng.random(n_pix) * (2.0 * math.pi)
-    rot_c = np.cos(angle).astype(np.float32)
-    rot_s = np.sin(angle).astype(np.float32)
-    del angle
-    h1, h2 = _hammersley(0, samples, samples)
-    h1 = h1.astype(np.float32)
-    base_c = np.cos(2.0 * math.pi * h2).astype(np.float32)
-    base_s = np.sin(2.0 * math.pi * h2).astype(np.float32)
-
-    finite = math.isfinite(radius)
-    r32 = np.float32(radius) if finite else None
-    tfar = float(r32) if finite else None
-    limit = r32 if finite else np.float32(_MISS_T)
-
-    def block(p0, p1, s0, s1):
-        """Sums of W and W^2 over samples s0..s1-1 of hit pixels p0..p1-1."""
-        u1 = np.add.outer(shift[p0:p1], h1[s0:s1])
-        np.subtract(u1, np.float32(1.0), out=u1, where=u1 >= 1.0)
-        if estimand == "uniform":
-            z = u1
-            r = np.sqrt(np.maximum(1.0 - u1 * u1, 0.0))
-        else:
-            r = np.sqrt(u1)
-            z = np.sqrt(np.maximum(1.0 - u1, 0.0))
-        del u1
-        c, sn = rot_c[p0:p1, None], rot_s[p0:p1, None]
-        x = r * (base_c[s0:s1] * c - base_s[s0:s1] * sn)
-        y = r * (base_s[s0:s1] * c + base_c[s0:s1] * sn)
-        del r
-        nr = normals[p0:p1]
-        tg, bt = orthonormal_basis(nr)
-        d = np.empty((p1 - p0, s1 - s0, 3), dtype=np.float32)
-        for k in range(3):
-            d[..., k] = x * tg[:, None, k] + y * bt[:, None, k] + z * nr[:, None, k]
-        del x, y, z
-        d = d.reshape(-1, 3)
-        o = np.repeat(origins[p0:p1], s1 - s0, axis=0)
-        if attenuation:
-            t = scene.distance(o, d, tfar).reshape(p1 - p0, s1 - s0)
-            del o, d
-            inside = t < limit
-            if finite:
-                t /= r32
-                w = np.where(inside, 1.0 - t * t, np.float32(0.0))
-            else:
-                w = inside.astype(np.float32)
-            return w.sum(axis=1, dtype=np.float64), (w * w).sum(axis=1, dtype=np.float64)
-        occ = scene.occluded(o, d, tfar).reshape(p1 - p0, s1 - s0)
-        k = occ.sum(axis=1).astype(np.float64)
-        return k, k
-
-    # Each task holds at most chunk_rays / threads rays, and at most `threads`
-    # tasks run at once, so at most chunk_rays rays are in memory.
-    task_rays = max(1, chunk_rays // scene.threads)
-    pix_block = max(1, task_rays // samples)
-    smp_block = min(samples, task_rays)
-    blocks = [
-        (p0, min(n_pix, p0 + pix_block), s0, min(samples, s0 + smp_block))
-        for p0 in range(0, n_pix, pix_block)
-        for s0 in range(0, samples, smp_block)
-    ]
-    sum_w = np.zeros(n_pix)
-    sum_w2 = np.zeros(n_pix)
-    bar = _progress(len(blocks), progress, "trace_ao")
+    idx = np.flatnonzero(gb["hit"].reshape(-1))
+    origins, normals = _ao_origins(gb, idx, camera.eye, offset, offset_rel)
+    job = _AoJob(scene, origins, normals, samples, estimand, radius, attenuation, seed)
     t_ao = time.perf_counter()
-    with ThreadPoolExecutor(scene.threads) as pool:
-        for (p0, p1, _, _), (s_w, s_w2) in zip(blocks, pool.map(lambda b: block(*b), blocks), strict=False):
-            sum_w[p0:p1] += s_w
-            sum_w2[p0:p1] += s_w2
-            if bar is not None:
-                bar.update(1)
+    sum_w, sum_w2 = _accumulate(job, _blocks(len(idx), samples, chunk_rays, scene.threads), progress)
     t_ao = time.perf_counter() - t_ao
-    if bar is not None:
-        bar.close()
-
-    mean = sum_w / samples
-    if samples > 1:
-        var = np.maximum(sum_w2 - samples * mean * mean, 0.0) / (samples - 1)
-        err = np.sqrt(var / samples)
-    else:
-        err = np.full(n_pix, np.nan)
+    mean, err = _mean_and_stderr(sum_w, sum_w2, samples)
+    H, W = camera.height, camera.width
     ao = np.ones(H * W, dtype=np.float32)
     ao[idx] = 1.0 - mean
     stderr = np.zeros(H * W, dtype=np.float32)
     stderr[idx] = err
-    rays = n_pix * samples
+    rays = len(idx) * samples
     return {
         "ao": ao.reshape(H, W),
         "stderr": stderr.reshape(H, W),
@@ -570,3 +384,120 @@ def trace_ao(
         "estimand": estimand,
         "attenuation": attenuation,
     }
+
+
+def _check_ao_args(radius, samples, estimand, attenuation, offset, offset_rel) -> tuple[float, int, bool]:
+    """trace_ao's argument checks: (radius, samples, attenuation) normalised."""
+    radius = check_radius(radius)
+    samples = integer("samples", samples, lo=1)
+    attenuation = resolve_attenuation(estimand, attenuation)
+    if offset is not None:
+        number("offset", offset, lo=0.0, unit="world units")
+    number("offset_rel", offset_rel, lo=0.0)
+    return radius, samples, attenuation
+
+
+def _ao_origins(gb, idx, eye, offset, offset_rel) -> tuple[np.ndarray, np.ndarray]:
+    """(origins, normals), (len(idx), 3) float32, of the AO rays of the hit pixels idx;
+    float64 temporaries are kept small by working in batches."""
+    origins = np.empty((len(idx), 3), dtype=np.float32)
+    normals = np.empty((len(idx), 3), dtype=np.float32)
+    pos, nrm = gb["position_world"].reshape(-1, 3), gb["normal_world"].reshape(-1, 3)
+    for a in range(0, len(idx), _PRIMARY_BATCH):
+        sel = idx[a : a + _PRIMARY_BATCH]
+        origins[a : a + len(sel)] = offset_origins(pos[sel], nrm[sel], eye, offset, offset_rel)
+        normals[a : a + len(sel)] = nrm[sel]
+    return origins, normals
+
+
+class _AoJob:
+    """The AO rays of all hit pixels, made and scored block by block.
+
+    Per hit pixel: a Cranley-Patterson shift of u1 and a rotation about the normal (the
+    same as shifting u2), drawn up front so that the result does not depend on how the
+    work is split (test_reference.py::test_chunking_does_not_change_results)."""
+
+    def __init__(self, scene, origins, normals, samples, estimand, radius, attenuation, seed):
+        self.scene, self.origins, self.normals = scene, origins, normals
+        self.estimand, self.attenuation = estimand, attenuation
+        rng = np.random.default_rng(seed)
+        self.shift = rng.random(len(origins), dtype=np.float32)
+        angle = rng.random(len(origins)) * (2.0 * math.pi)
+        self.rot_c = np.cos(angle).astype(np.float32)
+        self.rot_s = np.sin(angle).astype(np.float32)
+        h1, h2 = hammersley(0, samples, samples)
+        self.h1 = h1.astype(np.float32)
+        self.base_c = np.cos(2.0 * math.pi * h2).astype(np.float32)
+        self.base_s = np.sin(2.0 * math.pi * h2).astype(np.float32)
+        self.finite = math.isfinite(radius)
+        self.r32 = np.float32(radius) if self.finite else None
+        self.tfar = float(self.r32) if self.finite else None
+        self.limit = self.r32 if self.finite else np.float32(_MISS_T)
+
+    def directions(self, p0, p1, s0, s1) -> np.ndarray:
+        """World directions ((p1 - p0) * (s1 - s0), 3) float32 of samples s0..s1-1 of hit pixels p0..p1-1."""
+        u1 = np.add.outer(self.shift[p0:p1], self.h1[s0:s1])
+        np.subtract(u1, np.float32(1.0), out=u1, where=u1 >= 1.0)
+        r, z = polar_map(u1, self.estimand)
+        c, sn = self.rot_c[p0:p1, None], self.rot_s[p0:p1, None]
+        x = r * (self.base_c[s0:s1] * c - self.base_s[s0:s1] * sn)
+        y = r * (self.base_s[s0:s1] * c + self.base_c[s0:s1] * sn)
+        del r
+        nr = self.normals[p0:p1]
+        tg, bt = orthonormal_basis(nr)
+        return to_world(x, y, z, tg[:, None], bt[:, None], nr[:, None]).reshape(-1, 3)
+
+    def sums(self, p0, p1, s0, s1) -> tuple[np.ndarray, np.ndarray]:
+        """Sums of W and W^2 over samples s0..s1-1 of hit pixels p0..p1-1, float64."""
+        d = self.directions(p0, p1, s0, s1)
+        o = np.repeat(self.origins[p0:p1], s1 - s0, axis=0)
+        shape = (p1 - p0, s1 - s0)
+        if not self.attenuation:
+            k = self.scene.occluded(o, d, self.tfar).reshape(shape).sum(axis=1).astype(np.float64)
+            return k, k
+        t = self.scene.distance(o, d, self.tfar).reshape(shape)
+        del o, d
+        inside = t < self.limit
+        if self.finite:
+            t /= self.r32
+            w = np.where(inside, 1.0 - t * t, np.float32(0.0))
+        else:
+            w = inside.astype(np.float32)
+        return w.sum(axis=1, dtype=np.float64), (w * w).sum(axis=1, dtype=np.float64)
+
+
+def _blocks(n_pix, samples, chunk_rays, threads) -> list[tuple[int, int, int, int]]:
+    """(p0, p1, s0, s1) blocks of pixels x samples.  Each holds at most chunk_rays /
+    threads rays and at most `threads` run at once, so at most chunk_rays rays are in
+    memory (test_reference.py::test_chunk_rays_bounds_memory)."""
+    task_rays = max(1, chunk_rays // threads)
+    pix_block = max(1, task_rays // samples)
+    smp_block = min(samples, task_rays)
+    return [
+        (p0, min(n_pix, p0 + pix_block), s0, min(samples, s0 + smp_block))
+        for p0 in range(0, n_pix, pix_block)
+        for s0 in range(0, samples, smp_block)
+    ]
+
+
+def _accumulate(job: _AoJob, blocks, progress: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Per hit pixel, the sums of W and W^2 over all blocks, traced on the scene's threads."""
+    sum_w = np.zeros(len(job.origins))
+    sum_w2 = np.zeros(len(job.origins))
+    threads = job.scene.threads
+    with tqdm(total=len(blocks), desc="trace_ao", unit="chunk", disable=not progress) as bar:
+        with ThreadPoolExecutor(threads) as pool:
+            for (p0, p1, _, _), (s_w, s_w2) in zip(blocks, pool.map(lambda b: job.sums(*b), blocks), strict=True):
+                sum_w[p0:p1] += s_w
+                sum_w2[p0:p1] += s_w2
+                bar.update(1)
+    return sum_w, sum_w2
+
+
+def _mean_and_stderr(sum_w, sum_w2, samples) -> tuple[np.ndarray, np.ndarray]:
+    """Mean of W and its i.i.d. standard error std(W, ddof=1) / sqrt(samples) (NaN for one sample)."""
+    mean = sum_w / samples
+    if samples == 1:
+        return mean, np.full(len(mean), np.nan)
+    var = np.maximum(sum_w2 - samples * mean * mean, 0.0) / (samples - 1)
+    return mean, np.sqrt(var / samples)
