@@ -86,9 +86,9 @@ def test_plan_ids_views_and_camera_list(tmp_path):
     specs = OrbitViews(4, elevations=(10, 40)).specs()
     assert [s["elevation"] for s in specs] == [10, 40, 10, 40]
     assert [s["azimuth"] - specs[0]["azimuth"] for s in specs] == [0, 90, 180, 270]
-    jobs = plan(["a/x.obj", "b/x.obj", "c/y.ply"], specs, cfg)
+    jobs = plan([("a/x.obj", "a/x.obj"), ("b/x.obj", "b/x.obj"), ("c/y.ply", "y.ply")], specs, cfg)
     ids = [it.id for j in jobs for it in j.items]
-    assert len(set(ids)) == 12 and ids[0] == "x-0_v000" and ids[-1] == "y_v003"
+    assert len(set(ids)) == 12 and ids[0] == "a+x_v000" and ids[4] == "b+x_v000" and ids[-1] == "y_v003"
     assert jobs[2].items[1].outputs == {"png": "y_v001.png", "npy": "y_v001.npy", "gbuffer": "y_v001.gbuffer.npy"}
     # Orbit cameras sit `distance` bounding radii from the bounding-sphere centre.
     cam = resolve_camera(specs[1], np.array([[0, 0, 0], [2, 2, 2]]), 64, 48)

@@ -1,0 +1,121 @@
+"""The Dask runner: one task per mesh; every worker process lazily makes its own
+Renderer (module-level cache), renders and writes to the shared ``out_dir``; the
+client gathers the records and writes the manifest.  (Named dask_runner, not dask,
+so that it can never be mistaken for the dask package.)"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+
+from .work import base_record, err, finish_record, render_one, timed_load
+
+_WORKER = {"renderer": None, "lock": threading.Lock()}
+
+
+def worker_renderer():
+    """This process's Renderer, created on first use (each Dask worker holds one device)."""
+    if _WORKER["renderer"] is None:
+        from ..gpu import Renderer
+
+        _WORKER["renderer"] = Renderer()
+    return _WORKER["renderer"]
+
+
+def run_mesh_job(job, cfg, item_timeout_s=None) -> list[dict]:
+    """Load, render and write every item of one mesh; returns the manifest records.
+    Runs in a Dask worker (or anywhere); never raises for a bad mesh or item."""
+    soup, load_err, load_ms = timed_load(job.mesh, item_timeout_s)
+    recs = []
+    with _WORKER["lock"]:  # a Renderer is not safe to share between threads
+        r = worker_renderer() if soup is not None else None
+        gm = None
+        if soup is not None:
+            try:
+                gm = r.upload(soup)
+            except Exception as e:
+                load_err = e
+        for item in job.items:
+            rec = base_record(item, cfg)
+            rec["load_ms"] = load_ms
+            if load_err is not None:
+                rec["error"] = f"loading mesh: {err(load_err)}"
+                recs.append(rec)
+                continue
+            try:
+                cam, times, rms, arrays = render_one(r, gm, gm.bounds, item, cfg)
+            except Exception as e:
+                rec["error"] = f"rendering: {err(e)}"
+                recs.append(rec)
+                continue
+            recs.append(finish_record(rec, item, cam, times, rms, arrays, cfg, load_ms)[0])
+    return recs
+
+
+def _client(dask):
+    """(client, what to close afterwards or None) for a Client, an address or "local:N"."""
+    from distributed import Client
+
+    if not isinstance(dask, str):
+        return dask, None
+    if dask.startswith("local"):
+        from distributed import LocalCluster
+
+        n = int(dask.split(":", 1)[1]) if ":" in dask else 2
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+        return Client(cluster), cluster
+    client = Client(dask)
+    return client, client
+
+
+def _failed_records(job, cfg, e) -> list[dict]:
+    recs = []
+    for it in job.items:
+        rec = base_record(it, cfg)
+        rec.update(error=f"dask task: {err(e)}", worker=None)
+        recs.append(rec)
+    return recs
+
+
+def run_dask(jobs, cfg, dask, record, item_timeout_s=None):
+    """Run the jobs on Dask, `record` each returned record; returns a worker's adapter info."""
+    from distributed import as_completed
+
+    client, own = _client(dask)
+    try:
+        futs = [
+            client.submit(
+                run_mesh_job,
+                j,
+                cfg,
+                item_timeout_s,
+                pure=False,
+                key=f"hbao-mesh-{j.mesh_index}-{os.getpid()}-{time.time_ns()}",
+            )
+            for j in jobs
+        ]
+        try:
+            for fut in as_completed(futs):
+                try:
+                    recs = fut.result()
+                except Exception as e:  # the worker died or the task raised
+                    recs = _failed_records(jobs[futs.index(fut)], cfg, e)
+                for r in recs:
+                    record(r)
+        except KeyboardInterrupt:
+            client.cancel(futs)
+            raise
+        try:
+            return client.submit(_worker_adapter, pure=False).result()
+        except Exception:
+            return None
+    finally:
+        if own is not None:
+            client.close()
+            if own is not client:
+                own.close()
+
+
+def _worker_adapter():
+    return worker_renderer().adapter_info

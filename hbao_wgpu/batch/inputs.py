@@ -1,0 +1,288 @@
+"""What a batch renders: mesh paths (each with its name relative to its input root)
+and view specs (orbit views around each mesh, or absolute cameras), validated once,
+before any rendering."""
+
+from __future__ import annotations
+
+import glob as _glob
+import json
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+from ..camera import MAX_SIDE, Camera
+from ..checks import integer, number
+
+MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".glb", ".gltf", ".off")
+
+ORBIT_KEYS = ("kind", "azimuth", "elevation", "distance", "fov_y_deg", "width", "height")
+ABSOLUTE_KEYS = ("kind", "eye", "target", "up", "fov_y_deg", "near", "far", "width", "height")
+ORBIT_DEFAULTS = {"distance": 2.5, "fov_y_deg": 50.0}
+
+
+# ====================================================================== meshes
+def collect_inputs(inputs, recursive: bool = False) -> list[str]:
+    """Mesh paths from a folder, a glob, a list file (one path a line, '#' comments,
+    relative to the list file), a single mesh file, or a sequence of these.
+
+    Order: as given; folders and globs sorted.  Duplicates are dropped.  Paths that
+    do not exist are kept (they are recorded as failed items, not silently lost).
+    """
+    return [p for p, _ in collect_named_inputs(inputs, recursive)]
+
+
+def collect_named_inputs(inputs, recursive: bool = False) -> list[tuple[str, str]]:
+    """`collect_inputs` with each path's *name*: its path relative to the root it was
+    found under (the folder, the glob's fixed leading folders, the list file's folder;
+    the file name for a mesh given directly).  Output ids are made from the name, so
+    they do not depend on what else is in the input (test_ids_are_stable_and_unique)."""
+    if isinstance(inputs, (str, os.PathLike)):
+        inputs = [inputs]
+    out: list[tuple[str, str]] = []
+    for inp in inputs:
+        out += _named_paths(os.fspath(inp), recursive)
+    seen, uniq = set(), []
+    for p, name in out:
+        k = os.path.abspath(p)
+        if k not in seen:
+            seen.add(k)
+            uniq.append((p, name))
+    return uniq
+
+
+def _named_paths(s: str, recursive: bool) -> list[tuple[str, str]]:
+    if os.path.isdir(s):
+        if recursive:
+            found = [os.path.join(d, f) for d, _, fs in os.walk(s) for f in fs]
+        else:
+            found = [os.path.join(s, f) for f in os.listdir(s)]
+        return [(p, os.path.relpath(p, s)) for p in sorted(found) if os.path.isfile(p) and _is_mesh(p)]
+    if _glob.has_magic(s) and not os.path.exists(s):
+        root = _glob_root(s)
+        return [(p, os.path.relpath(p, root)) for p in sorted(_glob.glob(s, recursive=True)) if os.path.isfile(p)]
+    if _is_mesh(s):
+        return [(s, os.path.basename(s))]
+    if os.path.isfile(s):
+        return _list_file(s)
+    raise ValueError(
+        f"input {s!r} is not a folder, a glob that matches files, a mesh file "
+        f"({', '.join(MESH_EXTENSIONS)}) or a list file"
+    )
+
+
+def _is_mesh(p: str) -> bool:
+    return p.lower().endswith(MESH_EXTENSIONS)
+
+
+def _glob_root(pattern: str) -> str:
+    """The leading folders of a glob that hold no wildcard."""
+    head, parts = pattern, []
+    while head and head != os.path.dirname(head):
+        head, tail = os.path.split(head)
+        parts.append(tail)
+    fixed = [head] if head else []
+    for part in reversed(parts):
+        if _glob.has_magic(part):
+            break
+        fixed.append(part)
+    return os.path.join(*fixed) if fixed else "."
+
+
+def _list_file(s: str) -> list[tuple[str, str]]:
+    base = os.path.dirname(os.path.abspath(s))
+    out = []
+    with open(s, encoding="utf-8") as fh:
+        for line in fh:
+            line = line.strip()
+            if not line or line.startswith("#"):
+                continue
+            if not os.path.isabs(line):
+                out.append((os.path.join(base, line), os.path.normpath(line)))
+                continue
+            rel = os.path.relpath(line, base)
+            name = rel if not rel.startswith(os.pardir) else os.path.splitdrive(os.path.normpath(line))[1]
+            out.append((line, name.lstrip(os.sep)))
+    return out
+
+
+# ====================================================================== views
+@dataclass(frozen=True)
+class OrbitViews:
+    """`count` cameras per mesh on its bounding sphere (centre of the bounding box,
+    radius half its diagonal), looking at the centre.
+
+    View k has azimuth ``azimuth0 + 360 * k / count`` degrees and elevation
+    ``elevations[k % len(elevations)]``; the eye is ``distance`` bounding radii
+    from the centre; near/far are set from the radius (Camera.orbit's defaults).
+    """
+
+    count: int = 8
+    elevations: tuple = (25.0,)
+    distance: float = 2.5
+    fov_y_deg: float = 50.0
+    azimuth0: float = 35.0
+
+    def __post_init__(self):
+        # The CLI's --views/--elevations/--distance/--fov land here: a bad value stops
+        # the batch before rendering (test_bad_views_stop_before_rendering).
+        object.__setattr__(self, "count", integer("orbit view count (--views)", self.count, 1))
+        els = self.elevations if isinstance(self.elevations, Iterable) else [self.elevations]
+        els = tuple(number("orbit elevation (--elevations)", e, -90.0, 90.0, "degrees") for e in els)
+        if not els:
+            raise ValueError("orbit elevations (--elevations) must not be empty")
+        object.__setattr__(self, "elevations", els)
+        object.__setattr__(self, "distance", _orbit_distance("orbit distance (--distance)", self.distance))
+        object.__setattr__(self, "fov_y_deg", _fov("orbit fov_y_deg (--fov)", self.fov_y_deg))
+        object.__setattr__(self, "azimuth0", number("orbit azimuth0", self.azimuth0, unit="degrees"))
+        for spec in self.specs()[: len(els)]:  # what else Camera checks (one view per elevation)
+            validate_spec(spec, "orbit views")
+
+    def specs(self) -> list[dict]:
+        return [
+            {
+                "kind": "orbit",
+                "azimuth": self.azimuth0 + 360.0 * k / self.count,
+                "elevation": self.elevations[k % len(self.elevations)],
+                "distance": self.distance,
+                "fov_y_deg": self.fov_y_deg,
+            }
+            for k in range(self.count)
+        ]
+
+
+def _orbit_distance(what: str, v) -> float:
+    d = number(what, v, unit="bounding radii")
+    if not d > 1.0:
+        raise ValueError(f"{what} must be > 1 bounding radius (outside the bounding sphere), got {d!r}")
+    return d
+
+
+def _fov(what: str, v) -> float:
+    f = number(what, v, unit="degrees")
+    if not 0.0 < f < 180.0:
+        raise ValueError(f"{what} must be in (0, 180) degrees, got {f!r}")
+    return f
+
+
+def load_camera_list(path) -> list[dict]:
+    """View specs from a JSON file: a list (or {"cameras": [...]}) of objects, each either
+
+    * absolute: {"eye": [x, y, z], "target": [..], "up"?: [..], "fov_y_deg"?, "near"?, "far"?}
+    * orbit, relative to each mesh's bounding sphere:
+      {"azimuth": deg, "elevation": deg, "distance"?: radii (2.5), "fov_y_deg"? (50)}
+
+    "width"/"height" may be given per camera; otherwise the batch's size is used.
+    Every entry is validated here (see `validate_spec`); errors name the file and entry.
+    """
+    with open(path, encoding="utf-8") as fh:
+        text = fh.read()
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"camera list {path}: invalid JSON at line {e.lineno} column {e.colno}: {e.msg}") from None
+    if isinstance(data, dict):
+        data = data.get("cameras")
+    if not isinstance(data, list) or not data:
+        raise ValueError(f"camera list {path}: expected a non-empty JSON list of cameras (or {{'cameras': [...]}})")
+    return [_spec_from(c, f"camera list {path}: entry {i}") for i, c in enumerate(data)]
+
+
+def _spec_from(c, where: str) -> dict:
+    """A view spec from a dict (kind inferred from its keys) or a Camera, validated."""
+    if isinstance(c, Camera):
+        return validate_spec({"kind": "absolute", **camera_dict(c)}, where)
+    if not isinstance(c, dict):
+        raise TypeError(f"{where} must be a Camera or an object (dict), got {type(c).__name__}")
+    if "kind" not in c:
+        if "eye" in c:
+            c = {"kind": "absolute", **c}
+        elif "azimuth" in c and "elevation" in c:
+            c = {"kind": "orbit", **c}
+        else:
+            raise ValueError(f"{where} needs 'eye' (absolute) or 'azimuth' and 'elevation' (orbit)")
+    return validate_spec(c, where)
+
+
+def validate_spec(spec: dict, where: str = "view") -> dict:
+    """The spec with numbers checked and normalised (floats, ints), defaults filled in.
+    Orbit: azimuth, elevation in [-90, 90], distance > 1 radius, fov_y_deg in (0, 180);
+    absolute: what Camera accepts.  width/height, if given, integers in [1, MAX_SIDE]."""
+    kind = spec.get("kind")
+    if kind not in ("orbit", "absolute"):
+        raise ValueError(f"{where}: kind must be 'orbit' or 'absolute', got {kind!r}")
+    allowed = ORBIT_KEYS if kind == "orbit" else ABSOLUTE_KEYS
+    unknown = sorted(set(spec) - set(allowed))
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown} for an {kind} camera; allowed: {list(allowed)}")
+    out = {"kind": kind}
+    if kind == "orbit":
+        out.update(ORBIT_DEFAULTS, **{k: v for k, v in spec.items() if k != "kind"})
+        out["azimuth"] = number(f"{where} azimuth", out["azimuth"], unit="degrees")
+        out["elevation"] = number(f"{where} elevation", out["elevation"], -90.0, 90.0, "degrees")
+        out["distance"] = _orbit_distance(f"{where} distance", out["distance"])
+        out["fov_y_deg"] = _fov(f"{where} fov_y_deg", out["fov_y_deg"])
+    else:
+        out.update({k: v for k, v in spec.items() if k != "kind"})
+    for n in ("width", "height"):
+        if n in out:
+            out[n] = integer(f"{where} {n}", out[n], 1, MAX_SIDE)
+    try:
+        cam = _camera(out, [[-1.0] * 3, [1.0] * 3], 1, 1)  # the rest of Camera's checks
+    except ValueError as e:
+        raise ValueError(f"{where}: {e}") from None
+    if kind == "absolute":
+        out.update({k: v for k, v in camera_dict(cam).items() if k in out})
+    return out
+
+
+def view_specs(views) -> list[dict]:
+    """Validated view specs from OrbitViews, an int (orbit count), a camera list file
+    or a sequence of Camera / view dicts."""
+    if isinstance(views, OrbitViews):
+        return views.specs()
+    if isinstance(views, int) and not isinstance(views, bool):
+        return OrbitViews(views).specs()
+    if isinstance(views, (str, os.PathLike)):
+        return load_camera_list(views)
+    if isinstance(views, Sequence):
+        out = [_spec_from(v, f"view {i}") for i, v in enumerate(views)]
+        if not out:
+            raise ValueError("no views given")
+        return out
+    raise TypeError(
+        f"views must be OrbitViews, an int (orbit count), a camera list file or a list of cameras, got {views!r}"
+    )
+
+
+def camera_dict(c: Camera) -> dict:
+    return {
+        "eye": list(c.eye),
+        "target": list(c.target),
+        "up": list(c.up),
+        "fov_y_deg": c.fov_y_deg,
+        "near": c.near,
+        "far": c.far,
+        "width": c.width,
+        "height": c.height,
+    }
+
+
+def resolve_camera(spec: dict, bounds, width: int, height: int) -> Camera:
+    """The Camera of a view spec for a mesh with AABB `bounds` (2, 3)."""
+    return _camera(validate_spec(spec), bounds, width, height)
+
+
+def _camera(spec: dict, bounds, width: int, height: int) -> Camera:
+    w, h = spec.get("width", width), spec.get("height", height)
+    if spec["kind"] == "orbit":
+        return Camera.around_bounds(
+            bounds,
+            spec["azimuth"],
+            spec["elevation"],
+            distance=spec["distance"],
+            fov_y_deg=spec["fov_y_deg"],
+            width=w,
+            height=h,
+        )
+    kw = {k: spec[k] for k in ("eye", "target", "up", "fov_y_deg", "near", "far") if k in spec}
+    return Camera(width=w, height=h, **kw)

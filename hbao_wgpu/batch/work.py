@@ -1,0 +1,153 @@
+"""One item's work, shared by the local and the Dask runner: load a mesh (within a
+time limit), render a view, write its files, fill its manifest record."""
+
+from __future__ import annotations
+
+import errno
+import os
+import socket
+import threading
+import time
+from dataclasses import asdict
+
+import numpy as np
+
+from ..files import write_npy, write_png  # atomic: temporary file, then rename
+from .inputs import camera_dict, resolve_camera
+from .manifest import naming
+from .planning import BatchConfig, Item
+
+DISK_FULL = (errno.ENOSPC, errno.EDQUOT)
+
+
+def worker_name() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def base_record(item: Item, cfg: BatchConfig) -> dict:
+    return {
+        "id": item.id,
+        "mesh": item.mesh,
+        "mesh_index": item.mesh_index,
+        "view_index": item.view_index,
+        "view_spec": item.view,
+        "view": None,
+        "outputs": {},
+        "settings": asdict(cfg.settings),
+        "times_ms": None,
+        "render_ms": None,
+        "load_ms": None,
+        "write_ms": None,
+        "status": "failed",
+        "error": None,
+        "worker": worker_name(),
+        "key": item.key,
+    }
+
+
+def err(e: BaseException) -> str:
+    return f"{type(e).__name__}: {e}"
+
+
+def load_mesh(path: str):
+    """Read and validate a mesh (TriangleSoup); raises ValueError for bad files."""
+    from ..scene import to_soup
+
+    return to_soup(path)  # raises ValueError for empty or invalid meshes
+
+
+def load_within(path: str, limit_s: float | None):
+    """`load_mesh` in a daemon thread, given up after `limit_s` seconds (None: no
+    limit) with a TimeoutError, so one file that takes forever to load cannot stall
+    a batch (test_item_time_limit_skips_a_slow_mesh).  Python cannot stop the thread:
+    it runs on in the background until the load returns, its result dropped."""
+    if limit_s is None:
+        return load_mesh(path)
+    box: dict = {}
+
+    def target():
+        try:
+            box["soup"] = load_mesh(path)
+        except BaseException as e:  # handed to the caller
+            box["error"] = e
+
+    t = threading.Thread(target=target, name="hbao-batch-load", daemon=True)
+    t.start()
+    t.join(limit_s)
+    if t.is_alive():
+        raise TimeoutError(
+            f"loading {path} took longer than the item time limit of {limit_s:g} s "
+            "(item_timeout_s, --item-timeout); skipped"
+        )
+    if "error" in box:
+        raise box["error"]
+    return box["soup"]
+
+
+def timed_load(path: str, limit_s: float | None):
+    """(soup or None, error or None, load ms)."""
+    t0 = time.perf_counter()
+    try:
+        soup, e = load_within(path, limit_s), None
+    except Exception as x:
+        soup, e = None, x
+    return soup, e, (time.perf_counter() - t0) * 1e3
+
+
+def submit_one(renderer, gmesh, bounds, item: Item, cfg: BatchConfig):
+    """Queue one item on the GPU: (camera, PendingRender) or raises."""
+    cam = resolve_camera(item.view, bounds, cfg.width, cfg.height)
+    return cam, renderer.submit(gmesh, cam, cfg.settings, intermediates=cfg.gbuffer)
+
+
+def collect_one(cam, pending, cfg: BatchConfig):
+    """Read a queued item back: (camera, times, wall ms, arrays dict) or raises."""
+    res = pending.result()
+    arrays = {"ao": res.ao}
+    if cfg.gbuffer:
+        arrays["gbuffer"] = res.gbuffer
+    times = {k: float(v) for k, v in res.times_ms.items()} if res.times_ms else None
+    return cam, times, float(res.wall_ms), arrays
+
+
+def render_one(renderer, gmesh, bounds, item: Item, cfg: BatchConfig):
+    """Render one item at once: (camera, times, wall ms, arrays dict) or raises."""
+    return collect_one(*submit_one(renderer, gmesh, bounds, item, cfg), cfg)
+
+
+def write_outputs(item: Item, arrays: dict, cfg: BatchConfig) -> None:
+    """Write an item's files; an OSError names the file that could not be written
+    (test_full_disk_on_outputs_names_the_file)."""
+    for kind, name in item.outputs.items():
+        path = os.path.join(cfg.out_dir, name)
+        try:
+            if kind == "png":
+                write_png(path, arrays["ao"], cfg.png_bits)
+            elif kind == "npy":
+                write_npy(path, np.ascontiguousarray(arrays["ao"], np.float32))
+            elif kind == "gbuffer":
+                write_npy(path, np.ascontiguousarray(arrays["gbuffer"], np.float32))
+        except OSError as e:
+            raise naming(path, e) from e
+
+
+def finish_record(rec, item, cam, times, render_ms, arrays, cfg, load_ms):
+    """(record, disk-full error or None): the files written and the record filled in;
+    a failed write is recorded in it, and returned as well when the disk is full (the
+    run then stops: every following item would fail the same way)."""
+    t0 = time.perf_counter()
+    fatal = None
+    try:
+        write_outputs(item, arrays, cfg)
+        rec.update(status="ok", outputs=dict(item.outputs), error=None)
+    except Exception as e:  # a full disk, a permission problem...
+        rec.update(status="failed", error=f"writing outputs: {err(e)}")
+        fatal = e if getattr(e, "errno", None) in DISK_FULL else None
+    rec.update(
+        view=camera_dict(cam),
+        times_ms=times,
+        render_ms=render_ms,
+        load_ms=load_ms,
+        write_ms=(time.perf_counter() - t0) * 1e3,
+    )
+    return rec, fatal
