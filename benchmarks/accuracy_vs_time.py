@@ -38,63 +38,16 @@ import time
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
-from hbao_wgpu import Camera, Settings, demo_camera, demo_scene
-from hbao_wgpu.validation import closed_form as cf
+from hbao_wgpu import Settings
 from hbao_wgpu.validation.raytrace import RayScene, trace_ao
+from hbao_wgpu.validation.scenes import accuracy_scenes
 
 ROOT = Path(__file__).resolve().parent.parent
 
-try:
-    from tqdm import tqdm
-except ImportError:  # progress is optional
-
-    def tqdm(it=None, total=None, desc=None, **kw):
-        return it if it is not None else _NoBar()
-
-    class _NoBar:
-        def update(self, n=1):
-            pass
-
-        def close(self):
-            pass
-
-        def set_postfix_str(self, s):
-            pass
-
-
 ESTIMATORS = {"hbao": ("uniform", True), "gtao": ("cosine", False)}
 RT_SAMPLES = (1, 2, 4, 16, 64, 256)
-
-
-def city(n: int = 12, seed: int = 1):
-    """A generated city: n x n boxes of random heights on a floor (~1.2e3 boxes' worth of detail)."""
-    import trimesh
-
-    rng = np.random.default_rng(seed)
-    parts = [trimesh.creation.box((n + 2.0, 0.05, n + 2.0), trimesh.transformations.translation_matrix((0, -0.025, 0)))]
-    for i in range(n):
-        for j in range(n):
-            for _ in range(rng.integers(1, 4)):
-                w, d, h = rng.uniform(0.2, 0.7), rng.uniform(0.2, 0.7), rng.uniform(0.2, 2.5) ** 1.5
-                x = i - n / 2 + 0.5 + rng.uniform(-0.3, 0.3)
-                z = j - n / 2 + 0.5 + rng.uniform(-0.3, 0.3)
-                parts.append(trimesh.creation.box((w, h, d), trimesh.transformations.translation_matrix((x, h / 2, z))))
-    return trimesh.util.concatenate(parts)
-
-
-def scenes(size: int):
-    out = {}
-    out["demo"] = (demo_scene(), demo_camera(size, size), 0.5)
-    for name in ("sphere_on_floor", "corner"):
-        sc = cf.ALL_SCENES[name](size=size)
-        out[name] = (sc.mesh, sc.camera, 1.0)
-    out["city"] = (
-        city(),
-        Camera.orbit((0.0, 0.5, 0.0), 11.0, 35.0, 40.0, fov_y_deg=50.0, near=0.1, far=60.0, width=size, height=size),
-        0.8,
-    )
-    return out
 
 
 def sweep(quick: bool):
@@ -156,7 +109,7 @@ def make_settings(R, est, over):
     over = dict(over)
     scale = over.pop("radius_scale", 1.0)
     # bias 0: the meshes are exact, a bias only hides true occlusion (the
-    # defaults row shows the seed's 30 degrees).
+    # "defaults" row shows the default 30 degrees).
     kw = dict(radius=R * scale, bias_deg=0.0, estimator=est, attenuation=att)
     kw.update(over)
     return Settings(**kw)
@@ -174,7 +127,7 @@ def upsample(a, f, shape):
     return np.repeat(np.repeat(a, f, 0), f, 1)[: shape[0], : shape[1]]
 
 
-def main(argv=None):
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="128 x 128, 6 settings, 256-sample truth (~10 s)")
     ap.add_argument("--size", type=int, default=None, help="image side (default 512; quick 128)")
@@ -194,7 +147,11 @@ def main(argv=None):
         metavar="JSON",
         help="rewrite the table, CSV and plot from an earlier run's JSON (no rendering)",
     )
-    args = ap.parse_args(argv)
+    return ap.parse_args(argv)
+
+
+def main(argv=None):
+    args = parse_args(argv)
     if args.replot:
         data = json.loads(Path(args.replot).read_text())
         m = data["meta"]
@@ -218,11 +175,10 @@ def main(argv=None):
     machine = f"{platform.machine()}, {os.cpu_count()} CPU cores, {platform.system()} {platform.release()}"
     print(f"adapter: {adapter}\nmachine: {machine}\ntimestamps: {r.has_timestamps}")
 
-    all_scenes = scenes(size)
+    all_scenes = accuracy_scenes(size)
     names = args.scenes.split(",") if args.scenes else list(all_scenes)
     plan = [row for row in sweep(args.quick) if not args.only or any(o in row[0] for o in args.only.split(","))]
-    total = len(names) * len(ESTIMATORS) * (len(plan) + len(rt_samples) + 1)
-    bar = tqdm(total=total, desc="accuracy vs time")
+    bar = tqdm(total=len(names) * len(ESTIMATORS) * (len(plan) + len(rt_samples) + 1), desc="accuracy vs time")
     rows = []
     t_start = time.perf_counter()
     for name in names:
@@ -230,82 +186,93 @@ def main(argv=None):
         rs = RayScene(mesh)
         for est, (estimand, att) in ESTIMATORS.items():
             truth = trace_ao(rs, cam, R, samples=n_truth, estimand=estimand, attenuation=att, seed=1)
-            hit = truth["hit"]
-            t_stderr = float(truth["stderr"][hit].mean())
-            base = dict(
-                scene=name,
-                estimator=est,
-                estimand=estimand,
-                attenuation=att,
-                radius=R,
-                size=size,
-                truth_samples=n_truth,
-                truth_stderr=t_stderr,
-                truth_time_s=truth["time_s"],
-                hit_pixels=int(hit.sum()),
-            )
+            base = truth_row(name, est, R, size, n_truth, truth)
             bar.update(1)
             for n in rt_samples:
                 rt = trace_ao(rs, cam, R, samples=n, estimand=estimand, attenuation=att, seed=100 + n)
-                rows.append(
-                    dict(
-                        base,
-                        method="raytrace",
-                        setting=f"raytrace {n} spp",
-                        directions=None,
-                        steps=None,
-                        blur=None,
-                        blur_passes=None,
-                        res_div=1,
-                        gbuffer_ms=None,
-                        hbao_ms=None,
-                        blur_ms=None,
-                        gpu_ms=None,
-                        wall_ms=rt["time_s"] * 1e3,
-                        samples=n,
-                        **errors(rt["ao"], truth["ao"], hit),
-                    )
-                )
+                rows.append(raytrace_row(base, n, rt, truth))
                 bar.update(1)
             for label, over, div in plan:
-                s = make_settings(R, est, over)
-                c = cam if div == 1 else cam.with_size(size // div, size // div)
-                r.render(mesh, c, s)  # warm-up: pipeline compilation
-                times, walls, res = [], [], None
-                for _ in range(reps):
-                    res = r.render(mesh, c, s)
-                    times.append(res.times_ms or {})
-                    walls.append(res.wall_ms)
-                med = {k: float(np.median([t.get(k, np.nan) for t in times])) for k in ("gbuffer", "hbao", "blur")}
-                ao = res.ao if div == 1 else upsample(res.ao, div, truth["ao"].shape)
-                rows.append(
-                    dict(
-                        base,
-                        method="gpu",
-                        setting=label,
-                        directions=s.directions,
-                        steps=s.steps,
-                        blur=s.blur,
-                        blur_passes=s.blur_passes,
-                        res_div=div,
-                        gbuffer_ms=med["gbuffer"],
-                        hbao_ms=med["hbao"],
-                        blur_ms=med["blur"],
-                        gpu_ms=med["gbuffer"] + med["hbao"] + med["blur"],
-                        wall_ms=float(np.median(walls)),
-                        samples=None,
-                        bias_deg=s.bias_deg,
-                        radius_used=s.radius,
-                        max_radius_px=s.max_radius_px,
-                        **errors(ao, truth["ao"], hit),
-                    )
-                )
+                rows.append(gpu_row(base, r, mesh, cam, label, make_settings(R, est, over), div, reps, truth))
                 bar.update(1)
     bar.close()
     elapsed = time.perf_counter() - t_start
     write_outputs(rows, args, adapter, machine, size, n_truth, reps, elapsed)
     print(f"done in {elapsed:.0f} s")
     return 0
+
+
+def truth_row(name, est, R, size, n_truth, truth) -> dict:
+    """The columns every row of one (scene, estimator) shares: the setting and its truth."""
+    estimand, att = ESTIMATORS[est]
+    hit = truth["hit"]
+    return dict(
+        scene=name,
+        estimator=est,
+        estimand=estimand,
+        attenuation=att,
+        radius=R,
+        size=size,
+        truth_samples=n_truth,
+        truth_stderr=float(truth["stderr"][hit].mean()),
+        truth_time_s=truth["time_s"],
+        hit_pixels=int(hit.sum()),
+    )
+
+
+def raytrace_row(base, n, rt, truth) -> dict:
+    """A ray tracer's row: n samples a pixel, wall time, error against the truth."""
+    return dict(
+        base,
+        method="raytrace",
+        setting=f"raytrace {n} spp",
+        directions=None,
+        steps=None,
+        blur=None,
+        blur_passes=None,
+        res_div=1,
+        gbuffer_ms=None,
+        hbao_ms=None,
+        blur_ms=None,
+        gpu_ms=None,
+        wall_ms=rt["time_s"] * 1e3,
+        samples=n,
+        **errors(rt["ao"], truth["ao"], truth["hit"]),
+    )
+
+
+def gpu_row(base, r, mesh, cam, label, s, div, reps, truth) -> dict:
+    """A GPU setting's row: one warm-up render, then the medians of `reps` timed ones;
+    the error of the last render (upsampled when rendered at 1/div resolution)."""
+    c = cam if div == 1 else cam.with_size(cam.width // div, cam.height // div)
+    r.render(mesh, c, s)  # warm-up: pipeline compilation
+    times, walls, res = [], [], None
+    for _ in range(reps):
+        res = r.render(mesh, c, s)
+        times.append(res.times_ms or {})
+        walls.append(res.wall_ms)
+    med = {k: float(np.median([t.get(k, np.nan) for t in times])) for k in ("gbuffer", "hbao", "blur")}
+    ao = res.ao if div == 1 else upsample(res.ao, div, truth["ao"].shape)
+    return dict(
+        base,
+        method="gpu",
+        setting=label,
+        directions=s.directions,
+        steps=s.steps,
+        blur=s.blur,
+        blur_passes=s.blur_passes,
+        res_div=div,
+        gbuffer_ms=med["gbuffer"],
+        hbao_ms=med["hbao"],
+        blur_ms=med["blur"],
+        gpu_ms=med["gbuffer"] + med["hbao"] + med["blur"],
+        wall_ms=float(np.median(walls)),
+        samples=None,
+        bias_deg=s.bias_deg,
+        radius_used=s.radius,
+        max_radius_px=s.max_radius_px,
+        **errors(ao, truth["ao"], truth["hit"]),
+    )
 
 
 def pareto(points):
@@ -388,16 +355,7 @@ def write_outputs(rows, args, adapter, machine, size, n_truth, reps, elapsed):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     summ = summary(rows)
-    for est in ESTIMATORS:
-        sel = [s for s in summ if s["estimator"] == est]
-        front = pareto([(s["time_ms"], s["mae"]) for s in sel])
-        # Presets can only pick Settings, not a lower resolution or the ray
-        # tracer: the front of the full-resolution GPU settings alone.
-        full = [i for i, s in enumerate(sel) if s["method"] == "gpu" and s["res_div"] == 1]
-        front_full = [full[j] for j in pareto([(sel[i]["time_ms"], sel[i]["mae"]) for i in full])]
-        for i, s in enumerate(sel):
-            s["pareto"] = i in front
-            s["pareto_settings"] = i in front_full
+    mark_pareto(summ)
     meta = dict(
         adapter=adapter,
         machine=machine,
@@ -419,7 +377,47 @@ def write_outputs(rows, args, adapter, machine, size, n_truth, reps, elapsed):
         w.writeheader()
         for row in rows:
             w.writerow(row)
-    lines = [
+    lines = markdown_intro(rows, adapter, machine, size, n_truth)
+    for est in ESTIMATORS:
+        lines += estimator_table(summ, est)
+    if presets:
+        lines += preset_tables(rows, presets)
+    (out / "accuracy_vs_time.md").write_text("\n".join(lines))
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("matplotlib missing (pip install hbao-wgpu[bench]): no plot")
+        return
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5), sharey=False)
+    for ax, est in zip(axes, ESTIMATORS, strict=False):
+        plot_panel(ax, [s for s in summ if s["estimator"] == est], est, size)
+    fig.suptitle(f"{adapter}", fontsize=8)
+    fig.tight_layout()
+    Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.plot, dpi=110)
+    print(f"wrote {out}/accuracy_vs_time.{{json,csv,md}} and {args.plot}")
+
+
+def mark_pareto(summ):
+    """Set each summary row's ``pareto`` (on its estimator's front over all rows) and
+    ``pareto_settings`` (on the front of the full-resolution GPU settings alone)."""
+    for est in ESTIMATORS:
+        sel = [s for s in summ if s["estimator"] == est]
+        front = pareto([(s["time_ms"], s["mae"]) for s in sel])
+        # Presets can only pick Settings, not a lower resolution or the ray
+        # tracer: the front of the full-resolution GPU settings alone.
+        full = [i for i, s in enumerate(sel) if s["method"] == "gpu" and s["res_div"] == 1]
+        front_full = [full[j] for j in pareto([(sel[i]["time_ms"], sel[i]["mae"]) for i in full])]
+        for i, s in enumerate(sel):
+            s["pareto"] = i in front
+            s["pareto_settings"] = i in front_full
+
+
+def markdown_intro(rows, adapter, machine, size, n_truth) -> list[str]:
+    return [
         f"Accuracy against time, {size} x {size}, mean over scenes ({', '.join(sorted({r['scene'] for r in rows}))}).",
         f"Adapter: {adapter}; machine: {machine}.",
         f"Truth: ray tracing, {n_truth} samples/pixel; mean per-pixel stderr of the truth: "
@@ -433,133 +431,111 @@ def write_outputs(rows, args, adapter, machine, size, n_truth, reps, elapsed):
         "(what a Settings preset can pick).",
         "",
     ]
-    for est, (estimand, att) in ESTIMATORS.items():
-        lines += [
-            f"**{est}** (against the {estimand} estimand, {'W(t)' if att else 'hard radius'})",
-            "",
-            "| setting | time ms | AO pass ms | blur ms | wall ms | mean abs | RMSE | p99 | |",
-            "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
-        ]
-        sel = sorted((s for s in summ if s["estimator"] == est), key=lambda s: s["time_ms"])
-        for s in sel:
-            f = lambda v: "" if v is None else f"{v:.1f}"
-            lines.append(
-                f"| {s['setting']} | {s['time_ms']:.1f} | {f(s['hbao_ms'])} | {f(s['blur_ms'])} | "
-                f"{s['wall_ms']:.1f} | {s['mae']:.4f} | {s['rmse']:.4f} | {s['p99']:.3f} | "
-                f"{'*' if s['pareto'] else ''}{'+' if s['pareto_settings'] else ''} |"
-            )
-        lines.append("")
-    if presets:
-        lines += [
-            "**Presets** (Settings.preset(name); mean over the scenes; ray tracer: time its Monte Carlo "
-            "estimate needs for the same mean |e| against the same truth)",
-            "",
-            "| preset | estimator (estimand) | time ms | wall ms | mean abs | RMSE | p99 | ray tracer ms, same error |",
-            "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
-        ]
-        for p in presets:
-            rt = "" if p["raytrace_ms_same_error"] is None else f"{p['raytrace_ms_same_error']:.1f}"
-            lines.append(
-                f"| {p['preset']} | {p['estimator']} ({ESTIMATORS[p['estimator']][0]}) | {p['time_ms']:.1f} | "
-                f"{p['wall_ms']:.1f} | {p['mae']:.4f} | {p['rmse']:.4f} | {p['p99']:.3f} | {rt} |"
-            )
-        lines += [
-            "",
-            "Presets per scene (mean abs error; GPU ms):",
-            "",
-            "| preset | estimator | " + " | ".join(sorted({r["scene"] for r in rows})) + " |",
-            "| --- | --- |" + " ---: |" * len({r["scene"] for r in rows}),
-        ]
-        for p in presets:
-            cells = []
-            for sc in sorted({r["scene"] for r in rows}):
-                m = [
-                    r
-                    for r in rows
-                    if r["scene"] == sc and r["estimator"] == p["estimator"] and r["setting"] == f"preset {p['preset']}"
-                ]
-                cells.append(f"{m[0]['mae']:.4f} ({m[0]['gpu_ms']:.0f} ms)" if m else "")
-            lines.append(f"| {p['preset']} | {p['estimator']} | " + " | ".join(cells) + " |")
-        lines.append("")
-    (out / "accuracy_vs_time.md").write_text("\n".join(lines))
-    try:
-        import matplotlib
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        print("matplotlib missing (pip install hbao-wgpu[bench]): no plot")
-        return
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5), sharey=False)
-    for ax, est in zip(axes, ESTIMATORS, strict=False):
-        sel = [s for s in summ if s["estimator"] == est]
-        for method, mk, col in (("gpu", "o", "tab:blue"), ("raytrace", "s", "tab:red")):
-            pts = [s for s in sel if s["method"] == method]
-            ax.scatter(
-                [s["time_ms"] for s in pts],
-                [s["mae"] for s in pts],
-                marker=mk,
-                c=col,
-                label="HBAO/GTAO settings" if method == "gpu" else "ray tracer (spp)",
-                alpha=0.8,
-            )
-        front = sorted((s for s in sel if s["pareto"]), key=lambda s: s["time_ms"])
-        ax.plot([s["time_ms"] for s in front], [s["mae"] for s in front], "k--", lw=1, label="Pareto front")
-        ff = sorted((s for s in sel if s["pareto_settings"]), key=lambda s: s["time_ms"])
-        ax.plot(
-            [s["time_ms"] for s in ff],
-            [s["mae"] for s in ff],
-            ":",
-            c="tab:gray",
-            lw=1,
-            label="front of full-resolution settings",
+
+def estimator_table(summ, est) -> list[str]:
+    """The markdown table of one estimator's settings, fastest first."""
+    estimand, att = ESTIMATORS[est]
+    lines = [
+        f"**{est}** (against the {estimand} estimand, {'W(t)' if att else 'hard radius'})",
+        "",
+        "| setting | time ms | AO pass ms | blur ms | wall ms | mean abs | RMSE | p99 | |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+    ]
+    sel = sorted((s for s in summ if s["estimator"] == est), key=lambda s: s["time_ms"])
+    for s in sel:
+        f = lambda v: "" if v is None else f"{v:.1f}"
+        lines.append(
+            f"| {s['setting']} | {s['time_ms']:.1f} | {f(s['hbao_ms'])} | {f(s['blur_ms'])} | "
+            f"{s['wall_ms']:.1f} | {s['mae']:.4f} | {s['rmse']:.4f} | {s['p99']:.3f} | "
+            f"{'*' if s['pareto'] else ''}{'+' if s['pareto_settings'] else ''} |"
         )
-        for s in front:
-            if not s["setting"].startswith("preset"):
-                ax.annotate(
-                    s["setting"], (s["time_ms"], s["mae"]), fontsize=7, xytext=(3, 3), textcoords="offset points"
-                )
-        pre = [s for s in sel if s["setting"].startswith("preset")]
-        ax.scatter(
-            [s["time_ms"] for s in pre],
-            [s["mae"] for s in pre],
-            marker="*",
-            s=140,
-            c="tab:green",
-            edgecolors="k",
-            zorder=5,
-            label="presets",
+    return lines + [""]
+
+
+def preset_tables(rows, presets) -> list[str]:
+    """The markdown tables of the presets: mean over the scenes, then per scene."""
+    lines = [
+        "**Presets** (Settings.preset(name); mean over the scenes; ray tracer: time its Monte Carlo "
+        "estimate needs for the same mean |e| against the same truth)",
+        "",
+        "| preset | estimator (estimand) | time ms | wall ms | mean abs | RMSE | p99 | ray tracer ms, same error |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for p in presets:
+        rt = "" if p["raytrace_ms_same_error"] is None else f"{p['raytrace_ms_same_error']:.1f}"
+        lines.append(
+            f"| {p['preset']} | {p['estimator']} ({ESTIMATORS[p['estimator']][0]}) | {p['time_ms']:.1f} | "
+            f"{p['wall_ms']:.1f} | {p['mae']:.4f} | {p['rmse']:.4f} | {p['p99']:.3f} | {rt} |"
         )
-        for s in pre:
-            ax.annotate(
-                s["setting"].split()[1],
-                (s["time_ms"], s["mae"]),
-                fontsize=8,
-                color="darkgreen",
-                xytext=(4, -10),
-                textcoords="offset points",
-            )
-        for s in (s for s in sel if s["method"] == "raytrace" and not s["pareto"]):
-            ax.annotate(
-                s["setting"].replace("raytrace ", ""),
-                (s["time_ms"], s["mae"]),
-                fontsize=7,
-                color="tab:red",
-                xytext=(4, 2),
-                textcoords="offset points",
-            )
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("time per frame, ms (GPU timestamps; ray tracer: wall)")
-        ax.set_ylabel("mean |AO - truth| over hit pixels")
-        ax.set_title(f"{est} vs {ESTIMATORS[est][0]} truth, {size}x{size}")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle(f"{adapter}", fontsize=8)
-    fig.tight_layout()
-    Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.plot, dpi=110)
-    print(f"wrote {out}/accuracy_vs_time.{{json,csv,md}} and {args.plot}")
+    scenes = sorted({r["scene"] for r in rows})
+    lines += [
+        "",
+        "Presets per scene (mean abs error; GPU ms):",
+        "",
+        "| preset | estimator | " + " | ".join(scenes) + " |",
+        "| --- | --- |" + " ---: |" * len(scenes),
+    ]
+    for p in presets:
+        cells = []
+        for sc in scenes:
+            m = [
+                r
+                for r in rows
+                if r["scene"] == sc and r["estimator"] == p["estimator"] and r["setting"] == f"preset {p['preset']}"
+            ]
+            cells.append(f"{m[0]['mae']:.4f} ({m[0]['gpu_ms']:.0f} ms)" if m else "")
+        lines.append(f"| {p['preset']} | {p['estimator']} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
+def plot_panel(ax, sel, est, size):
+    """One estimator's error-against-time scatter: settings, ray tracer, fronts, presets."""
+    for method, mk, col in (("gpu", "o", "tab:blue"), ("raytrace", "s", "tab:red")):
+        pts = [s for s in sel if s["method"] == method]
+        label = "HBAO/GTAO settings" if method == "gpu" else "ray tracer (spp)"
+        ax.scatter([s["time_ms"] for s in pts], [s["mae"] for s in pts], marker=mk, c=col, label=label, alpha=0.8)
+    front = sorted((s for s in sel if s["pareto"]), key=lambda s: s["time_ms"])
+    ax.plot([s["time_ms"] for s in front], [s["mae"] for s in front], "k--", lw=1, label="Pareto front")
+    ff = sorted((s for s in sel if s["pareto_settings"]), key=lambda s: s["time_ms"])
+    ax.plot(
+        [s["time_ms"] for s in ff],
+        [s["mae"] for s in ff],
+        ":",
+        c="tab:gray",
+        lw=1,
+        label="front of full-resolution settings",
+    )
+    for s in front:
+        if not s["setting"].startswith("preset"):
+            ax.annotate(s["setting"], (s["time_ms"], s["mae"]), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    pre = [s for s in sel if s["setting"].startswith("preset")]
+    ax.scatter(
+        [s["time_ms"] for s in pre],
+        [s["mae"] for s in pre],
+        marker="*",
+        s=140,
+        c="tab:green",
+        edgecolors="k",
+        zorder=5,
+        label="presets",
+    )
+    for s in pre:
+        name = s["setting"].split()[1]
+        pos = (s["time_ms"], s["mae"])
+        ax.annotate(name, pos, fontsize=8, color="darkgreen", xytext=(4, -10), textcoords="offset points")
+    for s in (s for s in sel if s["method"] == "raytrace" and not s["pareto"]):
+        spp = s["setting"].replace("raytrace ", "")
+        ax.annotate(
+            spp, (s["time_ms"], s["mae"]), fontsize=7, color="tab:red", xytext=(4, 2), textcoords="offset points"
+        )
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("time per frame, ms (GPU timestamps; ray tracer: wall)")
+    ax.set_ylabel("mean |AO - truth| over hit pixels")
+    ax.set_title(f"{est} vs {ESTIMATORS[est][0]} truth, {size}x{size}")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
 
 
 if __name__ == "__main__":

@@ -1,12 +1,20 @@
-"""The NumPy twin of the compute passes: reconstruction, HBAO and both blurs.
+"""The NumPy twin of the compute passes: reconstruction, depth linearisation, HBAO
+and both blurs.
 
 Each function reads like the WGSL it checks (same names, same order of
 operations) and works in float32 on the same G-buffer and noise texture the GPU
 used, so GPU and twin can be compared pixel by pixel.  Vectorised over pixels;
 loops only over directions and steps, as the shader does.
+
+Data flow, as on the GPU: the HBAO centre pixel reads the G-buffer (background:
+``is_background``, a normal of length < 1/2); :func:`linearize_depth` turns the
+G-buffer into one view z per texel, 0 on background; the HBAO samples and both
+blurs read that z and treat ``z == 0`` as background.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 
@@ -36,7 +44,16 @@ def pixel_to_ndc(p, qx, qy):
 
 
 def is_background(g: np.ndarray) -> np.ndarray:
+    """G-buffer texels (..., 4) whose normal is the clear value: dot(n, n) < 0.25."""
     return np.sum(g[..., :3] * g[..., :3], axis=-1) < f32(0.25)
+
+
+# ----------------------------------------------------------------- linearize_depth.wgsl
+def linearize_depth(gbuffer: np.ndarray, p, depth_encoding: str) -> np.ndarray:
+    """(H, W) float32 view z of every texel, 0 on background (valid z is <= -near < 0)."""
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        z = view_z(p, gbuffer[..., 3], depth_encoding)
+    return np.where(is_background(gbuffer), f32(0), z).astype(f32)
 
 
 def reconstruct(gbuffer: np.ndarray, p, depth_encoding: str) -> np.ndarray:
@@ -50,19 +67,20 @@ def reconstruct(gbuffer: np.ndarray, p, depth_encoding: str) -> np.ndarray:
 
 
 # ----------------------------------------------------------------- hbao.wgsl
-def _fetch_sample(gbuffer, bg, p, qx, qy, snap, depth_encoding):
-    """Sample positions at float pixel coords (qx, qy): (pos, inside, valid)."""
-    h, w = gbuffer.shape[:2]
+def _fetch_sample(zbuf, p, qx, qy, snap):
+    """hbao.wgsl fetch_sample: positions at float pixel coords (qx, qy) from the
+    linearised depth: (pos, inside, valid); z == 0 (background) is not valid."""
+    h, w = zbuf.shape
     tx, ty = np.floor(qx), np.floor(qy)
     inside = (tx >= 0) & (ty >= 0) & (tx < p["width"]) & (ty < p["height"])
     ix = np.clip(tx, 0, w - 1).astype(np.int64)
     iy = np.clip(ty, 0, h - 1).astype(np.int64)
-    g = gbuffer[iy, ix]
-    valid = inside & ~bg[iy, ix]
+    z = zbuf[iy, ix]
+    valid = inside & (z != 0)
     ax, ay = (tx + f32(0.5), ty + f32(0.5)) if snap else (qx, qy)
     s, t = pixel_to_ndc(p, ax.astype(f32), ay.astype(f32))
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        pos = view_pos(p, s, t, view_z(p, g[..., 3], depth_encoding))
+    with np.errstate(invalid="ignore", over="ignore"):
+        pos = view_pos(p, s, t, z)
     return pos, inside, valid
 
 
@@ -89,8 +107,8 @@ def plane_sin(p, pos, nrm, qx, qy):
 class _Ctx:
     """What every march reads (the shader's bindings and override constants)."""
 
-    def __init__(self, gbuffer, p, c):
-        self.gbuffer, self.bg, self.p, self.c = gbuffer, is_background(gbuffer), p, c
+    def __init__(self, zbuf, p, c):
+        self.zbuf, self.p, self.c = zbuf, p, c
 
 
 def _steps(ctx, pos, center, dir_px, step_px, jit, n_steps):
@@ -103,7 +121,7 @@ def _steps(ctx, pos, center, dir_px, step_px, jit, n_steps):
         tpx = (f32(i) + jit) * step_px
         qx = center[:, 0] + dir_px[:, 0] * tpx
         qy = center[:, 1] + dir_px[:, 1] * tpx
-        spos, inside, valid = _fetch_sample(ctx.gbuffer, ctx.bg, ctx.p, qx, qy, ctx.c["SNAP"], ctx.c["depth"])
+        spos, inside, valid = _fetch_sample(ctx.zbuf, ctx.p, qx, qy, ctx.c["SNAP"])
         alive &= ~(live & ~inside)  # leaving the image ends the march
         with np.errstate(invalid="ignore", over="ignore"):
             d = (spos - pos).astype(f32)
@@ -159,19 +177,30 @@ def gtao_arc(h, n, cos_n):
     return (cos_n + f32(2) * h * np.sin(n) - np.cos(f32(2) * h - n)) * f32(0.25)
 
 
-def hbao(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> np.ndarray:
-    """Raw AO (H, W) float32 in [0, 1] from a G-buffer (H, W, 4), the noise texture
-    (N, N, 4) and the Params record, exactly as wgsl/hbao.wgsl computes it."""
-    c = hbao_constants(settings, noise.shape[0])
-    c["depth"] = settings.depth_encoding
-    h, w = gbuffer.shape[:2]
-    out = np.ones((h, w), f32)
+class _Pixels(NamedTuple):
+    """The pixels that march (hbao.wgsl main up to the direction loop), one row each."""
+
+    iy: np.ndarray
+    ix: np.ndarray
+    pos: np.ndarray  # view position
+    nrm: np.ndarray
+    center: np.ndarray  # pixel coords of the texel centre
+    view_dir: np.ndarray
+    step_px: np.ndarray
+    jit: np.ndarray
+    n_steps: np.ndarray
+    rot: np.ndarray
+
+
+def _marching_pixels(gbuffer, zbuf, noise, p, c) -> _Pixels:
+    """Non-background pixels whose projected radius is at least one pixel, with their
+    step, jitter and rotation (hbao.wgsl main: background and normal from the G-buffer,
+    z from the linearised depth)."""
     iy, ix = np.nonzero(~is_background(gbuffer))
-    g = gbuffer[iy, ix].astype(f32)
     center = np.stack([ix.astype(f32) + f32(0.5), iy.astype(f32) + f32(0.5)], axis=-1)
     s, t = pixel_to_ndc(p, center[:, 0], center[:, 1])
-    pos = view_pos(p, s, t, view_z(p, g[:, 3], settings.depth_encoding))
-    nrm = g[:, :3]
+    pos = view_pos(p, s, t, zbuf[iy, ix])
+    nrm = gbuffer[iy, ix, :3].astype(f32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         r_px = np.minimum(p["radius"] * p["proj_scale"] / -pos[:, 2], p["max_radius_px"]).astype(f32)
     diag = np.sqrt(p["width"] * p["width"] + p["height"] * p["height"], dtype=f32)  # length(vec2(w, h))
@@ -183,53 +212,76 @@ def hbao(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> np.nd
     nz = noise[iy % c["NOISE_SIZE"], ix % c["NOISE_SIZE"]]
     rot = nz[:, 0].astype(f32) if c["ROTATE"] else np.zeros(len(iy), f32)
     jit = (f32(0.1) + f32(0.9) * nz[:, 1]).astype(f32) if c["JITTER"] else np.ones(len(iy), f32)
+    view_dir = -pos / np.linalg.norm(pos, axis=-1, keepdims=True).astype(f32)
+    return _Pixels(iy, ix, pos, nrm, center, view_dir, step_px, jit, n_steps, rot)
+
+
+def gtao_slice(ctx, px: _Pixels, dir_px):
+    """hbao.wgsl, the GTAO branch of one slice (dir_px and -dir_px): (the slice's
+    cosine-weighted visible arc times the projected normal's length and the
+    slice's Jacobian, that Jacobian)."""
+    pos, nrm, view_dir = px.pos, px.nrm, px.view_dir
+    dir3 = np.stack([dir_px[:, 0], -dir_px[:, 1], np.zeros(len(pos), f32)], axis=-1)
+    ortho = dir3 - np.sum(dir3 * view_dir, -1, keepdims=True) * view_dir
+    axis = np.cross(ortho, view_dir)
+    axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+    proj_n = nrm - axis * np.sum(nrm * axis, -1, keepdims=True)
+    proj_len = np.linalg.norm(proj_n, axis=-1).astype(f32)
+    cos_n = np.clip(np.sum(proj_n * view_dir, -1) / np.maximum(proj_len, f32(1e-20)), -1, 1).astype(f32)
+    n = (np.where(np.sum(ortho * proj_n, -1) >= 0, f32(1), f32(-1)) * np.arccos(cos_n)).astype(f32)
+    steps = (px.step_px, px.jit, px.n_steps)
+    hc0 = march_gtao(ctx, pos, nrm, view_dir, px.center, dir_px, *steps, np.cos(n + HALF_PI).astype(f32))
+    hc1 = march_gtao(ctx, pos, nrm, view_dir, px.center, -dir_px, *steps, np.cos(n - HALF_PI).astype(f32))
+    h1 = n + np.minimum(np.arccos(np.clip(hc0, -1, 1)) - n, HALF_PI)
+    h0 = n + np.maximum(-np.arccos(np.clip(hc1, -1, 1)) - n, -HALF_PI)
+    dv = np.sum(dir3 * view_dir, -1, dtype=f32)
+    jac = (view_dir[:, 2] / np.maximum(f32(1) - dv * dv, f32(1e-6))).astype(f32)
+    return jac * proj_len * (gtao_arc(h0, n, cos_n) + gtao_arc(h1, n, cos_n)), jac
+
+
+def hbao(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> np.ndarray:
+    """Raw AO (H, W) float32 in [0, 1] from a G-buffer (H, W, 4), the noise texture
+    (N, N, 4) and the Params record, exactly as wgsl/hbao.wgsl computes it."""
+    c = hbao_constants(settings, noise.shape[0])
+    zbuf = linearize_depth(gbuffer, p, settings.depth_encoding)
+    px = _marching_pixels(gbuffer, zbuf, noise, p, c)
+    ctx = _Ctx(zbuf, p, c)
     dirs = c["DIRECTIONS"]
     groups = f32(dirs // 4)
-    view_dir = -pos / np.linalg.norm(pos, axis=-1, keepdims=True).astype(f32)
-    ctx = _Ctx(gbuffer, p, c)
-    total = np.zeros(len(iy), f32)
-    wsum = np.zeros(len(iy), f32)
+    total = np.zeros(len(px.iy), f32)
+    wsum = np.zeros(len(px.iy), f32)
     for k in range(dirs // 2):
-        angle = (HALF_PI * (f32(k % 2) + (f32(k // 2) + rot) / groups)).astype(f32)
+        angle = (HALF_PI * (f32(k % 2) + (f32(k // 2) + px.rot) / groups)).astype(f32)
         dir_px = np.stack([np.cos(angle), np.sin(angle)], axis=-1).astype(f32)
         if c["ESTIMATOR"] == 0:
-            total += march_hbao(ctx, pos, nrm, center, dir_px, step_px, jit, n_steps)
-            total += march_hbao(ctx, pos, nrm, center, -dir_px, step_px, jit, n_steps)
+            total += march_hbao(ctx, px.pos, px.nrm, px.center, dir_px, px.step_px, px.jit, px.n_steps)
+            total += march_hbao(ctx, px.pos, px.nrm, px.center, -dir_px, px.step_px, px.jit, px.n_steps)
         else:
-            dir3 = np.stack([dir_px[:, 0], -dir_px[:, 1], np.zeros(len(iy), f32)], axis=-1)
-            ortho = dir3 - np.sum(dir3 * view_dir, -1, keepdims=True) * view_dir
-            axis = np.cross(ortho, view_dir)
-            axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
-            proj_n = nrm - axis * np.sum(nrm * axis, -1, keepdims=True)
-            proj_len = np.linalg.norm(proj_n, axis=-1).astype(f32)
-            cos_n = np.clip(np.sum(proj_n * view_dir, -1) / np.maximum(proj_len, f32(1e-20)), -1, 1).astype(f32)
-            n = (np.where(np.sum(ortho * proj_n, -1) >= 0, f32(1), f32(-1)) * np.arccos(cos_n)).astype(f32)
-            hc0 = march_gtao(
-                ctx, pos, nrm, view_dir, center, dir_px, step_px, jit, n_steps, np.cos(n + HALF_PI).astype(f32)
-            )
-            hc1 = march_gtao(
-                ctx, pos, nrm, view_dir, center, -dir_px, step_px, jit, n_steps, np.cos(n - HALF_PI).astype(f32)
-            )
-            h1 = n + np.minimum(np.arccos(np.clip(hc0, -1, 1)) - n, HALF_PI)
-            h0 = n + np.maximum(-np.arccos(np.clip(hc1, -1, 1)) - n, -HALF_PI)
-            dv = np.sum(dir3 * view_dir, -1, dtype=f32)
-            jac = (view_dir[:, 2] / np.maximum(f32(1) - dv * dv, f32(1e-6))).astype(f32)
-            total += jac * proj_len * (gtao_arc(h0, n, cos_n) + gtao_arc(h1, n, cos_n))
+            arc, jac = gtao_slice(ctx, px, dir_px)
+            total += arc
             wsum += jac
     if c["ESTIMATOR"] == 0:
         ao = f32(1) - p["strength"] * total / (f32(dirs) * (f32(1) - p["sin_bias"]))
     else:
         ao = f32(1) - p["strength"] * (f32(1) - total / wsum)
-    out[iy, ix] = np.clip(ao, 0, 1)
+    out = np.ones(gbuffer.shape[:2], f32)
+    out[px.iy, px.ix] = np.clip(ao, 0, 1)
     return out
 
 
-# ----------------------------------------------------------------- blur.wgsl / bilateral_blur.wgsl
-def _blur_axis(ao, gbuffer, half_w, axis, depth_weight):
+# ----------------------------------------------------------------- blur.wgsl
+def blur_axis(
+    ao: np.ndarray, zbuf: np.ndarray, half_w, axis: int, bilateral: bool = False, sharpness=0.0
+) -> np.ndarray:
+    """One blur dispatch (wgsl/blur.wgsl) along axis 0 = x or 1 = y, over the linearised
+    depth `zbuf` (:func:`linearize_depth`; z == 0 is background, left at 1 and never
+    averaged in).  Weights: half_w[|i|] for offset i, times exp(-(dz * sharpness)^2)
+    with `bilateral` (dz: the view-z difference to the centre)."""
     # Sums in float64 where the shader sums in f32: only the order and rounding of the
     # additions differ (measured < 2e-7), and the twin stays simple.
+    half_w = np.asarray(half_w, np.float32)
     h, w = ao.shape
-    bg = is_background(gbuffer)
+    bg = zbuf == 0
     r = len(half_w) - 1
     acc = np.zeros((h, w), np.float64)
     wsum = np.zeros((h, w), np.float64)
@@ -240,13 +292,14 @@ def _blur_axis(ao, gbuffer, half_w, axis, depth_weight):
         ok = (src >= 0) & (src < n)
         srcc = np.clip(src, 0, n - 1)
         if axis == 0:
-            vals, qbg, okm = ao[:, srcc], bg[:, srcc], np.broadcast_to(ok[None, :], (h, w))
+            vals, zq, okm = ao[:, srcc], zbuf[:, srcc], np.broadcast_to(ok[None, :], (h, w))
         else:
-            vals, qbg, okm = ao[srcc, :], bg[srcc, :], np.broadcast_to(ok[:, None], (h, w))
-        wt = np.where(okm & ~qbg, half_w[abs(i)], 0.0)
-        if depth_weight is not None:
-            with np.errstate(under="ignore"):  # exp(-dz^2) -> 0 across depth edges is intended
-                wt = wt * depth_weight(srcc, axis)
+            vals, zq, okm = ao[srcc, :], zbuf[srcc, :], np.broadcast_to(ok[:, None], (h, w))
+        wt = np.where(okm & (zq != 0), half_w[abs(i)], 0.0)
+        if bilateral:
+            dz = ((zq - zbuf) * sharpness).astype(f32)
+            with np.errstate(under="ignore", over="ignore"):  # exp(-dz^2) -> 0 across depth edges is intended
+                wt = wt * np.exp(-dz * dz)
         with np.errstate(under="ignore"):
             acc += wt * vals
         wsum += wt
@@ -256,33 +309,12 @@ def _blur_axis(ao, gbuffer, half_w, axis, depth_weight):
     return out
 
 
-def blur_axis(ao: np.ndarray, gbuffer: np.ndarray, half_w: np.ndarray, axis: int) -> np.ndarray:
-    """One Gaussian blur dispatch (wgsl/blur.wgsl): axis 0 = x, 1 = y."""
-    return _blur_axis(ao, gbuffer, np.asarray(half_w, np.float32), axis, None)
-
-
-def bilateral_axis(ao, gbuffer, half_w, axis, p, depth_encoding) -> np.ndarray:
-    """One cross-bilateral dispatch (wgsl/bilateral_blur.wgsl)."""
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        z = view_z(p, gbuffer[..., 3], depth_encoding)
-    z = np.where(is_background(gbuffer), 0, z).astype(f32)
-
-    def depth_weight(srcc, ax):
-        zq = z[:, srcc] if ax == 0 else z[srcc, :]
-        dz = ((zq - z) * p["sharpness"]).astype(f32)
-        with np.errstate(under="ignore", over="ignore"):
-            return np.exp(-dz * dz)
-
-    return _blur_axis(ao, gbuffer, np.asarray(half_w, np.float32), axis, depth_weight)
-
-
 def blur(ao: np.ndarray, gbuffer: np.ndarray, p, settings: Settings) -> np.ndarray:
-    """All blur dispatches of `settings` (params.blur_plan), in order."""
+    """All blur dispatches of `settings` (params.blur_plan), in order, on the depth
+    that :func:`linearize_depth` makes of `gbuffer`."""
+    zbuf = linearize_depth(gbuffer, p, settings.depth_encoding)
     for shader, axis, w in blur_plan(settings):
-        if shader == "blur":
-            ao = blur_axis(ao, gbuffer, w, axis)
-        else:
-            ao = bilateral_axis(ao, gbuffer, w, axis, p, settings.depth_encoding)
+        ao = blur_axis(ao, zbuf, w, axis, bilateral=shader != "blur", sharpness=p["sharpness"])
     return ao
 
 

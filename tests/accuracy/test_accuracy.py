@@ -45,7 +45,8 @@ from hbao_wgpu.params import Projection, gpu_constants
 from hbao_wgpu.settings import Settings
 from hbao_wgpu.validation import closed_form as cf
 from hbao_wgpu.validation import twin
-from hbao_wgpu.validation.raytrace import RayScene, hemisphere_directions, orthonormal_basis, trace_gbuffer
+from hbao_wgpu.validation.raytrace import RayScene, trace_gbuffer
+from hbao_wgpu.validation.sampling import hammersley, hemisphere_directions, offset_origins, orthonormal_basis, to_world
 
 from helpers import REPO
 
@@ -99,17 +100,13 @@ def screen_visible(rs: RayScene, camera, gb, radius, rays=VIS_RAYS, seed=3):
     p = gb["position_world"].reshape(-1, 3)[idx]
     n = gb["normal_world"].reshape(-1, 3)[idx]
     rng = np.random.default_rng(seed)
-    k = np.arange(rays)
-    u1 = (k + 0.5) / rays
-    u2 = np.array([int(f"{i:016b}"[::-1], 2) / 2**16 for i in k])  # radical inverse
+    u1, u2 = hammersley(0, rays, rays)
     shift = rng.random((len(idx), 2))
     x, y, z = hemisphere_directions((u1 + shift[:, :1]) % 1.0, (u2 + shift[:, 1:]) % 1.0, "uniform")
     t_, b_ = orthonormal_basis(n)
-    dirs = x[..., None] * t_[:, None] + y[..., None] * b_[:, None] + z[..., None] * n[:, None]
-    # Off the surface by 1e-4 of the coordinate scale (as trace_ao does; ~6e-4 here).
-    eye = np.asarray(camera.eye, float)
-    scale = np.maximum(np.abs(p).max(axis=1), np.linalg.norm(p - eye, axis=1))
-    org = p[:, None, :] + (1e-4 * scale)[:, None, None] * n[:, None, :]
+    dirs = to_world(x, y, z, t_[:, None], b_[:, None], n[:, None])
+    # Off the surface as trace_ao moves its rays (~6e-4 here).
+    org = offset_origins(p, n, camera.eye)[:, None, :]
     dist = rs.distance(
         np.ascontiguousarray(np.broadcast_to(org, dirs.shape).reshape(-1, 3), np.float32),
         np.ascontiguousarray(dirs.reshape(-1, 3), np.float32),
@@ -289,7 +286,7 @@ def test_rasterised_gbuffer_matches_ray_traced(renderer, encoding):
     interior[[0, -1], :] = False
     interior[:, [0, -1]] = False
     # Coverage agrees everywhere but on silhouette pixels.
-    edge = hit != _neighbourhood(hit, 1, np.logical_and, True) | (hit != _neighbourhood(hit, 1, np.logical_or, False))
+    edge = _neighbourhood(hit, 1, np.logical_or, False) != _neighbourhood(hit, 1, np.logical_and, True)  # mixed 3x3
     assert np.all((~bg == hit) | edge)
     assert interior.sum() > 0.5 * SIZE * SIZE
     pos = twin.reconstruct(g, p, encoding).astype(np.float64)[interior]
