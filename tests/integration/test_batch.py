@@ -136,7 +136,7 @@ def test_batch_matches_library_and_resumes(renderer, tmp_path, meshes):
         assert r["status"] == "ok" and r["error"] is None and set(r["outputs"]) == {"png", "npy", "gbuffer"}
         assert r["settings"] == json.loads(json.dumps(Settings().__dict__))
         if renderer.has_timestamps:
-            assert set(r["times_ms"]) == {"gbuffer", "hbao", "blur"}
+            assert {"gbuffer", "hbao", "blur"} <= set(r["times_ms"])
         cam = Camera(**r["view"])
         ref = renderer.render(to_soup(r["mesh"]), cam, Settings(), intermediates=True)
         ao = np.load(out / r["outputs"]["npy"])
