@@ -59,15 +59,17 @@ FEWEST = hb.Settings(rotate=False, jitter=False, snap=False, attenuation=False, 
 ALL = hb.Settings(rotate=True, jitter=True, snap=True, attenuation=True, noise="blue", blur="bilateral", blur_passes=2)
 
 
+PASSES = ("gbuffer", "linearize_depth", "hbao", "blur")
+
+
 def render_times(r, mesh, cam, s):
+    """GPU ms per pass; a pass that did not run counts 0."""
     if s == "forced":
-        orig = gpu.hbao_constants
-        gpu.hbao_constants = lambda st, n: {**orig(st, n), "ROTATE": 1, "JITTER": 1}
-        try:
-            return r.render(mesh, cam, BASE.replace(noise="none")).times_ms
-        finally:
-            gpu.hbao_constants = orig
-    return r.render(mesh, cam, s).times_ms
+        with r.force_constants("hbao", ROTATE=1, JITTER=1):
+            t = r.render(mesh, cam, BASE.replace(noise="none")).times_ms
+    else:
+        t = r.render(mesh, cam, s).times_ms
+    return {k: t.get(k, 0.0) for k in PASSES}
 
 
 def pair(r, mesh, cam, a, b, runs):
@@ -107,7 +109,7 @@ def main(argv=None):
         )
         print(f"{name:28s} {pas:5s} on {t_on[pas]:8.2f} ms  off {t_off[pas]:8.2f} ms", flush=True)
     t_all, t_few = pair(r, mesh, cam, ALL, FEWEST, args.runs)
-    tot = lambda t: t["gbuffer"] + t["hbao"] + t["blur"]
+    tot = lambda t: sum(t[k] for k in PASSES)
     totals = {"all_effects": dict(t_all, total=tot(t_all)), "fewest_effects": dict(t_few, total=tot(t_few))}
     print("totals", totals)
     info = r.adapter_info

@@ -28,8 +28,8 @@ def measure(renderer: Renderer, width: int, height: int, runs: int, settings: hb
         renderer.render(mesh, cam, settings)
     rows = [renderer.render(mesh, cam, settings) for _ in range(runs)]
     out = {"width": width, "height": height, "runs": runs}
-    for key in ("gbuffer", "hbao", "blur"):
-        vals = [r.times_ms[key] for r in rows] if renderer.has_timestamps else []
+    for key in ("gbuffer", "linearize_depth", "hbao", "blur"):
+        vals = [r.times_ms.get(key, 0.0) for r in rows] if renderer.has_timestamps else []
         out[f"{key}_ms_median"] = statistics.median(vals) if vals else None
         out[f"{key}_ms_min"] = min(vals) if vals else None
     out["wall_ms_median"] = statistics.median(r.wall_ms for r in rows)
@@ -54,7 +54,8 @@ def main(argv=None) -> int:
         row = measure(r, w, h, args.runs, settings)
         results.append(row)
         print(
-            f"{w}x{h}: gbuffer {row['gbuffer_ms_median']:.2f} ms, hbao {row['hbao_ms_median']:.2f} ms, "
+            f"{w}x{h}: gbuffer {row['gbuffer_ms_median']:.2f} ms, linearize {row['linearize_depth_ms_median']:.2f} ms, "
+            f"hbao {row['hbao_ms_median']:.2f} ms, "
             f"blur {row['blur_ms_median']:.2f} ms (medians of {args.runs}); wall {row['wall_ms_median']:.1f} ms"
         )
     doc = {

@@ -6,8 +6,7 @@ ao = hb.render_ao(mesh, hb.Camera(eye=(3, 2, 3), width=512, height=512))
 
 from __future__ import annotations
 
-from .camera import Camera
-from .params import Projection
+from .camera import Camera, Projection
 from .scene import TriangleSoup, demo_camera, demo_scene, to_soup
 from .settings import Settings
 

@@ -6,9 +6,14 @@ Conventions (used everywhere in the project, GPU and NumPy alike):
   points in front of the camera have z < 0.
 * Image rows go top to bottom: pixel (row i, col j) has its centre at NDC
   ``s = (j + 0.5) / W * 2 - 1`` and ``t = 1 - (i + 0.5) / H * 2``.
-* ``proj_gl`` is ``glm.perspective`` (clip z in [-w, w]); it defines the seed's
-  depth encoding.  The rasterizer uses a WebGPU-style matrix (clip z in [0, w],
-  reversed Z: ``gpu.proj_reversed_z``), so the whole frustum [near, far] is drawn.
+* ``proj_gl`` is ``glm.perspective`` (clip z in [-w, w]); it defines the 'ogl'
+  depth encoding (the HBAO report's).  The rasterizer uses a WebGPU-style matrix
+  (clip z in [0, w], reversed Z: ``proj_reversed_z``), so the whole frustum
+  [near, far] is drawn.
+
+Also here: `Projection` (what the compute passes need of a projection) and the
+camera maths the GPU layer uploads (`camera_block`, `mat4_bytes`) or culls with
+(`aabb_in_frustum`).
 """
 
 from __future__ import annotations
@@ -19,9 +24,21 @@ from dataclasses import dataclass
 import numpy as np
 from pyglm import glm
 
+from . import checks
+
 # The largest image side we accept before asking the device; the device limit
 # (max-texture-dimension-2d) is checked again when rendering.
 MAX_SIDE = 16384
+# What a float32 projection can hold (tests/gpu/test_hard_cases.py and
+# tests/cpu/test_camera.py guard each bound): glm builds the matrix in float32, so
+# tan(fov/2) must stay finite and positive after rounding; 2 f n / (f - n) must
+# neither overflow nor underflow; -(f+n)/(f-n) rounds to -1 (far = infinity)
+# once far/near passes about 3.4e7; and f - n must not round to 0.
+FOV_RANGE = (1e-3, 179.0)  # degrees
+DEPTH_RANGE = (1e-15, 1e15)  # near and far, world units
+MIN_FAR_OVER_NEAR = 1.0001
+MAX_FAR_OVER_NEAR = 1e7
+MAX_DISTANCE = 1e15  # |target - eye|, world units
 
 
 def _vec3(name: str, value) -> tuple[float, float, float]:
@@ -35,10 +52,14 @@ def _vec3(name: str, value) -> tuple[float, float, float]:
 class Camera:
     """A perspective camera.
 
-    eye, target, up: world-space points/vector (3 finite floats each).
-    fov_y_deg: vertical field of view, degrees, in (0, 180); default 60 (the seed's).
-    near, far: clip distances, world units, 0 < near < far; defaults 0.1 / 100.
+    eye, target, up: world-space points/vector (3 finite floats each; target at
+      most 1e15 from the eye; up not parallel to target - eye).
+    fov_y_deg: vertical field of view, degrees, in [0.001, 179]; default 60 (the
+      HBAO report's).
+    near, far: clip distances, world units, in [1e-15, 1e15] with
+      1.0001 <= far/near <= 1e7 (what a float32 projection holds); defaults 0.1 / 100.
     width, height: image size in pixels, 1..16384 (and the device limit).
+    Wrong types raise TypeError, bad values ValueError.
     """
 
     eye: tuple = (0.0, 0.0, 5.0)
@@ -54,27 +75,45 @@ class Camera:
         for name in ("eye", "target", "up"):
             object.__setattr__(self, name, _vec3(name, getattr(self, name)))
         for name in ("width", "height"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 1 <= v <= MAX_SIDE:
-                raise ValueError(f"camera {name} must be an integer in [1, {MAX_SIDE}], got {v!r}")
-            object.__setattr__(self, name, int(v))
-        for name in ("fov_y_deg", "near", "far"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
-                raise ValueError(f"camera {name} must be a finite number, got {v!r}")
-            object.__setattr__(self, name, float(v))
-        if not 0.0 < self.fov_y_deg < 180.0:
-            raise ValueError(f"camera fov_y_deg must be in (0, 180) degrees, got {self.fov_y_deg}")
-        if not self.near > 0.0:
-            raise ValueError(f"camera near must be > 0, got {self.near}")
-        if not self.far > self.near:
-            raise ValueError(f"camera far must be > near ({self.near}), got {self.far}")
+            object.__setattr__(self, name, checks.integer(f"camera {name}", getattr(self, name), 1, MAX_SIDE))
+        fov = checks.number("camera fov_y_deg", self.fov_y_deg, unit="degrees")
+        if not FOV_RANGE[0] <= fov <= FOV_RANGE[1]:
+            raise ValueError(f"camera fov_y_deg must be in [{FOV_RANGE[0]}, {FOV_RANGE[1]}] degrees, got {fov!r}")
+        near = checks.number("camera near", self.near, DEPTH_RANGE[0], DEPTH_RANGE[1], "world units")
+        far = checks.number("camera far", self.far, DEPTH_RANGE[0], DEPTH_RANGE[1], "world units")
+        if not far >= near * MIN_FAR_OVER_NEAR:
+            raise ValueError(
+                f"camera far must be at least {MIN_FAR_OVER_NEAR} x near ({near!r}), got {far!r}: "
+                "a thinner depth range does not survive float32"
+            )
+        if far / near > MAX_FAR_OVER_NEAR:
+            raise ValueError(
+                f"camera far/near = {far / near:.3g} is too large for a float32 projection: keep far/near "
+                f"<= {MAX_FAR_OVER_NEAR:g} (raise near)"
+            )
+        for name, v in (("fov_y_deg", fov), ("near", near), ("far", far)):
+            object.__setattr__(self, name, v)
+        self._check_orientation()
+
+    def _check_orientation(self):
         with np.errstate(under="ignore"):  # tiny (subnormal) coordinates are valid input
             fwd = np.subtract(self.target, self.eye)
-            if np.linalg.norm(fwd) == 0.0:
+            dist = float(np.max(np.abs(fwd)))
+            if dist == 0.0:
                 raise ValueError("camera eye and target must differ")
-            up_n = max(float(np.linalg.norm(self.up)), 1e-300)
-            if np.linalg.norm(np.cross(fwd, self.up)) <= 1e-12 * np.linalg.norm(fwd) * up_n:
+            if not dist <= MAX_DISTANCE:
+                raise ValueError(
+                    f"camera target is {dist:.3g} from the eye; at most {MAX_DISTANCE:g} world units "
+                    "(float32 view space)"
+                )
+            # unit vectors first, so huge or tiny coordinates neither overflow nor underflow
+            f = fwd / dist
+            f /= np.linalg.norm(f)
+            up = np.asarray(self.up) / max(float(np.max(np.abs(self.up))), 1e-300)
+            if np.linalg.norm(up) == 0.0:
+                raise ValueError("camera up must not be the zero vector")
+            up /= np.linalg.norm(up)
+            if np.linalg.norm(np.cross(f, up)) <= 1e-12:
                 raise ValueError("camera up must not be parallel to the view direction (target - eye)")
 
     # ----------------------------------------------------------- matrices
@@ -152,3 +191,119 @@ class Camera:
         c = (lo + hi) / 2 if center is None else np.asarray(center, np.float64)
         radius = float(np.linalg.norm(hi - lo) / 2) or 1.0
         return Camera.orbit(c, distance * radius, azimuth_deg, elevation_deg, **kw)
+
+
+@dataclass(frozen=True)
+class Projection:
+    """A symmetric perspective projection, OpenGL conventions (glm.perspective):
+    the entries the compute passes need.
+
+    p00 = 1 / (tan(fov/2) * aspect), p11 = 1 / tan(fov/2), p22 = -(f+n)/(f-n),
+    p23 = -2 f n / (f-n) (row-major maths indices, 0-based).  Validated on
+    construction: p00, p11 > 0, p22 < -1, p23 < 0 (so 0 < near < far), all finite
+    and within float32 range; wrong types raise TypeError, bad values ValueError.
+    """
+
+    p00: float
+    p11: float
+    p22: float
+    p23: float
+
+    def __post_init__(self):
+        for name in ("p00", "p11", "p22", "p23"):
+            v = checks.number(f"projection {name}", getattr(self, name))
+            if not (v == 0.0 or F32_TINY <= abs(v) <= F32_MAX):
+                raise ValueError(f"projection {name} = {v!r} is outside float32 range [{F32_TINY:g}, {F32_MAX:g}]")
+            object.__setattr__(self, name, v)
+        if not (self.p00 > 0 and self.p11 > 0):
+            raise ValueError(
+                f"projection p00 = {self.p00!r} and p11 = {self.p11!r} must be > 0 "
+                "(1 / (tan(fov/2) * aspect) and 1 / tan(fov/2))"
+            )
+        if not self.p22 < -1.0:
+            # -(f+n)/(f-n) rounds to -1 in float32 once far/near > ~3.4e7: far would be 1/0
+            raise ValueError(
+                f"projection p22 = {self.p22!r} must be < -1: far/near is too large for a float32 "
+                "projection, or the matrix is not a perspective one (keep far/near below about 1e7)"
+            )
+        if not self.p23 < 0.0:
+            raise ValueError(f"projection p23 = {self.p23!r} must be < 0 (-2 f n / (f - n) with 0 < near < far)")
+
+    @property
+    def near(self) -> float:
+        return self.p23 / (self.p22 - 1.0)
+
+    @property
+    def far(self) -> float:
+        return self.p23 / (self.p22 + 1.0)
+
+    @staticmethod
+    def from_camera(camera: Camera) -> Projection:
+        return Projection.from_matrix(np.array(camera.proj_gl(), dtype=np.float64))
+
+    @staticmethod
+    def from_matrix(m) -> Projection:
+        """From a (4, 4) OpenGL-style perspective matrix in row-major maths layout
+        (the matrix M with clip = M @ [x, y, z, 1])."""
+        try:
+            m = np.asarray(m, dtype=np.float64)
+        except (TypeError, ValueError) as e:
+            raise TypeError(f"projection must be a (4, 4) matrix of numbers, got {type(m).__name__}: {e}") from None
+        if m.shape != (4, 4):
+            raise ValueError(f"projection must be a (4, 4) matrix, got shape {m.shape}")
+        if not np.all(np.isfinite(m)):
+            raise ValueError(f"projection matrix entries must be finite, got {m.tolist()}")
+        expect_zero = [(0, 1), (0, 2), (0, 3), (1, 0), (1, 2), (1, 3), (2, 0), (2, 1), (3, 0), (3, 1), (3, 3)]
+        if any(abs(m[i, j]) > 1e-6 * max(1.0, abs(m[0, 0])) for i, j in expect_zero) or abs(m[3, 2] + 1) > 1e-6:
+            raise ValueError(
+                "projection must be a symmetric OpenGL perspective matrix (glm.perspective "
+                "layout: only [0,0], [1,1], [2,2], [2,3] free and [3,2] = -1); "
+                "off-centre or orthographic projections are not supported"
+            )
+        return Projection(float(m[0, 0]), float(m[1, 1]), float(m[2, 2]), float(m[2, 3]))
+
+
+F32_MAX = float(np.finfo(np.float32).max)
+F32_TINY = float(np.finfo(np.float32).tiny)
+
+
+# ----------------------------------------------------------- for the GPU layer
+def mat4_bytes(m) -> bytes:
+    """A PyGLM matrix (float or double) as WGSL mat4x4<f32> bytes (column-major)."""
+    with np.errstate(under="ignore"):  # entries like 1e-88 (rounding in lookAt) become 0 in float32
+        return np.ascontiguousarray(np.array(m, dtype=np.float64).T, dtype=np.float32).tobytes()
+
+
+def proj_reversed_z(camera: Camera):
+    """The rasterizer's projection: reversed Z (near -> depth 1, far -> 0, clip z in
+    [0, w]), i.e. glm.perspectiveZO with near and far swapped.  float32 depth then
+    keeps its relative precision all the way to far, so a surface just inside far
+    is drawn (tests/gpu/test_pipeline.py::test_whole_frustum_is_drawn)."""
+    return glm.perspectiveZO(camera.fov_y, camera.aspect, camera.far, camera.near)
+
+
+def camera_block(camera: Camera, origin=None) -> bytes:
+    """The `Camera` uniform of wgsl/gbuffer.wgsl: view, proj_zo (reversed Z), proj_gl.
+    `origin` (float64, world) is the point the uploaded vertices are relative to: it
+    is folded into the view matrix in float64, so only camera-relative coordinates
+    reach float32."""
+    view = camera.view_matrix()
+    if origin is not None:
+        view = view * glm.translate(glm.dvec3(*np.asarray(origin, np.float64)))
+    return b"".join(mat4_bytes(m) for m in (view, proj_reversed_z(camera), camera.proj_gl()))
+
+
+def aabb_in_frustum(bounds, camera: Camera) -> bool:
+    """False only when the box (2, 3) lies wholly outside one plane of the camera's
+    clip volume (WebGPU: -w <= x, y <= w, 0 <= z <= w); conservative, so a part that
+    may cover a pixel is always drawn (tests/gpu/test_effects.py, culling tests)."""
+    lo, hi = np.asarray(bounds, np.float64)
+    corners = np.array(
+        [[(lo, hi)[i][0], (lo, hi)[j][1], (lo, hi)[k][2], 1.0] for i in (0, 1) for j in (0, 1) for k in (0, 1)]
+    )
+    # the rasterizer's (reversed-Z) matrix, so the test agrees with what is drawn near far
+    m = np.array(proj_reversed_z(camera), np.float64) @ camera.view_np()
+    c = corners @ m.T
+    x, y, z, w = c.T
+    outside = np.all(x < -w) or np.all(x > w) or np.all(y < -w) or np.all(y > w) or np.all(z < 0) or np.all(z > w)
+    return not outside

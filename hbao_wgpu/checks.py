@@ -50,10 +50,11 @@ def choice(what: str, v, allowed) -> str:
 
 def _range(lo, hi, unit: str = "") -> str:
     u = f" {unit}" if unit else ""
+    f = lambda v: f"{v:g}" if isinstance(v, float) else str(v)
     if lo is not None and hi is not None:
-        return f" in [{lo}, {hi}]{u}"
+        return f" in [{f(lo)}, {f(hi)}]{u}"
     if lo is not None:
-        return f" >= {lo}{u}"
+        return f" >= {f(lo)}{u}"
     if hi is not None:
-        return f" <= {hi}{u}"
+        return f" <= {f(hi)}{u}"
     return u

@@ -1,89 +1,58 @@
-"""The GPU constants block (struct Params in wgsl/common.wgsl), filled in one place.
-
-`Projection` is the part of a projection matrix the passes need; it comes from
-a `Camera` or from a user's own OpenGL-style 4x4 matrix.
+"""Settings become GPU constants here, in one place: the uniform block (`struct
+Params`, generated from PARAMS_DTYPE into every compute shader), the override
+constants of the HBAO pass, and the blur plan.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
+from .camera import Projection
 from .settings import Settings
 
-# Field order and names must match `struct Params` in wgsl/common.wgsl
-# (all f32, so the WGSL layout is the packed one); a test checks it.
-PARAMS_FIELDS = (
-    "width",
-    "height",
-    "inv_p00",
-    "inv_p11",
-    "p22",
-    "p23",
-    "radius",
-    "inv_r2",
-    "max_radius_px",
-    "proj_scale",
-    "bias",
-    "sin_bias",
-    "strength",
-    "sharpness",
-    "pad0",
-    "pad1",
-)
-PARAMS_DTYPE = np.dtype([(name, "<f4") for name in PARAMS_FIELDS])
+#: The compute workgroup is WORKGROUP_SIZE x WORKGROUP_SIZE invocations, in the
+#: shaders (the generated `const WORKGROUP_SIZE`) and in the dispatch counts alike;
+#: 8 x 8 = 64 is a multiple of lavapipe's and most GPUs' subgroup size.
+WORKGROUP_SIZE = 8
 
-# The DEPTH_ENCODING override constant of the shaders, per Settings.depth_encoding.
+#: The fields of `struct Params` (all f32, so the WGSL layout is the packed one),
+#: with what each holds.  The WGSL struct is generated from this list
+#: (`params_wgsl`), so it is written once.
+PARAMS_FIELDS: tuple[tuple[str, str], ...] = (
+    ("width", "image width, pixels"),
+    ("height", "image height, pixels"),
+    ("inv_p00", "tan(fov/2) * aspect = 1 / P[0][0]"),
+    ("inv_p11", "tan(fov/2) = 1 / P[1][1]"),
+    ("p22", "OpenGL projection entry (row 3, col 3): -(f+n)/(f-n)"),
+    ("p23", "OpenGL projection entry (row 3, col 4): -2fn/(f-n)"),
+    ("radius", "AO radius R, view units"),
+    ("inv_r2", "1 / R^2"),
+    ("max_radius_px", "clamp of the projected radius, pixels"),
+    ("proj_scale", "pixels per view unit at view depth 1: P[1][1] * height / 2"),
+    ("bias", "tangent bias, radians"),
+    ("sin_bias", "sin(bias)"),
+    ("strength", "AO contrast multiplier"),
+    ("sharpness", "bilateral depth sharpness / R, 1 / view units"),
+    ("pad0", "(pads the block to 16-byte multiples)"),
+    ("pad1", ""),
+)
+PARAMS_DTYPE = np.dtype([(name, "<f4") for name, _ in PARAMS_FIELDS])
+
+#: The DEPTH_ENCODING override constant of wgsl/depth.wgsl, per Settings.depth_encoding.
 DEPTH_CODE = {"ogl": 0, "linear": 1}
 
 
-@dataclass(frozen=True)
-class Projection:
-    """A symmetric perspective projection, OpenGL conventions (glm.perspective).
-
-    p00 = 1 / (tan(fov/2) * aspect), p11 = 1 / tan(fov/2), p22 = -(f+n)/(f-n),
-    p23 = -2 f n / (f-n) (row-major maths indices, 0-based).
-    """
-
-    p00: float
-    p11: float
-    p22: float
-    p23: float
-
-    @staticmethod
-    def from_camera(camera) -> Projection:
-        return Projection.from_matrix(np.array(camera.proj_gl(), dtype=np.float64))
-
-    @staticmethod
-    def from_matrix(m) -> Projection:
-        """From a (4, 4) OpenGL-style perspective matrix in row-major maths layout
-        (the matrix M with clip = M @ [x, y, z, 1])."""
-        m = np.asarray(m, dtype=np.float64)
-        if m.shape != (4, 4) or not np.all(np.isfinite(m)):
-            raise ValueError(f"projection must be a finite (4, 4) matrix, got shape {m.shape}")
-        expect_zero = [(0, 1), (0, 2), (0, 3), (1, 0), (1, 2), (1, 3), (2, 0), (2, 1), (3, 0), (3, 1), (3, 3)]
-        if any(abs(m[i, j]) > 1e-6 * max(1.0, abs(m[0, 0])) for i, j in expect_zero) or abs(m[3, 2] + 1) > 1e-6:
-            raise ValueError(
-                "projection must be a symmetric OpenGL perspective matrix (glm.perspective "
-                "layout: only [0,0], [1,1], [2,2], [2,3] free and [3,2] = -1); "
-                "off-centre or orthographic projections are not supported"
-            )
-        if not (m[0, 0] > 0 and m[1, 1] > 0):
-            raise ValueError("projection [0,0] and [1,1] must be > 0")
-        if not m[2, 2] < -1.0:
-            # -(f+n)/(f-n) rounds to -1 in float32 once far/near > ~3.4e7 (or a bad matrix):
-            # far would be 1/0 (a FloatingPointError, not a message, under np.seterr raise)
-            raise ValueError(
-                f"projection [2,2] = {m[2, 2]!r} must be < -1: far/near is too large for a "
-                "float32 projection (keep far/near below about 1e7)"
-            )
-        near = m[2, 3] / (m[2, 2] - 1.0)
-        far = m[2, 3] / (m[2, 2] + 1.0)
-        if not (near > 0 and far > near):
-            raise ValueError(f"projection encodes near={near:g}, far={far:g}; need 0 < near < far")
-        return Projection(float(m[0, 0]), float(m[1, 1]), float(m[2, 2]), float(m[2, 3]))
+def params_wgsl() -> str:
+    """The generated WGSL module `params.wgsl` that wgsl/common.wgsl includes: struct
+    Params in PARAMS_DTYPE's field order, and the workgroup size."""
+    rows = [f"    {name}: f32,{'  // ' + doc if doc else ''}" for name, doc in PARAMS_FIELDS]
+    return (
+        "// Generated by hbao_wgpu/params.py (params_wgsl) from PARAMS_FIELDS; do not edit.\n"
+        f"const WORKGROUP_SIZE: u32 = {WORKGROUP_SIZE}u;\n\n"
+        "struct Params {\n" + "\n".join(rows) + "\n};\n"
+    )
 
 
 def gpu_constants(settings: Settings, proj: Projection, width: int, height: int) -> np.ndarray:

@@ -7,9 +7,9 @@ filled from it and the camera in exactly one place, `gpu_constants()` in
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, fields, replace
 
+from . import checks
 from .noise import NOISE_KINDS  # the kinds noise.py can generate
 
 ESTIMATORS = ("hbao", "gtao")
@@ -158,28 +158,34 @@ class Settings:
     )
 
     def __post_init__(self):
+        # Wrong types raise TypeError, bad values ValueError; NumPy scalars are accepted
+        # and stored as Python values (tests/cpu/test_settings.py).
         for f in fields(self):
-            v = getattr(self, f.name)
-            m = f.metadata
+            v, m, what = getattr(self, f.name), f.metadata, f"settings.{f.name}"
             kind = m["kind"]
             if kind == "bool":
-                if not isinstance(v, bool):
-                    raise ValueError(f"settings.{f.name} must be True or False, got {v!r}")
+                v = checks.boolean(what, v)
             elif kind == "choice":
-                if v not in m["lo"]:
-                    raise ValueError(f"settings.{f.name} must be one of {list(m['lo'])}, got {v!r}")
-            else:
-                if kind in ("int", "int4"):
-                    if isinstance(v, bool) or not isinstance(v, int):
-                        raise ValueError(f"settings.{f.name} must be an integer in [{m['lo']}, {m['hi']}], got {v!r}")
-                elif isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                    raise ValueError(
-                        f"settings.{f.name} must be a finite number in [{m['lo']}, {m['hi']}] {m['unit']}, got {v!r}"
-                    )
-                if not m["lo"] <= v <= m["hi"]:
-                    raise ValueError(f"settings.{f.name} must be in [{m['lo']}, {m['hi']}] {m['unit']}, got {v!r}")
+                v = checks.choice(what, v, m["lo"])
+            elif kind in ("int", "int4"):
+                v = checks.integer(what, v, m["lo"], m["hi"])
                 if kind == "int4" and v % 4:
-                    raise ValueError(f"settings.{f.name} must be a multiple of 4 in [{m['lo']}, {m['hi']}], got {v!r}")
+                    raise ValueError(f"{what} must be a multiple of 4 in [{m['lo']}, {m['hi']}], got {v!r}")
+            else:
+                v = checks.number(what, v, m["lo"], m["hi"], m["unit"])
+            object.__setattr__(self, f.name, v)
+
+    @staticmethod
+    def coerce(settings) -> Settings:
+        """`settings` itself, or the defaults for None; anything else is a TypeError."""
+        if settings is None:
+            return Settings()
+        if not isinstance(settings, Settings):
+            raise TypeError(
+                f"settings must be a hbao_wgpu.Settings (or None for the defaults), got "
+                f"{type(settings).__name__}; e.g. Settings(radius=1.0) or Settings.preset('high')"
+            )
+        return settings
 
     def replace(self, **kw) -> Settings:
         return replace(self, **kw)
@@ -197,6 +203,11 @@ class Settings:
         key = str(name).lower()
         if key not in PRESETS:
             raise ValueError(f"preset must be one of {list(PRESETS)}, got {name!r}")
+        unknown = sorted(set(overrides) - {f.name for f in fields(Settings)})
+        if unknown:
+            raise ValueError(
+                f"unknown setting(s) {unknown} for preset {name!r}; settings are: {[f.name for f in fields(Settings)]}"
+            )
         return Settings(**{**PRESETS[key], **overrides})
 
     @staticmethod

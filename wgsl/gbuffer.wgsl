@@ -1,16 +1,14 @@
-// G-buffer render pass: view-space face normal (rgb) and depth (a) in one
-// rgba32float texel.  Background keeps the clear value (0, 0, 0, 1).
+// G-buffer render pass: view-space face normal (rgb) and encoded depth (a) in
+// one rgba32float texel.  Background keeps the clear value (0, 0, 0, 1).
+#include "depth.wgsl"
 
 struct Camera {
-    view: mat4x4<f32>,     // world -> view
+    view: mat4x4<f32>,     // world (relative to the mesh's origin) -> view
     proj_zo: mat4x4<f32>,  // rasterizer projection, reversed Z: clip z in [0, w], near -> w, far -> 0
-    proj_gl: mat4x4<f32>,  // OpenGL projection, clip z in [-w, w]: the seed's depth
+    proj_gl: mat4x4<f32>,  // OpenGL projection, clip z in [-w, w]: defines the 'ogl' depth
 };
 
 @group(0) @binding(0) var<uniform> cam: Camera;
-
-// 0: seed encoding (z_clip / w_clip) * 0.5 + 0.5 with proj_gl; 1: linear view depth -z.
-override DEPTH_ENCODING: u32 = 0u;
 
 struct VertexOut {
     @builtin(position) clip: vec4<f32>,
@@ -42,12 +40,6 @@ fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
     if dot(n, in.pos_view) > 0.0 {
         n = -n;
     }
-    var d: f32;
-    if DEPTH_ENCODING == 1u {
-        d = -in.pos_view.z;
-    } else {
-        let clip = cam.proj_gl * vec4<f32>(in.pos_view, 1.0);
-        d = (clip.z / clip.w) * 0.5 + 0.5;
-    }
+    let d = encode_depth(in.pos_view, cam.proj_gl * vec4<f32>(in.pos_view, 1.0));
     return vec4<f32>(n, d);
 }

@@ -1,10 +1,11 @@
-// HBAO compute pass (prepended with common.wgsl).  One invocation per pixel:
-// march DIRECTIONS screen-space directions (groups of 4 orthogonal ones, as
-// pairs of opposite directions = slices) for up to STEPS samples each, and
-// integrate the horizon either the original HBAO way (uniform, solid angle)
-// or the GTAO way (cosine-weighted).  Switched-off effects are `override`
+// HBAO compute pass.  One invocation per pixel: march DIRECTIONS screen-space
+// directions (groups of 4 orthogonal ones, as pairs of opposite directions =
+// slices) for up to STEPS samples each, and integrate the horizon either the
+// original HBAO way (uniform, solid angle; Bavoil et al. 2008) or the GTAO way
+// (cosine-weighted; Jimenez et al. 2016).  Switched-off effects are `override`
 // constants, so the compiler removes their code.
-// The NumPy twin of this file is hbao_wgpu/twin.py: hbao().
+// Twin: hbao_wgpu/validation/twin.py, hbao() and the functions named as here.
+#include "common.wgsl"
 
 override DIRECTIONS: u32 = 8u;     // multiple of 4
 override STEPS: u32 = 6u;          // samples per direction (at most)
@@ -17,11 +18,9 @@ override NOISE_SIZE: u32 = 64u;    // side of the tiled noise texture
 
 const HALF_PI: f32 = 1.5707963267948966;
 
-@group(0) @binding(0) var<uniform> P: Params;
-@group(0) @binding(1) var gbuf: texture_2d<f32>;
-@group(0) @binding(2) var noise_tex: texture_2d<f32>;
-@group(0) @binding(3) var ao_out: texture_storage_2d<r32float, write>;
-@group(0) @binding(4) var zbuf: texture_2d<f32>;  // view z per texel, 0 = background (linearize_depth.wgsl)
+@group(1) @binding(0) var gbuf: texture_2d<f32>;
+@group(1) @binding(1) var noise_tex: texture_2d<f32>;
+@group(1) @binding(2) var ao_out: texture_storage_2d<r32float, write>;
 
 struct Sample {
     pos: vec3<f32>,  // view-space position of the sample
@@ -81,6 +80,31 @@ fn plane_sin(pos: vec3<f32>, nrm: vec3<f32>, q: vec2<f32>) -> f32 {
     return t.z * inverseSqrt(max(dot(t, t), 1e-30));
 }
 
+// Step i of a march (the loop head both estimators share; twin: _steps): the
+// sample at pixel q, its offset d from the centre point and dist2 = |d|^2.
+// stop: the sample left the image, which ends the march; use: inside and not
+// background.
+struct Step {
+    q: vec2<f32>,
+    d: vec3<f32>,
+    dist2: f32,
+    stop: bool,
+    use_it: bool,
+};
+
+fn march_step(pos: vec3<f32>, center: vec2<f32>, dir_px: vec2<f32>, step_px: f32, jit: f32, i: u32) -> Step {
+    var st: Step;
+    st.q = center + dir_px * ((f32(i) + jit) * step_px);
+    let s = fetch_sample(st.q);
+    st.stop = !s.inside;
+    st.use_it = s.valid;
+    if s.valid {
+        st.d = s.pos - pos;
+        st.dist2 = dot(st.d, st.d);
+    }
+    return st;
+}
+
 // HBAO along one direction: sum of W(r) * (sin h_i - sin h_(i-1)) over the
 // samples that raise the horizon, starting at the biased tangent angle.
 fn march_hbao(pos: vec3<f32>, nrm: vec3<f32>, center: vec2<f32>, dir_px: vec2<f32>,
@@ -90,16 +114,16 @@ fn march_hbao(pos: vec3<f32>, nrm: vec3<f32>, center: vec2<f32>, dir_px: vec2<f3
     var sin_h = sin(min(tangent + P.bias, HALF_PI));
     var ao = 0.0;
     for (var i = 0u; i < n_steps; i++) {
-        let q = center + dir_px * ((f32(i) + jit) * step_px);
-        let s = fetch_sample(q);
-        if !s.inside {
+        let st = march_step(pos, center, dir_px, step_px, jit, i);
+        if st.stop {
             break;
         }
-        if !s.valid {
+        if !st.use_it {
             continue;
         }
-        let d = s.pos - pos;
-        let dist2 = dot(d, d);
+        let d = st.d;
+        let dist2 = st.dist2;
+        let q = st.q;
         if dist2 <= 0.0 || dist2 * P.inv_r2 >= 1.0 {
             continue;  // the centre texel itself, or beyond the radius
         }
@@ -122,22 +146,23 @@ fn march_hbao(pos: vec3<f32>, nrm: vec3<f32>, center: vec2<f32>, dir_px: vec2<f3
 // GTAO along one direction: the largest cosine between the view vector and a
 // sample, each sample blended towards low_cos by its falloff weight.
 // As in march_hbao, a snapped sample sits off the slice, where the face plane
-// itself lies above the slice's horizon low_cos (a flat floor seen at a grazing
-// angle came out at AO 0.94): its cosine is corrected by the plane's.
+// itself lies above the slice's horizon low_cos: its cosine is corrected by the
+// plane's, so a flat floor is open at any view angle
+// (tests/gpu/test_hard_cases.py, the flat-floor cases).
 fn march_gtao(pos: vec3<f32>, nrm: vec3<f32>, view_dir: vec3<f32>, center: vec2<f32>, dir_px: vec2<f32>,
               step_px: f32, jit: f32, n_steps: u32, low_cos: f32) -> f32 {
     var hc = low_cos;
     for (var i = 0u; i < n_steps; i++) {
-        let q = center + dir_px * ((f32(i) + jit) * step_px);
-        let s = fetch_sample(q);
-        if !s.inside {
+        let st = march_step(pos, center, dir_px, step_px, jit, i);
+        if st.stop {
             break;
         }
-        if !s.valid {
+        if !st.use_it {
             continue;
         }
-        let d = s.pos - pos;
-        let dist2 = dot(d, d);
+        let d = st.d;
+        let dist2 = st.dist2;
+        let q = st.q;
         if dist2 <= 0.0 {
             continue;
         }
@@ -162,7 +187,29 @@ fn gtao_arc(h: f32, n: f32, cos_n: f32) -> f32 {
     return (cos_n + 2.0 * h * sin(n) - cos(2.0 * h - n)) * 0.25;
 }
 
-@compute @workgroup_size(8, 8)
+// One GTAO slice (direction dir_px and its opposite): returns (weighted
+// visible arc, weight).  Slices are evenly spaced in screen angle a, but the
+// integral runs over the angle psi about the view vector: each is weighted by
+// d psi / d a, so a flat floor is open up to the image edge
+// (tests/gpu/test_hard_cases.py, the flat-floor cases).
+fn gtao_slice(pos: vec3<f32>, nrm: vec3<f32>, view_dir: vec3<f32>, center: vec2<f32>, dir_px: vec2<f32>,
+              step_px: f32, jit: f32, n_steps: u32) -> vec2<f32> {
+    let dir3 = vec3<f32>(dir_px.x, -dir_px.y, 0.0);
+    let ortho = dir3 - dot(dir3, view_dir) * view_dir;
+    let axis = normalize(cross(ortho, view_dir));
+    let proj_n = nrm - axis * dot(nrm, axis);
+    let proj_len = length(proj_n);
+    let cos_n = clamp(dot(proj_n, view_dir) / max(proj_len, 1e-20), -1.0, 1.0);
+    let n = select(-1.0, 1.0, dot(ortho, proj_n) >= 0.0) * acos(cos_n);
+    let hc0 = march_gtao(pos, nrm, view_dir, center, dir_px, step_px, jit, n_steps, cos(n + HALF_PI));
+    let hc1 = march_gtao(pos, nrm, view_dir, center, -dir_px, step_px, jit, n_steps, cos(n - HALF_PI));
+    let h1 = n + min(acos(clamp(hc0, -1.0, 1.0)) - n, HALF_PI);
+    let h0 = n + max(-acos(clamp(hc1, -1.0, 1.0)) - n, -HALF_PI);
+    let jac = view_dir.z / max(1.0 - dot(dir3, view_dir) * dot(dir3, view_dir), 1e-6);
+    return vec2<f32>(jac * proj_len * (gtao_arc(h0, n, cos_n) + gtao_arc(h1, n, cos_n)), jac);
+}
+
+@compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let px = vec2<i32>(gid.xy);
     if f32(px.x) >= P.width || f32(px.y) >= P.height {
@@ -175,7 +222,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     let center = vec2<f32>(px) + 0.5;
     let ndc = pixel_to_ndc(P, center);
-    let pos = view_pos(P, ndc.x, ndc.y, view_z(P, g.w));
+    let pos = view_pos(P, ndc.x, ndc.y, textureLoad(zbuf, px, 0).x);
     let nrm = g.xyz;
 
     // View-space radius projected to pixels; early-out below one pixel.  Also clamped
@@ -211,23 +258,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             total += march_hbao(pos, nrm, center, dir_px, step_px, jit, n_steps);
             total += march_hbao(pos, nrm, center, -dir_px, step_px, jit, n_steps);
         } else {
-            let dir3 = vec3<f32>(dir_px.x, -dir_px.y, 0.0);
-            let ortho = dir3 - dot(dir3, view_dir) * view_dir;
-            let axis = normalize(cross(ortho, view_dir));
-            let proj_n = nrm - axis * dot(nrm, axis);
-            let proj_len = length(proj_n);
-            let cos_n = clamp(dot(proj_n, view_dir) / max(proj_len, 1e-20), -1.0, 1.0);
-            let n = select(-1.0, 1.0, dot(ortho, proj_n) >= 0.0) * acos(cos_n);
-            let hc0 = march_gtao(pos, nrm, view_dir, center, dir_px, step_px, jit, n_steps, cos(n + HALF_PI));
-            let hc1 = march_gtao(pos, nrm, view_dir, center, -dir_px, step_px, jit, n_steps, cos(n - HALF_PI));
-            let h1 = n + min(acos(clamp(hc0, -1.0, 1.0)) - n, HALF_PI);
-            let h0 = n + max(-acos(clamp(hc1, -1.0, 1.0)) - n, -HALF_PI);
-            // Slices are evenly spaced in screen angle a, but the integral runs over
-            // the angle psi about the view vector: weight by d psi / d a (flat floor
-            // at the image edge: AO 0.977 -> 1.0 without it).
-            let jac = view_dir.z / max(1.0 - dot(dir3, view_dir) * dot(dir3, view_dir), 1e-6);
-            total += jac * proj_len * (gtao_arc(h0, n, cos_n) + gtao_arc(h1, n, cos_n));
-            wsum += jac;
+            let sl = gtao_slice(pos, nrm, view_dir, center, dir_px, step_px, jit, n_steps);
+            total += sl.x;
+            wsum += sl.y;
         }
     }
     var ao: f32;

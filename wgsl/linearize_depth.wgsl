@@ -1,14 +1,14 @@
-// Depth linearisation (prepended with common.wgsl): the view-space z of every
-// texel, decoded once from the G-buffer depth, into an r32float texture that the
-// HBAO pass samples (4 bytes a sample instead of the 16-byte G-buffer texel, and
-// no decode per sample).  Background texels get 0 (valid z is <= -near < 0).
-// The NumPy twin is twin.view_z on the G-buffer depth (the same f32 formula).
+// Depth linearisation: the view-space z of every texel, decoded once from the
+// G-buffer depth, into an r32float texture that the HBAO and blur passes sample
+// (4 bytes a sample instead of the 16-byte G-buffer texel, and no decode per
+// sample).  Background texels get 0 (valid z is <= -near < 0).
+// Twin: hbao_wgpu/validation/twin.py, linearize_depth().
+#include "common.wgsl"
 
-@group(0) @binding(0) var<uniform> P: Params;
-@group(0) @binding(1) var gbuf: texture_2d<f32>;
-@group(0) @binding(2) var z_out: texture_storage_2d<r32float, write>;
+@group(1) @binding(0) var gbuf: texture_2d<f32>;
+@group(1) @binding(1) var z_out: texture_storage_2d<r32float, write>;
 
-@compute @workgroup_size(8, 8)
+@compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let px = vec2<i32>(gid.xy);
     if f32(px.x) >= P.width || f32(px.y) >= P.height {
@@ -17,7 +17,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let g = textureLoad(gbuf, px, 0);
     var z = 0.0;
     if !is_background(g) {
-        z = view_z(P, g.w);
+        z = decode_view_z(g.w, P.p22, P.p23);
     }
     textureStore(z_out, px, vec4<f32>(z));
 }

@@ -11,7 +11,8 @@ import pytest
 import trimesh
 
 import hbao_wgpu as hb
-from hbao_wgpu.gpu import NOISE_SIZE, Renderer, aabb_in_frustum, shader_source
+from hbao_wgpu.camera import aabb_in_frustum
+from hbao_wgpu.gpu import NOISE_SIZE, Renderer, shader_source
 from hbao_wgpu.params import hbao_constants
 from hbao_wgpu.validation import twin
 
@@ -54,8 +55,8 @@ def test_pass_list_and_timestamps(renderer, kw, blur_passes):
     assert res.passes == ["gbuffer", "linearize_depth", "hbao"] + blur_passes
     if renderer.has_timestamps:  # every pass kind that ran has its GPU time; none that did not
         t = res.times_ms
-        assert t["gbuffer"] > 0 and t["hbao"] > 0
-        assert (t["blur"] > 0) == bool(blur_passes), t
+        assert list(t) == ["gbuffer", "linearize_depth", "hbao"] + (["blur"] if blur_passes else []), t
+        assert all(v > 0 for v in t.values()), t
 
 
 def test_no_blur_pipeline_is_even_built_without_blur(renderer):
@@ -67,8 +68,8 @@ def test_no_blur_pipeline_is_even_built_without_blur(renderer):
     assert sorted(name for name, _ in r.compiled) == ["gbuffer", "hbao", "linearize_depth"]
     r.render(mesh, cam, hb.Settings(blur="bilateral"))
     assert sorted(name for name, _ in r.compiled) == [
-        "bilateral_blur",
-        "bilateral_blur",
+        "blur",
+        "blur",
         "gbuffer",
         "hbao",
         "linearize_depth",
@@ -114,24 +115,30 @@ def test_switches_are_override_constants_not_uniforms():
     params = re.search(r"struct Params \{(.*?)\};", src, re.S).group(1)
     for name in SWITCHES:
         assert name.lower() not in params.lower(), f"{name} must not be a runtime uniform"
-    # the effects' code sits only under their constant's `if`
-    assert re.search(r"if ROTATE \{\s*rot = noise\.x;", src)
-    assert re.search(r"if JITTER \{\s*jit = 0\.1 \+ 0\.9 \* noise\.y;", src)
-    assert re.search(r"if SNAP \{\s*at = vec2<f32>\(texel\) \+ 0\.5;", src)
 
 
-def test_switched_on_code_is_exactly_what_the_switch_adds(renderer, monkeypatch):
+def test_switched_off_rotation_and_jitter_do_not_read_the_noise(renderer):
+    """With ROTATE and JITTER off the noise texture is not consulted: two different
+    noise textures give the identical image (compiled-out code, not a runtime branch)."""
+    mesh, cam = demo(32)
+    s = hb.Settings(rotate=False, jitter=False, blur="none")
+    a = renderer.render(mesh, cam, s.replace(noise="blue")).ao
+    b = renderer.render(mesh, cam, s.replace(noise="white", noise_seed=5)).ao
+    np.testing.assert_array_equal(a, b)
+    on = renderer.render(mesh, cam, hb.Settings(blur="none", noise="white", noise_seed=5)).ao
+    assert not np.array_equal(on, b)  # and with them on it is
+
+
+def test_switched_on_code_is_exactly_what_the_switch_adds(renderer):
     """With the 'none' noise texture (rotation 0, jitter channel 1 -> jit = 1.0) the
     ROTATE/JITTER code computes what the compiled-out default does, so forcing those
     constants on must give the identical image: the switch only adds that code."""
-    import hbao_wgpu.gpu as gpu
-
     mesh, cam = demo(32)
     s = hb.Settings(noise="none", blur="none")
     off = renderer.render(mesh, cam, s).ao
-    orig = gpu.hbao_constants
-    monkeypatch.setattr(gpu, "hbao_constants", lambda st, n: {**orig(st, n), "ROTATE": 1, "JITTER": 1})
-    res = renderer.render(mesh, cam, s)
+    with renderer.force_constants("hbao", ROTATE=1, JITTER=1):
+        res = renderer.render(mesh, cam, s)
+    assert renderer.pipelines.force == {}, "the forced constants end with the block"
     key = [
         k
         for k in renderer.compiled

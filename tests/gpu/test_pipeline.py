@@ -14,7 +14,8 @@ import trimesh
 from pyglm import glm
 
 import hbao_wgpu as hb
-from hbao_wgpu.params import PARAMS_FIELDS, Projection, gpu_constants
+from hbao_wgpu.camera import Projection
+from hbao_wgpu.params import PARAMS_DTYPE, gpu_constants
 from hbao_wgpu.validation import twin
 
 from helpers import ON_CI, REPO, TOL, demo, quad, sphere_on_floor
@@ -45,18 +46,23 @@ def test_tests_use_the_installed_package():
     repo = str(REPO)
     assert not os.path.abspath(hb.__file__).startswith(os.path.join(repo, "hbao_wgpu")), hb.__file__
     names = {p.name for p in (importlib.resources.files("hbao_wgpu") / "wgsl").iterdir()}
-    assert {"common.wgsl", "gbuffer.wgsl", "hbao.wgsl", "blur.wgsl", "bilateral_blur.wgsl"} <= names
+    assert {"common.wgsl", "depth.wgsl", "gbuffer.wgsl", "hbao.wgsl", "blur.wgsl", "linearize_depth.wgsl"} <= names
 
 
-def test_params_struct_matches_wgsl():
-    src = (importlib.resources.files("hbao_wgpu") / "wgsl" / "common.wgsl").read_text()
-    body = re.search(r"struct Params \{(.*?)\};", src, re.S).group(1)
-    names = re.findall(r"^\s*(\w+)\s*:\s*f32", body, re.M)
-    assert tuple(names) == PARAMS_FIELDS
+def test_params_struct_is_generated_into_every_compute_shader(renderer):
+    """struct Params comes from PARAMS_DTYPE alone, and the device agrees on its size:
+    a pipeline whose shader read a field past the buffer would fail validation."""
+    from hbao_wgpu.gpu import shader_source
+
+    for name in ("linearize_depth", "hbao", "blur"):
+        body = re.search(r"struct Params \{(.*?)\};", shader_source(name), re.S).group(1)
+        names = re.findall(r"^\s*(\w+)\s*:\s*f32", body, re.M)
+        assert tuple(names) == PARAMS_DTYPE.names, name
+    assert PARAMS_DTYPE.itemsize % 16 == 0  # a uniform block is a multiple of 16 bytes
 
 
 def test_mat4_upload_is_column_major():
-    from hbao_wgpu.gpu import mat4_bytes
+    from hbao_wgpu.camera import mat4_bytes
 
     m = glm.perspective(glm.radians(60.0), 1.5, 0.1, 10.0)
     assert mat4_bytes(m) == m.to_bytes()  # PyGLM's own bytes are column-major, as WGSL wants
@@ -144,25 +150,24 @@ def test_reconstruction_round_trip_numpy(encoding):
 
 
 def test_reconstruction_round_trip_wgsl(renderer):
-    """The shipped WGSL view_z/view_pos give the same positions as the twin."""
+    """The shipped WGSL decode_view_z/view_pos (wgsl/depth.wgsl, common.wgsl, included
+    as every compute shader includes them) give the same positions as the twin."""
     import wgpu
 
-    from hbao_wgpu.gpu import shader_source
+    from hbao_wgpu.gpu.shaders import _expand
 
-    common = shader_source("blur").split("\n// Separable Gaussian")[0]
     src = (
-        common
+        _expand("common.wgsl", set())
         + """
-@group(0) @binding(0) var<uniform> P: Params;
-@group(0) @binding(1) var<storage, read> depth: array<f32>;
-@group(0) @binding(2) var<storage, read_write> out: array<vec4<f32>>;
-@compute @workgroup_size(8, 8)
+@group(1) @binding(0) var<storage, read> depth: array<f32>;
+@group(1) @binding(1) var<storage, read_write> out: array<vec4<f32>>;
+@compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let w = u32(P.width);
     if gid.x >= w || f32(gid.y) >= P.height { return; }
     let i = gid.y * w + gid.x;
     let ndc = pixel_to_ndc(P, vec2<f32>(gid.xy) + 0.5);
-    out[i] = vec4<f32>(view_pos(P, ndc.x, ndc.y, view_z(P, depth[i])), 0.0);
+    out[i] = vec4<f32>(view_pos(P, ndc.x, ndc.y, decode_view_z(depth[i], P.p22, P.p23)), 0.0);
 }
 """
     )
@@ -179,14 +184,18 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         ub = dev.create_buffer_with_data(data=p.tobytes(), usage=wgpu.BufferUsage.UNIFORM)
         db = dev.create_buffer_with_data(data=d, usage=wgpu.BufferUsage.STORAGE)
         ob = dev.create_buffer(size=d.size * 16, usage=wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_SRC)
+        bg0 = dev.create_bind_group(
+            layout=pipe.get_bind_group_layout(0), entries=[{"binding": 0, "resource": {"buffer": ub}}]
+        )
         bg = dev.create_bind_group(
-            layout=pipe.get_bind_group_layout(0),
-            entries=[{"binding": i, "resource": {"buffer": b}} for i, b in enumerate((ub, db, ob))],
+            layout=pipe.get_bind_group_layout(1),
+            entries=[{"binding": i, "resource": {"buffer": b}} for i, b in enumerate((db, ob))],
         )
         enc_ = dev.create_command_encoder()
         cp = enc_.begin_compute_pass()
         cp.set_pipeline(pipe)
-        cp.set_bind_group(0, bg)
+        cp.set_bind_group(0, bg0)
+        cp.set_bind_group(1, bg)
         cp.dispatch_workgroups(3, 2)
         cp.end()
         dev.queue.submit([enc_.finish()])
@@ -269,11 +278,11 @@ def test_radius_below_one_pixel_early_out(renderer):
 def test_second_call_reuses_pipelines_and_textures(renderer):
     mesh, cam = demo()
     renderer.render(mesh, cam)
-    builds, targets = renderer.pipeline_builds, dict(renderer._targets)
+    builds, targets = renderer.pipeline_builds, dict(renderer.resources.targets.items())
     renderer.render(mesh, cam)
     renderer.render(mesh, cam.with_size(cam.width, cam.height))
     assert renderer.pipeline_builds == builds
-    assert renderer._targets == targets
+    assert dict(renderer.resources.targets.items()) == targets
 
 
 def test_ao_from_own_gbuffer_matches_render(renderer):
@@ -325,32 +334,25 @@ def _bad_meshes():
     }
 
 
+BAD_MESH_MESSAGES = {
+    "nan": "NaN or Inf",
+    "inf": "NaN or Inf",
+    "empty": "empty",
+    "empty_list": "empty list",
+    "empty_scene": "no triangle meshes",
+    "missing_file": "not found",
+    "not_a_mesh": "cannot use int as a mesh",
+}
+
+
 @pytest.mark.parametrize("name", list(_bad_meshes()))
 def test_bad_mesh_raises_before_gpu_work(renderer, monkeypatch, name):
     # Any texture or submission for this render would mean GPU work began.
-    monkeypatch.setattr(renderer, "_targets_for", lambda *a: pytest.fail("textures touched before validation"))
-    monkeypatch.setattr(renderer, "_submit", lambda *a, **k: pytest.fail("work submitted before validation"))
-    with pytest.raises(ValueError) as e:
+    res = renderer.resources
+    monkeypatch.setattr(res, "targets_for", lambda *a: pytest.fail("textures touched before validation"))
+    monkeypatch.setattr(renderer, "_run", lambda *a, **k: pytest.fail("work encoded before validation"))
+    with pytest.raises(ValueError, match=BAD_MESH_MESSAGES[name]):
         renderer.render(_bad_meshes()[name], hb.Camera(width=8, height=8))
-    assert len(str(e.value)) > 20
-
-
-@pytest.mark.parametrize(
-    "kw, needle",
-    [
-        ({"near": 0.0}, "near must be > 0"),
-        ({"near": -1.0}, "near must be > 0"),
-        ({"near": 1.0, "far": 1.0}, "far must be > near"),
-        ({"width": 0}, "width"),
-        ({"height": 100000}, "height"),
-        ({"fov_y_deg": 180}, "fov_y_deg"),
-        ({"eye": (0, 0, 0)}, "eye and target"),
-        ({"eye": (0, float("nan"), 1)}, "finite"),
-    ],
-)
-def test_bad_camera(kw, needle):
-    with pytest.raises(ValueError, match=needle):
-        hb.Camera(**kw)
 
 
 def test_size_beyond_device_limit(renderer):
@@ -366,34 +368,6 @@ def test_size_beyond_device_limit(renderer):
     else:
         with pytest.raises(ValueError, match="max-texture-dimension-2d"):
             renderer.render(trimesh.creation.box(), hb.Camera(width=side, height=16))
-
-
-@pytest.mark.parametrize(
-    "kw, needle",
-    [
-        ({"directions": 6}, "multiple of 4"),
-        ({"directions": 0}, "directions"),
-        ({"steps": 0}, "steps"),
-        ({"radius": 0.0}, "radius"),
-        ({"radius": float("nan")}, "radius"),
-        ({"bias_deg": 90}, "bias_deg"),
-        ({"blur": "box"}, "blur must be one of"),
-        ({"noise": "pink"}, "noise must be one of"),
-        ({"estimator": "ssao"}, "estimator"),
-        ({"rotate": 1}, "True or False"),
-        ({"blur_passes": -1}, "blur_passes"),
-        ({"steps": 2.5}, "integer"),
-    ],
-)
-def test_bad_settings(kw, needle):
-    with pytest.raises(ValueError, match=needle):
-        hb.Settings(**kw)
-
-
-def test_bad_projection_matrix():
-    ortho = np.array(glm.ortho(-1, 1, -1, 1, 0.1, 10))
-    with pytest.raises(ValueError, match="perspective"):
-        Projection.from_matrix(ortho)
 
 
 # ---------------------------------------------------------------- CLI
@@ -461,7 +435,7 @@ def test_mesh_changed_in_place_is_rendered_anew(renderer):
 @pytest.mark.parametrize("bad", [{"radius": 1.0}, "high", 3])
 def test_settings_of_the_wrong_type_raise_before_gpu_work(renderer, monkeypatch, bad):
     monkeypatch.setattr(renderer, "upload", lambda *a: pytest.fail("mesh uploaded before the check"))
-    with pytest.raises(ValueError, match="settings must be a hbao_wgpu.Settings"):
+    with pytest.raises(TypeError, match="settings must be a hbao_wgpu.Settings"):
         renderer.render(trimesh.creation.box(), hb.Camera(width=8, height=8), bad)
 
 

@@ -1,0 +1,364 @@
+"""The passes, one object each: its shader, its bind-group layouts, its override
+constants from the settings, and an `encode` step that records it into a command
+encoder under the timestamp slot the renderer hands it.
+
+Bind groups: group 0 is shared.  Every compute pass binds the constants block at
+group 0 binding 0 and (where it reads it) the view-z texture at binding 1
+(wgsl/common.wgsl); each pass's own resources are in group 1.  The G-buffer render
+pass has only its camera uniform, at group 0.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass, field
+
+import numpy as np
+import wgpu
+
+from ..camera import Camera, aabb_in_frustum, camera_block
+from ..params import DEPTH_CODE, PARAMS_DTYPE, WORKGROUP_SIZE, blur_plan, hbao_constants
+from ..settings import Settings
+from .resources import LRU, NOISE_SIZE, Resources, Targets
+from .shaders import shader_source
+
+S = wgpu.ShaderStage
+UNFILTERABLE = {"sample_type": "unfilterable-float", "view_dimension": "2d"}
+STORE_R32 = {"access": "write-only", "format": "r32float", "view_dimension": "2d"}
+UNIFORM = {"type": "uniform"}
+
+
+@dataclass
+class GpuMesh:
+    """A mesh uploaded to the device (vertex and index buffers)."""
+
+    vertex_buffer: object
+    index_buffer: object
+    index_count: int
+    bounds: np.ndarray
+    parts: tuple = ()  # ((first_face, face_count, bounds (2, 3)), ...) for frustum culling
+
+
+@dataclass
+class Frame:
+    """What one call hands its passes: settings, textures of its size, the shared
+    group-0 bind group, and (for the G-buffer pass) the mesh and camera."""
+
+    settings: Settings
+    targets: Targets
+    shared_group: object = None  # group 0 of the passes that read view z
+    params_group: object = None  # group 0 of the pass that writes it
+    mesh: GpuMesh | None = None
+    camera: Camera | None = None
+    dispatches: list = field(default_factory=list)  # names, in order, as encoded
+    draws: int = 0
+    final: object = None  # the texture holding the finished AO
+
+    @property
+    def groups(self) -> tuple[int, int, int]:
+        t = self.targets
+        return (-(-t.width // WORKGROUP_SIZE), -(-t.height // WORKGROUP_SIZE), 1)
+
+
+class Pipelines:
+    """Pipelines per (shader, override constants), built once and kept in a bounded
+    cache; `compiled` records what each was built from.  `force` holds constants
+    that replace a pass's own (Renderer.force_constants)."""
+
+    MAX = 64
+
+    def __init__(self, device):
+        self.device = device
+        self._cache = LRU(self.MAX)
+        self._modules: dict = {}
+        self.compiled = LRU(self.MAX)
+        self.builds = 0
+        self.force: dict[str, dict] = {}
+
+    def get(self, p: Pass, constants: dict):
+        constants = {**constants, **self.force.get(p.name, {})}
+        key = (p.shader, tuple(sorted(constants.items())))
+        return self._cache.get(key, lambda: self._build(p, key, constants))
+
+    def module(self, shader: str):
+        if shader not in self._modules:
+            self._modules[shader] = self.device.create_shader_module(code=shader_source(shader), label=shader)
+        return self._modules[shader]
+
+    def _build(self, p: Pass, key, constants: dict):
+        layout = self.device.create_pipeline_layout(bind_group_layouts=p.layouts, label=p.name)
+        pipe = p.build(self.device, self.module(p.shader), layout, constants)
+        self.compiled.get(key, lambda: (shader_source(p.shader), dict(constants)))
+        self.builds += 1
+        return pipe
+
+
+class Pass:
+    """One pass: `name` (its label and its key in AOResult.times_ms), `shader`, the
+    bind-group `layouts` (group 0, group 1), `constants(settings)` and `encode`."""
+
+    name = ""
+    shader = ""
+
+    def __init__(self, device, shared_layouts: dict):
+        self.device = device
+        self.layouts = self.make_layouts(device, shared_layouts)
+
+    def make_layouts(self, device, shared: dict) -> list:
+        raise NotImplementedError
+
+    def constants(self, settings: Settings) -> dict:
+        return {}
+
+    def build(self, device, module, layout, constants):
+        return device.create_compute_pipeline(
+            layout=layout, label=self.name, compute={"module": module, "entry_point": "main", "constants": constants}
+        )
+
+    def own_group(self, entries: list, label: str):
+        return self.device.create_bind_group(layout=self.layouts[1], entries=entries, label=label)
+
+    def encode(self, enc, frame: Frame, pipes: Pipelines, res: Resources, ts) -> None:
+        raise NotImplementedError
+
+    def _dispatch(self, enc, frame: Frame, ts, steps) -> None:
+        """One compute pass running `steps` [(dispatch name, pipeline, group 1)] in order;
+        dispatches in one pass see each other's writes (each is its own usage scope)."""
+        cp = enc.begin_compute_pass(timestamp_writes=ts, label=self.name)
+        cp.set_bind_group(0, frame.shared_group)
+        for name, pipe, group in steps:
+            cp.set_pipeline(pipe)
+            cp.set_bind_group(1, group)
+            cp.dispatch_workgroups(*frame.groups)
+            frame.dispatches.append(name)
+        cp.end()
+
+
+def _layout(device, label: str, entries: list):
+    return device.create_bind_group_layout(
+        entries=[{"binding": i, "visibility": vis, **kind} for i, (vis, kind) in enumerate(entries)], label=label
+    )
+
+
+def shared_layouts(device) -> dict:
+    """Group-0 layouts: 'compute' (constants + view z) for the passes that read view
+    z, 'params' (constants only) for the pass that writes it."""
+    return {
+        "compute": _layout(
+            device, "shared: params, view_z", [(S.COMPUTE, {"buffer": UNIFORM}), (S.COMPUTE, {"texture": UNFILTERABLE})]
+        ),
+        "params": _layout(device, "shared: params", [(S.COMPUTE, {"buffer": UNIFORM})]),
+    }
+
+
+class GBufferPass(Pass):
+    """Rasterise the mesh: view-space face normal and encoded depth per pixel."""
+
+    name = shader = "gbuffer"
+
+    def __init__(self, device, shared_layouts: dict):
+        super().__init__(device, shared_layouts)
+        self.camera_buffer = device.create_buffer(
+            size=3 * 64, usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST, label="camera"
+        )
+        self.group = device.create_bind_group(
+            layout=self.layouts[0], entries=[{"binding": 0, "resource": {"buffer": self.camera_buffer}}], label="camera"
+        )
+        self.cull = True  # frustum-cull whole mesh parts
+
+    def make_layouts(self, device, shared):
+        return [_layout(device, "gbuffer: camera", [(S.VERTEX | S.FRAGMENT, {"buffer": UNIFORM})])]
+
+    def constants(self, settings):
+        return {"DEPTH_ENCODING": DEPTH_CODE[settings.depth_encoding]}
+
+    def build(self, device, module, layout, constants):
+        return device.create_render_pipeline(
+            layout=layout,
+            label=self.name,
+            vertex={
+                "module": module,
+                "entry_point": "vs_main",
+                "constants": constants,
+                "buffers": [
+                    {
+                        "array_stride": 12,
+                        "step_mode": "vertex",
+                        "attributes": [{"format": "float32x3", "offset": 0, "shader_location": 0}],
+                    }
+                ],
+            },
+            primitive={"topology": "triangle-list", "cull_mode": "none"},
+            depth_stencil={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"},
+            fragment={
+                "module": module,
+                "entry_point": "fs_main",
+                "constants": constants,
+                "targets": [{"format": "rgba32float"}],
+            },
+        )
+
+    def encode(self, enc, frame, pipes, res, ts):
+        mesh, camera, t = frame.mesh, frame.camera, frame.targets
+        self.device.queue.write_buffer(self.camera_buffer, 0, camera_block(camera))
+        rp = enc.begin_render_pass(
+            color_attachments=[
+                {"view": t.view(t.gbuffer), "clear_value": (0, 0, 0, 1), "load_op": "clear", "store_op": "store"}
+            ],
+            depth_stencil_attachment={
+                "view": t.view(t.depth),
+                "depth_clear_value": 0.0,  # reversed Z: 0 is far
+                "depth_load_op": "clear",
+                "depth_store_op": "store",
+            },
+            timestamp_writes=ts,
+            label=self.name,
+        )
+        rp.set_pipeline(pipes.get(self, self.constants(frame.settings)))
+        rp.set_bind_group(0, self.group)
+        rp.set_vertex_buffer(0, mesh.vertex_buffer)
+        rp.set_index_buffer(mesh.index_buffer, "uint32")
+        for first, count, bounds in mesh.parts or ((0, mesh.index_count // 3, mesh.bounds),):
+            if self.cull and not aabb_in_frustum(bounds, camera):
+                continue  # no pixel of this part can be drawn: skip its vertices entirely
+            rp.draw_indexed(3 * count, 1, 3 * first)
+            frame.draws += 1
+        rp.end()
+        frame.dispatches.append(self.name)
+
+
+class LinearizeDepthPass(Pass):
+    """Decode the G-buffer depth once into the view-z texture the later passes read."""
+
+    name = shader = "linearize_depth"
+
+    def make_layouts(self, device, shared):
+        own = _layout(
+            device,
+            "linearize_depth: gbuffer, view_z out",
+            [(S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, {"storage_texture": STORE_R32})],
+        )
+        return [shared["params"], own]
+
+    def constants(self, settings):
+        return {"DEPTH_ENCODING": DEPTH_CODE[settings.depth_encoding]}
+
+    def encode(self, enc, frame, pipes, res, ts):
+        t = frame.targets
+
+        def make():
+            return self.own_group(
+                [{"binding": 0, "resource": t.view(t.gbuffer)}, {"binding": 1, "resource": t.view(t.view_z)}], self.name
+            )
+
+        group = t.bind_groups.get(self.name, make)
+        cp = enc.begin_compute_pass(timestamp_writes=ts, label=self.name)
+        cp.set_bind_group(0, frame.params_group)
+        cp.set_pipeline(pipes.get(self, self.constants(frame.settings)))
+        cp.set_bind_group(1, group)
+        cp.dispatch_workgroups(*frame.groups)
+        cp.end()
+        frame.dispatches.append(self.name)
+
+
+class HbaoPass(Pass):
+    """March the horizons per pixel (HBAO or GTAO) into the raw AO texture."""
+
+    name = shader = "hbao"
+
+    def make_layouts(self, device, shared):
+        own = _layout(
+            device,
+            "hbao: gbuffer, noise, ao out",
+            [
+                (S.COMPUTE, {"texture": UNFILTERABLE}),
+                (S.COMPUTE, {"texture": UNFILTERABLE}),
+                (S.COMPUTE, {"storage_texture": STORE_R32}),
+            ],
+        )
+        return [shared["compute"], own]
+
+    def constants(self, settings):
+        return hbao_constants(settings, NOISE_SIZE)
+
+    def encode(self, enc, frame, pipes, res, ts):
+        t, s = frame.targets, frame.settings
+        noise = res.noise_view(s.noise, s.noise_seed)
+
+        def make():
+            return self.own_group(
+                [
+                    {"binding": 0, "resource": t.view(t.gbuffer)},
+                    {"binding": 1, "resource": noise},
+                    {"binding": 2, "resource": t.view(t.ao[0])},
+                ],
+                self.name,
+            )
+
+        group = t.bind_groups.get((self.name, s.noise, s.noise_seed), make)
+        self._dispatch(enc, frame, ts, [(self.name, pipes.get(self, self.constants(s)), group)])
+        frame.final = t.ao[0]
+
+
+class BlurPass(Pass):
+    """The blur's dispatches (Settings.blur, blur_passes: params.blur_plan), one axis
+    each, ping-ponging between the two blur textures."""
+
+    name = shader = "blur"
+
+    def make_layouts(self, device, shared):
+        own = _layout(
+            device,
+            "blur: kernel, src, dst",
+            [
+                (S.COMPUTE, {"buffer": UNIFORM}),
+                (S.COMPUTE, {"texture": UNFILTERABLE}),
+                (S.COMPUTE, {"storage_texture": STORE_R32}),
+            ],
+        )
+        return [shared["compute"], own]
+
+    def encode(self, enc, frame, pipes, res, ts):
+        t, s = frame.targets, frame.settings
+        src, steps = 0, []
+        bilateral = s.blur == "bilateral"
+        for i, (_, axis, w) in enumerate(blur_plan(s)):
+            dst = 1 + i % 2
+            kernel = res.kernel_buffer(w)
+
+            def make(kernel=kernel, src=src, dst=dst):
+                return self.own_group(
+                    [
+                        {"binding": 0, "resource": {"buffer": kernel}},
+                        {"binding": 1, "resource": t.view(t.ao[src])},
+                        {"binding": 2, "resource": t.view(t.ao[dst])},
+                    ],
+                    f"blur {src}->{dst}",
+                )
+
+            group = t.bind_groups.get((self.name, tuple(np.round(w, 12)), src, dst), make)
+            consts = {"AXIS": axis, "RADIUS": len(w) - 1, "BILATERAL": int(bilateral)}
+            name = f"{'bilateral_' if bilateral else ''}blur_{'xy'[axis]}"
+            steps.append((name, pipes.get(self, consts), group))
+            src = dst
+        self._dispatch(enc, frame, ts, steps)
+        frame.final = t.ao[src]
+
+
+def params_buffer(device):
+    return device.create_buffer(
+        size=PARAMS_DTYPE.itemsize, usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST, label="params"
+    )
+
+
+@contextlib.contextmanager
+def forced(pipes: Pipelines, pass_name: str, constants: dict):
+    old = pipes.force.get(pass_name)
+    pipes.force[pass_name] = {**(old or {}), **constants}
+    try:
+        yield
+    finally:
+        if old is None:
+            pipes.force.pop(pass_name, None)
+        else:
+            pipes.force[pass_name] = old

@@ -1,0 +1,305 @@
+"""`Renderer`: runs a list of passes on one device and reads the result back.
+
+What a call encodes decides everything that follows from it: which passes ran,
+the timestamp slots (one pair per pass, in order), the read-backs.  A Renderer may
+be shared by threads: a lock serialises the GPU work (constants upload, encoding,
+submission and read-back), so every call gets its own picture
+(tests/gpu/test_threads.py); validation and mesh loading run outside it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+import time
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+import numpy as np
+import wgpu
+
+from ..camera import Camera, Projection
+from ..gbuffer import prepare_gbuffer
+from ..params import gpu_constants
+from ..scene import to_soup
+from ..settings import Settings
+from .device import request_device
+from .passes import (
+    BlurPass,
+    Frame,
+    GBufferPass,
+    GpuMesh,
+    HbaoPass,
+    LinearizeDepthPass,
+    Pipelines,
+    forced,
+    params_buffer,
+    shared_layouts,
+)
+from .resources import Resources
+
+MAX_PASSES = 4  # timestamp pairs in the query set: gbuffer, linearize_depth, hbao, blur
+
+
+@dataclass
+class AOResult:
+    """What a render gives back.
+
+    ao: (H, W) float32 in [0, 1], 1 = unoccluded (after the blur).
+    raw_ao: (H, W) float32, the HBAO pass output before the blur (if requested).
+    gbuffer: (H, W, 4) float32, view normal xyz + encoded depth (if requested).
+    times_ms: GPU time in ms of each pass that ran, by pass name ('gbuffer',
+      'linearize_depth', 'hbao', 'blur'; timestamp queries), or None when the
+      adapter has no timestamps.
+    wall_ms: wall time of the whole call, ms.
+    passes: the dispatches, in order (the G-buffer pass, then one name per compute
+      dispatch, e.g. 'blur_x').
+    draws: draw_indexed calls of the G-buffer pass (mesh parts left after frustum culling).
+    """
+
+    ao: np.ndarray
+    raw_ao: np.ndarray | None = None
+    gbuffer: np.ndarray | None = None
+    times_ms: dict | None = None
+    wall_ms: float = 0.0
+    passes: list = field(default_factory=list)
+    draws: int = 0
+
+
+@dataclass
+class _Read:
+    """One texture copied out in row tiles: [(staging buffer, first row, rows)]."""
+
+    tiles: list
+    width: int
+    height: int
+    bytes_per_row: int
+    texel_bytes: int
+    channels: int
+
+
+def _map(buf, nbytes: int) -> np.ndarray:
+    buf.map_sync(wgpu.MapMode.READ)
+    try:
+        return np.frombuffer(buf.read_mapped(0, nbytes, copy=True), np.uint8)
+    finally:
+        buf.unmap()
+
+
+def _read_array(r: _Read) -> np.ndarray:
+    out = np.empty((r.height, r.width * r.texel_bytes), np.uint8)
+    for buf, y0, rows in r.tiles:
+        out[y0 : y0 + rows] = _map(buf, r.bytes_per_row * rows).reshape(rows, r.bytes_per_row)[:, : out.shape[1]]
+    a = out.view(np.float32)
+    return a.reshape(r.height, r.width) if r.channels == 1 else a.reshape(r.height, r.width, r.channels)
+
+
+class PendingRender:
+    """A render queued on the GPU (Renderer.submit); `result()` reads it back once
+    (later calls return the same AOResult)."""
+
+    def __init__(self, renderer: Renderer, frame: Frame, reads: dict, query, timed: list, t0: float):
+        self._r, self._frame, self._reads, self._query, self._timed, self._t0 = renderer, frame, reads, query, timed, t0
+        self._result: AOResult | None = None
+
+    def result(self) -> AOResult:
+        with self._r._lock:
+            if self._result is None:
+                try:
+                    self._result = self._read_all()
+                finally:  # the staging buffers go back to the pool whatever happened
+                    for r in self._reads.values():
+                        for buf, _, _ in r.tiles:
+                            self._r.resources.release(buf)
+                    if self._query is not None:
+                        self._r.resources.release(self._query)
+                    self._reads, self._query = {}, None
+        return self._result
+
+    def _read_all(self) -> AOResult:
+        arrays = {name: _read_array(r) for name, r in self._reads.items()}
+        f = self._frame
+        res = AOResult(arrays["ao"], arrays.get("raw_ao"), arrays.get("gbuffer"), passes=f.dispatches, draws=f.draws)
+        if self._query is not None:
+            q = _map(self._query, 16 * len(self._timed)).view(np.uint64).astype(np.float64)
+            # wgpu-native reports timestamps in nanoseconds
+            res.times_ms = {name: float(max(q[2 * i + 1] - q[2 * i], 0.0)) / 1e6 for i, name in enumerate(self._timed)}
+        res.wall_ms = (time.perf_counter() - self._t0) * 1e3
+        return res
+
+
+class Renderer:
+    """HBAO on one wgpu device: the passes, their pipelines (built once per
+    specialisation) and the resources they reuse across calls."""
+
+    def __init__(self, device: wgpu.GPUDevice | None = None):
+        d = self.device = device or request_device()
+        self.has_timestamps = "timestamp-query" in d.features
+        self.max_side = int(d.limits["max-texture-dimension-2d"])
+        self.max_buffer = int(d.limits["max-buffer-size"])
+        self.max_readback_bytes = self.max_buffer  # read-back tile size; a test lowers it
+        self.resources, self.pipelines = Resources(d), Pipelines(d)
+        shared = shared_layouts(d)
+        self.gbuffer_pass = GBufferPass(d, shared)
+        self.ao_passes = [LinearizeDepthPass(d, shared), HbaoPass(d, shared), BlurPass(d, shared)]
+        self._shared_layouts, self._params = shared, params_buffer(d)
+        self._lock = threading.RLock()
+        if self.has_timestamps:
+            self._query_set = d.create_query_set(type="timestamp", count=2 * MAX_PASSES, label="pass times")
+            self._query_buffer = d.create_buffer(
+                size=16 * MAX_PASSES, usage=wgpu.BufferUsage.QUERY_RESOLVE | wgpu.BufferUsage.COPY_SRC, label="times"
+            )
+
+    @property
+    def adapter_info(self) -> dict:
+        return dict(self.device.adapter.info)
+
+    @property
+    def pipeline_builds(self) -> int:
+        return self.pipelines.builds
+
+    @property
+    def compiled(self):
+        """Read-only {(shader, constants): (WGSL source, override constants)} of the
+        pipelines kept: what each one was compiled from."""
+        return MappingProxyType(dict(self.pipelines.compiled.items()))
+
+    @property
+    def cull(self) -> bool:
+        """Frustum-cull whole mesh parts in the G-buffer pass (on by default)."""
+        return self.gbuffer_pass.cull
+
+    @cull.setter
+    def cull(self, on: bool):
+        self.gbuffer_pass.cull = bool(on)
+
+    def force_constants(self, pass_name: str, **constants) -> contextlib.AbstractContextManager:
+        """Within the `with` block, pipelines of `pass_name` ('hbao', 'blur', ...) are
+        built with `constants` in place of what the settings give: for benchmarks and
+        tests that measure what one switch adds (e.g. ROTATE=1 with the 'none' noise)."""
+        return forced(self.pipelines, pass_name, constants)
+
+    def check_size(self, width: int, height: int) -> None:
+        if not (1 <= width <= self.max_side and 1 <= height <= self.max_side):
+            raise ValueError(
+                f"image size {width}x{height} is outside what this device allows: "
+                f"each side must be in [1, {self.max_side}] (max-texture-dimension-2d)"
+            )
+
+    def upload(self, scene) -> GpuMesh:
+        """Upload a mesh (anything `to_soup` accepts) to the device."""
+        if isinstance(scene, GpuMesh):
+            return scene
+        soup = to_soup(scene)
+        v = np.ascontiguousarray(soup.vertices, np.float32)
+        f = np.ascontiguousarray(soup.faces, np.uint32).reshape(-1)
+        if max(v.nbytes, f.nbytes) > self.max_buffer:
+            raise ValueError(
+                f"the mesh needs a {max(v.nbytes, f.nbytes)} B buffer; this device allows {self.max_buffer} B "
+                "(max-buffer-size): split it or decimate it"
+            )
+        with self._lock:
+            vb = self.device.create_buffer_with_data(data=v, usage=wgpu.BufferUsage.VERTEX, label="vertices")
+            ib = self.device.create_buffer_with_data(data=f, usage=wgpu.BufferUsage.INDEX, label="indices")
+        return GpuMesh(vb, ib, int(f.size), soup.bounds, tuple(soup.parts))
+
+    def render(self, scene, camera: Camera, settings: Settings | None = None, intermediates: bool = False) -> AOResult:
+        """Rasterise `scene` from `camera`, run HBAO and the blur, read back.
+
+        scene: trimesh.Trimesh / Scene / path / list / TriangleSoup / GpuMesh.
+        Returns an AOResult; `ao` is (camera.height, camera.width) float32 in [0, 1].
+        """
+        return self.submit(scene, camera, settings, intermediates).result()
+
+    def submit(self, scene, camera: Camera, settings: Settings | None = None, intermediates: bool = False):
+        """Like `render`, but returns a PendingRender as soon as the work is queued;
+        `.result()` reads it back.  Submitting the next item before reading the last
+        lets the GPU work while the CPU writes files (each submission copies its
+        outputs into staging buffers of its own)."""
+        t0 = time.perf_counter()
+        settings = Settings.coerce(settings)
+        if not isinstance(camera, Camera):
+            raise TypeError(f"camera must be a hbao_wgpu.Camera, got {type(camera).__name__}")
+        self.check_size(camera.width, camera.height)
+        proj = Projection.from_camera(camera)
+        mesh = self.upload(scene)  # validates the mesh before any GPU work
+        return self._run(settings, proj, camera.width, camera.height, intermediates, t0, mesh=mesh, camera=camera)
+
+    def render_gbuffer_input(
+        self, normals, depth, projection, settings: Settings | None = None, intermediates: bool = False
+    ) -> AOResult:
+        """HBAO on a G-buffer from elsewhere (hbao_wgpu.ao_from_gbuffer documents the rules)."""
+        t0 = time.perf_counter()
+        settings = Settings.coerce(settings)
+        g, proj = prepare_gbuffer(normals, depth, projection, settings.depth_encoding)
+        h, w = g.shape[:2]
+        self.check_size(w, h)
+        return self._run(settings, proj, w, h, intermediates, t0, gbuffer=g).result()
+
+    def _run(self, settings, proj, w, h, intermediates, t0, mesh=None, camera=None, gbuffer=None) -> PendingRender:
+        """The tail both entry points share: constants, the pass list, encoding,
+        read-back copies and submission, under the lock."""
+        with self._lock:
+            t = self.resources.targets_for(w, h)
+            frame = Frame(settings, t, mesh=mesh, camera=camera)
+            frame.shared_group, frame.params_group = self._groups(t)
+            self.device.queue.write_buffer(self._params, 0, gpu_constants(settings, proj, w, h).tobytes())
+            if gbuffer is not None:
+                self.device.queue.write_texture({"texture": t.gbuffer}, gbuffer, {"bytes_per_row": w * 16}, (w, h, 1))
+            passes = ([self.gbuffer_pass] if mesh is not None else []) + [
+                p for p in self.ao_passes if p.name != "blur" or settings.blur_enabled
+            ]
+            enc = self.device.create_command_encoder(label="hbao-wgpu")
+            for i, p in enumerate(passes):
+                p.encode(enc, frame, self.pipelines, self.resources, self._timestamps(i))
+            reads = {"ao": self._readback(enc, frame.final, 4, 1)}
+            if intermediates:
+                reads["raw_ao"] = self._readback(enc, t.ao[0], 4, 1)
+                reads["gbuffer"] = self._readback(enc, t.gbuffer, 16, 4)
+            query = None
+            if self.has_timestamps:
+                n = 2 * len(passes)
+                enc.resolve_query_set(self._query_set, 0, n, self._query_buffer, 0)
+                query = self.resources.staging(8 * n)
+                enc.copy_buffer_to_buffer(self._query_buffer, 0, query, 0, 8 * n)
+            self.device.queue.submit([enc.finish()])
+            return PendingRender(self, frame, reads, query, [p.name for p in passes], t0)
+
+    def _groups(self, t):
+        """The shared group-0 bind groups of the compute passes for these textures."""
+
+        def make(name, entries):
+            return lambda: self.device.create_bind_group(layout=self._shared_layouts[name], entries=entries, label=name)
+
+        params = {"binding": 0, "resource": {"buffer": self._params}}
+        z = {"binding": 1, "resource": t.view(t.view_z)}
+        return t.bind_groups.get("shared", make("compute", [params, z])), t.bind_groups.get(
+            "params", make("params", [params])
+        )
+
+    def _timestamps(self, i: int):
+        if not self.has_timestamps:
+            return None
+        return {
+            "query_set": self._query_set,
+            "beginning_of_pass_write_index": 2 * i,
+            "end_of_pass_write_index": 2 * i + 1,
+        }
+
+    def _readback(self, enc, tex, texel_bytes: int, channels: int) -> _Read:
+        """Copy a texture into staging buffers, in row tiles of at most
+        max_readback_bytes (rows padded to 256 bytes)."""
+        w, h = tex.size[0], tex.size[1]
+        bpr = -(-w * texel_bytes // 256) * 256
+        rows_per_tile = max(1, min(h, self.max_readback_bytes // bpr))
+        tiles = []
+        for y0 in range(0, h, rows_per_tile):
+            rows = min(rows_per_tile, h - y0)
+            buf = self.resources.staging(bpr * rows)
+            enc.copy_texture_to_buffer(
+                {"texture": tex, "origin": (0, y0, 0)},
+                {"buffer": buf, "offset": 0, "bytes_per_row": bpr, "rows_per_image": rows},
+                (w, rows, 1),
+            )
+            tiles.append((buf, y0, rows))
+        return _Read(tiles, w, h, bpr, texel_bytes, channels)

@@ -1,0 +1,144 @@
+"""GPU resources that outlive a call: textures per image size, the staging pool for
+read-back, kernel and noise buffers, bind groups.  Each cache is bounded (least
+recently used entries are dropped; tests/gpu/test_resources.py checks every bound)
+and every resource carries a label.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import numpy as np
+import wgpu
+
+from ..noise import noise_texture
+
+NOISE_SIZE = 64  # side of the tiled noise texture, texels
+
+TU = wgpu.TextureUsage
+BU = wgpu.BufferUsage
+
+
+class LRU:
+    """A dict of at most `size` entries; `get(key, make)` returns the entry, making it
+    on a miss, and marks it most recently used.  Dropped entries are not destroyed (a
+    queued submission may still use them); wgpu releases them when unreferenced."""
+
+    def __init__(self, size: int):
+        self.size = size
+        self._d: OrderedDict = OrderedDict()
+
+    def get(self, key, make):
+        if key in self._d:
+            self._d.move_to_end(key)
+            return self._d[key]
+        value = self._d[key] = make()
+        while len(self._d) > self.size:
+            self._d.popitem(last=False)
+        return value
+
+    def __len__(self):
+        return len(self._d)
+
+    def __contains__(self, key):
+        return key in self._d
+
+    def items(self):
+        return self._d.items()
+
+
+class Targets:
+    """The textures of one image size: G-buffer, depth, view z, and three AO buffers
+    (HBAO output, two blur ping-pong buffers), plus the bind groups made on them."""
+
+    def __init__(self, device, width: int, height: int):
+        size = (width, height, 1)
+        self.width, self.height = width, height
+        self.gbuffer = device.create_texture(
+            size=size,
+            format="rgba32float",
+            label=f"gbuffer {width}x{height}",
+            usage=TU.RENDER_ATTACHMENT | TU.TEXTURE_BINDING | TU.COPY_SRC | TU.COPY_DST,
+        )
+        self.depth = device.create_texture(
+            size=size, format="depth32float", usage=TU.RENDER_ATTACHMENT, label=f"zbuffer {width}x{height}"
+        )
+        usage = TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_SRC
+        self.view_z = device.create_texture(size=size, format="r32float", usage=usage, label=f"view_z {width}x{height}")
+        self.ao = [
+            device.create_texture(size=size, format="r32float", usage=usage, label=f"ao{i} {width}x{height}")
+            for i in range(3)
+        ]
+        self._views: dict = {}
+        self.bind_groups = LRU(32)
+
+    def view(self, tex):
+        key = id(tex)
+        if key not in self._views:
+            self._views[key] = tex.create_view(label=tex.label)
+        return self._views[key]
+
+
+class Resources:
+    """Everything a Renderer keeps between calls on one device."""
+
+    MAX_SIZES = 4  # image sizes whose textures are kept
+    MAX_STAGING = 16  # free read-back buffers kept, all sizes together
+    MAX_KERNELS = 16
+    MAX_NOISE = 8
+
+    def __init__(self, device):
+        self.device = device
+        self.targets = LRU(self.MAX_SIZES)
+        self._staging: OrderedDict = OrderedDict()  # (nbytes, serial) -> free MAP_READ buffer
+        self._serial = 0
+        self.kernels = LRU(self.MAX_KERNELS)
+        self.noise = LRU(self.MAX_NOISE)
+
+    def targets_for(self, width: int, height: int) -> Targets:
+        return self.targets.get((width, height), lambda: Targets(self.device, width, height))
+
+    def noise_view(self, kind: str, seed: int):
+        def make():
+            data = np.ascontiguousarray(noise_texture(kind, NOISE_SIZE, seed), dtype=np.float32)
+            tex = self.device.create_texture(
+                size=(NOISE_SIZE, NOISE_SIZE, 1),
+                format="rgba32float",
+                usage=TU.TEXTURE_BINDING | TU.COPY_DST,
+                label=f"noise {kind} {seed}",
+            )
+            self.device.queue.write_texture(
+                {"texture": tex}, data, {"bytes_per_row": NOISE_SIZE * 16}, (NOISE_SIZE, NOISE_SIZE, 1)
+            )
+            return tex.create_view(label=tex.label)
+
+        return self.noise.get((kind, seed), make)
+
+    def kernel_buffer(self, half_weights: np.ndarray):
+        """The blur's `Kernel` uniform (64 f32 slots) holding these half-weights."""
+
+        def make():
+            w = np.zeros(64, dtype=np.float32)
+            w[: len(half_weights)] = half_weights
+            return self.device.create_buffer_with_data(data=w, usage=BU.UNIFORM, label=f"blur kernel r{len(w) - 1}")
+
+        return self.kernels.get(tuple(np.round(half_weights, 12)), make)
+
+    def staging(self, nbytes: int):
+        """A MAP_READ buffer of nbytes, from the pool or new; give it back with release()."""
+        for key in self._staging:
+            if key[0] == nbytes:
+                return self._staging.pop(key)
+        return self.device.create_buffer(size=nbytes, usage=BU.MAP_READ | BU.COPY_DST, label=f"staging {nbytes} B")
+
+    def release(self, buf) -> None:
+        """Return a staging buffer to the pool; beyond MAX_STAGING the least recently
+        returned one is destroyed."""
+        self._serial += 1
+        self._staging[(buf.size, self._serial)] = buf
+        while len(self._staging) > self.MAX_STAGING:
+            self._staging.popitem(last=False)[1].destroy()
+
+    @property
+    def staging_count(self) -> int:
+        return len(self._staging)

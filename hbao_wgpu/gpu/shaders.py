@@ -1,0 +1,49 @@
+"""WGSL sources: found in the installed package (hbao_wgpu/wgsl) or in a source
+checkout's top-level wgsl/ folder, with `#include "name.wgsl"` lines resolved.
+
+A shader names what it needs with an include line of its own; each file is
+included once per shader (later includes of it are dropped).  `params.wgsl` is
+generated from the NumPy dtype of the constants block (hbao_wgpu/params.py), so
+the field list is written once.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import re
+from functools import cache
+
+from ..params import params_wgsl
+
+GENERATED = {"params.wgsl": params_wgsl}
+_INCLUDE = re.compile(r'^#include "([A-Za-z0-9_.]+)"\s*$', re.MULTILINE)
+
+
+def shader_dir():
+    """The shader folder: the installed package's, else the source checkout's."""
+    packaged = importlib.resources.files("hbao_wgpu") / "wgsl"
+    if packaged.is_dir():
+        return packaged
+    return importlib.resources.files("hbao_wgpu").joinpath("..", "wgsl")
+
+
+def _file(name: str) -> str:
+    if name in GENERATED:
+        return GENERATED[name]()
+    path = shader_dir() / name
+    if not path.is_file():
+        raise FileNotFoundError(f"WGSL file {name!r} not found in {shader_dir()}")
+    return path.read_text()
+
+
+def _expand(name: str, seen: set) -> str:
+    if name in seen:
+        return ""
+    seen.add(name)
+    return _INCLUDE.sub(lambda m: _expand(m.group(1), seen), _file(name))
+
+
+@cache
+def shader_source(name: str) -> str:
+    """The WGSL source of `name` (e.g. "hbao") with its includes expanded."""
+    return _expand(f"{name}.wgsl", set())

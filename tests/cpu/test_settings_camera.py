@@ -1,0 +1,140 @@
+"""Settings, Camera and Projection validate what they are given: wrong types raise
+TypeError, bad values ValueError, NumPy scalars are accepted alike everywhere, and
+each message names the input and what is allowed (CPU only)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pyglm import glm
+
+import hbao_wgpu as hb
+from hbao_wgpu.camera import Projection
+
+
+@pytest.mark.parametrize(
+    "kw, needle",
+    [
+        ({"directions": 6}, "multiple of 4"),
+        ({"directions": 0}, "directions"),
+        ({"steps": 0}, "steps"),
+        ({"radius": 0.0}, "radius"),
+        ({"radius": float("nan")}, "radius"),
+        ({"bias_deg": 90}, "bias_deg"),
+        ({"blur": "box"}, "blur must be one of"),
+        ({"noise": "pink"}, "noise must be one of"),
+        ({"estimator": "ssao"}, "estimator"),
+        ({"blur_passes": -1}, "blur_passes"),
+    ],
+)
+def test_bad_setting_values(kw, needle):
+    with pytest.raises(ValueError, match=needle):
+        hb.Settings(**kw)
+
+
+@pytest.mark.parametrize(
+    "kw, needle",
+    [
+        ({"rotate": 1}, "True or False"),
+        ({"steps": 2.5}, "integer"),
+        ({"directions": "8"}, "integer"),
+        ({"radius": "0.5"}, "number"),
+        ({"radius": True}, "number"),
+        ({"blur": 3}, "one of"),
+    ],
+)
+def test_wrong_setting_types(kw, needle):
+    with pytest.raises(TypeError, match=needle):
+        hb.Settings(**kw)
+
+
+def test_numpy_scalars_are_accepted_everywhere_alike():
+    s = hb.Settings(directions=np.int64(8), steps=np.int32(4), radius=np.float32(0.5), rotate=np.bool_(False))
+    assert (s.directions, s.steps, s.radius, s.rotate) == (8, 4, 0.5, False)
+    assert type(s.directions) is int and type(s.radius) is float and type(s.rotate) is bool
+    c = hb.Camera(width=np.int64(64), height=np.int16(32), fov_y_deg=np.float32(45), near=np.float64(0.5))
+    assert (c.width, c.height, c.fov_y_deg, c.near) == (64, 32, 45.0, 0.5)
+    assert hb.Settings(directions=np.int64(8)) == hb.Settings(directions=8)
+
+
+def test_preset_with_an_unknown_setting_names_it():
+    with pytest.raises(ValueError, match=r"unknown setting\(s\) \['bogus'\]"):
+        hb.Settings.preset("low", bogus=1)
+
+
+@pytest.mark.parametrize(
+    "kw, needle",
+    [
+        ({"near": 0.0}, "near must be in"),
+        ({"near": -1.0}, "near must be in"),
+        ({"near": 1.0, "far": 1.0}, "far must be at least 1.0001 x near"),
+        ({"near": 0.1, "far": 0.1 * (1 + 1e-12)}, "far must be at least"),
+        ({"near": 1e30, "far": 2e30}, "near must be in"),
+        ({"near": 1.0, "far": 1e8}, "far/near"),
+        ({"width": 0}, "width"),
+        ({"height": 100000}, "height"),
+        ({"fov_y_deg": 180}, "fov_y_deg"),
+        ({"fov_y_deg": 179.999999}, "fov_y_deg must be in"),
+        ({"fov_y_deg": 1e-320}, "fov_y_deg must be in"),
+        ({"eye": (0, 0, 0), "target": (0, 0, 0)}, "eye and target"),
+        ({"eye": (0, float("nan"), 1)}, "finite"),
+        ({"eye": (1e300, 0, 0)}, "from the eye; at most"),
+        ({"up": (0, 0, 0)}, "zero vector"),
+        ({"eye": (0, 5, 0), "up": (0, 1, 0)}, "parallel"),
+    ],
+)
+def test_bad_camera(kw, needle):
+    with pytest.raises(ValueError, match=needle):
+        hb.Camera(**kw)
+
+
+@pytest.mark.parametrize("kw", [{"width": 64.0}, {"height": "64"}, {"near": "0.1"}, {"fov_y_deg": None}])
+def test_wrong_camera_types(kw):
+    with pytest.raises(TypeError, match="camera"):
+        hb.Camera(**kw)
+
+
+def test_every_accepted_camera_has_a_valid_projection():
+    """The Camera's bounds are exactly what a float32 projection holds: at the corners of
+    the accepted ranges the projection validates and round-trips near and far."""
+    for fov in (1e-3, 179.0):
+        for near, far in ((1e-15, 1e-15 * 1.0001), (1e-15, 1e-8), (1e8, 1e15), (1e15 / 1.0001, 1e15)):
+            c = hb.Camera(fov_y_deg=fov, near=near, far=far, width=16, height=9)
+            p = Projection.from_camera(c)
+            # glm's float32 p22 = -(f+n)/(f-n) carries a relative error ~eps32, which far =
+            # p23 / (p22 + 1) amplifies by ~far/near; near is well conditioned
+            far_tol = 1e-3 + 2 * float(np.finfo(np.float32).eps) * far / near
+            assert p.near == pytest.approx(near, rel=1e-3), (fov, near, far)
+            assert p.far == pytest.approx(far, rel=far_tol), (fov, near, far)
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        ((0, 0, 0, 0), "must be > 0"),
+        ((1, 1, float("nan"), -1), "finite"),
+        ((1, 1, -1.0, -1), "p22"),
+        ((1, 1, -2.0, 1.0), "p23"),
+        ((1e39, 1, -2.0, -1.0), "float32 range"),
+    ],
+)
+def test_projection_validates_its_entries(args, needle):
+    with pytest.raises(ValueError, match=needle):
+        Projection(*args)
+
+
+def test_projection_wrong_types():
+    with pytest.raises(TypeError):
+        Projection("1", 1, -2, -1)
+    with pytest.raises(TypeError):
+        Projection.from_matrix([[1, 2], "ab"])
+
+
+def test_bad_projection_matrix():
+    ortho = np.array(glm.ortho(-1, 1, -1, 1, 0.1, 10))
+    with pytest.raises(ValueError, match="perspective"):
+        Projection.from_matrix(ortho)
+    with pytest.raises(ValueError, match="finite"):
+        Projection.from_matrix(np.full((4, 4), np.nan))
+    with pytest.raises(ValueError, match="shape"):
+        Projection.from_matrix(np.eye(3))
