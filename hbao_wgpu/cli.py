@@ -7,9 +7,7 @@ import os
 import sys
 import time
 
-import numpy as np
-
-from .files import write_npy, write_png  # noqa: F401  (re-exported for callers)
+from .files import check_extension, check_outputs, write_npy, write_png
 from .settings import Settings, fields_for_cli
 
 
@@ -52,6 +50,7 @@ def _render(args) -> int:
         return _render_scene_file(args)
     args.out = args.out or "ao.png"
     args.width, args.height = args.width or 512, args.height or 512
+    _check_render_outputs(args)
     settings = settings_from_args(args)
     if args.mesh is None:
         scene, base = demo_scene(), demo_camera(args.width, args.height)
@@ -60,10 +59,15 @@ def _render(args) -> int:
         from .scene import to_soup
 
         scene = to_soup(args.mesh)
-        lo, hi = scene.bounds
-        center = args.target if args.target is not None else (lo + hi) / 2
-        radius = float(np.linalg.norm(hi - lo) / 2) or 1.0
-        base = Camera.orbit(center, 2.5 * radius, args.azimuth, args.elevation, width=args.width, height=args.height)
+        base = Camera.around_bounds(
+            scene.bounds,
+            args.azimuth,
+            args.elevation,
+            distance=2.5,
+            center=args.target,
+            width=args.width,
+            height=args.height,
+        )
         what = args.mesh
     # Every camera flag given overrides the demo's (or the orbit's) camera.
     overrides = {
@@ -102,12 +106,24 @@ def _render(args) -> int:
     return 0
 
 
+def _check_render_outputs(args) -> None:
+    """Before any rendering: --out ends in .png, --npy and --npy-gbuffer in .npy, and no
+    output is the input mesh or another output (a render must not destroy what it reads;
+    tests/integration/test_cli.py::test_outputs_never_overwrite_inputs)."""
+    outputs = [("--out", args.out, ".png"), ("--npy", args.npy, ".npy"), ("--npy-gbuffer", args.npy_gbuffer, ".npy")]
+    outputs = [(flag, path, ext) for flag, path, ext in outputs if path is not None]
+    for flag, path, ext in outputs:
+        check_extension(flag, path, ext)
+    inputs = [("input mesh", args.mesh)] if args.mesh is not None else []
+    check_outputs([(flag, path) for flag, path, _ in outputs], inputs)
+
+
 def _render_scene_file(args) -> int:
     """`hbao-wgpu render scene.toml`: one PNG per camera of the scene file; settings
     flags given on the command line override the file's [settings]; --out (a pattern,
     may hold {camera}) overrides the file's output."""
     from .gpu import default_renderer
-    from .scenefile import load_scene, output_path, render_scene, settings_from_table
+    from .scenefile import load_scene, output_paths, render_scene, settings_from_table
 
     # The file decides resolution, cameras and outputs; a flag that would be ignored is an error.
     fixed = {
@@ -138,7 +154,12 @@ def _render_scene_file(args) -> int:
     preset = PRESETS[args.preset] if getattr(args, "preset", None) else {}  # file < --preset < other flags
     settings = settings_from_table({**scene.settings_table, **preset, **cli}, "[settings] + command line")
     if args.out:
-        scene.outputs = [output_path(args.out, n, len(scene.cameras), os.getcwd()) for n, _ in scene.cameras]
+        # --out is the user's own path: its outputs stay in the folder it names (above any
+        # {camera}), where only the file's camera names are substituted.
+        pattern = os.path.abspath(args.out)
+        root = os.path.dirname(pattern.split("{camera}")[0])
+        names = [n for n, _ in scene.cameras]
+        scene.outputs = output_paths(os.path.relpath(pattern, root), names, root, "--out", scene.sources)
     r = default_renderer()
     for name, png, res in render_scene(scene, r, settings):
         t = res.times_ms
@@ -161,7 +182,6 @@ def _batch(args) -> int:
     import signal
 
     from .batch import OrbitViews, run_batch
-    from .batch.report import report_interrupted, report_summary
 
     settings = settings_from_args(args)
     views = (
@@ -186,14 +206,41 @@ def _batch(args) -> int:
             quiet=args.quiet,
             throttle_s=args.throttle,
             recursive=args.recursive,
-            item_timeout_s=args.item_timeout or None,
         )
-    except TypeError as e:  # a wrong type in the --cameras file (ValueError and OSError: main)
-        print(f"hbao-wgpu: error: {e}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt as e:
-        return report_interrupted(e.args[0] if e.args and isinstance(e.args[0], dict) else None)
-    return report_summary(s, args.quiet)
+        s = e.args[0] if e.args and isinstance(e.args[0], dict) else None
+        print(
+            "hbao-wgpu batch: interrupted"
+            + (
+                f"; {s['ok']}/{s['total']} items complete, "
+                f"run the same command again to resume (manifest: {s['manifest']})"
+                if s
+                else ""
+            ),
+            file=sys.stderr,
+        )
+        return 130
+    if not args.quiet or s["failed"]:
+        a = s["adapter"] or {}
+        print(
+            f"batch: {s['total']} items: {s['ok']} ok ({s['skipped']} already complete, "
+            f"{s['rendered']} rendered this run), {s['failed']} failed; "
+            f"{s['wall_s']:.1f} s, {s['items_per_s'] or 0:.2f} items/s"
+            + (f"; adapter: {a.get('device')} ({a.get('adapter_type')}, {a.get('backend_type')})" if a else "")
+        )
+    if s["failed"]:
+        print(
+            f"hbao-wgpu batch: {s['failed']} item(s) failed; see {s['manifest']} "
+            f'(records with "status": "failed" carry the error), e.g.:',
+            file=sys.stderr,
+        )
+        shown = {}
+        for f in s["failed_items"]:
+            shown.setdefault((f["mesh"], f["error"]), []).append(f["id"])
+        for (mesh, err), ids in list(shown.items())[:5]:
+            print(f"  {mesh} ({len(ids)}+ item(s), e.g. {ids[0]}): {err}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def _add_batch_parser(sub) -> None:
@@ -247,13 +294,6 @@ def _add_batch_parser(sub) -> None:
         help="run on Dask distributed: a scheduler address, or local:N for a local cluster of N workers",
     )
     r.add_argument("--throttle", type=float, default=0.0, help="pause after each item, seconds (demos of interruption)")
-    r.add_argument(
-        "--item-timeout",
-        type=float,
-        default=600.0,
-        metavar="SECONDS",
-        help="time limit for loading each mesh; a mesh over it fails and the batch goes on (default 600; 0: none)",
-    )
     _add_settings_args(p)
     p.set_defaults(func=_batch)
 

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import numbers
 import os
-import stat
 from dataclasses import dataclass
 
 import numpy as np
 import trimesh
 
 from .camera import Camera
+from .files import regular_file
 
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 
@@ -23,7 +23,9 @@ FLOAT32_MAX = float(np.finfo(np.float32).max)
 class TriangleSoup:
     """World-space geometry ready for upload, validated when constructed.
 
-    vertices: (N, 3) real numbers, finite and within float32 range; stored as float32.
+    vertices: (N, 3) real numbers, finite and within float32 range; stored as float64,
+    so world coordinates keep their precision until the upload makes them relative
+    to the mesh's own origin (tests/gpu/test_hard_cases.py, the world-offset cases).
     faces: (M, 3) integer indices into vertices, each in [0, N), M >= 1; stored as uint32.
     part_ranges: per-part face ranges of the flattened input (one part per mesh given),
     for frustum culling: ((first_face, face_count), ...) in order, together covering
@@ -53,7 +55,7 @@ class TriangleSoup:
                 f"got {np.abs(v).max():.4g}"
             )
         f = _index_array(self.faces, len(v))
-        object.__setattr__(self, "vertices", np.ascontiguousarray(v, np.float32))
+        object.__setattr__(self, "vertices", np.ascontiguousarray(v, np.float64))
         object.__setattr__(self, "faces", np.ascontiguousarray(f, np.uint32))
         object.__setattr__(self, "part_ranges", _part_ranges(self.part_ranges, len(f)))
 
@@ -163,29 +165,17 @@ def _as_parts(obj) -> list:
     )
 
 
-def regular_file(path: str, what: str) -> os.stat_result:
-    """os.stat of `path` (symlinks followed) if it is a regular file; ValueError naming
-    `what` and the path otherwise.  A FIFO, a device (/dev/zero) or a folder would
-    block, never end or fail obscurely when read (tests/cpu/test_inputs.py)."""
-    try:
-        st = os.stat(path)
-    except FileNotFoundError:
-        raise ValueError(f"{what} not found: {path}") from None
-    except OSError as e:
-        raise ValueError(f"{what} cannot be read: {path}: {e.strerror}") from None
-    if not stat.S_ISREG(st.st_mode):
-        kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file (a FIFO, device or socket)"
-        raise ValueError(f"{what} must be a regular file, but {path} is {kind}")
-    return st
-
-
 def _load_file(path: str) -> list:
     """The world-space Trimesh parts of a mesh file, each checked as a TriangleSoup
     would check it, so a bad file's message names the file (tests/cpu/test_inputs.py)."""
     regular_file(path, "mesh file")
     kind = os.path.splitext(path)[1].lstrip(".").upper() or "mesh"
     try:
-        loaded = trimesh.load(path, process=False)
+        # Garbage data make NumPy warn (or raise, under np.seterr) while trimesh parses;
+        # the parts are checked below, so the message is the same in every error state
+        # (tests/cpu/test_inputs.py::test_garbled_stl_reports_the_mesh_not_the_camera).
+        with np.errstate(all="ignore"):
+            loaded = trimesh.load(path, process=False)
     except ImportError:
         # trimesh sniffs a text encoding with an optional module it may lack: what it
         # reads is binary garbage, not text of the format the extension names.

@@ -1,7 +1,7 @@
 """Scene files: a small declarative TOML file naming meshes, cameras and effects.
 
     resolution = [640, 480]            # [width, height] pixels, every camera
-    output = "renders/{camera}.png"    # relative to this file; {camera} = camera name
+    output = "renders/{camera}.png"    # inside this file's folder; {camera} = camera name
 
     [settings]                         # any hbao_wgpu.Settings field
     blur = "bilateral"
@@ -24,14 +24,17 @@
 
 `load_scene(path)` validates everything before any GPU work: unknown keys and bad
 values raise ValueError naming the key with its table path and what is allowed.
-`render_scene(scene)` renders one PNG per camera.  The format is documented in
-docs/effects.md.
+A scene file may come from someone else: it is read only if it is a regular file of
+at most 1 MiB, and its outputs must stay inside its folder (symlinks resolved) and
+never overwrite what it reads.  `render_scene(scene)` renders one PNG per camera.
+The format is documented in docs/scenefile.md.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import re
 import tomllib
 from dataclasses import dataclass, fields
 
@@ -39,6 +42,7 @@ import numpy as np
 import trimesh
 
 from .camera import MAX_SIDE, Camera
+from .files import check_extension, check_outputs, confined, regular_file, write_png
 from .settings import Settings
 
 TOP_KEYS = ("resolution", "output", "settings", "mesh", "camera")
@@ -56,7 +60,8 @@ PRIMITIVES = {
 }
 INT_RANGES = {"subdivisions": (0, 6), "sections": (3, 512)}
 CAMERA_KEYS = {
-    "name": "a unique name (string), used in {camera} of the output",
+    "name": "a unique name, used in {camera} of the output: 1-64 letters, digits, '_', '-', '.', "
+    "starting with a letter or digit",
     "eye": "camera position [x, y, z]",
     "target": "point looked at [x, y, z] (default [0, 0, 0])",
     "up": "up vector [x, y, z] (default [0, 1, 0])",
@@ -66,6 +71,10 @@ CAMERA_KEYS = {
     "resolution": "[width, height] for this camera (default: the file's resolution)",
 }
 DEFAULT_RESOLUTION = (512, 512)
+# A camera name becomes part of a file name: no separators, no '.' or '..', no braces
+# (tests/integration/test_scenefile.py::test_camera_names_are_safe_file_names).
+CAMERA_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
+MAX_SCENE_BYTES = 1 << 20  # 1 MiB: far above any hand-written scene, far below memory
 
 
 @dataclass
@@ -78,6 +87,7 @@ class SceneFile:
     settings: Settings
     outputs: list  # output PNG path per camera, absolute
     settings_table: dict  # the [settings] table as given (for CLI overrides)
+    sources: list = ()  # [(what, path), ...]: the scene file and every mesh file it reads
 
 
 def _where(path, table):
@@ -184,7 +194,10 @@ def _mesh(t, i, path) -> trimesh.Trimesh:
             raise ValueError(f"{at}.file: mesh file not found: {full} (paths are relative to the scene file)")
         from .scene import _as_trimesh
 
-        mesh = _as_trimesh(full).copy()
+        try:
+            mesh = _as_trimesh(full).copy()
+        except ValueError as e:
+            raise ValueError(f"{at}.file: {e}") from None
     else:
         name = t["primitive"]
         if name not in PRIMITIVES:
@@ -199,8 +212,8 @@ def _camera(t, i, path, resolution):
     at = _where(path, f"[[camera]] #{i + 1}")
     _check_keys(t, tuple(CAMERA_KEYS), at)
     name = t.get("name", f"camera{i + 1}")
-    if not isinstance(name, str) or not name or any(c in name for c in "/\\{}"):
-        raise ValueError(f"{at}.name must be a non-empty string without / \\ {{ }}, got {name!r}")
+    if not isinstance(name, str) or not CAMERA_NAME.fullmatch(name):
+        raise ValueError(f"{at}.name must be {CAMERA_KEYS['name'].split(': ', 1)[1]}, got {name!r}")
     if "eye" not in t:
         raise ValueError(f"{at}.eye is required: {CAMERA_KEYS['eye']}")
     w, h = _resolution(t["resolution"], f"{at}.resolution") if "resolution" in t else resolution
@@ -230,13 +243,7 @@ def settings_from_table(table, at="[settings]") -> Settings:
 def load_scene(path) -> SceneFile:
     """Parse and validate a TOML scene file; meshes are built (and files loaded) here."""
     path = os.fspath(path)
-    if not os.path.exists(path):
-        raise ValueError(f"scene file not found: {path}")
-    try:
-        with open(path, "rb") as f:
-            doc = tomllib.load(f)
-    except tomllib.TOMLDecodeError as e:
-        raise ValueError(f"{os.path.basename(path)}: not valid TOML: {e}") from None
+    doc = _read_toml(path)
     _check_keys(doc, TOP_KEYS, _where(path, "(top level)"))
     res = _resolution(doc["resolution"], _where(path, "resolution")) if "resolution" in doc else DEFAULT_RESOLUTION
     table = doc.get("settings", {})
@@ -259,30 +266,60 @@ def load_scene(path) -> SceneFile:
         raise ValueError(f"{_where(path, '[[camera]]')}.name: camera names must be unique, got {names}")
     stem = os.path.splitext(os.path.basename(path))[0]
     out = doc.get("output", stem + "_{camera}.png")
-    if not isinstance(out, str) or not out.lower().endswith(".png"):
+    if not isinstance(out, str):
         raise ValueError(
             f"{_where(path, 'output')} must be a path ending in .png (may contain {{camera}}), got {out!r}"
         )
-    outputs = [output_path(out, n, len(cameras), os.path.dirname(os.path.abspath(path))) for n in names]
-    return SceneFile(os.path.abspath(path), parts, cameras, settings, outputs, dict(table))
+    base = os.path.dirname(os.path.abspath(path))
+    sources = [("scene file", os.path.abspath(path))]
+    sources += [("mesh file", os.path.join(base, t["file"])) for t in meshes if "file" in t]
+    outputs = output_paths(out, names, base, _where(path, "output"), sources)
+    return SceneFile(os.path.abspath(path), parts, cameras, settings, outputs, dict(table), sources)
 
 
-def output_path(pattern: str, camera: str, n_cameras: int, base: str) -> str:
-    """The PNG path of one camera: {camera} substituted; with several cameras and no
-    {camera} in the pattern, '_<camera>' goes before '.png'.  Relative to `base`."""
-    if "{camera}" in pattern:
-        p = pattern.replace("{camera}", camera)
-    elif n_cameras > 1:
-        p = pattern[:-4] + f"_{camera}.png"
-    else:
-        p = pattern
-    return os.path.join(base, p)
+def _read_toml(path: str) -> dict:
+    """The parsed TOML of a regular file of at most MAX_SCENE_BYTES; every failure is a
+    ValueError naming the file (tests/integration/test_scenefile.py::test_unreadable_scene_files)."""
+    name = os.path.basename(path)
+    size = regular_file(path, "scene file").st_size
+    with open(path, "rb") as f:
+        data = f.read(MAX_SCENE_BYTES + 1)  # bounded even if the file grows after the stat
+    if max(size, len(data)) > MAX_SCENE_BYTES:
+        raise ValueError(f"{name}: scene file too large ({max(size, len(data))} bytes); the limit is 1 MiB")
+    try:
+        return tomllib.loads(data.decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise ValueError(
+            f"{name}: not a UTF-8 text file (byte {e.start}: {e.reason}); scene files are UTF-8 TOML"
+        ) from None
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"{name}: not valid TOML: {e}") from None
+    except RecursionError:
+        raise ValueError(f"{name}: not a scene file: its values are nested too deeply to parse") from None
+
+
+def output_paths(pattern: str, names: list, root: str, what: str = "output", inputs=()) -> list:
+    """The absolute PNG path of each camera in `names`: {camera} substituted; with
+    several cameras and no {camera} in the pattern, '_<camera>' goes before '.png'.
+    Each must lie inside `root` (symlinks resolved), and none may be one of `inputs`
+    ([(what, path)]) or another's; ValueError naming `what` otherwise."""
+    check_extension(what, pattern, ".png")
+    out = []
+    for n in names:
+        if "{camera}" in pattern:
+            p = pattern.replace("{camera}", n)
+        elif len(names) > 1:
+            p = pattern[:-4] + f"_{n}.png"
+        else:
+            p = pattern
+        out.append(confined(p, root, what))
+    check_outputs([(f"{what} of camera {n}", p) for n, p in zip(names, out, strict=True)], inputs)
+    return out
 
 
 def render_scene(scene: SceneFile, renderer=None, settings: Settings | None = None, write: bool = True):
     """Render every camera of `scene` (settings: override the file's); writes one PNG
     per camera when `write`.  Returns [(camera name, png path, AOResult), ...]."""
-    from .cli import write_png
     from .gpu import default_renderer
 
     r = renderer or default_renderer()
@@ -291,7 +328,6 @@ def render_scene(scene: SceneFile, renderer=None, settings: Settings | None = No
     for (name, cam), png in zip(scene.cameras, scene.outputs, strict=False):
         res = r.render(scene.meshes, cam, s)
         if write:
-            os.makedirs(os.path.dirname(png) or ".", exist_ok=True)
-            write_png(png, res.ao)
+            write_png(png, res.ao)  # creates the folder
         out.append((name, png, res))
     return out
