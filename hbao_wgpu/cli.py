@@ -182,6 +182,7 @@ def _batch(args) -> int:
     import signal
 
     from .batch import OrbitViews, run_batch
+    from .batch.report import report_interrupted, report_summary
 
     settings = settings_from_args(args)
     views = (
@@ -206,41 +207,14 @@ def _batch(args) -> int:
             quiet=args.quiet,
             throttle_s=args.throttle,
             recursive=args.recursive,
+            item_timeout_s=args.item_timeout or None,
         )
+    except TypeError as e:  # a wrong type in the --cameras file (ValueError and OSError: main)
+        print(f"hbao-wgpu: error: {e}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt as e:
-        s = e.args[0] if e.args and isinstance(e.args[0], dict) else None
-        print(
-            "hbao-wgpu batch: interrupted"
-            + (
-                f"; {s['ok']}/{s['total']} items complete, "
-                f"run the same command again to resume (manifest: {s['manifest']})"
-                if s
-                else ""
-            ),
-            file=sys.stderr,
-        )
-        return 130
-    if not args.quiet or s["failed"]:
-        a = s["adapter"] or {}
-        print(
-            f"batch: {s['total']} items: {s['ok']} ok ({s['skipped']} already complete, "
-            f"{s['rendered']} rendered this run), {s['failed']} failed; "
-            f"{s['wall_s']:.1f} s, {s['items_per_s'] or 0:.2f} items/s"
-            + (f"; adapter: {a.get('device')} ({a.get('adapter_type')}, {a.get('backend_type')})" if a else "")
-        )
-    if s["failed"]:
-        print(
-            f"hbao-wgpu batch: {s['failed']} item(s) failed; see {s['manifest']} "
-            f'(records with "status": "failed" carry the error), e.g.:',
-            file=sys.stderr,
-        )
-        shown = {}
-        for f in s["failed_items"]:
-            shown.setdefault((f["mesh"], f["error"]), []).append(f["id"])
-        for (mesh, err), ids in list(shown.items())[:5]:
-            print(f"  {mesh} ({len(ids)}+ item(s), e.g. {ids[0]}): {err}", file=sys.stderr)
-        return 1
-    return 0
+        return report_interrupted(e.args[0] if e.args and isinstance(e.args[0], dict) else None)
+    return report_summary(s, args.quiet)
 
 
 def _add_batch_parser(sub) -> None:
@@ -294,6 +268,13 @@ def _add_batch_parser(sub) -> None:
         help="run on Dask distributed: a scheduler address, or local:N for a local cluster of N workers",
     )
     r.add_argument("--throttle", type=float, default=0.0, help="pause after each item, seconds (demos of interruption)")
+    r.add_argument(
+        "--item-timeout",
+        type=float,
+        default=600.0,
+        metavar="SECONDS",
+        help="time limit for loading each mesh; a mesh over it fails and the batch goes on (default 600; 0: none)",
+    )
     _add_settings_args(p)
     p.set_defaults(func=_batch)
 
