@@ -3,6 +3,11 @@
     python benchmarks/batch_throughput.py                    # 256 and 512, 20 and 60 items
     python benchmarks/batch_throughput.py --sizes 256 --items 40 --no-cli
     python benchmarks/batch_throughput.py --kill-resume-demo # 200 items, killed twice, resumed
+    python benchmarks/batch_throughput.py --smoke            # 5 tiny items: does it run? (no results file)
+
+In a source checkout it times the checkout's hbao_wgpu (put first on sys.path, whether
+or not a package is installed); elsewhere the installed one.  The CLI subprocesses
+import the same hbao_wgpu as this process.
 
 For each (resolution, item count), on the same generated meshes and orbit views:
 
@@ -34,6 +39,10 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+
+if os.path.isfile(os.path.join(ROOT, "hbao_wgpu", "__init__.py")):
+    sys.path.insert(0, ROOT)  # in a source checkout: time the code beside this file, installed or not
 
 import hbao_wgpu as hb  # noqa: E402
 from hbao_wgpu.batch import OrbitViews, collect_inputs, resolve_camera, run_batch  # noqa: E402
@@ -44,10 +53,12 @@ VIEWS_PER_MESH = 5
 
 
 def _env():
+    """The CLI subprocesses' environment: they import the hbao_wgpu this process runs
+    (installed or the source checkout), so the two modes time the same code."""
     env = dict(os.environ)
     env.setdefault("XDG_RUNTIME_DIR", "/tmp")
-    root = os.path.dirname(HERE)
-    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    home = os.path.dirname(os.path.dirname(os.path.abspath(hb.__file__)))
+    env["PYTHONPATH"] = home + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     return env
 
 
@@ -291,7 +302,7 @@ def kill_resume_demo(work, n_mesh=20, views=10, size=64):
     return log
 
 
-def main(argv=None):
+def _parse(argv):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", type=lambda s: [int(x) for x in s.split(",")], default=[256, 512])
     ap.add_argument(
@@ -310,10 +321,29 @@ def main(argv=None):
     ap.add_argument("--kill-resume-demo", action="store_true", help="also run the 200-item kill/resume demo")
     ap.add_argument("--no-throughput", action="store_true", help="skip the throughput part")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "batch_throughput.json"))
+    ap.add_argument(
+        "--smoke", action="store_true", help="one 32 px size, 5 items, 1 repeat; results not written (a run check)"
+    )
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.sizes, args.items, args.repeat = [32], [VIEWS_PER_MESH], 1
+    return args
+
+
+def _write_result(result, path):
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    tmp = path + ".tmp"
+    with open(tmp, "w") as fh:
+        json.dump(result, fh, indent=1)
+    os.replace(tmp, path)
+    print(f"wrote {path}")
+
+
+def main(argv=None):
+    args = _parse(argv)
     os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
     result = {}
-    if os.path.exists(args.out):
+    if os.path.exists(args.out) and not args.smoke:
         try:
             result = json.load(open(args.out))
         except ValueError:
@@ -326,12 +356,8 @@ def main(argv=None):
             )
         if args.kill_resume_demo:
             result["kill_resume_demo"] = kill_resume_demo(work)
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    tmp = args.out + ".tmp"
-    with open(tmp, "w") as fh:
-        json.dump(result, fh, indent=1)
-    os.replace(tmp, args.out)
-    print(f"wrote {args.out}")
+    if not args.smoke:
+        _write_result(result, args.out)
     if "kill_resume_demo" in result and args.kill_resume_demo and not result["kill_resume_demo"]["check"]["passed"]:
         return 1
     return 0
