@@ -599,4 +599,9 @@ def groove(size: int = 128, width: float = 1.0, depth: float = 1.0, length: floa
 
 
 #: name -> scene function, for loops in tests and benchmarks.
-ALL_SCENES = {"sphere_on_floor": sphere_on_floor, "wall": wall, "corner": corner, "groove": groove}
+ALL_SCENES: dict[str, Callable[..., ClosedFormScene]] = {
+    "sphere_on_floor": sphere_on_floor,
+    "wall": wall,
+    "corner": corner,
+    "groove": groove,
+}

@@ -429,8 +429,10 @@ class _AoJob:
         self.h1 = h1.astype(np.float32)
         self.base_c = np.cos(2.0 * math.pi * h2).astype(np.float32)
         self.base_s = np.sin(2.0 * math.pi * h2).astype(np.float32)
+        # A finite R stops the rays at R (float32, as Embree stores it); R = inf lets
+        # them run to a miss, which embreex reports as a distance above _MISS_T.
         self.finite = math.isfinite(radius)
-        self.r32 = np.float32(radius) if self.finite else None
+        self.r32 = np.float32(radius)
         self.tfar = float(self.r32) if self.finite else None
         self.limit = self.r32 if self.finite else np.float32(_MISS_T)
 

@@ -6,6 +6,7 @@ The closed-form scenes live with their formulas in :mod:`hbao_wgpu.validation.cl
 from __future__ import annotations
 
 import os
+from typing import cast
 
 import numpy as np
 import trimesh
@@ -58,7 +59,7 @@ def city(n: int = 12, seed: int = 1) -> trimesh.Trimesh:
                 x = i - n / 2 + 0.5 + rng.uniform(-0.3, 0.3)
                 z = j - n / 2 + 0.5 + rng.uniform(-0.3, 0.3)
                 parts.append(trimesh.creation.box((w, h, d), trimesh.transformations.translation_matrix((x, h / 2, z))))
-    return trimesh.util.concatenate(parts)
+    return cast(trimesh.Trimesh, trimesh.util.concatenate(parts))  # Trimesh parts give a Trimesh
 
 
 def city_camera(size: int) -> Camera:

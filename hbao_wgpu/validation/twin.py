@@ -88,8 +88,9 @@ def plane_dir(p, pos, nrm, qx, qy):
     """Direction from pos to the face plane's point under pixel q (see hbao.wgsl)."""
     s, t = pixel_to_ndc(p, qx, qy)
     ray = np.stack([s * p["inv_p00"], t * p["inv_p11"], -np.ones_like(s)], axis=-1).astype(f32)
-    k = np.sum(nrm * ray, axis=-1, dtype=f32)
-    return np.where((k < 0)[:, None], pos * k[:, None] - ray * np.sum(nrm * pos, -1, dtype=f32)[:, None], ray)
+    k = np.asarray(np.sum(nrm * ray, axis=-1, dtype=f32))
+    kp = np.asarray(np.sum(nrm * pos, -1, dtype=f32))
+    return np.where(np.asarray(k < 0)[:, None], pos * k[:, None] - ray * kp[:, None], ray)
 
 
 def tangent_angle(p, pos, nrm, center, dir_px):
