@@ -27,14 +27,28 @@ fn vs_main(@location(0) pos_world: vec3<f32>) -> VertexOut {
 @fragment
 fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
     // Face normal from screen-space derivatives of the view position.
-    let c = cross(dpdx(in.pos_view), dpdy(in.pos_view));
+    let dx = dpdx(in.pos_view);
+    let dy = dpdy(in.pos_view);
+    let c = cross(dx, dy);
     let len2 = dot(c, c);
     var n: vec3<f32>;
-    if len2 > 0.0 && len2 < 3.0e38 {
+    if len2 > 1e-30 && len2 < 1e30 {
         n = c * inverseSqrt(len2);
     } else {
-        // Derivatives underflowed (a sub-pixel sliver): face the camera.
-        n = -normalize(in.pos_view);
+        // |c|^2 would underflow or overflow float32 (a scene of size 1e-9 or 1e12, all
+        // within the accepted radius range): the same direction from derivatives each
+        // scaled to unit size first.  Scale invariance is guarded by
+        // tests/gpu/test_hard_cases.py::test_ao_is_scale_invariant_over_the_whole_range.
+        let a = dx / max(max(abs(dx.x), abs(dx.y)), max(abs(dx.z), 1e-37));
+        let b = dy / max(max(abs(dy.x), abs(dy.y)), max(abs(dy.z), 1e-37));
+        let cs = cross(a, b);
+        let l2 = dot(cs, cs);
+        if l2 > 0.0 {
+            n = cs * inverseSqrt(l2);
+        } else {
+            // a sub-pixel sliver: its derivatives are parallel; face the camera
+            n = -normalize(in.pos_view);
+        }
     }
     // Face the camera whatever the winding.
     if dot(n, in.pos_view) > 0.0 {

@@ -37,6 +37,7 @@ class GpuMesh:
     index_count: int
     bounds: np.ndarray
     parts: tuple = ()  # ((first_face, face_count, bounds (2, 3)), ...) for frustum culling
+    origin: np.ndarray | None = None  # float64 world point the vertices are relative to
 
 
 @dataclass
@@ -200,7 +201,7 @@ class GBufferPass(Pass):
 
     def encode(self, enc, frame, pipes, res, ts):
         mesh, camera, t = frame.mesh, frame.camera, frame.targets
-        self.device.queue.write_buffer(self.camera_buffer, 0, camera_block(camera))
+        self.device.queue.write_buffer(self.camera_buffer, 0, camera_block(camera, mesh.origin))
         rp = enc.begin_render_pass(
             color_attachments=[
                 {"view": t.view(t.gbuffer), "clear_value": (0, 0, 0, 1), "load_op": "clear", "store_op": "store"}

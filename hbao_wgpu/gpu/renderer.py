@@ -191,7 +191,12 @@ class Renderer:
         if isinstance(scene, GpuMesh):
             return scene
         soup = to_soup(scene)
-        v = np.ascontiguousarray(soup.vertices, np.float32)
+        # float64 world coordinates become float32 only relative to the mesh's own
+        # origin (its bounding-box centre), which the G-buffer pass folds into the view
+        # matrix in float64: a scene at 1e7 renders as it does at 0
+        # (tests/gpu/test_hard_cases.py::test_ao_is_invariant_to_a_world_offset).
+        origin = soup.bounds.mean(axis=0)
+        v = np.ascontiguousarray(soup.vertices - origin, np.float32)
         f = np.ascontiguousarray(soup.faces, np.uint32).reshape(-1)
         if max(v.nbytes, f.nbytes) > self.max_buffer:
             raise ValueError(
@@ -201,7 +206,7 @@ class Renderer:
         with self._lock:
             vb = self.device.create_buffer_with_data(data=v, usage=wgpu.BufferUsage.VERTEX, label="vertices")
             ib = self.device.create_buffer_with_data(data=f, usage=wgpu.BufferUsage.INDEX, label="indices")
-        return GpuMesh(vb, ib, int(f.size), soup.bounds, tuple(soup.parts))
+        return GpuMesh(vb, ib, int(f.size), soup.bounds, tuple(soup.parts), origin)
 
     def render(self, scene, camera: Camera, settings: Settings | None = None, intermediates: bool = False) -> AOResult:
         """Rasterise `scene` from `camera`, run HBAO and the blur, read back.

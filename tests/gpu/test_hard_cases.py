@@ -183,14 +183,30 @@ def test_far_near_beyond_float32_is_a_clear_error(renderer):
 
 # ---------------------------------------------------------------- scene scale
 
-SCALES = [1e-3, 1e-1, 1e2, 1e4]
+# The accepted radius range is [1e-9, 1e12] (Settings.radius); at radius 0.6 k these
+# scales reach both ends.  Below 1e-8 and above 1e10 the G-buffer's |cross(dpdx, dpdy)|^2
+# under- or overflows float32 unless the derivatives are rescaled first (gbuffer.wgsl).
+SCALES = [1.7e-9, 1e-8, 1e-3, 1e-1, 1e2, 1e4, 1e10, 1e11, 1.6e12]
+
+
+def _same_picture(save, ref, res, what):
+    """Same normals (all but a few rasterisation-edge pixels) and the same raw AO."""
+    fg = fg_mask(ref.gbuffer) & fg_mask(res.gbuffer)
+    dn = np.abs(res.gbuffer[..., :3].astype(np.float64) - ref.gbuffer[..., :3]).max(-1)[fg]
+    changed = float(np.mean(dn > 1e-3))
+    d = np.abs(res.raw_ao.astype(np.float64) - ref.raw_ao)
+    if not (changed <= 0.005 and d.mean() < SCALE_MEAN_TOL and d.max() < SCALE_MAX_TOL):
+        where = save(gpu=res.raw_ao, twin=ref.raw_ao, diff=d)
+        pytest.fail(
+            f"{what}: {changed:.1%} of normals changed; AO max |diff| {d.max():.3g}, mean {d.mean():.3g} ({where})"
+        )
 
 
 @pytest.mark.parametrize("estimator", ["hbao", "gtao"])
 @pytest.mark.parametrize("encoding", ["ogl", "linear"])
 @pytest.mark.parametrize("k", SCALES, ids=lambda k: f"scale_{k:g}")
-def test_scene_scale_invariance(renderer, save_failure_images, k, encoding, estimator):
-    """Scene, camera, near/far and radius all scaled by k: the same AO."""
+def test_ao_is_scale_invariant_over_the_whole_range(renderer, save_failure_images, k, encoding, estimator):
+    """Scene, camera, near/far and radius all scaled by k: the same normals and AO."""
     scene, cam = demo48(40, 40)
     s = hb.Settings(estimator=estimator, depth_encoding=encoding, radius=0.6)
     ref = renderer.render(scene, cam, s, intermediates=True)
@@ -205,10 +221,35 @@ def test_scene_scale_invariance(renderer, save_failure_images, k, encoding, esti
     )
     s_k = s.replace(radius=0.6 * k)
     res, _, _ = check_case(renderer, save_failure_images, scaled(scene, k), cam_k, s_k, f"scale {k:g}")
-    d = np.abs(res.raw_ao.astype(np.float64) - ref.raw_ao)
-    if not (d.mean() < SCALE_MEAN_TOL and d.max() < SCALE_MAX_TOL):
-        save_failure_images(gpu=res.raw_ao, twin=ref.raw_ao, diff=d)
-    assert d.mean() < SCALE_MEAN_TOL and d.max() < SCALE_MAX_TOL, (d.mean(), d.max())
+    _same_picture(save_failure_images, ref, res, f"scale {k:g}")
+
+
+OFFSETS = [1e4, 1e5, 1e6, 1e7, 1e8]
+
+
+@pytest.mark.parametrize("estimator", ["hbao", "gtao"])
+@pytest.mark.parametrize("offset", OFFSETS, ids=lambda o: f"offset_{o:g}")
+def test_ao_is_invariant_to_a_world_offset(renderer, save_failure_images, offset, estimator):
+    """Scene and camera moved together by a large offset (survey and CAD coordinates):
+    the same normals and AO, because vertices reach float32 only relative to the
+    mesh's origin and the view matrix is composed in float64."""
+    scene, cam = demo48(40, 40)
+    s = hb.Settings(estimator=estimator, radius=0.6)
+    ref = renderer.render(scene, cam, s, intermediates=True)
+    o = np.array([1.0, 0.5, -1.0]) * offset
+    moved = scene.copy()
+    moved.apply_translation(o)
+    cam_o = hb.Camera(
+        eye=tuple(np.add(cam.eye, o)),
+        target=tuple(np.add(cam.target, o)),
+        fov_y_deg=cam.fov_y_deg,
+        near=cam.near,
+        far=cam.far,
+        width=40,
+        height=40,
+    )
+    res, _, _ = check_case(renderer, save_failure_images, moved, cam_o, s, f"offset {offset:g}")
+    _same_picture(save_failure_images, ref, res, f"offset {offset:g}")
 
 
 # ---------------------------------------------------------------- grazing angles
