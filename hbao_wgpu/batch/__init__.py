@@ -219,6 +219,19 @@ def _summarize(st: _State, final: dict, adapter, interrupted: bool, error, wall:
     }
 
 
+def _conclude(st: _State, adapter, interrupted: bool, error, t_start: float):
+    """(summary, error): the manifest compacted, the summary made and written (unless
+    the folder is read-only); a write error is kept unless one came first."""
+    final, error = _final_manifest(st, error)
+    summary = _summarize(st, final, adapter, interrupted, error, time.perf_counter() - t_start)
+    if not st.read_only:
+        try:
+            write_named(os.path.join(st.cfg.out_dir, SUMMARY), json.dumps(summary, indent=1))
+        except OSError as e:
+            error = error or e
+    return summary, error
+
+
 def _options(throttle_s, queue_size, item_timeout_s) -> dict:
     return {
         "throttle_s": number("throttle_s", throttle_s, 0.0, unit="s"),
@@ -252,20 +265,13 @@ def run_batch(
     """Render AO for every (mesh, view) of a batch; see the module docstring.
 
     inputs: folder / glob / list file / mesh path, or a list of these (`collect_inputs`).
-    views: OrbitViews, an int (that many orbit views), a camera list JSON path, or a
-      list of Camera / view dicts; all validated before anything is rendered.
-    out_dir: output folder (created); holds the files, manifest.jsonl and summary.json.
-    renderer: the Renderer to use (default: the process-wide one); ignored with dask.
-    dask: None (local), a distributed.Client, a scheduler address, or "local:N".
-    throttle_s: pause after each rendered item (demos and tests of interruption).
-    item_timeout_s: time limit for loading each mesh (None: none); a mesh over it fails.
-
-    Returns the summary dict (also written to summary.json): total, skipped, rendered,
-    ok (items whose files are all there), failed, missing, failed_items (first 20 ids
-    with errors), manifest, wall_s, items_per_s, adapter, interrupted, read_only, error.
-    Raises OutputInUse when another batch holds out_dir; KeyboardInterrupt (with the
-    summary) after recording what finished when interrupted; and a run-stopping error
-    (a full disk) after writing the manifest and summary.
+    views: OrbitViews, an int (orbit views), a camera list JSON path, or Camera / view dicts.
+    renderer: the Renderer (default: the process-wide one); dask: None (local), a
+      distributed.Client, a scheduler address or "local:N".  throttle_s: pause per item;
+      item_timeout_s: time limit for loading each mesh (None: none).
+    Returns the summary (also in out_dir/summary.json).  Raises OutputInUse when another
+    batch holds out_dir, KeyboardInterrupt(summary) when interrupted, and a run-stopping
+    error (a full disk) after the manifest and summary are written.
     """
     t_start = time.perf_counter()
     cfg = BatchConfig(
@@ -286,13 +292,7 @@ def run_batch(
             f"{len(st.done)} already complete, {st.n_todo} to render -> {cfg.out_dir}"
         )
         adapter, interrupted, error = _execute(st, prog, renderer, dask, opts)
-        final, error = _final_manifest(st, error)
-        summary = _summarize(st, final, adapter, interrupted, error, time.perf_counter() - t_start)
-        if not st.read_only:
-            try:
-                write_named(os.path.join(cfg.out_dir, SUMMARY), json.dumps(summary, indent=1))
-            except OSError as e:
-                error = error or e
+        summary, error = _conclude(st, adapter, interrupted, error, t_start)
     if error is not None:
         raise error
     if interrupted:

@@ -113,18 +113,12 @@ def test_batch_matches_library_and_resumes(renderer, tmp_path, meshes):
     mesh_paths = paths[:2]
     views = OrbitViews(3, elevations=(20, 45))
     out = tmp_path / "out"
-    s = run_batch(
-        mesh_paths,
-        views,
-        out,
-        width=SIZE,
-        height=40,
-        npy=True,
-        gbuffer=True,
-        png_bits=16,
-        renderer=renderer,
-        quiet=True,
-    )
+
+    def run(settings=None):
+        opts = dict(width=SIZE, height=40, npy=True, gbuffer=True, png_bits=16, renderer=renderer, quiet=True)
+        return run_batch(mesh_paths, views, out, settings, **opts)
+
+    s = run()
     assert (s["total"], s["ok"], s["failed"], s["rendered"], s["skipped"]) == (6, 6, 0, 6, 0)
     recs = _lines(out / MANIFEST)
     assert [r["id"] for r in recs] == [f"scene00{m}_v00{v}" for m in range(2) for v in range(3)]
@@ -148,64 +142,18 @@ def test_batch_matches_library_and_resumes(renderer, tmp_path, meshes):
         assert np.array_equal(png, np.round(np.clip(ref.ao, 0, 1) * 65535).astype(np.uint16))
     # Resume: nothing to do.  Then a missing file re-renders only its item, and a
     # settings change re-renders everything (the item key covers the settings).
-    s2 = run_batch(
-        mesh_paths,
-        views,
-        out,
-        width=SIZE,
-        height=40,
-        npy=True,
-        gbuffer=True,
-        png_bits=16,
-        renderer=renderer,
-        quiet=True,
-    )
+    s2 = run()
     assert (s2["skipped"], s2["rendered"]) == (6, 0)
     os.remove(out / "scene001_v002.npy")
-    s3 = run_batch(
-        mesh_paths,
-        views,
-        out,
-        width=SIZE,
-        height=40,
-        npy=True,
-        gbuffer=True,
-        png_bits=16,
-        renderer=renderer,
-        quiet=True,
-    )
+    s3 = run()
     assert (s3["skipped"], s3["rendered"]) == (5, 1) and (out / "scene001_v002.npy").exists()
-    s4 = run_batch(
-        mesh_paths,
-        views,
-        out,
-        Settings(radius=0.3),
-        width=SIZE,
-        height=40,
-        npy=True,
-        gbuffer=True,
-        png_bits=16,
-        renderer=renderer,
-        quiet=True,
-    )
+    s4 = run(Settings(radius=0.3))
     assert (s4["skipped"], s4["rendered"]) == (0, 6)
     assert len(_lines(out / MANIFEST)) == 6  # compacted: one line per item
     # An edited mesh file (new modification time) re-renders its own views only.
     st = os.stat(mesh_paths[0])
     os.utime(mesh_paths[0], ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
-    s5 = run_batch(
-        mesh_paths,
-        views,
-        out,
-        Settings(radius=0.3),
-        width=SIZE,
-        height=40,
-        npy=True,
-        gbuffer=True,
-        png_bits=16,
-        renderer=renderer,
-        quiet=True,
-    )
+    s5 = run(Settings(radius=0.3))
     assert (s5["skipped"], s5["rendered"]) == (3, 3)
 
 
