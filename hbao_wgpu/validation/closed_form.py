@@ -13,7 +13,8 @@ R without):
   (solid-angle weighting, what HBAO estimates);
 * ``'cosine'``: ``AO = 1 - (1/pi) * integral of W(t(w)) cos(theta) dw``.
 
-Formulas used (derivations in the comments beside each function):
+Formulas used (derivations in the comments beside each function; docs/validation.md
+explains them in words):
 
 * unit sphere on a plane, floor point at horizontal distance d from the
   contact, ``D^2 = d^2 + 1``: R = inf: cosine ``1 - 1/D^3``, uniform

@@ -364,26 +364,12 @@ def trace_ao(
     t_ao = time.perf_counter()
     sum_w, sum_w2 = _accumulate(job, _blocks(len(idx), samples, chunk_rays, scene.threads), progress)
     t_ao = time.perf_counter() - t_ao
-    mean, err = _mean_and_stderr(sum_w, sum_w2, samples)
-    H, W = camera.height, camera.width
-    ao = np.ones(H * W, dtype=np.float32)
-    ao[idx] = 1.0 - mean
-    stderr = np.zeros(H * W, dtype=np.float32)
-    stderr[idx] = err
+    ao, stderr = _ao_images(sum_w, sum_w2, samples, idx, gb["hit"].shape)
     rays = len(idx) * samples
-    return {
-        "ao": ao.reshape(H, W),
-        "stderr": stderr.reshape(H, W),
-        "hit": gb["hit"],
-        "time_s": time.perf_counter() - t_start,
-        "rays": rays,
-        "rays_per_s": rays / t_ao if t_ao > 0 else float("nan"),
-        "gbuffer": gb,
-        "radius": radius,
-        "samples": samples,
-        "estimand": estimand,
-        "attenuation": attenuation,
-    }
+    out = {"ao": ao, "stderr": stderr, "hit": gb["hit"], "time_s": time.perf_counter() - t_start, "rays": rays}
+    out["rays_per_s"] = rays / t_ao if t_ao > 0 else float("nan")
+    out.update(gbuffer=gb, radius=radius, samples=samples, estimand=estimand, attenuation=attenuation)
+    return out
 
 
 def _check_ao_args(radius, samples, estimand, attenuation, offset, offset_rel) -> tuple[float, int, bool]:
@@ -496,10 +482,17 @@ def _accumulate(job: _AoJob, blocks, progress: bool) -> tuple[np.ndarray, np.nda
     return sum_w, sum_w2
 
 
-def _mean_and_stderr(sum_w, sum_w2, samples) -> tuple[np.ndarray, np.ndarray]:
-    """Mean of W and its i.i.d. standard error std(W, ddof=1) / sqrt(samples) (NaN for one sample)."""
+def _ao_images(sum_w, sum_w2, samples, idx, shape) -> tuple[np.ndarray, np.ndarray]:
+    """(AO, stderr) images, float32 of `shape`, from the per-hit-pixel sums of W and W^2:
+    AO = 1 - mean(W) (1 on background), stderr = std(W, ddof=1) / sqrt(samples) (0 on
+    background, NaN for one sample)."""
     mean = sum_w / samples
     if samples == 1:
-        return mean, np.full(len(mean), np.nan)
-    var = np.maximum(sum_w2 - samples * mean * mean, 0.0) / (samples - 1)
-    return mean, np.sqrt(var / samples)
+        err = np.full(len(mean), np.nan)
+    else:
+        err = np.sqrt(np.maximum(sum_w2 - samples * mean * mean, 0.0) / (samples - 1) / samples)
+    ao = np.ones(shape, dtype=np.float32).reshape(-1)
+    ao[idx] = 1.0 - mean
+    stderr = np.zeros(shape, dtype=np.float32).reshape(-1)
+    stderr[idx] = err
+    return ao.reshape(shape), stderr.reshape(shape)

@@ -9,7 +9,7 @@ loops only over directions and steps, as the shader does.
 Data flow, as on the GPU: the HBAO centre pixel reads the G-buffer (background:
 ``is_background``, a normal of length < 1/2); :func:`linearize_depth` turns the
 G-buffer into one view z per texel, 0 on background; the HBAO samples and both
-blurs read that z and treat ``z == 0`` as background.
+blurs read that z and treat ``z == 0`` as background (docs/validation.md, "The twin").
 """
 
 from __future__ import annotations

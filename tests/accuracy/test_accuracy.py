@@ -1,5 +1,5 @@
 """GPU HBAO / GTAO against closed-form AO, and the rasterised G-buffer against
-the ray-traced one (issue 3).
+the ray-traced one (docs/validation.md describes the estimands and closed forms).
 
 Setting: many directions and steps, no randomisation, no bias, no blur
 (``ACCURATE`` below), so what is left is the error of screen-space AO itself:
@@ -191,11 +191,12 @@ TOL = {
 # screen-space integration (elevation from the view plane, slices about the
 # view vector), not sampling noise, and deterministic (no randomisation).  So
 # the mean error (bias) must stay under 0.01, the mean |error| under 0.015 and
-# 95% of the pixels under 0.04; the two GTAO bugs fixed with this test (snapped
-# samples off the slice, unweighted slices) gave a -0.017 mean error over the
-# sphere scene's hit pixels and AO 0.94 on an open flat floor.  A wrong estimand (uniform vs cosine differ by up to
-# 0.17 on the sphere's floor) or a wrong radius (W off by a factor) fails
-# these; test_wrong_estimand_fails checks that on the same pixels.
+# 95% of the pixels under 0.04.  A GTAO that corrects snapped samples without
+# staying in the slice plane, or sums the slices without their Jacobian weight,
+# is off by -0.017 in the mean over the sphere scene's hit pixels and gives AO 0.94
+# on an open flat floor: both fail the mean bound.  A wrong estimand (uniform vs
+# cosine differ by up to 0.17 on the sphere's floor) or a wrong radius (W off by a
+# factor) fails these too; test_wrong_estimand_fails checks that on the same pixels.
 
 
 def _scored(case):
@@ -309,6 +310,35 @@ def test_rasterised_gbuffer_matches_ray_traced(renderer, encoding):
     n_ref = nrm[interior]
     cosang = np.einsum("ij,ij->i", n_gpu, n_ref) / np.linalg.norm(n_gpu, axis=1)
     assert np.all(cosang >= math.cos(1e-3)), np.degrees(np.arccos(cosang.min()))
+
+
+# --------------------------------------------------------------------------
+# the twin marks background as the shaders do
+
+
+def test_twin_linearised_depth_marks_background_like_the_shaders():
+    """linearize_depth.wgsl: z = 0 where dot(n, n) < 0.25, the view z elsewhere; the
+    blur then keeps z == 0 texels at 1 and never averages them in."""
+    cam = cf.wall(size=8).camera.with_size(6, 4)
+    s = Settings(depth_encoding="linear", blur="gaussian", blur_passes=1)
+    p = gpu_constants(s, Projection.from_camera(cam), 6, 4)
+    g = np.zeros((4, 6, 4), np.float32)
+    g[..., 2] = 1.0
+    g[..., 3] = np.linspace(1.0, 3.0, 24, dtype=np.float32).reshape(4, 6)
+    g[0, 0, :3] = 0.0  # the clear value
+    g[1, 2, :3] = (0.0, 0.0, 0.49)  # dot = 0.2401 < 0.25: background
+    g[2, 3, :3] = (0.0, 0.0, 0.51)  # dot = 0.2601: a surface
+    z = twin.linearize_depth(g, p, "linear")
+    assert z.dtype == np.float32 and z.shape == (4, 6)
+    bg = np.zeros((4, 6), bool)
+    bg[0, 0] = bg[1, 2] = True
+    assert np.all(z[bg] == 0) and np.all(z[~bg] < 0)
+    np.testing.assert_array_equal(z[~bg], twin.view_z(p, g[..., 3], "linear")[~bg])
+    # A background AO value of 0 would darken its neighbours if it were averaged in.
+    ao = np.where(bg, 0.0, 0.6).astype(np.float32)
+    out = twin.blur(ao, g, p, s)
+    assert np.all(out[bg] == 1.0)
+    np.testing.assert_allclose(out[~bg], 0.6, rtol=1e-6)  # renormalised weights of equal values
 
 
 # --------------------------------------------------------------------------

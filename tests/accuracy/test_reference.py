@@ -63,17 +63,28 @@ def test_missing_embreex_names_the_extra(monkeypatch):
 def test_argument_checks(scenes):
     sc, rs = scenes("wall")
     cam = sc.camera.with_size(8, 8)
-    for kw in (
-        {"radius": 0.0},
-        {"radius": float("nan")},
-        {"samples": 0},
-        {"estimand": "gtao"},
-        {"chunk_rays": 0},
-        {"offset": -1.0},
+    # Each bad argument is refused with an error that names it: ValueError for a bad
+    # value, TypeError for a wrong type.
+    for kw, err in (
+        ({"radius": 0.0}, ValueError),
+        ({"radius": float("nan")}, ValueError),
+        ({"radius": "1"}, TypeError),
+        ({"samples": 0}, ValueError),
+        ({"samples": 2.5}, TypeError),
+        ({"estimand": "gtao"}, ValueError),
+        ({"estimand": None}, TypeError),
+        ({"chunk_rays": 0}, ValueError),
+        ({"offset": -1.0}, ValueError),
+        ({"offset": float("inf")}, ValueError),
+        ({"offset_rel": -1e-4}, ValueError),
+        ({"attenuation": "yes"}, TypeError),
     ):
         args = {"radius": 1.0, **kw}
-        with pytest.raises(ValueError):
+        with pytest.raises(err, match=next(iter(kw))):
             trace_ao(rs, cam, **args)
+    # Good values of the same kinds pass, NumPy scalars included.
+    r = trace_ao(rs, cam, np.float32(1.0), samples=np.int64(2), offset=0.0, attenuation=np.bool_(True))
+    assert r["samples"] == 2 and r["attenuation"] is True
 
 
 # --------------------------------------------------------------------------
@@ -102,7 +113,7 @@ def test_closed_forms_match_quadrature(estimand, attenuation):
         f2 = cf._plane_distance((a, 0, b), (0, 0, 0), (0, 0, 1))
         num = q((0, 1, 0), lambda w, f1=f1, f2=f2: np.minimum(f1(w), f2(w)), 1.0, estimand, attenuation)
         assert float(cf.two_walls_ao(a, b, 1.0, estimand, attenuation)) == pytest.approx(num, abs=1e-3)
-    # Known values at R = inf (REFERENCE.md): wall 1/2, corner 1/4, groove centre.
+    # Known values at R = inf (docs/validation.md, "Closed forms"): wall 1/2, corner 1/4, groove centre.
     assert float(cf.wall_ao(0.0, estimand, attenuation)) == pytest.approx(0.5)
     assert float(cf.two_walls_ao(0.5, 0.5, math.inf, estimand, attenuation)) == pytest.approx(0.25, abs=1e-4)
     centre = cf.profile_ao(-math.atan(0.5), math.atan(0.5), estimand)
