@@ -99,8 +99,9 @@ def _render(args) -> int:
     if res.times_ms:
         t = res.times_ms
         print(
-            f"GPU time: gbuffer {t['gbuffer']:.2f} ms, hbao {t['hbao']:.2f} ms, blur {t['blur']:.2f} ms "
-            f"(first call includes shader compilation)"
+            "GPU time: "
+            + ", ".join(f"{name} {ms:.2f} ms" for name, ms in t.items())
+            + " (first call includes shader compilation)"
         )
     print(f"wall time: {(time.perf_counter() - t0) * 1e3:.1f} ms; passes: {', '.join(res.passes)}")
     return 0
@@ -163,7 +164,8 @@ def _render_scene_file(args) -> int:
     r = default_renderer()
     for name, png, res in render_scene(scene, r, settings):
         t = res.times_ms
-        gpu = f"; GPU ms gbuffer {t['gbuffer']:.1f}, hbao {t['hbao']:.1f}, blur {t['blur']:.1f}" if t else ""
+        # times_ms holds only the passes that ran (no 'blur' without a blur)
+        gpu = "; GPU ms " + ", ".join(f"{name} {ms:.1f}" for name, ms in t.items()) if t else ""
         print(
             f"wrote {png} (camera {name}, {res.ao.shape[1]}x{res.ao.shape[0]}, "
             f"{res.draws}/{len(scene.meshes)} meshes drawn{gpu}; passes: {', '.join(res.passes)})"

@@ -92,9 +92,9 @@ def test_triangle_soup_rejects_what_it_cannot_draw(case):
     assert type(e.value) is exc and needle in str(e.value), str(e.value)
 
 
-def test_triangle_soup_stores_float32_and_uint32():
+def test_triangle_soup_stores_float64_and_uint32():
     s = TriangleSoup([[0, 0, 0], [2, 0, 0], [0, 3, 0], [0, 0, 4]], np.array([[0, 1, 2], [0, 2, 3]], np.int8), [(0, 2)])
-    assert s.vertices.dtype == np.float32 and s.faces.dtype == np.uint32 and s.part_ranges == ((0, 2),)
+    assert s.vertices.dtype == np.float64 and s.faces.dtype == np.uint32 and s.part_ranges == ((0, 2),)
     np.testing.assert_array_equal(s.faces, [[0, 1, 2], [0, 2, 3]])
     np.testing.assert_array_equal(s.bounds, [[0, 0, 0], [2, 3, 4]])
     assert to_soup(s) is s  # already checked: passed through

@@ -149,7 +149,7 @@ BAD = [
     ("[[camera]]\nname = 'camera1'\neye = [1, 1, 1]\n", "camera names must be unique"),
     ("[[camera]]\ntarget = [1, 1, 1]\n", "[[camera]] #2.eye is required"),
     ("[[camera]]\neye = [1, 1, 1]\nfov = 40\n", "[[camera]] #2.fov: unknown key; allowed: name, eye, target"),
-    ("[[camera]]\neye = [1, 1, 1]\nfar = 0.01\n", "[[camera]] #2 (camera2): camera far must be > near"),
+    ("[[camera]]\neye = [1, 1, 1]\nfar = 0.01\n", "[[camera]] #2 (camera2): camera far must be at least"),
     ("[[camera]]\neye = [1, 1, 1]\nresolution = [0, 5]\n", "[[camera]] #2.resolution must be [width, height]"),
     ("resolution = [8, 8\n", "not valid TOML"),
 ]
@@ -180,3 +180,81 @@ def test_cli_bad_scene_file_is_a_clear_error(tmp_path, capsys):
     assert main(["render", str(p)]) == 2
     err = capsys.readouterr().err
     assert "[settings]" in err and "steps" in err, err
+
+
+# ---------------------------------------------------------------- scene files from someone else
+
+
+def _outside_link(tmp_path):
+    """scenes/s.toml beside scenes/out -> ../elsewhere (a symlink out of the folder)."""
+    scenes, elsewhere = tmp_path / "scenes", tmp_path / "elsewhere"
+    scenes.mkdir()
+    elsewhere.mkdir()
+    (scenes / "out").symlink_to(elsewhere, target_is_directory=True)
+    return scenes
+
+
+@pytest.mark.parametrize(
+    "output, needle",
+    [
+        ("{abs}/x.png", "must be a relative path inside"),
+        ("../x.png", "must stay inside"),
+        ("renders/../../x.png", "must stay inside"),
+        ("out/x.png", "must stay inside"),  # out is a symlink to ../elsewhere
+        ("out/{camera}.png", "must stay inside"),
+    ],
+)
+def test_outputs_stay_in_the_scene_folder(tmp_path, output, needle):
+    """A scene file could write anywhere: an absolute output, ../, or a folder that is a
+    symlink out of the scene's folder."""
+    scenes = _outside_link(tmp_path)
+    p = write(scenes, f"output = '{output.replace('{abs}', str(tmp_path))}'\n" + MINIMAL)
+    with pytest.raises(ValueError) as e:
+        load_scene(p)
+    assert str(e.value).startswith("s.toml: output") and needle in str(e.value), str(e.value)
+
+
+def test_outputs_inside_the_scene_folder_are_allowed(tmp_path):
+    scenes = _outside_link(tmp_path)
+    (scenes / "renders").mkdir()
+    s = load_scene(write(scenes, "output = 'renders/../renders/{camera}.png'\n" + MINIMAL))
+    assert s.outputs == [str(scenes / "renders" / "camera1.png")]
+
+
+@pytest.mark.parametrize("name", ["..", ".", "a/b", "a\\b", "", "{camera}", " x", "-x", ".hidden", "x" * 65, 5])
+def test_camera_names_are_safe_file_names(tmp_path, name):
+    """A camera named '..' passed the old check, and '{camera}/x.png' then wrote ../x.png."""
+    text = "output = '{camera}/x.png'\n" + MINIMAL.replace("[[camera]]\n", "[[camera]]\nname = " + _toml(name) + "\n")
+    with pytest.raises(ValueError) as e:
+        load_scene(write(tmp_path, text))
+    assert "[[camera]] #1.name must be 1-64 letters, digits" in str(e.value), str(e.value)
+    assert not (tmp_path.parent / "x.png").exists()
+
+
+def _toml(v):
+    return str(v) if isinstance(v, int) else '"' + v.replace("\\", "\\\\") + '"'
+
+
+def test_good_camera_names(tmp_path):
+    text = MINIMAL + "[[camera]]\nname = 'Front_2.v-1'\neye = [1, 2, 3]\n"
+    s = load_scene(write(tmp_path, "output = '{camera}/x.png'\n" + text))
+    assert [os.path.relpath(o, tmp_path) for o in s.outputs] == ["camera1/x.png", "Front_2.v-1/x.png"]
+
+
+@pytest.mark.parametrize("link", ["symlink", "hardlink"])
+@pytest.mark.parametrize("target", ["s.toml", "b.ply"])
+def test_outputs_never_overwrite_the_scene_or_its_meshes(tmp_path, link, target):
+    """An output that is (a link to) the scene file or one of its meshes is refused."""
+    import trimesh
+
+    trimesh.creation.box().export(tmp_path / "b.ply")
+    p = write(
+        tmp_path, "output = 'o.png'\n" + MINIMAL.replace('primitive = "box"\nsize = [1.0, 1.0, 1.0]', 'file = "b.ply"')
+    )
+    before = (tmp_path / target).read_bytes()
+    (os.symlink if link == "symlink" else os.link)(tmp_path / target, tmp_path / "o.png")
+    with pytest.raises(ValueError) as e:
+        load_scene(p)
+    what = "scene file" if target == "s.toml" else "mesh file"
+    assert f"is the {what} being read" in str(e.value), str(e.value)
+    assert (tmp_path / target).read_bytes() == before

@@ -1,0 +1,131 @@
+"""The command line (hbao_wgpu/cli.py) `render`: the demo, flags, clear errors with
+exit status 2, and outputs that never overwrite an input or each other."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+import trimesh
+
+import hbao_wgpu as hb
+from hbao_wgpu.cli import main
+
+
+def test_cli_renders_demo(renderer, tmp_path, capsys):
+    import imageio.v3 as iio
+
+    out = tmp_path / "ao.png"
+    assert (
+        main(["render", "--out", str(out), "--npy", str(tmp_path / "ao.npy"), "--width", "64", "--height", "48"]) == 0
+    )
+    img = iio.imread(out)
+    assert img.shape == (48, 64) and img.min() < 200 and img.max() == 255
+    assert np.load(tmp_path / "ao.npy").dtype == np.float32
+    text = capsys.readouterr().out
+    assert "wrote" in text and ("GPU time: gbuffer" in text or "wall time" in text)
+
+
+def test_cli_bad_setting_is_a_clear_error(tmp_path, capsys):
+    assert main(["render", "--out", str(tmp_path / "x.png"), "--directions", "6"]) == 2
+    assert "multiple of 4" in capsys.readouterr().err
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_cli_camera_flags_apply_to_the_demo(renderer, tmp_path):
+    size = ["--width", "32", "--height", "32"]
+    assert main(["render", "--out", str(tmp_path / "a.png"), "--npy", str(tmp_path / "a.npy"), *size]) == 0
+    # "=": a leading minus would read as a flag
+    other = ["--eye=-2,2,3", "--fov", "40"]
+    assert main(["render", "--out", str(tmp_path / "b.png"), "--npy", str(tmp_path / "b.npy"), *size, *other]) == 0
+    assert not np.array_equal(np.load(tmp_path / "a.npy"), np.load(tmp_path / "b.npy"))
+
+
+def test_cli_unwritable_output_is_a_clear_error(tmp_path, capsys):
+    (tmp_path / "file").write_text("x")
+    assert main(["render", "--out", str(tmp_path / "file" / "ao.png"), "--width", "8", "--height", "8"]) == 2
+    assert "error" in capsys.readouterr().err
+
+
+def test_cli_orbit_camera_frames_the_mesh_bounds(renderer, tmp_path):
+    """A mesh is shown by Camera.around_bounds (2.5 bounding radii, the azimuth and
+    elevation flags): the CLI's image is the render through that camera."""
+    mesh = tmp_path / "box.ply"
+    trimesh.creation.box(extents=(1, 2, 3)).export(mesh)
+    flags = ["--width", "24", "--height", "16", "--azimuth", "60", "--elevation", "10"]
+    assert main(["render", str(mesh), "--out", str(tmp_path / "a.png"), "--npy", str(tmp_path / "a.npy"), *flags]) == 0
+    soup = hb.to_soup(str(mesh))
+    cam = hb.Camera.around_bounds(soup.bounds, 60, 10, distance=2.5, width=24, height=16)
+    np.testing.assert_array_equal(np.load(tmp_path / "a.npy"), renderer.render(soup, cam).ao)
+
+
+# ---------------------------------------------------------------- outputs and inputs
+
+
+def _links(tmp_path):
+    """ring.obj, and links to it with output extensions."""
+    mesh = tmp_path / "ring.obj"
+    trimesh.creation.annulus(0.2, 0.4, 0.2, sections=8).export(mesh)
+    os.symlink(mesh, tmp_path / "sym.png")
+    os.symlink(mesh, tmp_path / "sym.npy")
+    os.link(mesh, tmp_path / "hard.png")
+    return mesh
+
+
+OVERWRITES = {
+    "--out the mesh": (["--out", "ring.obj"], "--out must be a path ending in .png"),
+    "--npy the mesh": (["--npy", "ring.obj"], "--npy must be a path ending in .npy"),
+    "--npy-gbuffer the mesh": (["--npy-gbuffer", "ring.obj"], "--npy-gbuffer must be a path ending in .npy"),
+    "--npy a png": (["--npy", "x.png"], "--npy must be a path ending in .npy"),
+    "--out a symlink to the mesh": (["--out", "sym.png"], "is the input mesh being read"),
+    "--out a hard link to the mesh": (["--out", "hard.png"], "is the input mesh being read"),
+    "--npy a symlink to the mesh": (["--npy", "sym.npy"], "is the input mesh being read"),
+    "--npy and --npy-gbuffer alike": (
+        ["--npy", "a.npy", "--npy-gbuffer", "./a.npy"],
+        "--npy-gbuffer and --npy are the same file",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(OVERWRITES))
+def test_outputs_never_overwrite_inputs(tmp_path, capsys, monkeypatch, case):
+    """`render ring.obj --out ring.obj` turned the mesh into a PNG (exit 0); so did
+    --npy, and links to the mesh.  Refused before any rendering, exit status 2."""
+    import hbao_wgpu.gpu
+
+    mesh = _links(tmp_path)
+    before = mesh.read_bytes()
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(hbao_wgpu.gpu, "default_renderer", lambda: pytest.fail("rendering began"))
+    argv, needle = OVERWRITES[case]
+    files_before = sorted(os.listdir(tmp_path))
+    assert main(["render", "ring.obj", *argv, "--width", "8", "--height", "8"]) == 2
+    assert needle in capsys.readouterr().err
+    assert mesh.read_bytes() == before and sorted(os.listdir(tmp_path)) == files_before
+
+
+@pytest.mark.parametrize("out", ["s.toml", "sym.png", "hard.png", "{camera}.toml"])
+def test_scene_file_out_never_overwrites_its_inputs(tmp_path, capsys, monkeypatch, out):
+    """With a scene file, --out could overwrite the scene file or one of its meshes."""
+    import hbao_wgpu.gpu
+
+    mesh = _links(tmp_path)
+    (tmp_path / "s.toml").write_text('[[mesh]]\nfile = "ring.obj"\n[[camera]]\nname = "sym"\neye = [1, 1, 1]\n')
+    before = {p: (tmp_path / p).read_bytes() for p in ("s.toml", "ring.obj")}
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(hbao_wgpu.gpu, "default_renderer", lambda: pytest.fail("rendering began"))
+    assert main(["render", "s.toml", "--out", out]) == 2
+    err = capsys.readouterr().err
+    assert "--out must be a path ending in .png" in err or "is the mesh file being read" in err, err
+    assert before == {p: (tmp_path / p).read_bytes() for p in ("s.toml", "ring.obj")}
+    assert mesh.exists()
+
+
+def test_garbage_mesh_through_the_cli_names_the_file(tmp_path, capsys):
+    bad = tmp_path / "bad.obj"
+    bad.write_bytes(bytes(range(256)) * 4)
+    assert main(["render", str(bad), "--out", str(tmp_path / "ao.png")]) == 2
+    err = capsys.readouterr().err
+    assert f"could not load mesh file {bad}: not a valid OBJ file" in err and "charset" not in err, err
+    assert not (tmp_path / "ao.png").exists()
