@@ -54,7 +54,17 @@ def render_ao(mesh, camera: Camera, settings: Settings | None = None):
 
 
 def ao_from_gbuffer(normals, depth, projection, settings: Settings | None = None, intermediates: bool = False):
-    """HBAO on your own G-buffer (see Renderer.render_gbuffer_input); returns AOResult."""
+    """HBAO on your own G-buffer; returns an AOResult.
+
+    normals: (H, W, 3) view-space normals (OpenGL view space: the camera looks down
+      -z); a zero vector marks background, any other is normalised, and one facing
+      away from the camera is flipped.
+    depth: (H, W), encoded as `settings.depth_encoding` says: 'ogl' (NDC depth
+      (z_clip / w) * 0.5 + 0.5 of the OpenGL matrix, in [0, 1]) or 'linear' (view
+      distance -z, > 0).  A surface depth outside that range is a ValueError.
+    projection: a `Projection`, a `Camera`, or a (4, 4) OpenGL perspective matrix.
+    The rules in full: hbao_wgpu/gbuffer.py.
+    """
     from .gpu import default_renderer
 
     return default_renderer().render_gbuffer_input(normals, depth, projection, settings, intermediates)

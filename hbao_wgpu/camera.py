@@ -220,7 +220,7 @@ class Projection:
                 f"projection p00 = {self.p00!r} and p11 = {self.p11!r} must be > 0 "
                 "(1 / (tan(fov/2) * aspect) and 1 / tan(fov/2))"
             )
-        if not self.p22 < -1.0:
+        if not (self.p22 < -1.0 and np.float32(self.p22) < -1.0):
             # -(f+n)/(f-n) rounds to -1 in float32 once far/near > ~3.4e7: far would be 1/0
             raise ValueError(
                 f"projection p22 = {self.p22!r} must be < -1: far/near is too large for a float32 "

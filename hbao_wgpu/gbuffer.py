@@ -1,11 +1,28 @@
 """A G-buffer from elsewhere (another renderer), checked and brought to the layout
-the passes read: (H, W, 4) float32, view-space normal xyz and encoded depth."""
+the passes read: (H, W, 4) float32, view-space unit normal xyz facing the camera
+and encoded depth.
+
+The rules (tests/gpu/test_gbuffer_input.py guards each):
+* normals (H, W, 3) and depth (H, W), finite real numbers;
+* a normal of length 0 marks background (its depth is ignored); every other normal
+  is normalised (one already of unit length to 1e-6 is used as given, so this
+  library's own G-buffer goes through bit for bit), and one pointing away from the
+  camera (dot with the pixel's view ray > 1e-6) is flipped, as the G-buffer pass
+  does for meshes whatever their winding;
+* the depth of a surface pixel must lie in the encoding's range: 'ogl' (the HBAO
+  report's NDC depth) in [0, 1], i.e. between near and far; 'linear' (view distance
+  -z) > 0 and finite.  Anything else is a ValueError naming how many pixels and the
+  first one: such a depth puts the surface behind the camera or beyond float32.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
 from .camera import Camera, Projection
+
+UNIT_TOL = 1e-6  # |n|^2 within this of 1: already unit (float32 normalisation is exact to ~1e-7)
+FLIP_TOL = 1e-6  # cos of the angle past 90 degrees at which a normal counts as facing away
 
 
 def as_projection(projection) -> Projection:
@@ -17,15 +34,66 @@ def as_projection(projection) -> Projection:
     return Projection.from_matrix(projection)
 
 
+def _real(what: str, a, shape_doc: str) -> np.ndarray:
+    try:
+        arr = np.asarray(a)
+    except ValueError as e:
+        raise ValueError(f"{what} must be a rectangular array {shape_doc}: {e}") from None
+    if arr.dtype == np.bool_ or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+        raise TypeError(f"{what} must be an array of real numbers {shape_doc}, got dtype {arr.dtype}")
+    return arr.astype(np.float64)
+
+
+def _first(mask: np.ndarray) -> str:
+    i, j = np.argwhere(mask)[0]
+    return f"{int(mask.sum())} pixels (first: row {i}, column {j})"
+
+
+def _check_depth(depth: np.ndarray, fg: np.ndarray, encoding: str) -> None:
+    if encoding == "ogl":
+        bad = fg & ~((depth >= 0.0) & (depth <= 1.0))
+        rule = "'ogl' depth must be in [0, 1] (near to far) on surface pixels"
+    else:
+        bad = fg & ~(depth > 0.0)
+        rule = "'linear' depth (view distance -z) must be > 0 on surface pixels"
+    if bad.any():
+        raise ValueError(f"{rule}; {_first(bad)} are outside, e.g. {depth[bad][0]!r}")
+
+
+def _facing_camera(n: np.ndarray, proj: Projection) -> np.ndarray:
+    """Normals flipped where they point away from the camera along the pixel's view ray."""
+    h, w = n.shape[:2]
+    s = (np.arange(w) + 0.5) / w * 2.0 - 1.0
+    t = 1.0 - (np.arange(h) + 0.5) / h * 2.0
+    ray = np.stack(np.broadcast_arrays(s[None, :] / proj.p00, t[:, None] / proj.p11, -np.ones((h, 1))), axis=-1)
+    ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
+    away = np.sum(n * ray, axis=-1) > FLIP_TOL
+    return np.where(away[..., None], -n, n)
+
+
 def prepare_gbuffer(normals, depth, projection, depth_encoding: str) -> tuple[np.ndarray, Projection]:
     """The (H, W, 4) float32 G-buffer and the Projection for `render_gbuffer_input`."""
-    normals = np.asarray(normals, np.float32)
-    depth = np.asarray(depth, np.float32)
-    if normals.ndim != 3 or normals.shape[2] != 3:
-        raise ValueError(f"normals must be (H, W, 3), got shape {normals.shape}")
-    if depth.shape != normals.shape[:2]:
-        raise ValueError(f"depth must be (H, W) = {normals.shape[:2]}, got shape {depth.shape}")
-    if not (np.all(np.isfinite(normals)) and np.all(np.isfinite(depth))):
-        raise ValueError("normals and depth must be finite (mark background with a zero normal)")
+    n = _real("normals", normals, "(H, W, 3)")
+    d = _real("depth", depth, "(H, W)")
+    if n.ndim != 3 or n.shape[2] != 3:
+        raise ValueError(f"normals must be (H, W, 3), got shape {n.shape}")
+    if d.shape != n.shape[:2]:
+        raise ValueError(f"depth must be (H, W) = {n.shape[:2]}, got shape {d.shape}")
+    for what, bad in (("normals", ~np.isfinite(n).all(-1)), ("depth", ~np.isfinite(d))):
+        if bad.any():
+            raise ValueError(f"{what} must be finite (mark background with a zero normal); {_first(bad)} are not")
     proj = as_projection(projection)
-    return np.ascontiguousarray(np.concatenate([normals, depth[..., None]], axis=-1)), proj
+    length2 = np.sum(n * n, axis=-1)
+    fg = length2 > 0.0
+    _check_depth(d, fg, depth_encoding)
+    unit = np.abs(length2 - 1.0) <= UNIT_TOL
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scaled = n / np.sqrt(length2)[..., None]
+    n32 = np.asarray(normals, np.float32)
+    out = np.zeros(n.shape[:2] + (4,), np.float32)
+    out[..., 3] = 1.0  # background: the clear value (0, 0, 0, 1)
+    nn = np.where(unit[..., None], n32, scaled.astype(np.float32))
+    nn = _facing_camera(nn.astype(np.float64), proj).astype(np.float32)  # negation: exact
+    out[fg, :3] = nn[fg]
+    out[fg, 3] = np.asarray(depth, np.float32)[fg]
+    return out, proj
