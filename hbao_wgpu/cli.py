@@ -59,16 +59,7 @@ def _render(args) -> int:
         from .scene import to_soup
 
         scene = to_soup(args.mesh)
-        base = Camera.around_bounds(
-            scene.bounds,
-            args.azimuth,
-            args.elevation,
-            distance=2.5,
-            center=args.target,
-            width=args.width,
-            height=args.height,
-        )
-        what = args.mesh
+        base, what = _orbit_camera(args, scene.bounds), args.mesh
     # Every camera flag given overrides the demo's (or the orbit's) camera.
     overrides = {
         name: getattr(args, name) for name in ("eye", "target", "near", "far") if getattr(args, name) is not None
@@ -94,17 +85,37 @@ def _render(args) -> int:
     if args.npy_gbuffer:
         write_npy(args.npy_gbuffer, res.gbuffer)
         print(f"wrote {args.npy_gbuffer}")
+    _print_timing(r, res, t0)
+    return 0
+
+
+def _print_timing(r, res, t0: float) -> None:
+    """The adapter, the GPU time of each pass that ran (times_ms has no 'blur' without
+    a blur) and the wall time since t0."""
     info = r.adapter_info
     print(f"adapter: {info.get('device')} ({info.get('adapter_type')}, {info.get('backend_type')})")
     if res.times_ms:
-        t = res.times_ms
-        print(
-            "GPU time: "
-            + ", ".join(f"{name} {ms:.2f} ms" for name, ms in t.items())
-            + " (first call includes shader compilation)"
-        )
+        times = ", ".join(f"{name} {ms:.2f} ms" for name, ms in res.times_ms.items())
+        print(f"GPU time: {times} (first call includes shader compilation)")
     print(f"wall time: {(time.perf_counter() - t0) * 1e3:.1f} ms; passes: {', '.join(res.passes)}")
-    return 0
+
+
+def _orbit_camera(args, bounds):
+    """The orbit camera framing a mesh (Camera.around_bounds, 2.5 bounding radii).  A
+    box no camera can frame (a garbled file's coordinates near 1e38) is the mesh's
+    problem and is reported as such
+    (tests/integration/test_cli.py::test_mesh_no_camera_can_frame_is_a_mesh_error)."""
+    from .camera import Camera
+
+    kw = dict(distance=2.5, center=args.target, width=args.width, height=args.height)
+    try:
+        return Camera.around_bounds(bounds, args.azimuth, args.elevation, **kw)
+    except ValueError as e:
+        lo, hi = bounds
+        raise ValueError(
+            f"mesh {args.mesh}: no camera can frame its bounding box {lo.tolist()} .. {hi.tolist()} "
+            f"(the file may be garbled): {e}"
+        ) from None
 
 
 def _check_render_outputs(args) -> None:

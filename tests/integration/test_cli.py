@@ -4,6 +4,7 @@ exit status 2, and outputs that never overwrite an input or each other."""
 from __future__ import annotations
 
 import os
+import struct
 
 import numpy as np
 import pytest
@@ -129,3 +130,19 @@ def test_garbage_mesh_through_the_cli_names_the_file(tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"could not load mesh file {bad}: not a valid OBJ file" in err and "charset" not in err, err
     assert not (tmp_path / "ao.png").exists()
+
+
+def test_mesh_no_camera_can_frame_is_a_mesh_error(tmp_path, capsys, monkeypatch):
+    """A garbled binary STL with finite coordinates up to ~1e37: the message was the
+    orbit camera's ("camera near must be in ..."), not the mesh's."""
+    import hbao_wgpu.gpu
+
+    rng = np.random.default_rng(2)
+    tri = np.zeros(20, dtype=[("normal", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
+    tri["v"] = rng.standard_normal((20, 3, 3)) * 10.0 ** rng.integers(-30, 38, (20, 3, 3))
+    stl = tmp_path / "odd.stl"
+    stl.write_bytes(b"\0" * 80 + struct.pack("<I", 20) + tri.tobytes())
+    monkeypatch.setattr(hbao_wgpu.gpu, "default_renderer", lambda: pytest.fail("rendering began"))
+    assert main(["render", str(stl), "--out", str(tmp_path / "ao.png"), "--width", "8", "--height", "8"]) == 2
+    err = capsys.readouterr().err
+    assert f"mesh {stl}: no camera can frame its bounding box" in err and "garbled" in err, err
