@@ -92,6 +92,7 @@ class Resources:
         self.targets = LRU(self.MAX_SIZES)
         self._staging: OrderedDict = OrderedDict()  # (nbytes, serial) -> free MAP_READ buffer
         self._serial = 0
+        self.staging_created = 0  # read-back buffers made (pool misses)
         self.kernels = LRU(self.MAX_KERNELS)
         self.noise = LRU(self.MAX_NOISE)
 
@@ -129,6 +130,7 @@ class Resources:
         for key in self._staging:
             if key[0] == nbytes:
                 return self._staging.pop(key)
+        self.staging_created += 1
         return self.device.create_buffer(size=nbytes, usage=BU.MAP_READ | BU.COPY_DST, label=f"staging {nbytes} B")
 
     def release(self, buf) -> None:
