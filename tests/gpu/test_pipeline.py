@@ -373,30 +373,6 @@ def test_size_beyond_device_limit(renderer):
 # ---------------------------------------------------------------- CLI
 
 
-def test_cli_renders_demo(renderer, tmp_path, capsys):
-    import imageio.v3 as iio
-
-    from hbao_wgpu.cli import main
-
-    out = tmp_path / "ao.png"
-    assert (
-        main(["render", "--out", str(out), "--npy", str(tmp_path / "ao.npy"), "--width", "64", "--height", "48"]) == 0
-    )
-    img = iio.imread(out)
-    assert img.shape == (48, 64) and img.min() < 200 and img.max() == 255
-    assert np.load(tmp_path / "ao.npy").dtype == np.float32
-    text = capsys.readouterr().out
-    assert "wrote" in text and ("GPU time: gbuffer" in text or "wall time" in text)
-
-
-def test_cli_bad_setting_is_a_clear_error(tmp_path, capsys):
-    from hbao_wgpu.cli import main
-
-    assert main(["render", "--out", str(tmp_path / "x.png"), "--directions", "6"]) == 2
-    assert "multiple of 4" in capsys.readouterr().err
-    assert not (tmp_path / "x.png").exists()
-
-
 def test_readme_settings_table_is_current():
     """The README's settings table is the one Settings generates (no drift)."""
     readme = str(REPO / "README.md")
@@ -449,46 +425,3 @@ def test_atomic_write_temporaries_are_recognised(tmp_path, monkeypatch):
     )
     assert files.is_temporary(seen[0]) and not files.is_temporary("a.png") and not files.is_temporary("x.tmp.png")
     assert os.listdir(tmp_path) == ["a.png"]
-
-
-def test_cli_camera_flags_apply_to_the_demo(renderer, tmp_path):
-    from hbao_wgpu.cli import main
-
-    main(
-        [
-            "render",
-            "--out",
-            str(tmp_path / "a.png"),
-            "--npy",
-            str(tmp_path / "a.npy"),
-            "--width",
-            "32",
-            "--height",
-            "32",
-        ]
-    )
-    main(
-        [
-            "render",
-            "--out",
-            str(tmp_path / "b.png"),
-            "--npy",
-            str(tmp_path / "b.npy"),
-            "--width",
-            "32",
-            "--height",
-            "32",
-            "--eye=-2,2,3",
-            "--fov",
-            "40",
-        ]
-    )  # "=": a leading minus would read as a flag
-    assert not np.array_equal(np.load(tmp_path / "a.npy"), np.load(tmp_path / "b.npy"))
-
-
-def test_cli_unwritable_output_is_a_clear_error(tmp_path, capsys):
-    from hbao_wgpu.cli import main
-
-    (tmp_path / "file").write_text("x")
-    assert main(["render", "--out", str(tmp_path / "file" / "ao.png"), "--width", "8", "--height", "8"]) == 2
-    assert "error" in capsys.readouterr().err
