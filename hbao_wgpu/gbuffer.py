@@ -97,3 +97,18 @@ def prepare_gbuffer(normals, depth, projection, depth_encoding: str) -> tuple[np
     out[fg, :3] = nn[fg]
     out[fg, 3] = np.asarray(depth, np.float32)[fg]
     return out, proj
+
+
+def visible_radius(g: np.ndarray, proj: Projection, depth_encoding: str) -> float:
+    """The bounding radius (half the bounding-box diagonal, view space) of the surface
+    points of a prepared G-buffer: the scene size a 'scene' radius refers to."""
+    fg = np.sum(g[..., :3].astype(np.float64) ** 2, -1) > 0.0
+    if not fg.any():
+        return 1.0  # all background: the radius is never used
+    h, w = fg.shape
+    d = g[..., 3].astype(np.float64)[fg]
+    z = -d if depth_encoding == "linear" else -proj.p23 / ((2.0 * d - 1.0) + proj.p22)
+    i, j = np.nonzero(fg)
+    s, t = (j + 0.5) / w * 2.0 - 1.0, 1.0 - (i + 0.5) / h * 2.0
+    p = np.stack([s / proj.p00 * -z, t / proj.p11 * -z, z], axis=-1)
+    return float(np.linalg.norm(p.max(0) - p.min(0)) / 2) or float(np.abs(z).max())

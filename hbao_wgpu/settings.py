@@ -15,6 +15,7 @@ from .noise import NOISE_KINDS  # the kinds noise.py can generate
 ESTIMATORS = ("hbao", "gtao")
 BLUR_KINDS = ("none", "gaussian", "gaussian_wide", "bilateral")
 DEPTH_ENCODINGS = ("ogl", "linear")
+RADIUS_UNITS = ("view", "scene")
 
 
 def _f(default, unit, lo, hi, doc, kind="num"):
@@ -47,7 +48,18 @@ class Settings:
         "view-space units",
         1e-9,
         1e12,
-        "AO radius R: occluders farther than R do not count. Scene-dependent; 0.5 suits objects of about unit size.",
+        "AO radius R: occluders farther than R do not count. In view-space units, or a fraction "
+        "of the scene's size with radius_unit='scene'. 0.5 suits objects of about unit size.",
+    )
+    radius_unit: str = _f(
+        "view",
+        "choice",
+        RADIUS_UNITS,
+        None,
+        "'view': radius in view-space (world) units; 'scene': radius as a fraction of the bounding "
+        "radius of what is drawn (half the diagonal of the mesh's bounding box), so one setting suits "
+        "meshes in any units. The absolute radius a render used is AOResult.radius.",
+        "choice",
     )
     max_radius_px: float = _f(
         64.0,
@@ -175,6 +187,20 @@ class Settings:
                 v = checks.number(what, v, m["lo"], m["hi"], m["unit"])
             object.__setattr__(self, f.name, v)
 
+    def for_scene(self, bounding_radius: float) -> Settings:
+        """These settings with the radius in view-space units: a 'scene' radius is scaled
+        by the bounding radius of what is drawn; a 'view' radius stays as it is."""
+        if self.radius_unit == "view":
+            return self
+        r = self.radius * float(bounding_radius)
+        lo, hi = SETTINGS_RANGE["radius"]
+        if not lo <= r <= hi:
+            raise ValueError(
+                f"settings.radius {self.radius:g} x the scene's bounding radius {bounding_radius:g} = {r:g} "
+                f"view units, outside [{lo:g}, {hi:g}]"
+            )
+        return replace(self, radius=r, radius_unit="view")
+
     @staticmethod
     def coerce(settings) -> Settings:
         """`settings` itself, or the defaults for None; anything else is a TypeError."""
@@ -247,3 +273,11 @@ def fields_for_cli():
         rng = "|".join(m["lo"]) if m["kind"] == "choice" else ("" if typ is bool else f"{m['lo']}..{m['hi']}")
         out.append((f.name, typ, f"{m['doc']} [{m['unit']}; {rng}; default {f.default!r}]"))
     return out
+
+
+#: The accepted (lo, hi) of every numeric setting.
+SETTINGS_RANGE = {
+    f.name: (f.metadata["lo"], f.metadata["hi"])
+    for f in fields(Settings)
+    if f.metadata["kind"] in ("num", "int", "int4")
+}

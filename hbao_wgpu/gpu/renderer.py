@@ -19,7 +19,7 @@ import numpy as np
 import wgpu
 
 from ..camera import Camera, Projection
-from ..gbuffer import prepare_gbuffer
+from ..gbuffer import prepare_gbuffer, visible_radius
 from ..params import gpu_constants
 from ..scene import to_soup
 from ..settings import Settings
@@ -55,6 +55,7 @@ class AOResult:
     passes: the dispatches, in order (the G-buffer pass, then one name per compute
       dispatch, e.g. 'blur_x').
     draws: draw_indexed calls of the G-buffer pass (mesh parts left after frustum culling).
+    radius: the AO radius used, view-space units (a 'scene' radius resolved).
     """
 
     ao: np.ndarray
@@ -64,6 +65,7 @@ class AOResult:
     wall_ms: float = 0.0
     passes: list = field(default_factory=list)
     draws: int = 0
+    radius: float = 0.0
 
 
 @dataclass
@@ -120,6 +122,7 @@ class PendingRender:
         arrays = {name: _read_array(r) for name, r in self._reads.items()}
         f = self._frame
         res = AOResult(arrays["ao"], arrays.get("raw_ao"), arrays.get("gbuffer"), passes=f.dispatches, draws=f.draws)
+        res.radius = f.settings.radius
         if self._query is not None:
             q = _map(self._query, 16 * len(self._timed)).view(np.uint64).astype(np.float64)
             # wgpu-native reports timestamps in nanoseconds
@@ -228,6 +231,7 @@ class Renderer:
         self.check_size(camera.width, camera.height)
         proj = Projection.from_camera(camera)
         mesh = self.upload(scene)  # validates the mesh before any GPU work
+        settings = settings.for_scene(float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0]) / 2))
         return self._run(settings, proj, camera.width, camera.height, intermediates, t0, mesh=mesh, camera=camera)
 
     def render_gbuffer_input(
@@ -237,6 +241,7 @@ class Renderer:
         t0 = time.perf_counter()
         settings = Settings.coerce(settings)
         g, proj = prepare_gbuffer(normals, depth, projection, settings.depth_encoding)
+        settings = settings.for_scene(visible_radius(g, proj, settings.depth_encoding))
         h, w = g.shape[:2]
         self.check_size(w, h)
         return self._run(settings, proj, w, h, intermediates, t0, gbuffer=g).result()
