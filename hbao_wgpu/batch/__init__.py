@@ -28,6 +28,12 @@ and whose files exist; everything else is (re)rendered.  The manifest is compact
 (one line per item, latest record wins) at the start and the end of a run when that
 changes it; a torn last line left by a killed run is dropped.  A finished batch on
 read-only media can be checked (a run with nothing to render writes nothing).
+
+At the end of a run (not an interrupted one) the contact sheets
+(``contact_sheet.png``, a grid of at most 64 thumbnails, then
+``contact_sheet_002.png``...) and ``index.html`` (every item: thumbnail, id, mesh,
+view, status, error) are rebuilt from the manifest for the whole plan (`sheet`);
+``contact_sheet=False`` turns them off.
 """
 
 from __future__ import annotations
@@ -66,11 +72,14 @@ from .manifest import (
 )
 from .planning import BatchConfig, Item, MeshJob, mesh_id, plan
 from .progress import Progress
+from .sheet import INDEX, SHEET, write_pictures
 from .work import load_mesh
 
 __all__ = [
     "MANIFEST",
     "MESH_EXTENSIONS",
+    "INDEX",
+    "SHEET",
     "SUMMARY",
     "BatchConfig",
     "Item",
@@ -219,11 +228,28 @@ def _summarize(st: _State, final: dict, adapter, interrupted: bool, error, wall:
     }
 
 
+def _pictures(st: _State, final: dict, interrupted: bool, error):
+    """({"contact_sheets": names, "index": name or None}, error): the sheets and
+    index.html rebuilt from the records of the whole plan, unless turned off, the
+    folder is read-only or the run was interrupted (a stop should be quick; the
+    resumed run rebuilds them).  A write error is kept unless one came first."""
+    cfg = st.cfg
+    made: dict = {"contact_sheets": [], "index": None}
+    if not cfg.contact_sheet or st.read_only or interrupted:
+        return made, error
+    try:
+        made.update(contact_sheets=write_pictures(cfg.out_dir, st.items, final, cfg.width, cfg.height), index=INDEX)
+    except OSError as e:
+        error = error or e
+    return made, error
+
+
 def _conclude(st: _State, adapter, interrupted: bool, error, t_start: float):
-    """(summary, error): the manifest compacted, the summary made and written (unless
-    the folder is read-only); a write error is kept unless one came first."""
+    """(summary, error): the manifest compacted, the pictures rebuilt, the summary made
+    and written (unless the folder is read-only); a write error is kept unless one came first."""
     final, error = _final_manifest(st, error)
-    summary = _summarize(st, final, adapter, interrupted, error, time.perf_counter() - t_start)
+    made, error = _pictures(st, final, interrupted, error)
+    summary = {**_summarize(st, final, adapter, interrupted, error, time.perf_counter() - t_start), **made}
     if not st.read_only:
         try:
             write_named(os.path.join(st.cfg.out_dir, SUMMARY), json.dumps(summary, indent=1))
@@ -261,6 +287,7 @@ def run_batch(
     recursive: bool = False,
     queue_size: int = 8,
     item_timeout_s: float | None = None,
+    contact_sheet: bool = True,
 ) -> dict:
     """Render AO for every (mesh, view) of a batch; see the module docstring.
 
@@ -268,14 +295,23 @@ def run_batch(
     views: OrbitViews, an int (orbit views), a camera list JSON path, or Camera / view dicts.
     renderer: the Renderer (default: the process-wide one); dask: None (local), a
       distributed.Client, a scheduler address or "local:N".  throttle_s: pause per item;
-      item_timeout_s: time limit for loading each mesh (None: none).
+      item_timeout_s: time limit for loading each mesh (None: none); contact_sheet:
+      write contact_sheet*.png and index.html at the end (`sheet`).
     Returns the summary (also in out_dir/summary.json).  Raises OutputInUse when another
     batch holds out_dir, KeyboardInterrupt(summary) when interrupted, and a run-stopping
     error (a full disk) after the manifest and summary are written.
     """
     t_start = time.perf_counter()
     cfg = BatchConfig(
-        os.fspath(out_dir), Settings() if settings is None else settings, width, height, png, png_bits, npy, gbuffer
+        os.fspath(out_dir),
+        Settings() if settings is None else settings,
+        width,
+        height,
+        png,
+        png_bits,
+        npy,
+        gbuffer,
+        contact_sheet,
     )
     opts = _options(throttle_s, queue_size, item_timeout_s)
     meshes = collect_named_inputs(inputs, recursive=boolean("recursive", recursive))

@@ -26,13 +26,14 @@ class BatchConfig:
     png_bits: int = 8
     npy: bool = False
     gbuffer: bool = False
+    contact_sheet: bool = True  # contact sheets and index.html at the end of a run (`sheet`)
 
     def __post_init__(self):
         if not isinstance(self.settings, Settings):
             raise TypeError(f"settings must be a Settings, got {type(self.settings).__name__}")
         for n in ("width", "height"):
             object.__setattr__(self, n, integer(n, getattr(self, n), 1, MAX_SIDE))
-        for n in ("png", "npy", "gbuffer"):
+        for n in ("png", "npy", "gbuffer", "contact_sheet"):
             object.__setattr__(self, n, boolean(n, getattr(self, n)))
         bits = integer("png_bits", self.png_bits)
         if bits not in (8, 16):

@@ -1,4 +1,4 @@
-"""Batch rendering (issue 6): planning, faults, resume after a kill, Dask parity."""
+"""Batch rendering: planning, faults, resume after a kill, Dask parity."""
 
 from __future__ import annotations
 

@@ -17,7 +17,17 @@ import pytest
 import hbao_wgpu.batch.lock as lock_mod
 import hbao_wgpu.batch.manifest as manifest_mod
 import hbao_wgpu.batch.work as work_mod
-from hbao_wgpu.batch import MANIFEST, SUMMARY, OrbitViews, OutputInUse, load_camera_list, mesh_id, plan, run_batch
+from hbao_wgpu.batch import (
+    MANIFEST,
+    SHEET,
+    SUMMARY,
+    OrbitViews,
+    OutputInUse,
+    load_camera_list,
+    mesh_id,
+    plan,
+    run_batch,
+)
 from hbao_wgpu.batch.lock import OutputLock
 from hbao_wgpu.batch.planning import BatchConfig
 from hbao_wgpu.batch.report import report_summary
@@ -84,7 +94,7 @@ def test_ids_are_stable_and_unique(renderer, tmp_path, pool):
     out = tmp_path / "out"
     s = _run(root, out, renderer)
     assert (s["total"], s["ok"], s["failed"], s["outputs_written"]) == (6, 6, 0, 6)
-    pngs = sorted(f for f in os.listdir(out) if f.endswith(".png"))
+    pngs = sorted(f for f in os.listdir(out) if f.endswith(".png") and f != SHEET)  # the items' own
     assert pngs == [f"{m}_v00{v}.png" for m in ("a+x", "b+x", "x-1") for v in range(2)]
     # Different meshes under one file name: different images (none overwrote another).
     a, b = ((out / f).read_bytes() for f in ("a+x_v000.png", "b+x_v000.png"))
