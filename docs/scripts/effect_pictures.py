@@ -1,8 +1,9 @@
 """Pictures for docs/effects.md: each effect on and off on the demo scene.
 
-    XDG_RUNTIME_DIR=/tmp python benchmarks/effect_pictures.py [--size 192]
+    PYTHONPATH=. XDG_RUNTIME_DIR=/tmp python docs/scripts/effect_pictures.py [--size 192] [--out FOLDER]
 
-Writes docs/img/effects_<effect>.png: the effect ON (left) and OFF (right), side by
+(PYTHONPATH=. only where the package is not installed.)  Writes
+docs/img/effects_<effect>.png (atomically): the effect ON (left) and OFF (right), side by
 side with a 4-pixel grey gap.  Noise-related effects (rotate, jitter, noise) are shown
 without blur, so the sampling pattern they change is visible; the blur pictures show
 the blurred AO.
@@ -15,9 +16,10 @@ import os
 
 import numpy as np
 
-import hbao_wgpu as hb  # noqa: E402
+import hbao_wgpu as hb
+from hbao_wgpu.files import atomic_write
 
-OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "docs", "img")
+IMG = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "img"))
 RAW = hb.Settings(blur="none", directions=4)  # 4 directions: the per-pixel noise shows best
 # effect -> (settings ON, settings OFF)
 PICTURES = {
@@ -36,16 +38,18 @@ PICTURES = {
 def main(argv=None):
     import imageio.v3 as iio
 
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--size", type=int, default=192)
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--size", type=int, default=192, help="picture side, pixels (default 192)")
+    ap.add_argument("--out", default=IMG, help=f"folder to write into (default {IMG})")
     args = ap.parse_args(argv)
+    os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
     mesh, cam = hb.demo_scene(), hb.demo_camera(args.size, args.size)
-    os.makedirs(OUT, exist_ok=True)
     gap = np.full((args.size, 4), 128, np.uint8)
     for name, (on, off) in PICTURES.items():
         imgs = [np.round(np.clip(hb.render_ao(mesh, cam, s), 0, 1) * 255).astype(np.uint8) for s in (on, off)]
-        path = os.path.join(OUT, f"effects_{name}.png")
-        iio.imwrite(path, np.concatenate([imgs[0], gap, imgs[1]], axis=1))
+        path = os.path.join(args.out, f"effects_{name}.png")
+        pair = np.concatenate([imgs[0], gap, imgs[1]], axis=1)
+        atomic_write(path, lambda tmp, pair=pair: iio.imwrite(tmp, pair), ".png")
         print("wrote", os.path.normpath(path))
 
 
