@@ -1,0 +1,63 @@
+"""What benchmarks/gather_ceiling.py and benchmarks/scaling.py share: where results
+go (a smoke run never writes the committed results), the record of the run (exact
+command, adapter, CPUs, load, date) and an all-or-nothing JSON write.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import shlex
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "benchmarks" / "results"
+
+
+def out_path(out: str | None, quick: bool, name: str) -> Path:
+    """`out` if given; else the committed results file, or a fresh temporary folder's
+    file for a --quick run (tests/integration/test_benchmarks_smoke.py checks that a
+    quick run leaves benchmarks/results alone)."""
+    if out is not None:
+        return Path(out)
+    if quick:
+        return Path(tempfile.mkdtemp(prefix="hbao-bench-")) / name
+    return RESULTS / name
+
+
+def run_record(script: str, argv: list[str] | None, renderer) -> dict:
+    """The facts a timing needs beside it: how to reproduce it and what it ran on."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    return {
+        "command": shlex.join(["python", f"benchmarks/{script}", *args]),
+        "adapter": renderer.adapter_info,
+        "has_timestamps": renderer.has_timestamps,
+        "cpu_count": os.cpu_count(),
+        "machine": platform.machine(),
+        "load_average_start": list(os.getloadavg()),
+        "date": time.strftime("%Y-%m-%d %H:%M:%S %z"),
+    }
+
+
+def stats(values: list[float]) -> dict:
+    return {"median": statistics.median(values), "min": min(values), "n": len(values)}
+
+
+def write_json(path: Path, doc: dict) -> None:
+    """Write `doc` to `path` whole or not at all (temporary file, then rename)."""
+    doc = {**doc, "load_average_end": list(os.getloadavg())}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=2) + "\n")
+    os.replace(tmp, path)
+    print(f"wrote {path}")
+
+
+def require_timestamps(renderer) -> None:
+    if not renderer.has_timestamps:
+        raise SystemExit("this adapter has no timestamp queries ('timestamp-query'): GPU pass times cannot be measured")

@@ -1,0 +1,82 @@
+// Gather ceiling of the HBAO pass: exactly the texture loads of wgsl/hbao.wgsl
+// (main, march_step, fetch_sample) and nothing else.  Per pixel: the G-buffer
+// texel (background early-out), the centre's view z, the noise texel, then for
+// every direction of the same set (same angles, rotation, jitter, r_px clamp,
+// n_steps and step_px) the same sample positions, the same floor() texel and
+// the same `break` when a sample leaves the image.  The loaded view z values
+// are summed and the sum written, so no load can be optimised away.
+// Bindings and override constants are those of the HBAO pass (same layouts).
+// Same pattern guarded by tests/integration/test_benchmarks_smoke.py
+// (test_ceiling_kernel_loads_what_the_twin_marches).
+#include "common.wgsl"
+
+override DIRECTIONS: u32 = 8u;
+override STEPS: u32 = 6u;
+override ROTATE: bool = true;
+override JITTER: bool = true;
+override NOISE_SIZE: u32 = 64u;
+
+const HALF_PI: f32 = 1.5707963267948966;
+
+@group(1) @binding(0) var gbuf: texture_2d<f32>;
+@group(1) @binding(1) var noise_tex: texture_2d<f32>;
+@group(1) @binding(2) var ao_out: texture_storage_2d<r32float, write>;
+
+// hbao.wgsl march_step + fetch_sample, loads only: the sum of view z along one direction.
+fn march_loads(center: vec2<f32>, dir_px: vec2<f32>, step_px: f32, jit: f32, n_steps: u32) -> f32 {
+    var sum = 0.0;
+    for (var i = 0u; i < n_steps; i++) {
+        let q = center + dir_px * ((f32(i) + jit) * step_px);
+        let texel = vec2<i32>(floor(q));
+        let inside = texel.x >= 0 && texel.y >= 0 && f32(texel.x) < P.width && f32(texel.y) < P.height;
+        if !inside {
+            break;
+        }
+        sum += textureLoad(zbuf, texel, 0).x;
+    }
+    return sum;
+}
+
+@compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let px = vec2<i32>(gid.xy);
+    if f32(px.x) >= P.width || f32(px.y) >= P.height {
+        return;
+    }
+    let g = textureLoad(gbuf, px, 0);
+    if is_background(g) {
+        textureStore(ao_out, px, vec4<f32>(1.0));
+        return;
+    }
+    let center = vec2<f32>(px) + 0.5;
+    let ndc = pixel_to_ndc(P, center);
+    let pos = view_pos(P, ndc.x, ndc.y, textureLoad(zbuf, px, 0).x);
+
+    let r_px = min(min(P.radius * P.proj_scale / -pos.z, P.max_radius_px), length(vec2<f32>(P.width, P.height)));
+    if !(r_px >= 1.0) {
+        textureStore(ao_out, px, vec4<f32>(1.0));
+        return;
+    }
+    let n_steps = min(STEPS, u32(r_px));
+    let step_px = r_px / f32(n_steps);
+
+    let noise = textureLoad(noise_tex, vec2<i32>(gid.xy % vec2<u32>(NOISE_SIZE)), 0);
+    var rot = 0.0;
+    if ROTATE {
+        rot = noise.x;
+    }
+    var jit = 1.0;
+    if JITTER {
+        jit = 0.1 + 0.9 * noise.y;
+    }
+
+    let groups = f32(DIRECTIONS / 4u);
+    var total = 0.0;
+    for (var k = 0u; k < DIRECTIONS / 2u; k++) {
+        let angle = HALF_PI * (f32(k % 2u) + (f32(k / 2u) + rot) / groups);
+        let dir_px = vec2<f32>(cos(angle), sin(angle));
+        total += march_loads(center, dir_px, step_px, jit, n_steps);
+        total += march_loads(center, -dir_px, step_px, jit, n_steps);
+    }
+    textureStore(ao_out, px, vec4<f32>(total));
+}

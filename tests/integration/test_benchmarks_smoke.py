@@ -1,0 +1,128 @@
+"""benchmarks/gather_ceiling.py and benchmarks/scaling.py: their --quick runs finish,
+write the JSON they promise, and leave the committed results alone; the ceiling
+kernel loads exactly the texels the HBAO march loads."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hbao_wgpu as hb
+from hbao_wgpu.camera import Projection
+from hbao_wgpu.gpu.resources import NOISE_SIZE
+from hbao_wgpu.noise import noise_texture
+from hbao_wgpu.params import gpu_constants, hbao_constants
+from hbao_wgpu.validation import twin
+
+ROOT = Path(__file__).resolve().parents[2]
+BENCH = ROOT / "benchmarks"
+COMMITTED = [
+    ROOT / "benchmarks" / "results" / "gather_ceiling.json",
+    ROOT / "benchmarks" / "results" / "scaling.json",
+    ROOT / "docs" / "img" / "scaling.png",
+]
+RECORD_KEYS = {"command", "adapter", "cpu_count", "load_average_start", "load_average_end", "date", "results"}
+
+
+def _snapshot():
+    return {p: (p.stat().st_mtime_ns, p.read_bytes()) if p.exists() else None for p in COMMITTED}
+
+
+def _run_quick(script: str) -> dict:
+    """Run `script --quick`; returns its JSON (the path it printed last)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "XDG_RUNTIME_DIR": "/tmp"}
+    before = _snapshot()
+    t0 = time.perf_counter()
+    proc = subprocess.run(
+        [sys.executable, str(BENCH / script), "--quick"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120
+    )
+    elapsed = time.perf_counter() - t0
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    # 20 s: what a smoke run may take on lavapipe with 2 shared cores (about 8 s unloaded)
+    assert elapsed < 20, f"{script} --quick took {elapsed:.1f} s"
+    assert _snapshot() == before, "a --quick run changed the committed results"
+    written = Path(proc.stdout.strip().splitlines()[-1].removeprefix("wrote "))
+    assert written.is_file() and written.resolve() not in {p.resolve() for p in COMMITTED}
+    doc = json.loads(written.read_text())
+    assert RECORD_KEYS <= set(doc), RECORD_KEYS - set(doc)
+    assert doc["command"].startswith(f"python benchmarks/{script}") and doc["command"].endswith("--quick")
+    return doc
+
+
+@pytest.mark.gpu
+@pytest.mark.slow
+def test_gather_ceiling_quick_run():
+    doc = _run_quick("gather_ceiling.py")
+    rows = doc["results"]
+    assert {r["setting"] for r in rows} == {"default", "low", "medium", "high", "ultra"}
+    for r in rows:
+        assert r["hbao_ms"]["min"] > 0 and r["ceiling_ms"]["min"] > 0
+        assert r["ratio_median"] > 0 and r["hbao_ms"]["n"] == r["ceiling_ms"]["n"] == 2
+
+
+@pytest.mark.gpu
+@pytest.mark.slow
+def test_scaling_quick_run():
+    doc = _run_quick("scaling.py")
+    res = doc["results"]
+    assert set(res) == {"pixels", "taps", "triangles"}
+    assert {"slope", "points"} <= set(res["pixels"]["hbao"])
+    for part in ("pixels", "taps", "triangles"):
+        assert len(res[part]["rows"]) >= 2, part
+    assert Path(doc["plot"]).is_file()
+
+
+def _reference_sums(gbuffer, settings, proj, w, h):
+    """NumPy: per pixel, the sum of the view z that hbao.wgsl's marches load (the
+    twin's march loop), 1 where the pass writes 1 without marching."""
+    p = gpu_constants(settings, proj, w, h)
+    c = hbao_constants(settings, NOISE_SIZE)
+    zbuf = twin.linearize_depth(gbuffer, p, settings.depth_encoding)
+    noise = noise_texture(settings.noise, NOISE_SIZE, settings.noise_seed).astype(np.float32)
+    px = twin._marching_pixels(gbuffer, zbuf, noise, p, c)
+    ctx = twin._Ctx(zbuf, p, c)
+    total = np.zeros(len(px.iy), np.float32)
+    for k in range(c["DIRECTIONS"] // 2):
+        angle = (
+            twin.HALF_PI * (np.float32(k % 2) + (np.float32(k // 2) + px.rot) / np.float32(c["DIRECTIONS"] // 4))
+        ).astype(np.float32)
+        dir_px = np.stack([np.cos(angle), np.sin(angle)], axis=-1).astype(np.float32)
+        for sign in (1, -1):
+            part = np.zeros(len(px.iy), np.float32)
+            for use, _, _, qx, qy in twin._steps(ctx, px.pos, px.center, sign * dir_px, px.step_px, px.jit, px.n_steps):
+                iy = np.clip(np.floor(qy), 0, h - 1).astype(np.int64)
+                ix = np.clip(np.floor(qx), 0, w - 1).astype(np.int64)
+                part += np.where(use, zbuf[iy, ix], np.float32(0))
+            total += part
+    out = np.ones((h, w), np.float32)
+    out[px.iy, px.ix] = total
+    return out
+
+
+@pytest.mark.parametrize("preset", ["default", "low", "high"])
+def test_ceiling_kernel_loads_what_the_twin_marches(renderer, preset):
+    sys.path.insert(0, str(BENCH))
+    try:
+        import gather_ceiling
+    finally:
+        sys.path.remove(str(BENCH))
+    r = renderer
+    settings = gather_ceiling.compared_settings()[preset]
+    cam = hb.demo_camera(64, 48)
+    res = r.render(hb.demo_scene(), cam, settings, intermediates=True)
+    got = gather_ceiling.Ceiling(r).sums(cam, settings)
+    want = _reference_sums(res.gbuffer, settings, Projection.from_camera(cam), 64, 48)
+    # A sample on a texel boundary may floor() to the neighbour when the GPU's
+    # cos/sin differ from NumPy's by an ulp, and the sums' order of additions is
+    # the same but fused differently: 1e-4 relative covers rounding; a pixel whose
+    # marches load other texels (a different pattern) differs by far more.
+    close = np.isclose(got, want, rtol=1e-4, atol=1e-4)
+    assert close.mean() > 0.99, f"{(~close).sum()} of {close.size} pixels differ"
+    assert (want != 1).sum() > 0.5 * want.size  # most pixels march: the comparison is not vacuous
