@@ -35,7 +35,7 @@ PARAMS_FIELDS: tuple[tuple[str, str], ...] = (
     ("sin_bias", "sin(bias)"),
     ("strength", "AO contrast multiplier"),
     ("sharpness", "bilateral depth sharpness / R, 1 / view units"),
-    ("pad0", "(pads the block to 16-byte multiples)"),
+    ("texel_shift", "AO texel centre -> its source texel's centre, AO texels (0 at full resolution)"),
     ("pad1", ""),
 )
 PARAMS_DTYPE = np.dtype([(name, "<f4") for name, _ in PARAMS_FIELDS])
@@ -55,20 +55,30 @@ def params_wgsl() -> str:
     )
 
 
-def gpu_constants(settings: Settings, proj: Projection, width: int, height: int) -> np.ndarray:
-    """The Params record (one element of PARAMS_DTYPE) for these settings and view."""
+#: AO resolution -> factor f: the AO is marched on one texel of every f x f block.
+RESOLUTION_FACTOR = {"full": 1, "half": 2, "quarter": 4}
+
+
+def gpu_constants(settings: Settings, proj: Projection, width: int, height: int, factor: int = 1) -> np.ndarray:
+    """The Params record (one element of PARAMS_DTYPE) for these settings and view.
+
+    With factor f > 1 the record describes the AO resolution: width and height are
+    the full size / f (a fraction where f does not divide it: the last texel's
+    source texel still lies inside the image) and the pixel clamp is in AO texels,
+    so the radius covers the same part of the image at every resolution."""
     p = np.zeros((), dtype=PARAMS_DTYPE)
     bias = math.radians(settings.bias_deg)
-    p["width"], p["height"] = width, height
+    p["width"], p["height"] = width / factor, height / factor
     p["inv_p00"], p["inv_p11"] = 1.0 / proj.p00, 1.0 / proj.p11
     p["p22"], p["p23"] = proj.p22, proj.p23
     p["radius"] = settings.radius
     p["inv_r2"] = 1.0 / (settings.radius * settings.radius)
-    p["max_radius_px"] = settings.max_radius_px
-    p["proj_scale"] = proj.p11 * height / 2.0
+    p["max_radius_px"] = settings.max_radius_px / factor
+    p["proj_scale"] = proj.p11 * (height / factor) / 2.0
     p["bias"], p["sin_bias"] = bias, math.sin(bias)
     p["strength"] = settings.strength
     p["sharpness"] = settings.blur_sharpness / settings.radius
+    p["texel_shift"] = 0.5 / factor - 0.5
     return p
 
 
@@ -84,7 +94,19 @@ def hbao_constants(settings: Settings, noise_size: int) -> dict:
         "ESTIMATOR": {"hbao": 0, "gtao": 1}[settings.estimator],
         "NOISE_SIZE": noise_size,
         "DEPTH_ENCODING": DEPTH_CODE[settings.depth_encoding],
+        **resolution_constants(settings),
     }
+
+
+def resolution_factor(settings: Settings) -> int:
+    return RESOLUTION_FACTOR[settings.resolution]
+
+
+def resolution_constants(settings: Settings) -> dict:
+    """The override constant RES_FACTOR (common.wgsl): AO texel i is full-resolution
+    texel f*i.  Empty at full resolution (the default holds)."""
+    f = resolution_factor(settings)
+    return {} if f == 1 else {"RES_FACTOR": f}
 
 
 def binomial5() -> np.ndarray:

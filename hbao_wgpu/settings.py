@@ -16,6 +16,7 @@ ESTIMATORS = ("hbao", "gtao")
 BLUR_KINDS = ("none", "gaussian", "gaussian_wide", "bilateral")
 DEPTH_ENCODINGS = ("ogl", "linear")
 RADIUS_UNITS = ("view", "scene")
+RESOLUTIONS = ("full", "half", "quarter")
 
 
 def _f(default, unit, lo, hi, doc, kind="num"):
@@ -68,6 +69,16 @@ class Settings:
         4096.0,
         "Clamp of the radius projected on screen; bounds cost and cache misses for "
         "pixels near the camera (later HBAO versions clamp at about 50 px).",
+    )
+    resolution: str = _f(
+        "full",
+        "choice",
+        RESOLUTIONS,
+        None,
+        "Resolution the AO is marched at: 'half' and 'quarter' march one texel of every 2x2 or 4x4 "
+        "block (a downsampled view z: 4x and 16x fewer pixels), blur there, and upsample to full "
+        "resolution with depth- and normal-aware weights, so edges do not bleed.",
+        "choice",
     )
     bias_deg: float = _f(
         30.0,

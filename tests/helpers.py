@@ -69,11 +69,14 @@ def fg_mask(g: np.ndarray) -> np.ndarray:
 
 
 def twin_inputs(camera, settings):
-    """The Params record and noise texture the twin needs for this camera and settings."""
+    """The Params record (at the settings' AO resolution) and noise texture the twin
+    needs for this camera and settings."""
+    from hbao_wgpu.camera import Projection
     from hbao_wgpu.noise import noise_texture
-    from hbao_wgpu.params import Projection, gpu_constants
+    from hbao_wgpu.params import gpu_constants, resolution_factor
 
-    p = gpu_constants(settings, Projection.from_camera(camera), camera.width, camera.height)
+    f = resolution_factor(settings)
+    p = gpu_constants(settings, Projection.from_camera(camera), camera.width, camera.height, f)
     return p, noise_texture(settings.noise, 64, settings.noise_seed)
 
 

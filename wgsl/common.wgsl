@@ -14,9 +14,16 @@ fn view_pos(p: Params, s: f32, t: f32, z: f32) -> vec3<f32> {
     return vec3<f32>(s * p.inv_p00 * -z, t * p.inv_p11 * -z, z);
 }
 
-// NDC of a point given in pixel coordinates (x right, y down, texel centres at +0.5).
+// At a lower AO resolution (Settings.resolution, factor RES_FACTOR) AO texel i is
+// full-resolution texel RES_FACTOR * i, whose centre lies p.texel_shift AO texels
+// from the AO texel's centre; p.width and p.height are then the full size /
+// RES_FACTOR.  At full resolution the shift is 0 and nothing changes (the golden
+// test, tests/gpu/test_golden.py, holds the full-resolution output bit for bit).
+override RES_FACTOR: u32 = 1u;
+
+// NDC of a point given in AO-texel coordinates (x right, y down, texel centres at +0.5).
 fn pixel_to_ndc(p: Params, q: vec2<f32>) -> vec2<f32> {
-    return vec2<f32>(q.x / p.width * 2.0 - 1.0, 1.0 - q.y / p.height * 2.0);
+    return vec2<f32>((q.x + p.texel_shift) / p.width * 2.0 - 1.0, 1.0 - (q.y + p.texel_shift) / p.height * 2.0);
 }
 
 // A G-buffer texel is background when its normal is zero (the clear value); the

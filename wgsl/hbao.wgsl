@@ -215,7 +215,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if f32(px.x) >= P.width || f32(px.y) >= P.height {
         return;
     }
-    let g = textureLoad(gbuf, px, 0);
+    let g = textureLoad(gbuf, px * i32(RES_FACTOR), 0);  // the AO texel's source texel
     if is_background(g) {
         textureStore(ao_out, px, vec4<f32>(1.0));
         return;

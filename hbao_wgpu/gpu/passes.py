@@ -17,7 +17,7 @@ import numpy as np
 import wgpu
 
 from ..camera import Camera, aabb_in_frustum, camera_block
-from ..params import DEPTH_CODE, PARAMS_DTYPE, WORKGROUP_SIZE, blur_plan, hbao_constants
+from ..params import DEPTH_CODE, PARAMS_DTYPE, WORKGROUP_SIZE, blur_plan, hbao_constants, resolution_constants
 from ..settings import Settings
 from .resources import LRU, NOISE_SIZE, Resources, Targets
 from .shaders import shader_source
@@ -47,8 +47,8 @@ class Frame:
 
     settings: Settings
     targets: Targets
-    shared_group: object = None  # group 0 of the passes that read view z
-    params_group: object = None  # group 0 of the pass that writes it
+    shared_group: object = None  # group 0 of the passes that read view z (at the AO resolution)
+    params_group: object = None  # group 0 of the passes that write it (full-resolution constants)
     mesh: GpuMesh | None = None
     camera: Camera | None = None
     dispatches: list = field(default_factory=list)  # names, in order, as encoded
@@ -57,8 +57,17 @@ class Frame:
 
     @property
     def groups(self) -> tuple[int, int, int]:
-        t = self.targets
-        return (-(-t.width // WORKGROUP_SIZE), -(-t.height // WORKGROUP_SIZE), 1)
+        """Workgroups covering the AO resolution."""
+        return _groups(self.targets.low_width, self.targets.low_height)
+
+    @property
+    def full_groups(self) -> tuple[int, int, int]:
+        """Workgroups covering the full image."""
+        return _groups(self.targets.width, self.targets.height)
+
+
+def _groups(w: int, h: int) -> tuple[int, int, int]:
+    return (-(-w // WORKGROUP_SIZE), -(-h // WORKGROUP_SIZE), 1)
 
 
 class Pipelines:
@@ -122,15 +131,16 @@ class Pass:
     def encode(self, enc, frame: Frame, pipes: Pipelines, res: Resources, ts) -> None:
         raise NotImplementedError
 
-    def _dispatch(self, enc, frame: Frame, ts, steps) -> None:
-        """One compute pass running `steps` [(dispatch name, pipeline, group 1)] in order;
-        dispatches in one pass see each other's writes (each is its own usage scope)."""
+    def _dispatch(self, enc, frame: Frame, ts, steps, group0=None, groups=None) -> None:
+        """One compute pass running `steps` [(dispatch name, pipeline, group 1)] in order
+        over `groups` (default: the AO resolution); dispatches in one pass see each
+        other's writes (each is its own usage scope)."""
         cp = enc.begin_compute_pass(timestamp_writes=ts, label=self.name)
-        cp.set_bind_group(0, frame.shared_group)
+        cp.set_bind_group(0, group0 or frame.shared_group)
         for name, pipe, group in steps:
             cp.set_pipeline(pipe)
             cp.set_bind_group(1, group)
-            cp.dispatch_workgroups(*frame.groups)
+            cp.dispatch_workgroups(*(groups or frame.groups))
             frame.dispatches.append(name)
         cp.end()
 
@@ -253,13 +263,35 @@ class LinearizeDepthPass(Pass):
             )
 
         group = t.bind_groups.get(self.name, make)
-        cp = enc.begin_compute_pass(timestamp_writes=ts, label=self.name)
-        cp.set_bind_group(0, frame.params_group)
-        cp.set_pipeline(pipes.get(self, self.constants(frame.settings)))
-        cp.set_bind_group(1, group)
-        cp.dispatch_workgroups(*frame.groups)
-        cp.end()
-        frame.dispatches.append(self.name)
+        steps = [(self.name, pipes.get(self, self.constants(frame.settings)), group)]
+        self._dispatch(enc, frame, ts, steps, group0=frame.params_group, groups=frame.full_groups)
+
+
+class DownsamplePass(Pass):
+    """View z at the AO resolution: one fixed source texel of each block (wgsl/downsample.wgsl)."""
+
+    name = shader = "downsample"
+
+    def make_layouts(self, device, shared):
+        own = _layout(
+            device,
+            "downsample: view_z, view_z low out",
+            [(S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, {"storage_texture": STORE_R32})],
+        )
+        return [shared["params"], own]
+
+    def constants(self, settings):
+        return resolution_constants(settings)
+
+    def encode(self, enc, frame, pipes, res, ts):
+        t = frame.targets
+
+        def make():
+            entries = [{"binding": 0, "resource": t.view(t.view_z)}, {"binding": 1, "resource": t.view(t.view_z_low)}]
+            return self.own_group(entries, self.name)
+
+        steps = [(self.name, pipes.get(self, self.constants(frame.settings)), t.bind_groups.get(self.name, make))]
+        self._dispatch(enc, frame, ts, steps, group0=frame.params_group)
 
 
 class HbaoPass(Pass):
@@ -344,6 +376,36 @@ class BlurPass(Pass):
             src = dst
         self._dispatch(enc, frame, ts, steps)
         frame.final = t.ao[src]
+
+
+class UpsamplePass(Pass):
+    """AO from the AO resolution to the full one, depth- and normal-aware (wgsl/upsample.wgsl)."""
+
+    name = shader = "upsample"
+
+    def make_layouts(self, device, shared):
+        tex = (S.COMPUTE, {"texture": UNFILTERABLE})
+        own = _layout(
+            device,
+            "upsample: gbuffer, view_z, ao low, ao out",
+            [tex, tex, tex, (S.COMPUTE, {"storage_texture": STORE_R32})],
+        )
+        return [shared["compute"], own]
+
+    def constants(self, settings):
+        return resolution_constants(settings)
+
+    def encode(self, enc, frame, pipes, res, ts):
+        t, src = frame.targets, frame.final
+
+        def make():
+            views = (t.gbuffer, t.view_z, src, t.ao_full)
+            return self.own_group([{"binding": i, "resource": t.view(v)} for i, v in enumerate(views)], self.name)
+
+        group = t.bind_groups.get((self.name, id(src)), make)
+        steps = [(self.name, pipes.get(self, self.constants(frame.settings)), group)]
+        self._dispatch(enc, frame, ts, steps, groups=frame.full_groups)
+        frame.final = t.ao_full
 
 
 def params_buffer(device):

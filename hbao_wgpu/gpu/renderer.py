@@ -20,25 +20,27 @@ import wgpu
 
 from ..camera import Camera, Projection
 from ..gbuffer import prepare_gbuffer, visible_radius
-from ..params import gpu_constants
+from ..params import gpu_constants, resolution_factor
 from ..scene import to_soup
 from ..settings import Settings
 from .device import request_device
 from .passes import (
     BlurPass,
+    DownsamplePass,
     Frame,
     GBufferPass,
     GpuMesh,
     HbaoPass,
     LinearizeDepthPass,
     Pipelines,
+    UpsamplePass,
     forced,
     params_buffer,
     shared_layouts,
 )
 from .resources import Resources
 
-MAX_PASSES = 4  # timestamp pairs in the query set: gbuffer, linearize_depth, hbao, blur
+MAX_PASSES = 6  # timestamp pairs: gbuffer, linearize_depth, downsample, hbao, blur, upsample
 
 
 @dataclass
@@ -144,8 +146,16 @@ class Renderer:
         self.resources, self.pipelines = Resources(d), Pipelines(d)
         shared = shared_layouts(d)
         self.gbuffer_pass = GBufferPass(d, shared)
-        self.ao_passes = [LinearizeDepthPass(d, shared), HbaoPass(d, shared), BlurPass(d, shared)]
-        self._shared_layouts, self._params = shared, params_buffer(d)
+        self.ao_passes = [
+            LinearizeDepthPass(d, shared),
+            DownsamplePass(d, shared),
+            HbaoPass(d, shared),
+            BlurPass(d, shared),
+            UpsamplePass(d, shared),
+        ]
+        # constants at the AO resolution (HBAO, blur, upsample) and at full resolution
+        # (depth linearisation); the same record when the AO runs at full resolution
+        self._shared_layouts, self._params, self._params_full = shared, params_buffer(d), params_buffer(d)
         self._lock = threading.RLock()
         if self.has_timestamps:
             self._query_set = d.create_query_set(type="timestamp", count=2 * MAX_PASSES, label="pass times")
@@ -250,14 +260,20 @@ class Renderer:
         """The tail both entry points share: constants, the pass list, encoding,
         read-back copies and submission, under the lock."""
         with self._lock:
-            t = self.resources.targets_for(w, h)
+            f = resolution_factor(settings)
+            t = self.resources.targets_for(w, h, f)
             frame = Frame(settings, t, mesh=mesh, camera=camera)
             frame.shared_group, frame.params_group = self._groups(t)
-            self.device.queue.write_buffer(self._params, 0, gpu_constants(settings, proj, w, h).tobytes())
+            q = self.device.queue
+            q.write_buffer(self._params, 0, gpu_constants(settings, proj, w, h, f).tobytes())
+            q.write_buffer(self._params_full, 0, gpu_constants(settings, proj, w, h).tobytes())
             if gbuffer is not None:
-                self.device.queue.write_texture({"texture": t.gbuffer}, gbuffer, {"bytes_per_row": w * 16}, (w, h, 1))
+                q.write_texture({"texture": t.gbuffer}, gbuffer, {"bytes_per_row": w * 16}, (w, h, 1))
+            skip = {"blur"} if not settings.blur_enabled else set()
+            if f == 1:
+                skip |= {"downsample", "upsample"}
             passes = ([self.gbuffer_pass] if mesh is not None else []) + [
-                p for p in self.ao_passes if p.name != "blur" or settings.blur_enabled
+                p for p in self.ao_passes if p.name not in skip
             ]
             enc = self.device.create_command_encoder(label="hbao-wgpu")
             for i, p in enumerate(passes):
@@ -282,9 +298,10 @@ class Renderer:
             return lambda: self.device.create_bind_group(layout=self._shared_layouts[name], entries=entries, label=name)
 
         params = {"binding": 0, "resource": {"buffer": self._params}}
-        z = {"binding": 1, "resource": t.view(t.view_z)}
+        full = {"binding": 0, "resource": {"buffer": self._params_full}}
+        z = {"binding": 1, "resource": t.view(t.view_z_low)}
         return t.bind_groups.get("shared", make("compute", [params, z])), t.bind_groups.get(
-            "params", make("params", [params])
+            "params", make("params", [full])
         )
 
     def _timestamps(self, i: int):

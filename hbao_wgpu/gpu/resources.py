@@ -48,12 +48,16 @@ class LRU:
 
 
 class Targets:
-    """The textures of one image size: G-buffer, depth, view z, and three AO buffers
-    (HBAO output, two blur ping-pong buffers), plus the bind groups made on them."""
+    """The textures of one image size and AO resolution factor f: G-buffer, depth and
+    view z at full size; the view z and three AO buffers (HBAO output, two blur
+    ping-pong buffers) at the AO resolution ceil(size / f); with f > 1 also the
+    upsampled full-size AO.  Plus the bind groups made on them."""
 
-    def __init__(self, device, width: int, height: int):
+    def __init__(self, device, width: int, height: int, factor: int = 1):
         size = (width, height, 1)
-        self.width, self.height = width, height
+        self.width, self.height, self.factor = width, height, factor
+        self.low_width, self.low_height = -(-width // factor), -(-height // factor)
+        low = (self.low_width, self.low_height, 1)
         self.gbuffer = device.create_texture(
             size=size,
             format="rgba32float",
@@ -64,11 +68,12 @@ class Targets:
             size=size, format="depth32float", usage=TU.RENDER_ATTACHMENT, label=f"zbuffer {width}x{height}"
         )
         usage = TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_SRC
-        self.view_z = device.create_texture(size=size, format="r32float", usage=usage, label=f"view_z {width}x{height}")
-        self.ao = [
-            device.create_texture(size=size, format="r32float", usage=usage, label=f"ao{i} {width}x{height}")
-            for i in range(3)
-        ]
+        r32 = lambda sz, name: device.create_texture(size=sz, format="r32float", usage=usage, label=name)
+        lw, lh = self.low_width, self.low_height
+        self.view_z = r32(size, f"view_z {width}x{height}")
+        self.view_z_low = self.view_z if factor == 1 else r32(low, f"view_z 1/{factor} {lw}x{lh}")
+        self.ao = [r32(low, f"ao{i} {lw}x{lh}") for i in range(3)]
+        self.ao_full = None if factor == 1 else r32(size, f"ao upsampled {width}x{height}")
         self._views: dict = {}
         self.bind_groups = LRU(32)
 
@@ -96,8 +101,8 @@ class Resources:
         self.kernels = LRU(self.MAX_KERNELS)
         self.noise = LRU(self.MAX_NOISE)
 
-    def targets_for(self, width: int, height: int) -> Targets:
-        return self.targets.get((width, height), lambda: Targets(self.device, width, height))
+    def targets_for(self, width: int, height: int, factor: int = 1) -> Targets:
+        return self.targets.get((width, height, factor), lambda: Targets(self.device, width, height, factor))
 
     def noise_view(self, kind: str, seed: int):
         def make():

@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..params import blur_plan, hbao_constants
+from ..params import blur_plan, hbao_constants, resolution_factor
 from ..settings import Settings
 
 f32 = np.float32
@@ -40,7 +40,8 @@ def view_pos(p, s, t, z) -> np.ndarray:
 
 
 def pixel_to_ndc(p, qx, qy):
-    return qx / p["width"] * f32(2) - f32(1), f32(1) - qy / p["height"] * f32(2)
+    sh = p["texel_shift"]
+    return (qx + sh) / p["width"] * f32(2) - f32(1), f32(1) - (qy + sh) / p["height"] * f32(2)
 
 
 def is_background(g: np.ndarray) -> np.ndarray:
@@ -240,9 +241,18 @@ def gtao_slice(ctx, px: _Pixels, dir_px):
     return jac * proj_len * (gtao_arc(h0, n, cos_n) + gtao_arc(h1, n, cos_n)), jac
 
 
+def at_ao_resolution(gbuffer: np.ndarray, settings: Settings) -> np.ndarray:
+    """The G-buffer texels the AO is marched on (downsample.wgsl, and hbao.wgsl's
+    normal read): texel f*i of every f x f block, f the resolution factor."""
+    f = resolution_factor(settings)
+    return gbuffer if f == 1 else gbuffer[::f, ::f]
+
+
 def hbao(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> np.ndarray:
-    """Raw AO (H, W) float32 in [0, 1] from a G-buffer (H, W, 4), the noise texture
-    (N, N, 4) and the Params record, exactly as wgsl/hbao.wgsl computes it."""
+    """Raw AO at the AO resolution, float32 in [0, 1], from the full G-buffer (H, W, 4),
+    the noise texture (N, N, 4) and the Params record of the AO resolution
+    (params.gpu_constants with the resolution factor), as wgsl/hbao.wgsl computes it."""
+    gbuffer = at_ao_resolution(gbuffer, settings)
     c = hbao_constants(settings, noise.shape[0])
     zbuf = linearize_depth(gbuffer, p, settings.depth_encoding)
     px = _marching_pixels(gbuffer, zbuf, noise, p, c)
@@ -311,15 +321,70 @@ def blur_axis(
 
 
 def blur(ao: np.ndarray, gbuffer: np.ndarray, p, settings: Settings) -> np.ndarray:
-    """All blur dispatches of `settings` (params.blur_plan), in order, on the depth
-    that :func:`linearize_depth` makes of `gbuffer`."""
-    zbuf = linearize_depth(gbuffer, p, settings.depth_encoding)
+    """All blur dispatches of `settings` (params.blur_plan), in order, at the AO
+    resolution, on the depth that :func:`linearize_depth` makes of `gbuffer`."""
+    zbuf = linearize_depth(at_ao_resolution(gbuffer, settings), p, settings.depth_encoding)
     for shader, axis, w in blur_plan(settings):
         ao = blur_axis(ao, zbuf, w, axis, bilateral=shader != "blur", sharpness=p["sharpness"])
     return ao
 
 
+# ----------------------------------------------------------------- upsample.wgsl
+UPSAMPLE_PLANE = f32(0.05)  # plane-distance width, in AO radii (upsample.wgsl)
+
+
+def _full_pos(p, iy, ix, z, h, w):
+    s = (ix.astype(f32) + f32(0.5)) / f32(w) * f32(2) - f32(1)
+    t = f32(1) - (iy.astype(f32) + f32(0.5)) / f32(h) * f32(2)
+    return view_pos(p, s, t, z)
+
+
+def upsample(ao_low: np.ndarray, gbuffer: np.ndarray, p, settings: Settings) -> np.ndarray:
+    """Full-resolution AO from AO at the AO resolution (wgsl/upsample.wgsl): the four
+    source texels around each pixel, weighted bilinearly, by a Gaussian in their
+    distance to the pixel's tangent plane and by normal agreement; the texel nearest
+    the plane where every weight vanishes; background 1."""
+    f = resolution_factor(settings)
+    h, w = gbuffer.shape[:2]
+    lh, lw = ao_low.shape
+    zf = linearize_depth(gbuffer, p, settings.depth_encoding)
+    iy, ix = np.nonzero(zf != 0)
+    pp = _full_pos(p, iy, ix, zf[iy, ix], h, w)
+    n_p = gbuffer[iy, ix, :3].astype(f32)
+    i0y, i0x = iy // f, ix // f
+    fy, fx = ((iy - i0y * f) / f32(f)).astype(f32), ((ix - i0x * f) / f32(f)).astype(f32)
+    inv_width = f32(1) / (UPSAMPLE_PLANE * p["radius"])
+    acc, wsum = np.zeros(len(iy), f32), np.zeros(len(iy), f32)
+    best_d, best_ao = np.full(len(iy), np.inf, f32), np.ones(len(iy), f32)
+    for oy, ox in ((0, 0), (0, 1), (1, 0), (1, 1)):  # k = 0..3: o = (k & 1, k >> 1)
+        qy, qx = np.minimum(i0y + oy, lh - 1), np.minimum(i0x + ox, lw - 1)
+        sy, sx = qy * f, qx * f
+        zq = zf[sy, sx]
+        ok = zq != 0
+        aq = ao_low[qy, qx]
+        dplane = np.abs(np.sum(n_p * (_full_pos(p, sy, sx, zq, h, w) - pp), -1, dtype=f32))
+        closer = ok & (dplane < best_d)
+        best_d, best_ao = np.where(closer, dplane, best_d), np.where(closer, aq, best_ao)
+        bx = fx if ox == 1 else f32(1) - fx
+        by = fy if oy == 1 else f32(1) - fy
+        t = (dplane * inv_width).astype(f32)
+        c = np.maximum(np.sum(n_p * gbuffer[sy, sx, :3], -1, dtype=f32), f32(0))
+        c4 = (c * c) * (c * c)
+        with np.errstate(under="ignore", over="ignore"):
+            wt = np.where(ok, bx * by * np.exp(-t * t).astype(f32) * c4 * c4, f32(0)).astype(f32)
+        acc += wt * aq
+        wsum += wt
+    out = np.ones((h, w), f32)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out[iy, ix] = np.where(wsum > f32(1e-6), acc / wsum, best_ao)
+    return out
+
+
 def run(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> tuple[np.ndarray, np.ndarray]:
-    """(raw AO, blurred AO) from a G-buffer, as the GPU passes compute them."""
+    """(raw AO at the AO resolution, final full-resolution AO) from a G-buffer, as the
+    GPU passes compute them."""
     raw = hbao(gbuffer, noise, p, settings)
-    return raw, blur(raw, gbuffer, p, settings)
+    out = blur(raw, gbuffer, p, settings)
+    if resolution_factor(settings) > 1:
+        out = upsample(out, gbuffer, p, settings)
+    return raw, out
