@@ -107,14 +107,15 @@ def _status(item, rec, out_dir) -> str:
 def write_sheets(out_dir: str, items: list, status: dict, cell: tuple[int, int]) -> tuple[list, dict]:
     """(sheet names, item id -> where its thumbnail is or why it is not): the sheets
     written, one PER_SHEET slice of the complete items at a time (so at most one
-    sheet's images are in memory), and sheets left by an earlier, larger run removed."""
+    sheet's thumbnails are in memory), and sheets left by an earlier, larger run removed."""
     where: dict = {}
     shown = [it for it in items if status[it.id] == "ok" and _picture_file(it)]
     names: list = []
     batch: list = []
     for it in shown:
         try:
-            batch.append((it, read_ao(os.path.join(out_dir, _picture_file(it)))))
+            # Shrunk at once: a sheet holds PER_SHEET thumbnails, never PER_SHEET full images.
+            batch.append((it, thumbnail(read_ao(os.path.join(out_dir, _picture_file(it))), cell)))
         except Exception as e:  # a file changed behind the manifest's back: left off the sheet
             where[it.id] = f"image unreadable ({type(e).__name__})"
         if len(batch) == PER_SHEET:

@@ -76,15 +76,15 @@ def test_cell_size_and_thumbnail_fit():
     assert abs(t.mean() - img.mean()) < 1e-12
 
 
-def _fake_batch(out, n_items):
+def _fake_batch(out, n_items, width=SIZE, height=SIZE):
     """A plan of n_items (one view each) whose records say ok and whose PNGs are flat
     grey levels k / n_items, so each sheet cell tells which item it shows."""
-    cfg = BatchConfig(str(out), width=SIZE, height=SIZE)
+    cfg = BatchConfig(str(out), width=width, height=height)
     jobs = plan([(f"/nowhere/m{k:03d}.ply", f"m{k:03d}.ply") for k in range(n_items)], view_specs(1), cfg)
     items = [it for j in jobs for it in j.items]
     final = {}
     for k, it in enumerate(items):
-        write_png(str(out / it.outputs["png"]), np.full((SIZE, SIZE), k / n_items), 8)
+        write_png(str(out / it.outputs["png"]), np.full((height, width), k / n_items), 8)
         final[it.id] = {"id": it.id, "mesh": it.mesh, "status": "ok", "key": it.key, "outputs": it.outputs}
     return items, final
 
@@ -112,6 +112,18 @@ def test_sheets_page_at_64_and_drop_stale_pages(tmp_path):
     assert write_pictures(str(tmp_path), items[:5], final, SIZE, SIZE) == [SHEET]
     assert not (tmp_path / "contact_sheet_002.png").exists()
     assert iio.imread(tmp_path / SHEET).shape == _grid_shape(4, cell)
+
+
+def test_large_images_are_shrunk_into_their_cells(tmp_path):
+    items, final = _fake_batch(tmp_path, 3, width=192, height=80)
+    assert write_pictures(str(tmp_path), items, final, 192, 80) == [SHEET]
+    cell = cell_size(192, 80)
+    assert cell == (40, 96)  # halved: 192 > THUMB
+    sheet = iio.imread(tmp_path / SHEET)
+    assert sheet.shape == _grid_shape(3, cell)
+    for k in range(3):  # flat images: the box average is the grey level itself
+        assert np.all(_cell(sheet, k, cell) == round(k / 3 * 255)), k
+    assert 'width="96" height="40"' in (tmp_path / INDEX).read_text()
 
 
 # ------------------------------------------------------------------ GPU
