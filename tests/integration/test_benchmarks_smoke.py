@@ -45,8 +45,10 @@ def _run_quick(script: str) -> dict:
     )
     elapsed = time.perf_counter() - t0
     assert proc.returncode == 0, proc.stderr[-3000:]
-    # 20 s: what a smoke run may take on lavapipe with 2 shared cores (about 8 s unloaded)
-    assert elapsed < 20, f"{script} --quick took {elapsed:.1f} s"
+    # A quick run takes 8-12 s on lavapipe with 2 cores (mostly imports and device
+    # creation), up to ~25 s when other jobs load the cores; a full run takes minutes,
+    # so 30 s still catches a --quick that fell back to the full sizes.
+    assert elapsed < 30, f"{script} --quick took {elapsed:.1f} s"
     assert _snapshot() == before, "a --quick run changed the committed results"
     written = Path(proc.stdout.strip().splitlines()[-1].removeprefix("wrote "))
     assert written.is_file() and written.resolve() not in {p.resolve() for p in COMMITTED}
@@ -73,7 +75,8 @@ def test_scaling_quick_run():
     doc = _run_quick("scaling.py")
     res = doc["results"]
     assert set(res) == {"pixels", "taps", "triangles"}
-    assert {"slope", "points"} <= set(res["pixels"]["hbao"])
+    for part, key in (("pixels", "hbao"), ("taps", "hbao_vs_taps"), ("triangles", "gbuffer_vs_triangles")):
+        assert np.isfinite(res[part]["fits"][key]["slope"]), (part, key)
     for part in ("pixels", "taps", "triangles"):
         assert len(res[part]["rows"]) >= 2, part
     assert Path(doc["plot"]).is_file()
