@@ -302,17 +302,8 @@ def run_batch(
     error (a full disk) after the manifest and summary are written.
     """
     t_start = time.perf_counter()
-    cfg = BatchConfig(
-        os.fspath(out_dir),
-        Settings() if settings is None else settings,
-        width,
-        height,
-        png,
-        png_bits,
-        npy,
-        gbuffer,
-        contact_sheet,
-    )
+    settings = Settings() if settings is None else settings
+    cfg = BatchConfig(os.fspath(out_dir), settings, width, height, png, png_bits, npy, gbuffer, contact_sheet)
     opts = _options(throttle_s, queue_size, item_timeout_s)
     meshes = collect_named_inputs(inputs, recursive=boolean("recursive", recursive))
     if not meshes:
