@@ -8,6 +8,7 @@ import sys
 import time
 
 from .files import check_extension, check_outputs, write_npy, write_png
+from .framing import SCENE_RADIUS_FRACTION, bounding_radius, frame_bounds, radius_defaults, resolve_radius
 from .settings import Settings, fields_for_cli
 
 
@@ -22,7 +23,13 @@ def _parse_vec(text: str):
 
 
 def _add_settings_args(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("HBAO settings (defaults in the README's settings table)")
+    g = p.add_argument_group(
+        "HBAO settings",
+        "Defaults in the README's settings table, except the radius: with a mesh (render, batch) "
+        f"no --radius means --radius {SCENE_RADIUS_FRACTION:g} --radius-unit scene, a fraction of the "
+        "bounding radius of the framed box (the mesh without a large flat ground; docs/scenefile.md). "
+        "--radius alone is in view units; add --radius-unit scene to make it a fraction.",
+    )
     for name, typ, help_ in fields_for_cli():
         flag = "--" + name.replace("_", "-")
         if typ is bool:
@@ -36,8 +43,14 @@ def _settings_flags(args) -> dict:
     return {name: getattr(args, name) for name, _, _ in fields_for_cli() if getattr(args, name) is not None}
 
 
-def settings_from_args(args) -> Settings:
+def settings_from_args(args, relative: bool = True) -> Settings:
+    """The settings of the flags (over --preset, if given).  relative: no --radius means
+    a 'scene' radius (framing.radius_defaults; docs/scenefile.md, "Radius"); the demo
+    passes False so that its picture stays the one it always was (0.5 view units)
+    unless --radius-unit is given."""
     kw = _settings_flags(args)
+    if relative or "radius_unit" in kw:
+        kw = radius_defaults(kw)
     preset = getattr(args, "preset", None)  # --preset (render): the flags given override it
     return Settings.preset(preset, **kw) if preset else Settings(**kw)
 
@@ -51,15 +64,19 @@ def _render(args) -> int:
     args.out = args.out or "ao.png"
     args.width, args.height = args.width or 512, args.height or 512
     _check_render_outputs(args)
-    settings = settings_from_args(args)
-    if args.mesh is None:
-        scene, base = demo_scene(), demo_camera(args.width, args.height)
-        what = "built-in demo scene"
-    else:
-        from .scene import to_soup
+    settings = settings_from_args(args, relative=args.mesh is not None)
+    from .scene import to_soup
 
-        scene = to_soup(args.mesh)
-        base, what = _orbit_camera(args, scene.bounds), args.mesh
+    scene = to_soup(demo_scene() if args.mesh is None else args.mesh)
+    # The orbit camera looks at the framed box, and a 'scene' radius is a fraction of it,
+    # so a large ground plate neither shrinks the object nor blows the radius up
+    # (tests/integration/test_framing.py).
+    box = frame_bounds(scene)
+    if args.mesh is None:
+        base, what = demo_camera(args.width, args.height), "built-in demo scene"
+    else:
+        base, what = _orbit_camera(args, box), args.mesh  # a box no camera frames: the mesh's error
+    settings = resolve_radius(settings, box)
     # Every camera flag given overrides the demo's (or the orbit's) camera.
     overrides = {
         name: getattr(args, name) for name in ("eye", "target", "near", "far") if getattr(args, name) is not None
@@ -76,9 +93,15 @@ def _render(args) -> int:
     )
     r = default_renderer()
     t0 = time.perf_counter()
-    res = r.render(scene, camera, settings, intermediates=bool(args.npy_gbuffer))
-    write_png(args.out, res.ao, args.bits)
-    print(f"wrote {args.out} ({camera.width}x{camera.height}, {what})")
+    res = r.render(scene, camera, settings, intermediates=bool(args.npy_gbuffer or args.shade))
+    if args.shade:
+        from .shade import shade
+
+        write_png(args.out, shade(res.ao, res.gbuffer), args.bits)
+    else:
+        write_png(args.out, res.ao, args.bits)
+    print(f"wrote {args.out} ({camera.width}x{camera.height}, {what}{', AO x light' if args.shade else ''})")
+    print(f"AO radius: {res.radius:.4g} view units (framed bounding radius {bounding_radius(box):.4g})")
     if args.npy:
         write_npy(args.npy, res.ao)
         print(f"wrote {args.npy}")
@@ -101,9 +124,9 @@ def _print_timing(r, res, t0: float) -> None:
 
 
 def _orbit_camera(args, bounds):
-    """The orbit camera framing a mesh (Camera.around_bounds, 2.5 bounding radii).  A
-    box no camera can frame (a garbled file's coordinates near 1e38) is the mesh's
-    problem and is reported as such
+    """The orbit camera framing a mesh's framed box (framing.frame_bounds;
+    Camera.around_bounds, 2.5 bounding radii).  A box no camera can frame (a garbled
+    file's coordinates near 1e38) is the mesh's problem and is reported as such
     (tests/integration/test_cli.py::test_mesh_no_camera_can_frame_is_a_mesh_error)."""
     from .camera import Camera
 
@@ -148,8 +171,9 @@ def _render_scene_file(args) -> int:
         "fov": "[[camera]]",
         "npy": "output",
         "npy_gbuffer": "output",
+        "shade": "output",
     }
-    given = [f"--{k.replace('_', '-')}" for k in fixed if getattr(args, k, None) is not None]
+    given = [f"--{k.replace('_', '-')}" for k in fixed if getattr(args, k, None) not in (None, False)]
     given += [
         f"--{k}" for k, default in (("bits", 8), ("azimuth", 35.0), ("elevation", 25.0)) if getattr(args, k) != default
     ]
@@ -310,6 +334,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--npy", default=None, help="also write the AO as float32 .npy here")
     p.add_argument("--npy-gbuffer", default=None, help="also write the G-buffer (H, W, 4) .npy here")
     p.add_argument("--bits", type=int, choices=(8, 16), default=8, help="PNG bit depth")
+    p.add_argument(
+        "--shade",
+        action="store_true",
+        help="the PNG shows AO x a simple light (Lambert from the upper left, a little ambient) "
+        "instead of AO alone, to see the shape; --npy still holds the AO",
+    )
     p.add_argument("--width", type=int, default=None, help="image width, pixels (default 512)")
     p.add_argument("--height", type=int, default=None, help="image height, pixels (default 512)")
     p.add_argument(

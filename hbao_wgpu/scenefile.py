@@ -5,7 +5,7 @@
 
     [settings]                         # any hbao_wgpu.Settings field
     blur = "bilateral"
-    radius = 0.4
+    radius = 0.4                       # view units; none: 0.5 of the scene's size (docs)
 
     [[mesh]]                           # a built-in primitive ...
     primitive = "box"
@@ -43,6 +43,7 @@ import trimesh
 
 from .camera import MAX_SIDE, Camera
 from .files import check_extension, check_outputs, confined, regular_file, write_png
+from .framing import frame_bounds, radius_defaults, resolve_radius
 from .settings import Settings
 
 TOP_KEYS = ("resolution", "output", "settings", "mesh", "camera")
@@ -232,10 +233,12 @@ def _camera(t, i, path, resolution):
 
 
 def settings_from_table(table, at="[settings]") -> Settings:
+    """The Settings of a [settings] table (with the command line's flags merged in):
+    no radius means a 'scene' radius (framing.radius_defaults; docs/scenefile.md)."""
     allowed = [f.name for f in fields(Settings)]
     _check_keys(table, allowed, at)
     try:
-        return Settings(**table)
+        return Settings(**radius_defaults(table))
     except ValueError as e:
         raise ValueError(f"{at}: {e}") from None
 
@@ -323,7 +326,9 @@ def render_scene(scene: SceneFile, renderer=None, settings: Settings | None = No
     from .gpu import default_renderer
 
     r = renderer or default_renderer()
-    s = settings or scene.settings
+    # A 'scene' radius is a fraction of the framed box of all the meshes, as in the CLI
+    # (a floor much larger than the rest does not count: framing.frame_bounds).
+    s = resolve_radius(settings or scene.settings, frame_bounds(scene.meshes))
     out = []
     for (name, cam), png in zip(scene.cameras, scene.outputs, strict=False):
         res = r.render(scene.meshes, cam, s)
