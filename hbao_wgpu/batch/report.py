@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 
 
@@ -20,9 +21,9 @@ def report_interrupted(s: dict | None, stream=None) -> int:
 
 
 def report_summary(s: dict, quiet: bool = False, out=None, err=None) -> int:
-    """The summary line (unless quiet and all went well), the failures grouped by mesh
-    and error, the items whose files went missing; exit status 0 only when every
-    planned item has its files (test_summary_counts_files)."""
+    """The summary line and where the pictures are (unless quiet and all went well),
+    the failures grouped by mesh and error, the items whose files went missing; exit
+    status 0 only when every planned item has its files (test_summary_counts_files)."""
     out, err = out or sys.stdout, err or sys.stderr
     if not quiet or s["failed"]:
         a = s["adapter"] or {}
@@ -33,6 +34,9 @@ def report_summary(s: dict, quiet: bool = False, out=None, err=None) -> int:
             + (f"; adapter: {a.get('device')} ({a.get('adapter_type')}, {a.get('backend_type')})" if a else ""),
             file=out,
         )
+        if s.get("index"):
+            n = len(s.get("contact_sheets") or ())
+            print(f"pictures: {os.path.join(s['out_dir'], s['index'])} ({n} contact sheet(s))", file=out)
     if s["failed"]:
         print(
             f"hbao-wgpu batch: {s['failed']} item(s) failed; see {s['manifest']} "

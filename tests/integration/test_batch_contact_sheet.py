@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import shutil
@@ -13,6 +14,7 @@ import numpy as np
 
 from hbao_wgpu.batch import INDEX, MANIFEST, SHEET, OrbitViews, plan, read_manifest, run_batch, view_specs
 from hbao_wgpu.batch.planning import BatchConfig
+from hbao_wgpu.batch.report import report_summary
 from hbao_wgpu.batch.sheet import BORDER, COLUMNS, GAP, PER_SHEET, cell_size, sheet_name, thumbnail, write_pictures
 from hbao_wgpu.files import write_png
 from hbao_wgpu.validation.scenes import generate_meshes
@@ -169,6 +171,9 @@ def test_sheet_and_index_of_a_batch_with_failures_and_resume(renderer, tmp_path)
         assert row["class"] == "failed" and row["hrefs"] == []
         assert r["error"] in row["text"] and r["mesh"] in row["text"]
     assert json.loads((out / "summary.json").read_text())["contact_sheets"] == [SHEET]
+    said = io.StringIO()
+    assert report_summary(s, out=said, err=io.StringIO()) == 1  # two items failed
+    assert f"pictures: {out / INDEX} (1 contact sheet(s))" in said.getvalue()
 
 
 def test_contact_sheet_off(renderer, tmp_path):
@@ -177,6 +182,9 @@ def test_contact_sheet_off(renderer, tmp_path):
     s = _run(str(d), out, renderer, contact_sheet=False)
     assert s["ok"] == 2 and (s["contact_sheets"], s["index"]) == ([], None)
     assert not (out / SHEET).exists() and not (out / INDEX).exists()
+    said = io.StringIO()
+    assert report_summary(s, out=said, err=io.StringIO()) == 1 and "batch: 4 items" in said.getvalue()  # corrupt.ply
+    assert "pictures" not in said.getvalue()
     assert sorted(f for f in os.listdir(out) if not f.startswith(".")) == sorted(  # .batch.lock aside
         [
             MANIFEST,
