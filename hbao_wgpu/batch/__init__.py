@@ -10,8 +10,11 @@ view index, so ids are unique and do not change when other files are added; two
 meshes that would share an id are refused before rendering.  For each item the AO
 is written as a grey PNG (8 or 16 bit) and/or float32 .npy, optionally with the
 G-buffer (H, W, 4) .npy, into ``out_dir``; every item gets one line in
-``out_dir/manifest.jsonl`` (id, mesh, view, output paths, settings, per-pass GPU
-times, status, error), appended whole or not at all (`manifest`).
+``out_dir/manifest.jsonl`` (id, mesh, view, output paths, settings, the absolute AO
+radius used, per-pass GPU times, status, error), appended whole or not at all
+(`manifest`).  Orbit views frame each mesh's framed box and a 'scene' radius is a
+fraction of it (`hbao_wgpu.framing`: a flat ground much larger than the rest is left
+out).
 
 One batch at a time per output folder: the run holds a lock on it (`lock`).  All
 views and options are validated before any rendering (`inputs`).  Locally

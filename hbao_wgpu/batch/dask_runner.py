@@ -9,6 +9,7 @@ import os
 import threading
 import time
 
+from ..framing import frame_bounds
 from .work import base_record, err, finish_record, render_one, timed_load
 
 _WORKER = {"renderer": None, "lock": threading.Lock()}
@@ -30,10 +31,11 @@ def run_mesh_job(job, cfg, item_timeout_s=None) -> list[dict]:
     recs = []
     with _WORKER["lock"]:  # a Renderer is not safe to share between threads
         r = worker_renderer() if soup is not None else None
-        gm = None
+        gm = framed = None
         if soup is not None:
             try:
                 gm = r.upload(soup)
+                framed = frame_bounds(soup)  # what orbit views frame, and a 'scene' radius's size
             except Exception as e:
                 load_err = e
         for item in job.items:
@@ -44,12 +46,12 @@ def run_mesh_job(job, cfg, item_timeout_s=None) -> list[dict]:
                 recs.append(rec)
                 continue
             try:
-                cam, times, rms, arrays = render_one(r, gm, gm.bounds, item, cfg)
+                payload = render_one(r, gm, framed, item, cfg)
             except Exception as e:
                 rec["error"] = f"rendering: {err(e)}"
                 recs.append(rec)
                 continue
-            recs.append(finish_record(rec, item, cam, times, rms, arrays, cfg, load_ms)[0])
+            recs.append(finish_record(rec, item, *payload, cfg, load_ms)[0])
     return recs
 
 

@@ -108,8 +108,9 @@ def _list_file(s: str) -> list[tuple[str, str]]:
 # ====================================================================== views
 @dataclass(frozen=True)
 class OrbitViews:
-    """`count` cameras per mesh on its bounding sphere (centre of the bounding box,
-    radius half its diagonal), looking at the centre.
+    """`count` cameras per mesh on the bounding sphere of its framed box
+    (hbao_wgpu.framing.frame_bounds: the bounding box without a large flat ground;
+    centre of the box, radius half its diagonal), looking at the centre.
 
     View k has azimuth ``azimuth0 + 360 * k / count`` degrees and elevation
     ``elevations[k % len(elevations)]``; the eye is ``distance`` bounding radii
@@ -268,7 +269,8 @@ def camera_dict(c: Camera) -> dict:
 
 
 def resolve_camera(spec: dict, bounds, width: int, height: int) -> Camera:
-    """The Camera of a view spec for a mesh with AABB `bounds` (2, 3)."""
+    """The Camera of a view spec for a mesh whose framed box (framing.frame_bounds) is
+    `bounds` (2, 3): orbit views look at it."""
     return _camera(validate_spec(spec), bounds, width, height)
 
 

@@ -14,6 +14,7 @@ import queue
 import threading
 import time
 
+from ..framing import frame_bounds
 from .work import base_record, collect_one, err, finish_record, submit_one, timed_load
 
 _DONE = object()
@@ -94,10 +95,11 @@ class LocalRun:
         self._put(self.write_q, (rec, item, None))
 
     def _render_job(self, job, soup, load_err, load_ms):
-        gm = None
+        gm = framed = None
         if load_err is None:
             try:
                 gm = self.renderer.upload(soup)
+                framed = frame_bounds(soup)  # what orbit views frame, and a 'scene' radius's size
             except Exception as e:
                 load_err = e
         for item in job.items:
@@ -109,7 +111,7 @@ class LocalRun:
                 self._fail(rec, item, "loading mesh", load_err)
                 continue
             try:
-                cam, pend = submit_one(self.renderer, gm, gm.bounds, item, self.cfg)
+                cam, pend = submit_one(self.renderer, gm, framed, item, self.cfg)
             except Exception as e:
                 self._fail(rec, item, "rendering", e)
                 continue
@@ -122,11 +124,11 @@ class LocalRun:
     def _flush_pending(self):
         for rec, item, cam, pend in self.pending:
             try:
-                _, times, rms, arrays = collect_one(cam, pend, self.cfg)
+                payload = collect_one(cam, pend, self.cfg)
             except Exception as e:
                 self._fail(rec, item, "rendering", e)
                 continue
-            self._put(self.write_q, (rec, item, (cam, times, rms, arrays)))
+            self._put(self.write_q, (rec, item, payload))
         self.pending.clear()
 
     def _drain_writer(self, wt):

@@ -13,6 +13,7 @@ from dataclasses import asdict
 import numpy as np
 
 from ..files import write_npy, write_png  # atomic: temporary file, then rename
+from ..framing import resolve_radius
 from .inputs import camera_dict, resolve_camera
 from .manifest import naming
 from .planning import BatchConfig, Item
@@ -34,6 +35,7 @@ def base_record(item: Item, cfg: BatchConfig) -> dict:
         "view": None,
         "outputs": {},
         "settings": asdict(cfg.settings),
+        "radius": None,  # the absolute AO radius used, view units (AOResult.radius)
         "times_ms": None,
         "render_ms": None,
         "load_ms": None,
@@ -95,23 +97,26 @@ def timed_load(path: str, limit_s: float | None):
 
 
 def submit_one(renderer, gmesh, bounds, item: Item, cfg: BatchConfig):
-    """Queue one item on the GPU: (camera, PendingRender) or raises."""
+    """Queue one item on the GPU: (camera, PendingRender) or raises.  bounds: the mesh's
+    framed box (framing.frame_bounds), which orbit views frame and a 'scene' radius is
+    a fraction of (test_batch_frames_and_records_the_radius)."""
     cam = resolve_camera(item.view, bounds, cfg.width, cfg.height)
-    return cam, renderer.submit(gmesh, cam, cfg.settings, intermediates=cfg.gbuffer)
+    settings = resolve_radius(cfg.settings, bounds)
+    return cam, renderer.submit(gmesh, cam, settings, intermediates=cfg.gbuffer)
 
 
 def collect_one(cam, pending, cfg: BatchConfig):
-    """Read a queued item back: (camera, times, wall ms, arrays dict) or raises."""
+    """Read a queued item back: (camera, times, wall ms, arrays dict, radius) or raises."""
     res = pending.result()
     arrays = {"ao": res.ao}
     if cfg.gbuffer:
         arrays["gbuffer"] = res.gbuffer
     times = {k: float(v) for k, v in res.times_ms.items()} if res.times_ms else None
-    return cam, times, float(res.wall_ms), arrays
+    return cam, times, float(res.wall_ms), arrays, float(res.radius)
 
 
 def render_one(renderer, gmesh, bounds, item: Item, cfg: BatchConfig):
-    """Render one item at once: (camera, times, wall ms, arrays dict) or raises."""
+    """Render one item at once: (camera, times, wall ms, arrays dict, radius) or raises."""
     return collect_one(*submit_one(renderer, gmesh, bounds, item, cfg), cfg)
 
 
@@ -131,7 +136,7 @@ def write_outputs(item: Item, arrays: dict, cfg: BatchConfig) -> None:
             raise naming(path, e) from e
 
 
-def finish_record(rec, item, cam, times, render_ms, arrays, cfg, load_ms):
+def finish_record(rec, item, cam, times, render_ms, arrays, radius, cfg, load_ms):
     """(record, disk-full error or None): the files written and the record filled in;
     a failed write is recorded in it, and returned as well when the disk is full (the
     run then stops: every following item would fail the same way)."""
@@ -145,6 +150,7 @@ def finish_record(rec, item, cam, times, render_ms, arrays, cfg, load_ms):
         fatal = e if getattr(e, "errno", None) in DISK_FULL else None
     rec.update(
         view=camera_dict(cam),
+        radius=radius,
         times_ms=times,
         render_ms=render_ms,
         load_ms=load_ms,
