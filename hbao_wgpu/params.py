@@ -36,7 +36,11 @@ PARAMS_FIELDS: tuple[tuple[str, str], ...] = (
     ("strength", "AO contrast multiplier"),
     ("sharpness", "bilateral depth sharpness / R, 1 / view units"),
     ("texel_shift", "AO texel centre -> its source texel's centre, AO texels (0 at full resolution)"),
-    ("pad1", ""),
+    ("cos_bias", "cos(bias)"),
+    ("ray_kx", "view ray x per AO-texel x: 2 tan(fov/2) aspect / width"),
+    ("ray_cx", "view ray x at AO-texel x = 0"),
+    ("ray_ky", "view ray y per AO-texel y: -2 tan(fov/2) / height"),
+    ("ray_cy", "view ray y at AO-texel y = 0"),
 )
 PARAMS_DTYPE = np.dtype([(name, "<f4") for name, _ in PARAMS_FIELDS])
 
@@ -79,6 +83,12 @@ def gpu_constants(settings: Settings, proj: Projection, width: int, height: int,
     p["strength"] = settings.strength
     p["sharpness"] = settings.blur_sharpness / settings.radius
     p["texel_shift"] = 0.5 / factor - 0.5
+    p["cos_bias"] = math.cos(bias)
+    # The view ray (z = -1) through AO-texel coordinates q is affine in q:
+    # ray = (q.x * ray_kx + ray_cx, q.y * ray_ky + ray_cy, -1) (hbao.wgsl ray_at)
+    w, h = width / factor, height / factor
+    p["ray_kx"], p["ray_cx"] = 2.0 / (proj.p00 * w), (2.0 * (0.5 / factor - 0.5) / w - 1.0) / proj.p00
+    p["ray_ky"], p["ray_cy"] = -2.0 / (proj.p11 * h), (1.0 - 2.0 * (0.5 / factor - 0.5) / h) / proj.p11
     return p
 
 

@@ -22,119 +22,124 @@ const HALF_PI: f32 = 1.5707963267948966;
 @group(1) @binding(1) var noise_tex: texture_2d<f32>;
 @group(1) @binding(2) var ao_out: texture_storage_2d<r32float, write>;
 
-struct Sample {
-    pos: vec3<f32>,  // view-space position of the sample
-    inside: bool,    // the sample's texel is inside the image
-    valid: bool,     // inside and not background
+// What every march of one pixel shares, computed once per pixel.
+struct Pixel {
+    pos: vec3<f32>,      // view position of the pixel's point
+    nrm: vec3<f32>,      // its unit normal, facing the camera
+    npos: f32,           // dot(nrm, pos): the face plane's offset
+    center: vec2<f32>,   // AO-texel coordinates of the pixel centre
+    view_dir: vec3<f32>, // unit vector from the point to the eye
+    step_px: f32,        // march step, AO texels
+    jit: f32,            // first step, in steps
+    n_steps: u32,
 };
 
-// The G-buffer point under pixel coordinates q (texel centres at +0.5).
-fn fetch_sample(q: vec2<f32>) -> Sample {
-    var s: Sample;
-    let texel = vec2<i32>(floor(q));
-    s.inside = texel.x >= 0 && texel.y >= 0 && f32(texel.x) < P.width && f32(texel.y) < P.height;
-    s.valid = false;
-    if !s.inside {
-        return s;
-    }
-    let z = textureLoad(zbuf, texel, 0).x;
-    if z == 0.0 {
-        return s;  // background never occludes
-    }
-    var at = q;
-    if SNAP {
-        at = vec2<f32>(texel) + 0.5;
-    }
-    let ndc = pixel_to_ndc(P, at);
-    s.pos = view_pos(P, ndc.x, ndc.y, z);
-    s.valid = true;
-    return s;
+// The view ray (z = -1) through AO-texel coordinates q, texel centres at +0.5:
+// affine in q (Params ray_*), one fused multiply-add per axis.
+fn ray_at(q: vec2<f32>) -> vec3<f32> {
+    return vec3<f32>(q.x * P.ray_kx + P.ray_cx, q.y * P.ray_ky + P.ray_cy, -1.0);
 }
 
-// Elevation (above the view plane) of the surface's tangent along screen
-// direction dir_px: the face plane through pos is cut by the view ray one
-// pixel further along dir_px, so perspective is accounted for (the original
-// builds the tangent from dP/du, dP/dv the same way).  Where that ray runs
-// parallel to the plane or misses it, the plane rises towards the ray itself.
-fn plane_dir(pos: vec3<f32>, nrm: vec3<f32>, q: vec2<f32>) -> vec3<f32> {
-    let ndc = pixel_to_ndc(P, q);
-    let ray = vec3<f32>(ndc.x * P.inv_p00, ndc.y * P.inv_p11, -1.0);
-    let k = dot(nrm, ray);
+// Elevation direction of the face plane seen along the view ray `ray`: the
+// plane through the pixel's point is cut by that ray, so perspective is
+// accounted for (the original builds the tangent from dP/du, dP/dv the same
+// way).  Where the ray runs parallel to the plane or misses it, the plane rises
+// towards the ray itself.
+fn plane_dir(px: Pixel, ray: vec3<f32>) -> vec3<f32> {
+    let k = dot(px.nrm, ray);
     if k < 0.0 {
-        return pos * k - ray * dot(nrm, pos);  // (hit - pos) * -k, same direction as hit - pos
+        return px.pos * k - ray * px.npos;  // (hit - pos) * -k, same direction as hit - pos
     }
     return ray;
 }
 
-fn tangent_angle(pos: vec3<f32>, nrm: vec3<f32>, center: vec2<f32>, dir_px: vec2<f32>) -> f32 {
-    let t = plane_dir(pos, nrm, center + dir_px);
-    return atan2(t.z, length(t.xy));
-}
-
-// sin of the elevation that a point of the face plane under pixel q would have:
-// a snapped sample sits off the march line, in another azimuth, where the
-// plane's elevation differs from the tangent's; subtracting it (and adding the
-// tangent's back) keeps samples on the plane itself from counting as occluders.
-fn plane_sin(pos: vec3<f32>, nrm: vec3<f32>, q: vec2<f32>) -> f32 {
-    let t = plane_dir(pos, nrm, q);
+// sin of the elevation of a direction t above the view plane.
+fn sin_elevation(t: vec3<f32>) -> f32 {
     return t.z * inverseSqrt(max(dot(t, t), 1e-30));
 }
 
-// Step i of a march (the loop head both estimators share; twin: _steps): the
-// sample at pixel q, its offset d from the centre point and dist2 = |d|^2.
-// stop: the sample left the image, which ends the march; use: inside and not
-// background.
+// Step i of a march (the loop head both estimators share; twin: _steps).
+// stop: the sample left the image, which ends the march; use_it: inside and not
+// background; ray: the view ray through the (snapped) sample point; d: its offset
+// from the pixel's point, dist2 = |d|^2.
 struct Step {
-    q: vec2<f32>,
+    ray: vec3<f32>,
     d: vec3<f32>,
     dist2: f32,
     stop: bool,
     use_it: bool,
 };
 
-fn march_step(pos: vec3<f32>, center: vec2<f32>, dir_px: vec2<f32>, step_px: f32, jit: f32, i: u32) -> Step {
+fn march_step(px: Pixel, dir_px: vec2<f32>, i: u32) -> Step {
     var st: Step;
-    st.q = center + dir_px * ((f32(i) + jit) * step_px);
-    let s = fetch_sample(st.q);
-    st.stop = !s.inside;
-    st.use_it = s.valid;
-    if s.valid {
-        st.d = s.pos - pos;
-        st.dist2 = dot(st.d, st.d);
+    let q = px.center + dir_px * ((f32(i) + px.jit) * px.step_px);
+    let texel = vec2<i32>(floor(q));
+    st.stop = !(texel.x >= 0 && texel.y >= 0 && f32(texel.x) < P.width && f32(texel.y) < P.height);
+    st.use_it = false;
+    if st.stop {
+        return st;
     }
+    let z = textureLoad(zbuf, texel, 0).x;
+    if z == 0.0 {
+        return st;  // background never occludes
+    }
+    var at = q;
+    if SNAP {
+        at = vec2<f32>(texel) + 0.5;  // the depth read belongs to the texel centre
+    }
+    st.ray = ray_at(at);
+    st.d = st.ray * -z - px.pos;
+    st.dist2 = dot(st.d, st.d);
+    st.use_it = true;
     return st;
+}
+
+// sin of the biased horizon to start from, and sin of the tangent itself, along
+// dir_px: sin(min(t + bias, 90 deg)) by the angle-sum rule, with no inverse
+// trigonometry (t is the tangent's elevation).
+fn tangent_sines(px: Pixel, dir_px: vec2<f32>) -> vec2<f32> {
+    let t = plane_dir(px, ray_at(px.center + dir_px));
+    let len2 = dot(t, t);
+    var sin_t = 0.0;
+    var cos_t = 1.0;
+    if len2 > 0.0 {
+        let inv = inverseSqrt(len2);
+        sin_t = t.z * inv;
+        cos_t = length(t.xy) * inv;
+    }
+    var sin_h = sin_t * P.cos_bias + cos_t * P.sin_bias;
+    if cos_t * P.cos_bias - sin_t * P.sin_bias <= 0.0 {
+        sin_h = 1.0;  // t + bias reaches 90 degrees
+    }
+    return vec2<f32>(sin_h, sin_t);
 }
 
 // HBAO along one direction: sum of W(r) * (sin h_i - sin h_(i-1)) over the
 // samples that raise the horizon, starting at the biased tangent angle.
-fn march_hbao(pos: vec3<f32>, nrm: vec3<f32>, center: vec2<f32>, dir_px: vec2<f32>,
-              step_px: f32, jit: f32, n_steps: u32) -> f32 {
-    let tangent = tangent_angle(pos, nrm, center, dir_px);
-    let sin_t = sin(tangent);
-    var sin_h = sin(min(tangent + P.bias, HALF_PI));
+fn march_hbao(px: Pixel, dir_px: vec2<f32>) -> f32 {
+    let sines = tangent_sines(px, dir_px);
+    var sin_h = sines.x;
+    let sin_t = sines.y;
     var ao = 0.0;
-    for (var i = 0u; i < n_steps; i++) {
-        let st = march_step(pos, center, dir_px, step_px, jit, i);
+    for (var i = 0u; i < px.n_steps; i++) {
+        let st = march_step(px, dir_px, i);
         if st.stop {
             break;
         }
-        if !st.use_it {
-            continue;
+        if !st.use_it || st.dist2 <= 0.0 || st.dist2 * P.inv_r2 >= 1.0 {
+            continue;  // background, the centre texel itself, or beyond the radius
         }
-        let d = st.d;
-        let dist2 = st.dist2;
-        let q = st.q;
-        if dist2 <= 0.0 || dist2 * P.inv_r2 >= 1.0 {
-            continue;  // the centre texel itself, or beyond the radius
-        }
-        var sin_s = d.z * inverseSqrt(dist2);
+        var sin_s = st.d.z * inverseSqrt(st.dist2);
         if SNAP {
-            sin_s += sin_t - plane_sin(pos, nrm, floor(q) + 0.5);
+            // a snapped sample sits off the march line, in another azimuth, where the
+            // plane's elevation differs from the tangent's: subtracting it (and adding
+            // the tangent's back) keeps samples on the plane itself from occluding
+            sin_s += sin_t - sin_elevation(plane_dir(px, st.ray));
         }
         if sin_s > sin_h {
             var w = 1.0;
             if ATTENUATION {
-                w = 1.0 - dist2 * P.inv_r2;
+                w = 1.0 - st.dist2 * P.inv_r2;
             }
             ao += w * (sin_s - sin_h);
             sin_h = sin_s;
@@ -149,33 +154,26 @@ fn march_hbao(pos: vec3<f32>, nrm: vec3<f32>, center: vec2<f32>, dir_px: vec2<f3
 // itself lies above the slice's horizon low_cos: its cosine is corrected by the
 // plane's, so a flat floor is open at any view angle
 // (tests/gpu/test_hard_cases.py, the flat-floor cases).
-fn march_gtao(pos: vec3<f32>, nrm: vec3<f32>, view_dir: vec3<f32>, center: vec2<f32>, dir_px: vec2<f32>,
-              step_px: f32, jit: f32, n_steps: u32, low_cos: f32) -> f32 {
+fn march_gtao(px: Pixel, dir_px: vec2<f32>, low_cos: f32) -> f32 {
     var hc = low_cos;
-    for (var i = 0u; i < n_steps; i++) {
-        let st = march_step(pos, center, dir_px, step_px, jit, i);
+    for (var i = 0u; i < px.n_steps; i++) {
+        let st = march_step(px, dir_px, i);
         if st.stop {
             break;
         }
-        if !st.use_it {
-            continue;
-        }
-        let d = st.d;
-        let dist2 = st.dist2;
-        let q = st.q;
-        if dist2 <= 0.0 {
+        if !st.use_it || st.dist2 <= 0.0 {
             continue;
         }
         var w: f32;
         if ATTENUATION {
-            w = max(1.0 - dist2 * P.inv_r2, 0.0);
+            w = max(1.0 - st.dist2 * P.inv_r2, 0.0);
         } else {
-            w = select(0.0, 1.0, dist2 * P.inv_r2 < 1.0);
+            w = select(0.0, 1.0, st.dist2 * P.inv_r2 < 1.0);
         }
-        var cos_s = dot(d, view_dir) * inverseSqrt(dist2);
+        var cos_s = dot(st.d, px.view_dir) * inverseSqrt(st.dist2);
         if SNAP {
-            let t = plane_dir(pos, nrm, floor(q) + 0.5);
-            cos_s += low_cos - dot(t, view_dir) * inverseSqrt(max(dot(t, t), 1e-30));
+            let t = plane_dir(px, st.ray);
+            cos_s += low_cos - dot(t, px.view_dir) * inverseSqrt(max(dot(t, t), 1e-30));
         }
         hc = max(hc, mix(low_cos, cos_s, w));
     }
@@ -192,17 +190,17 @@ fn gtao_arc(h: f32, n: f32, cos_n: f32) -> f32 {
 // integral runs over the angle psi about the view vector: each is weighted by
 // d psi / d a, so a flat floor is open up to the image edge
 // (tests/gpu/test_hard_cases.py, the flat-floor cases).
-fn gtao_slice(pos: vec3<f32>, nrm: vec3<f32>, view_dir: vec3<f32>, center: vec2<f32>, dir_px: vec2<f32>,
-              step_px: f32, jit: f32, n_steps: u32) -> vec2<f32> {
+fn gtao_slice(px: Pixel, dir_px: vec2<f32>) -> vec2<f32> {
+    let view_dir = px.view_dir;
     let dir3 = vec3<f32>(dir_px.x, -dir_px.y, 0.0);
     let ortho = dir3 - dot(dir3, view_dir) * view_dir;
     let axis = normalize(cross(ortho, view_dir));
-    let proj_n = nrm - axis * dot(nrm, axis);
+    let proj_n = px.nrm - axis * dot(px.nrm, axis);
     let proj_len = length(proj_n);
     let cos_n = clamp(dot(proj_n, view_dir) / max(proj_len, 1e-20), -1.0, 1.0);
     let n = select(-1.0, 1.0, dot(ortho, proj_n) >= 0.0) * acos(cos_n);
-    let hc0 = march_gtao(pos, nrm, view_dir, center, dir_px, step_px, jit, n_steps, cos(n + HALF_PI));
-    let hc1 = march_gtao(pos, nrm, view_dir, center, -dir_px, step_px, jit, n_steps, cos(n - HALF_PI));
+    let hc0 = march_gtao(px, dir_px, cos(n + HALF_PI));
+    let hc1 = march_gtao(px, -dir_px, cos(n - HALF_PI));
     let h1 = n + min(acos(clamp(hc0, -1.0, 1.0)) - n, HALF_PI);
     let h0 = n + max(-acos(clamp(hc1, -1.0, 1.0)) - n, -HALF_PI);
     let jac = view_dir.z / max(1.0 - dot(dir3, view_dir) * dot(dir3, view_dir), 1e-6);
@@ -211,54 +209,63 @@ fn gtao_slice(pos: vec3<f32>, nrm: vec3<f32>, view_dir: vec3<f32>, center: vec2<
 
 @compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let px = vec2<i32>(gid.xy);
-    if f32(px.x) >= P.width || f32(px.y) >= P.height {
+    let ip = vec2<i32>(gid.xy);
+    if f32(ip.x) >= P.width || f32(ip.y) >= P.height {
         return;
     }
-    let g = textureLoad(gbuf, px * i32(RES_FACTOR), 0);  // the AO texel's source texel
+    let g = textureLoad(gbuf, ip * i32(RES_FACTOR), 0);  // the AO texel's source texel
     if is_background(g) {
-        textureStore(ao_out, px, vec4<f32>(1.0));
+        textureStore(ao_out, ip, vec4<f32>(1.0));
         return;
     }
-    let center = vec2<f32>(px) + 0.5;
-    let ndc = pixel_to_ndc(P, center);
-    let pos = view_pos(P, ndc.x, ndc.y, textureLoad(zbuf, px, 0).x);
-    let nrm = g.xyz;
+    var px: Pixel;
+    px.center = vec2<f32>(ip) + 0.5;
+    px.pos = ray_at(px.center) * -textureLoad(zbuf, ip, 0).x;
+    px.nrm = g.xyz;
+    px.npos = dot(px.nrm, px.pos);
 
     // View-space radius projected to pixels; early-out below one pixel.  Also clamped
     // to the image diagonal: farther samples all leave the image, and with a radius
-    // beyond the image the first step did, ending every march (AO = 1 everywhere).
-    let r_px = min(min(P.radius * P.proj_scale / -pos.z, P.max_radius_px), length(vec2<f32>(P.width, P.height)));
+    // beyond the image the first step would, ending every march
+    // (tests/gpu/test_hard_cases.py::test_radius_larger_than_the_image).
+    let r_px = min(min(P.radius * P.proj_scale / -px.pos.z, P.max_radius_px), length(vec2<f32>(P.width, P.height)));
     if !(r_px >= 1.0) {
-        textureStore(ao_out, px, vec4<f32>(1.0));
+        textureStore(ao_out, ip, vec4<f32>(1.0));
         return;
     }
-    let n_steps = min(STEPS, u32(r_px));
-    let step_px = r_px / f32(n_steps);
+    px.n_steps = min(STEPS, u32(r_px));
+    px.step_px = r_px / f32(px.n_steps);
 
     let noise = textureLoad(noise_tex, vec2<i32>(gid.xy % vec2<u32>(NOISE_SIZE)), 0);
     var rot = 0.0;
     if ROTATE {
         rot = noise.x;
     }
-    var jit = 1.0;
+    px.jit = 1.0;
     if JITTER {
-        jit = 0.1 + 0.9 * noise.y;
+        px.jit = 0.1 + 0.9 * noise.y;
     }
+    px.view_dir = normalize(-px.pos);
 
+    // Slices: direction k and its opposite of each group of 4 orthogonal directions;
+    // slice 2m at angle (m + rot) * 90deg / groups, slice 2m + 1 a quarter turn on.
+    // The angles come from one rotation per group, not a cos/sin per slice.
     let groups = f32(DIRECTIONS / 4u);
-    let view_dir = normalize(-pos);
+    let turn = vec2<f32>(cos(HALF_PI / groups), sin(HALF_PI / groups));
+    var dir = vec2<f32>(cos(HALF_PI * rot / groups), sin(HALF_PI * rot / groups));
     var total = 0.0;
     var wsum = 0.0;
-    // Slices: direction k and its opposite k + 2 of each group of 4.
     for (var k = 0u; k < DIRECTIONS / 2u; k++) {
-        let angle = HALF_PI * (f32(k % 2u) + (f32(k / 2u) + rot) / groups);
-        let dir_px = vec2<f32>(cos(angle), sin(angle));
+        var dir_px = dir;
+        if k % 2u == 1u {
+            dir_px = vec2<f32>(-dir.y, dir.x);
+            dir = vec2<f32>(dir.x * turn.x - dir.y * turn.y, dir.x * turn.y + dir.y * turn.x);
+        }
         if ESTIMATOR == 0u {
-            total += march_hbao(pos, nrm, center, dir_px, step_px, jit, n_steps);
-            total += march_hbao(pos, nrm, center, -dir_px, step_px, jit, n_steps);
+            total += march_hbao(px, dir_px);
+            total += march_hbao(px, -dir_px);
         } else {
-            let sl = gtao_slice(pos, nrm, view_dir, center, dir_px, step_px, jit, n_steps);
+            let sl = gtao_slice(px, dir_px);
             total += sl.x;
             wsum += sl.y;
         }
@@ -269,5 +276,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     } else {
         ao = 1.0 - P.strength * (1.0 - total / wsum);
     }
-    textureStore(ao_out, px, vec4<f32>(clamp(ao, 0.0, 1.0)));
+    textureStore(ao_out, ip, vec4<f32>(clamp(ao, 0.0, 1.0)));
 }

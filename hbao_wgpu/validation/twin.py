@@ -68,42 +68,43 @@ def reconstruct(gbuffer: np.ndarray, p, depth_encoding: str) -> np.ndarray:
 
 
 # ----------------------------------------------------------------- hbao.wgsl
+def ray_at(p, qx, qy) -> np.ndarray:
+    """hbao.wgsl ray_at: the view ray (z = -1) through AO-texel coordinates q."""
+    return np.stack([qx * p["ray_kx"] + p["ray_cx"], qy * p["ray_ky"] + p["ray_cy"], -np.ones_like(qx)], -1).astype(f32)
+
+
 def _fetch_sample(zbuf, p, qx, qy, snap):
-    """hbao.wgsl fetch_sample: positions at float pixel coords (qx, qy) from the
-    linearised depth: (pos, inside, valid); z == 0 (background) is not valid."""
+    """hbao.wgsl march_step's fetch: (ray through the (snapped) sample point, its view
+    z, inside, valid) at float pixel coords (qx, qy); z == 0 (background) is not valid."""
     h, w = zbuf.shape
     tx, ty = np.floor(qx), np.floor(qy)
     inside = (tx >= 0) & (ty >= 0) & (tx < p["width"]) & (ty < p["height"])
-    ix = np.clip(tx, 0, w - 1).astype(np.int64)
-    iy = np.clip(ty, 0, h - 1).astype(np.int64)
-    z = zbuf[iy, ix]
-    valid = inside & (z != 0)
+    z = zbuf[np.clip(ty, 0, h - 1).astype(np.int64), np.clip(tx, 0, w - 1).astype(np.int64)]
     ax, ay = (tx + f32(0.5), ty + f32(0.5)) if snap else (qx, qy)
-    s, t = pixel_to_ndc(p, ax.astype(f32), ay.astype(f32))
-    with np.errstate(invalid="ignore", over="ignore"):
-        pos = view_pos(p, s, t, z)
-    return pos, inside, valid
+    return ray_at(p, ax.astype(f32), ay.astype(f32)), z, inside, inside & (z != 0)
 
 
-def plane_dir(p, pos, nrm, qx, qy):
-    """Direction from pos to the face plane's point under pixel q (see hbao.wgsl)."""
-    s, t = pixel_to_ndc(p, qx, qy)
-    ray = np.stack([s * p["inv_p00"], t * p["inv_p11"], -np.ones_like(s)], axis=-1).astype(f32)
-    k = np.asarray(np.sum(nrm * ray, axis=-1, dtype=f32))
-    kp = np.asarray(np.sum(nrm * pos, -1, dtype=f32))
-    return np.where(np.asarray(k < 0)[:, None], pos * k[:, None] - ray * kp[:, None], ray)
+def plane_dir(px, ray):
+    """hbao.wgsl plane_dir: from the pixel's point towards the face plane's point on `ray`."""
+    k = np.sum(px.nrm * ray, axis=-1, dtype=f32)
+    return np.where((k < 0)[:, None], px.pos * k[:, None] - ray * px.npos[:, None], ray).astype(f32)
 
 
-def tangent_angle(p, pos, nrm, center, dir_px):
-    """Elevation of the face plane's tangent along dir_px."""
-    tv = plane_dir(p, pos, nrm, center[:, 0] + dir_px[:, 0], center[:, 1] + dir_px[:, 1])
-    return np.arctan2(tv[:, 2], np.linalg.norm(tv[:, :2], axis=-1)).astype(f32)
+def sin_elevation(t):
+    return (t[:, 2] / np.sqrt(np.maximum(np.sum(t * t, -1, dtype=f32), f32(1e-30)))).astype(f32)
 
 
-def plane_sin(p, pos, nrm, qx, qy):
-    """sin of the elevation of the face plane's point under pixel q."""
-    tv = plane_dir(p, pos, nrm, qx, qy)
-    return (tv[:, 2] / np.sqrt(np.maximum(np.sum(tv * tv, -1, dtype=f32), f32(1e-30)))).astype(f32)
+def tangent_sines(p, px, dir_px):
+    """hbao.wgsl tangent_sines: (sin of the biased start horizon, sin of the tangent)."""
+    t = plane_dir(px, ray_at(p, px.center[:, 0] + dir_px[:, 0], px.center[:, 1] + dir_px[:, 1]))
+    len2 = np.sum(t * t, -1, dtype=f32)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = (f32(1) / np.sqrt(len2)).astype(f32)
+        sin_t = np.where(len2 > 0, t[:, 2] * inv, f32(0)).astype(f32)
+        cos_t = np.where(len2 > 0, np.sqrt(t[:, 0] * t[:, 0] + t[:, 1] * t[:, 1]) * inv, f32(1)).astype(f32)
+    sin_h = (sin_t * p["cos_bias"] + cos_t * p["sin_bias"]).astype(f32)
+    sin_h = np.where(cos_t * p["cos_bias"] - sin_t * p["sin_bias"] <= 0, f32(1), sin_h).astype(f32)
+    return sin_h, sin_t
 
 
 class _Ctx:
@@ -113,37 +114,35 @@ class _Ctx:
         self.zbuf, self.p, self.c = zbuf, p, c
 
 
-def _steps(ctx, pos, center, dir_px, step_px, jit, n_steps):
-    """The march loop shared by both estimators (hbao.wgsl: the head of the loops in
-    march_hbao / march_gtao): yields (use, d, dist2, qx, qy) per step; `use` marks the
-    pixels whose sample is inside, not background, and before the first exit."""
-    alive = np.ones(len(pos), bool)
+def _steps(ctx, px, dir_px):
+    """The march loop shared by both estimators (hbao.wgsl march_step): yields (use, ray,
+    d, dist2) per step; `use` marks the pixels whose sample is inside, not background,
+    and before the first exit."""
+    alive = np.ones(len(px.pos), bool)
     for i in range(ctx.c["STEPS"]):
-        live = alive & (i < n_steps)
-        tpx = (f32(i) + jit) * step_px
-        qx = center[:, 0] + dir_px[:, 0] * tpx
-        qy = center[:, 1] + dir_px[:, 1] * tpx
-        spos, inside, valid = _fetch_sample(ctx.zbuf, ctx.p, qx, qy, ctx.c["SNAP"])
+        live = alive & (i < px.n_steps)
+        tpx = (f32(i) + px.jit) * px.step_px
+        qx = px.center[:, 0] + dir_px[:, 0] * tpx
+        qy = px.center[:, 1] + dir_px[:, 1] * tpx
+        ray, z, inside, valid = _fetch_sample(ctx.zbuf, ctx.p, qx, qy, ctx.c["SNAP"])
         alive &= ~(live & ~inside)  # leaving the image ends the march
         with np.errstate(invalid="ignore", over="ignore"):
-            d = (spos - pos).astype(f32)
+            d = (ray * -z[:, None] - px.pos).astype(f32)
             dist2 = np.sum(d * d, axis=-1, dtype=f32)
-        yield live & valid, d, dist2, qx, qy
+        yield live & valid, ray, d, dist2
 
 
-def march_hbao(ctx, pos, nrm, center, dir_px, step_px, jit, n_steps):
+def march_hbao(ctx, px, dir_px):
     """hbao.wgsl march_hbao: sum of W(r) (sin h_i - sin h_(i-1)) along one direction."""
     p, c = ctx.p, ctx.c
-    tangent = tangent_angle(p, pos, nrm, center, dir_px)
-    sin_t = np.sin(tangent).astype(f32)
-    sin_h = np.sin(np.minimum(tangent + p["bias"], HALF_PI)).astype(f32)
-    ao = np.zeros(len(pos), f32)
-    for use, d, dist2, qx, qy in _steps(ctx, pos, center, dir_px, step_px, jit, n_steps):
+    sin_h, sin_t = tangent_sines(p, px, dir_px)
+    ao = np.zeros(len(px.pos), f32)
+    for use, ray, d, dist2 in _steps(ctx, px, dir_px):
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
             use = use & (dist2 > 0) & (dist2 * p["inv_r2"] < 1)  # not the centre texel, inside R
             sin_s = d[:, 2] / np.sqrt(dist2)
             if c["SNAP"]:
-                sin_s = sin_s + (sin_t - plane_sin(p, pos, nrm, np.floor(qx) + f32(0.5), np.floor(qy) + f32(0.5)))
+                sin_s = sin_s + (sin_t - sin_elevation(plane_dir(px, ray)))
             rise = use & (sin_s > sin_h)
             w = (f32(1) - dist2 * p["inv_r2"]) if c["ATTENUATION"] else np.ones_like(dist2)
             ao = np.where(rise, ao + w * (sin_s - sin_h), ao).astype(f32)
@@ -151,11 +150,12 @@ def march_hbao(ctx, pos, nrm, center, dir_px, step_px, jit, n_steps):
     return ao
 
 
-def march_gtao(ctx, pos, nrm, view_dir, center, dir_px, step_px, jit, n_steps, low_cos):
+def march_gtao(ctx, px, dir_px, low_cos):
     """hbao.wgsl march_gtao: the largest (falloff-blended) horizon cosine along one direction."""
     p, c = ctx.p, ctx.c
     hc = low_cos.copy()
-    for use, d, dist2, qx, qy in _steps(ctx, pos, center, dir_px, step_px, jit, n_steps):
+    view_dir = px.view_dir
+    for use, ray, d, dist2 in _steps(ctx, px, dir_px):
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
             use = use & (dist2 > 0)
             if c["ATTENUATION"]:
@@ -164,7 +164,7 @@ def march_gtao(ctx, pos, nrm, view_dir, center, dir_px, step_px, jit, n_steps, l
                 w = np.where(dist2 * p["inv_r2"] < 1, f32(1), f32(0))
             cos_s = np.sum(d * view_dir, axis=-1, dtype=f32) / np.sqrt(dist2)
             if c["SNAP"]:  # the face plane's own cosine off the slice
-                tv = plane_dir(p, pos, nrm, np.floor(qx) + f32(0.5), np.floor(qy) + f32(0.5))
+                tv = plane_dir(px, ray)
                 cos_s = cos_s + (
                     low_cos
                     - np.sum(tv * view_dir, -1, dtype=f32)
@@ -186,6 +186,7 @@ class _Pixels(NamedTuple):
     ix: np.ndarray
     pos: np.ndarray  # view position
     nrm: np.ndarray
+    npos: np.ndarray  # dot(nrm, pos)
     center: np.ndarray  # pixel coords of the texel centre
     view_dir: np.ndarray
     step_px: np.ndarray
@@ -200,8 +201,7 @@ def _marching_pixels(gbuffer, zbuf, noise, p, c) -> _Pixels:
     z from the linearised depth)."""
     iy, ix = np.nonzero(~is_background(gbuffer))
     center = np.stack([ix.astype(f32) + f32(0.5), iy.astype(f32) + f32(0.5)], axis=-1)
-    s, t = pixel_to_ndc(p, center[:, 0], center[:, 1])
-    pos = view_pos(p, s, t, zbuf[iy, ix])
+    pos = (ray_at(p, center[:, 0], center[:, 1]) * -zbuf[iy, ix][:, None]).astype(f32)
     nrm = gbuffer[iy, ix, :3].astype(f32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         r_px = np.minimum(p["radius"] * p["proj_scale"] / -pos[:, 2], p["max_radius_px"]).astype(f32)
@@ -215,7 +215,8 @@ def _marching_pixels(gbuffer, zbuf, noise, p, c) -> _Pixels:
     rot = nz[:, 0].astype(f32) if c["ROTATE"] else np.zeros(len(iy), f32)
     jit = (f32(0.1) + f32(0.9) * nz[:, 1]).astype(f32) if c["JITTER"] else np.ones(len(iy), f32)
     view_dir = -pos / np.linalg.norm(pos, axis=-1, keepdims=True).astype(f32)
-    return _Pixels(iy, ix, pos, nrm, center, view_dir, step_px, jit, n_steps, rot)
+    npos = np.sum(nrm * pos, -1, dtype=f32)
+    return _Pixels(iy, ix, pos, nrm, npos, center, view_dir, step_px, jit, n_steps, rot)
 
 
 def gtao_slice(ctx, px: _Pixels, dir_px):
@@ -231,9 +232,8 @@ def gtao_slice(ctx, px: _Pixels, dir_px):
     proj_len = np.linalg.norm(proj_n, axis=-1).astype(f32)
     cos_n = np.clip(np.sum(proj_n * view_dir, -1) / np.maximum(proj_len, f32(1e-20)), -1, 1).astype(f32)
     n = (np.where(np.sum(ortho * proj_n, -1) >= 0, f32(1), f32(-1)) * np.arccos(cos_n)).astype(f32)
-    steps = (px.step_px, px.jit, px.n_steps)
-    hc0 = march_gtao(ctx, pos, nrm, view_dir, px.center, dir_px, *steps, np.cos(n + HALF_PI).astype(f32))
-    hc1 = march_gtao(ctx, pos, nrm, view_dir, px.center, -dir_px, *steps, np.cos(n - HALF_PI).astype(f32))
+    hc0 = march_gtao(ctx, px, dir_px, np.cos(n + HALF_PI).astype(f32))
+    hc1 = march_gtao(ctx, px, -dir_px, np.cos(n - HALF_PI).astype(f32))
     h1 = n + np.minimum(np.arccos(np.clip(hc0, -1, 1)) - n, HALF_PI)
     h0 = n + np.maximum(-np.arccos(np.clip(hc1, -1, 1)) - n, -HALF_PI)
     dv = np.sum(dir3 * view_dir, -1, dtype=f32)
@@ -261,12 +261,18 @@ def hbao(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> np.nd
     groups = f32(dirs // 4)
     total = np.zeros(len(px.iy), f32)
     wsum = np.zeros(len(px.iy), f32)
+    # slice 2m at (m + rot) * 90deg / groups, slice 2m + 1 a quarter turn on; one
+    # rotation per group (hbao.wgsl main)
+    tc, ts = np.cos(HALF_PI / groups).astype(f32), np.sin(HALF_PI / groups).astype(f32)
+    a0 = (HALF_PI * px.rot / groups).astype(f32)
+    dx, dy = np.cos(a0).astype(f32), np.sin(a0).astype(f32)
     for k in range(dirs // 2):
-        angle = (HALF_PI * (f32(k % 2) + (f32(k // 2) + px.rot) / groups)).astype(f32)
-        dir_px = np.stack([np.cos(angle), np.sin(angle)], axis=-1).astype(f32)
+        dir_px = np.stack([dx, dy] if k % 2 == 0 else [-dy, dx], axis=-1).astype(f32)
+        if k % 2 == 1:
+            dx, dy = (dx * tc - dy * ts).astype(f32), (dx * ts + dy * tc).astype(f32)
         if c["ESTIMATOR"] == 0:
-            total += march_hbao(ctx, px.pos, px.nrm, px.center, dir_px, px.step_px, px.jit, px.n_steps)
-            total += march_hbao(ctx, px.pos, px.nrm, px.center, -dir_px, px.step_px, px.jit, px.n_steps)
+            total += march_hbao(ctx, px, dir_px)
+            total += march_hbao(ctx, px, -dir_px)
         else:
             arc, jac = gtao_slice(ctx, px, dir_px)
             total += arc
