@@ -51,14 +51,86 @@ def test_cli_unwritable_output_is_a_clear_error(tmp_path, capsys):
 
 def test_cli_orbit_camera_frames_the_mesh_bounds(renderer, tmp_path):
     """A mesh is shown by Camera.around_bounds (2.5 bounding radii, the azimuth and
-    elevation flags): the CLI's image is the render through that camera."""
-    mesh = tmp_path / "box.ply"
-    trimesh.creation.box(extents=(1, 2, 3)).export(mesh)
+    elevation flags) with a radius of SCENE_RADIUS_FRACTION bounding radii: the CLI's
+    image is the render through that camera with that radius (two boxes meeting at a
+    crease, so the radius shows)."""
+    from hbao_wgpu.framing import SCENE_RADIUS_FRACTION
+
+    mesh = tmp_path / "boxes.ply"
+    trimesh.util.concatenate(
+        [
+            trimesh.creation.box(extents=(1, 2, 3)),
+            trimesh.creation.box(extents=(2, 0.5, 2)).apply_translation((1, -1, 0)),
+        ]
+    ).export(mesh)
     flags = ["--width", "24", "--height", "16", "--azimuth", "60", "--elevation", "10"]
     assert main(["render", str(mesh), "--out", str(tmp_path / "a.png"), "--npy", str(tmp_path / "a.npy"), *flags]) == 0
     soup = hb.to_soup(str(mesh))
     cam = hb.Camera.around_bounds(soup.bounds, 60, 10, distance=2.5, width=24, height=16)
-    np.testing.assert_array_equal(np.load(tmp_path / "a.npy"), renderer.render(soup, cam).ao)
+    settings = hb.Settings(radius=SCENE_RADIUS_FRACTION, radius_unit="scene")
+    np.testing.assert_array_equal(np.load(tmp_path / "a.npy"), renderer.render(soup, cam, settings).ao)
+    assert not np.array_equal(np.load(tmp_path / "a.npy"), renderer.render(soup, cam).ao)  # 0.5 view units differ
+
+
+# ---------------------------------------------------------------- --shade
+
+
+def _lit_sphere(renderer):
+    """AO and G-buffer of a sphere on a floor, seen from the front and above."""
+    sphere = trimesh.creation.icosphere(3, radius=0.5)
+    sphere.apply_translation((0, 0.5, 0))
+    floor = trimesh.creation.box(extents=(3, 0.1, 3))
+    floor.apply_translation((0, -0.05, 0))
+    cam = hb.Camera(eye=(0, 1.2, 2.5), target=(0, 0.4, 0), width=48, height=48)
+    res = renderer.render([sphere, floor], cam, intermediates=True)
+    return res.ao, res.gbuffer
+
+
+def test_shade_lights_what_faces_the_light(renderer):
+    """Lambert x AO: sphere pixels facing the light (n . L > 0.8) are brighter than
+    those facing away (n . L < 0); background stays BACKGROUND; values in [0, 1]."""
+    from hbao_wgpu.shade import BACKGROUND, LIGHT, shade
+
+    ao, g = _lit_sphere(renderer)
+    img = shade(ao, g)
+    fg = np.sum(g[..., :3] ** 2, -1) > 0
+    ndl = g[..., :3] @ LIGHT
+    assert img.shape == ao.shape and img.dtype == np.float32 and 0 <= img.min() and img.max() <= 1
+    assert np.all(img[~fg] == BACKGROUND) and (~fg).any()
+    toward, away = fg & (ndl > 0.8), fg & (ndl < 0.0)
+    assert toward.any() and away.any()
+    assert img[toward].mean() > img[away].mean() + 0.3
+    assert np.all(img[fg] <= ao[fg] + 1e-6)  # the light only darkens AO (1 = fully lit, open)
+
+
+def test_shade_refuses_mismatched_inputs():
+    from hbao_wgpu.shade import shade
+
+    with pytest.raises(ValueError, match=r"ao \(H, W\) and a gbuffer \(H, W, 4\)"):
+        shade(np.ones((4, 4)), np.zeros((4, 5, 4)))
+
+
+def test_cli_shade_writes_the_lit_png(renderer, tmp_path):
+    """`render mesh --shade`: the PNG is shade(AO, G-buffer); --npy still holds the AO."""
+    import imageio.v3 as iio
+
+    from hbao_wgpu.shade import shade
+
+    mesh = tmp_path / "ring.obj"
+    trimesh.creation.annulus(0.2, 0.4, 0.2, sections=16).export(mesh)
+    out = ["--out", str(tmp_path / "s.png"), "--npy", str(tmp_path / "s.npy"), "--npy-gbuffer", str(tmp_path / "g.npy")]
+    assert main(["render", str(mesh), "--shade", *out, "--width", "32", "--height", "32"]) == 0
+    img = iio.imread(tmp_path / "s.png")
+    ao, g = np.load(tmp_path / "s.npy"), np.load(tmp_path / "g.npy")
+    assert img.shape == (32, 32) and img.dtype == np.uint8
+    np.testing.assert_array_equal(img, np.round(shade(ao, g) * 255).astype(np.uint8))
+    assert img.min() < np.round(ao.min() * 255)  # darker than the AO alone: the light is in it
+
+
+def test_shade_with_a_scene_file_is_refused(tmp_path, capsys):
+    (tmp_path / "s.toml").write_text('[[mesh]]\nprimitive = "box"\n[[camera]]\neye = [2, 2, 2]\n')
+    assert main(["render", str(tmp_path / "s.toml"), "--shade"]) == 2
+    assert "--shade cannot be used with a scene file" in capsys.readouterr().err
 
 
 # ---------------------------------------------------------------- outputs and inputs
