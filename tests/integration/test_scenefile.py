@@ -258,3 +258,43 @@ def test_outputs_never_overwrite_the_scene_or_its_meshes(tmp_path, link, target)
     what = "scene file" if target == "s.toml" else "mesh file"
     assert f"is the {what} being read" in str(e.value), str(e.value)
     assert (tmp_path / target).read_bytes() == before
+
+
+# ---------------------------------------------------------------- the radius rule
+
+PLATE_SCENE = """
+resolution = [32, 32]
+[[mesh]]
+primitive = "plane"
+size = [20.0, 20.0]
+[[mesh]]
+primitive = "box"
+size = [0.2, 0.4, 0.2]
+translate = [0.0, 0.2, 0.0]
+[[camera]]
+eye = [0.5, 0.5, 0.8]
+target = [0.0, 0.2, 0.0]
+"""
+
+
+@pytest.mark.parametrize(
+    "table, unit, radius",
+    [
+        ("", "scene", 0.5),  # no radius: SCENE_RADIUS_FRACTION of the framed box
+        ("radius = 0.05\n", "view", 0.05),  # a radius alone: view units, as before
+        ("radius = 0.2\nradius_unit = 'scene'\n", "scene", 0.2),
+        ("radius_unit = 'view'\n", "view", 0.5),  # Settings' default radius
+    ],
+)
+def test_scene_file_radius_rule(renderer, tmp_path, table, unit, radius):
+    """[settings] follows the CLI's rule (docs/scenefile.md, "Radius"), and a 'scene'
+    radius is a fraction of the framed box: the box on the plate, not the 20 x 20 plate."""
+    from hbao_wgpu.framing import SCENE_RADIUS_FRACTION
+
+    assert SCENE_RADIUS_FRACTION == 0.5  # the first case's radius
+    scene = load_scene(write(tmp_path, PLATE_SCENE + "[settings]\n" + table))
+    assert (scene.settings.radius_unit, scene.settings.radius) == (unit, radius)
+    ((_, _, res),) = render_scene(scene, renderer, write=False)
+    box_radius = float(np.linalg.norm([0.2, 0.4, 0.2]) / 2)
+    expect = radius * box_radius if unit == "scene" else radius
+    assert np.isclose(res.radius, expect, rtol=1e-12), (res.radius, expect)
