@@ -2,6 +2,7 @@
 # Sets everything up on a fresh Debian machine and runs one job:
 #   bash run.sh demo   # render the built-in demo scene to demo_ao.png
 #   bash run.sh test   # run the test suite
+#   bash run.sh lint   # ruff (lint and format check) and mypy
 # Installs what is missing: python3-venv, a virtual environment (.venv) with
 # the package (a real, non-editable install), and Mesa's lavapipe Vulkan
 # driver when wgpu finds no adapter.
@@ -20,10 +21,20 @@ if ! python3 -m venv --help >/dev/null 2>&1 || ! python3 -c 'import ensurepip' >
 fi
 [ -x .venv/bin/python ] || python3 -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
-extras="reference"; [ "$job" = test ] && extras="test,reference,dask"
-# A regular install (not editable): tests run against the installed copy, shaders included.
-.venv/bin/python -m pip install -q --force-reinstall --no-deps . >/dev/null
-.venv/bin/python -m pip install -q ".[$extras]"
+case "$job" in
+    test) extras="test,reference,dask" ;;
+    lint) extras="lint" ;;
+    *) extras="reference" ;;
+esac
+# A regular install (not editable): tests run against the installed copy, shaders
+# included.  It is redone only when the package's sources changed since the last one.
+stamp=.venv/.hbao-source-hash
+hash=$(cat pyproject.toml $(find hbao_wgpu wgsl -type f \( -name '*.py' -o -name '*.wgsl' \) | sort) | sha256sum | cut -c1-16)
+if [ "$(cat "$stamp" 2>/dev/null)" != "$hash-$extras" ]; then
+    .venv/bin/python -m pip install -q --force-reinstall --no-deps . >/dev/null
+    .venv/bin/python -m pip install -q ".[$extras]"
+    echo "$hash-$extras" > "$stamp"
+fi
 
 has_adapter() {
     .venv/bin/python - <<'PY' 2>/dev/null
@@ -34,7 +45,7 @@ a = wgpu.gpu.request_adapter_sync(power_preference="high-performance")
 sys.exit(0 if a is not None and a.info.get("backend_type") != "OpenGL" else 1)
 PY
 }
-if ! has_adapter; then
+if [ "$job" != lint ] && ! has_adapter; then
     echo "run.sh: no wgpu adapter found; installing Mesa's Vulkan drivers (lavapipe)"
     apt_install mesa-vulkan-drivers
     has_adapter || { echo "run.sh: still no wgpu adapter after installing mesa-vulkan-drivers" >&2; exit 1; }
@@ -46,5 +57,6 @@ case "$job" in
     test) status=0; .venv/bin/pytest -p no:cacheprovider "$@" || status=$?  # not "python -m": keeps the source tree off sys.path
           [ "$status" = 0 ] || { echo "run.sh: tests failed; failure images in test-artifacts/:"; ls -R test-artifacts 2>/dev/null || echo "(none written)"; }
           exit "$status" ;;
-    *) echo "usage: bash run.sh demo|test [args...]" >&2; exit 2 ;;
+    lint) .venv/bin/ruff check . && .venv/bin/ruff format --check . && .venv/bin/mypy ;;
+    *) echo "usage: bash run.sh demo|test|lint [args...]" >&2; exit 2 ;;
 esac

@@ -92,9 +92,9 @@ def _void_and_cluster(n: int, seed: int) -> np.ndarray:
 
     # Initial binary pattern: ~10 % ones, at random.
     ones = max(1, int(round(_INITIAL_FRACTION * total)))
-    pattern = np.zeros(total, dtype=bool)
-    pattern[rng.choice(total, size=ones, replace=False)] = True
-    pattern = pattern.reshape(n, n)
+    flat = np.zeros(total, dtype=bool)
+    flat[rng.choice(total, size=ones, replace=False)] = True
+    pattern = flat.reshape(n, n)
 
     # Relax: move the tightest cluster into the largest void until they coincide.
     energy = _Energy(pattern, kernel)

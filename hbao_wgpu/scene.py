@@ -9,6 +9,7 @@ from __future__ import annotations
 import numbers
 import os
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import trimesh
@@ -137,8 +138,12 @@ def _part_ranges(ranges, n_faces: int) -> tuple:
 
 
 def _as_trimesh(obj) -> trimesh.Trimesh:
-    parts = _as_parts(obj)
-    return parts[0] if len(parts) == 1 else trimesh.util.concatenate(parts)
+    return _concatenate(_as_parts(obj))
+
+
+def _concatenate(parts: list) -> trimesh.Trimesh:
+    """One Trimesh of the parts (trimesh types its result as any Geometry)."""
+    return parts[0] if len(parts) == 1 else cast(trimesh.Trimesh, trimesh.util.concatenate(parts))
 
 
 def _as_parts(obj) -> list:
@@ -241,7 +246,7 @@ def to_soup(obj) -> TriangleSoup:
     if isinstance(obj, TriangleSoup):
         return obj
     parts = _as_parts(obj)
-    m = parts[0] if len(parts) == 1 else trimesh.util.concatenate(parts)
+    m = _concatenate(parts)
     counts = np.array([len(p.faces) for p in parts])
     ranges = tuple((int(a), int(n)) for a, n in zip(np.cumsum(counts) - counts, counts, strict=True) if n > 0)
     if counts.sum() != len(m.faces):  # concatenate dropped or merged something: one part
@@ -279,7 +284,7 @@ def demo_scene() -> trimesh.Trimesh:
     ring = trimesh.creation.annulus(r_min=0.15, r_max=0.35, height=0.2, sections=24)
     ring.apply_translation((0.6, 0.1, 0.5))
     parts.append(ring)
-    return trimesh.util.concatenate(parts)
+    return _concatenate(parts)
 
 
 def demo_camera(width: int = 512, height: int = 512) -> Camera:
