@@ -131,7 +131,7 @@ class Camera:
         return glm.lookAt(glm.dvec3(*self.eye), glm.dvec3(*self.target), glm.dvec3(*self.up))
 
     def proj_gl(self) -> glm.mat4:
-        """OpenGL-style projection (clip z in [-w, w]): defines the seed's depth."""
+        """OpenGL-style projection (clip z in [-w, w]): defines the 'ogl' depth encoding."""
         return glm.perspective(self.fov_y, self.aspect, self.near, self.far)
 
     def view_np(self) -> np.ndarray:

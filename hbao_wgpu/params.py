@@ -120,7 +120,7 @@ def resolution_constants(settings: Settings) -> dict:
 
 
 def binomial5() -> np.ndarray:
-    """The seed's n = 5 Gaussian kernel: binomial [1, 4, 6, 4, 1] / 16 (variance exactly 1),
+    """The HBAO report's n = 5 Gaussian kernel: binomial [1, 4, 6, 4, 1] / 16 (variance exactly 1),
     as half-weights w[0..2]."""
     return np.array([6, 4, 1], dtype=np.float64) / 16.0
 

@@ -32,7 +32,7 @@ class Settings:
         4,
         64,
         "Sampling directions per pixel, a multiple of 4 (groups of 4 orthogonal "
-        "directions, as in the seed). 8 balances noise and cost; 12 is the seed's default.",
+        "directions, as in the HBAO report). 8 balances noise and cost; 12 is the HBAO report's default.",
         "int4",
     )
     steps: int = _f(
@@ -41,7 +41,7 @@ class Settings:
         1,
         64,
         "Samples marched along each direction (fewer when the radius projects to fewer "
-        "pixels). 6 is the seed's default.",
+        "pixels). 6 is the HBAO report's default.",
         "int",
     )
     radius: float = _f(
@@ -58,7 +58,8 @@ class Settings:
         RADIUS_UNITS,
         None,
         "'view': radius in view-space (world) units; 'scene': radius as a fraction of the bounding "
-        "radius of what is drawn (half the diagonal of the mesh's bounding box), so one setting suits "
+        "radius of what is drawn (half the diagonal of the mesh's bounding box; the CLI and the batch use "
+        "the framed box, without a large flat ground), so one setting suits "
         "meshes in any units. The absolute radius a render used is AOResult.radius.",
         "choice",
     )
@@ -86,10 +87,10 @@ class Settings:
         0.0,
         89.0,
         "Tangent angle bias: hides false occlusion from coarse tessellation at the cost "
-        "of some true occlusion. 30 is the seed's default; use 0 to measure accuracy.",
+        "of some true occlusion. 30 is the HBAO report's default; use 0 to measure accuracy.",
     )
     strength: float = _f(1.0, "factor", 0.0, 10.0, "Contrast multiplier of the occlusion (1 = the physical estimate).")
-    # ---- effects (each may be switched off; issue 5) ---------------------
+    # ---- effects (each may be switched off, and then compiled out) ------
     attenuation: bool = _f(
         True,
         "switch",
@@ -147,7 +148,7 @@ class Settings:
         "choice",
         BLUR_KINDS,
         None,
-        "'gaussian': k separable passes of the seed's 5-tap kernel; 'gaussian_wide': one "
+        "'gaussian': k separable passes of the HBAO report's 5-tap kernel; 'gaussian_wide': one "
         "pass of the equivalent wider kernel (sigma = sqrt(k)); 'bilateral': depth-aware "
         "cross-bilateral blur; 'none'.",
         "choice",
@@ -175,7 +176,7 @@ class Settings:
         "choice",
         DEPTH_ENCODINGS,
         None,
-        "'ogl': the seed's (z_clip / w) * 0.5 + 0.5 with the OpenGL matrix (loses precision "
+        "'ogl': the HBAO report's (z_clip / w) * 0.5 + 0.5 with the OpenGL matrix (loses precision "
         "far away in float32); 'linear': view depth -z, bounded relative error.",
         "choice",
     )

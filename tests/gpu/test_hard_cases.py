@@ -1,4 +1,4 @@
-"""Hard cases for screen-space AO (issue 4): depth precision, scale, grazing
+"""Hard cases for screen-space AO: depth precision, scale, grazing
 angles, silhouettes, bad geometry, image borders, radius extremes, empty views
 and degenerate-but-valid settings.
 
@@ -139,7 +139,7 @@ def test_depth_reconstruction_error_vs_depth(renderer, encoding, ratio):
 
 
 def test_linear_depth_bounds_error_where_ogl_does_not(renderer):
-    """At far/near = 1e6 the seed's encoding loses percent-level depth far away; 'linear'
+    """At far/near = 1e6 the 'ogl' encoding loses percent-level depth far away; 'linear'
     stays at float32 rounding.  Documents the growth with a test that can fail both ways."""
     ogl = depth_error(renderer, 1e6, "ogl", 5e5)
     lin = depth_error(renderer, 1e6, "linear", 5e5)
