@@ -239,6 +239,7 @@ def _batch(args) -> int:
             png_bits=args.bits,
             npy=args.npy,
             gbuffer=args.gbuffer,
+            contact_sheet=args.contact_sheet,
             resume=args.resume,
             dask=args.dask,
             quiet=args.quiet,
@@ -288,6 +289,12 @@ def _add_batch_parser(sub) -> None:
     o.add_argument("--bits", type=int, choices=(8, 16), default=8, help="PNG bit depth")
     o.add_argument("--npy", action="store_true", help="write <id>.npy (float32 AO)")
     o.add_argument("--gbuffer", action="store_true", help="write <id>.gbuffer.npy (H, W, 4: view normal, depth)")
+    o.add_argument(
+        "--contact-sheet",
+        default=True,
+        action=argparse.BooleanOptionalAction,
+        help="write contact_sheet.png and index.html at the end (default on)",
+    )
     r = p.add_argument_group("run")
     r.add_argument(
         "--resume",

@@ -192,3 +192,31 @@ def test_contact_sheet_off(renderer, tmp_path):
             *(r["outputs"]["png"] for r in read_manifest(str(out / MANIFEST)).values() if r["outputs"]),
         ]
     )
+
+
+def test_cli_no_contact_sheet_flag(renderer, tmp_path):
+    """`hbao-wgpu batch --no-contact-sheet` writes the items and no sheet or index."""
+    from hbao_wgpu.cli import main
+    from hbao_wgpu.validation.scenes import generate_meshes
+
+    meshes = tmp_path / "m"
+    generate_meshes(meshes, 1, seed=2)
+    out = tmp_path / "out"
+    rc = main(
+        [
+            "batch",
+            str(meshes),
+            "--out",
+            str(out),
+            "--views",
+            "1",
+            "--width",
+            "16",
+            "--height",
+            "16",
+            "--no-contact-sheet",
+            "--quiet",
+        ]
+    )
+    assert rc == 0
+    assert list(out.glob("*.png")) and not (out / SHEET).exists() and not (out / INDEX).exists()
