@@ -10,6 +10,7 @@ import os
 import platform
 import shlex
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -30,11 +31,22 @@ def out_path(out: str | None, quick: bool, name: str) -> Path:
     return RESULTS / name
 
 
+def _git(*args: str) -> str:
+    try:
+        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return ""
+
+
 def run_record(script: str, argv: list[str] | None, renderer) -> dict:
-    """The facts a timing needs beside it: how to reproduce it and what it ran on."""
+    """The facts a timing needs beside it: how to reproduce it, which code it timed
+    (the commit, and the shader and package files that differed from it: other
+    work in a shared tree is timed too) and what it ran on."""
     args = sys.argv[1:] if argv is None else list(argv)
     return {
         "command": shlex.join(["python", f"benchmarks/{script}", *args]),
+        "git_head": _git("rev-parse", "HEAD"),
+        "uncommitted": _git("status", "--porcelain", "--", "wgsl", "hbao_wgpu", "benchmarks").splitlines(),
         "adapter": renderer.adapter_info,
         "has_timestamps": renderer.has_timestamps,
         "cpu_count": os.cpu_count(),

@@ -38,11 +38,12 @@ from hbao_wgpu.gpu import Renderer
 from hbao_wgpu.gpu.passes import params_buffer
 from hbao_wgpu.gpu.resources import NOISE_SIZE
 from hbao_wgpu.gpu.shaders import shader_source
-from hbao_wgpu.params import WORKGROUP_SIZE, gpu_constants, hbao_constants
+from hbao_wgpu.params import WORKGROUP_SIZE, gpu_constants, hbao_constants, resolution_factor
 from hbao_wgpu.settings import PRESETS
 
 KERNEL = Path(__file__).with_suffix(".wgsl")
-OVERRIDES = ("DIRECTIONS", "STEPS", "ROTATE", "JITTER", "NOISE_SIZE")  # those gather_ceiling.wgsl declares
+# the override constants of gather_ceiling.wgsl and its includes (RES_FACTOR: only where not full resolution)
+OVERRIDES = ("DIRECTIONS", "STEPS", "ROTATE", "JITTER", "NOISE_SIZE", "RES_FACTOR")
 _INCLUDE = re.compile(r'^#include "([A-Za-z0-9_]+)\.wgsl"\s*$', re.MULTILINE)
 
 
@@ -75,11 +76,12 @@ class Ceiling:
 
     def pipeline(self, settings: hb.Settings):
         c = hbao_constants(settings, NOISE_SIZE)
-        key = tuple(c[k] for k in OVERRIDES)
+        constants = {k: c[k] for k in OVERRIDES if k in c}
+        key = tuple(sorted(constants.items()))
         if key not in self._pipes:
             self._pipes[key] = self.device.create_compute_pipeline(
                 layout=self.pipeline_layout,
-                compute={"module": self.module, "entry_point": "main", "constants": {k: c[k] for k in OVERRIDES}},
+                compute={"module": self.module, "entry_point": "main", "constants": constants},
                 label=f"gather ceiling {key}",
             )
         return self._pipes[key]
@@ -97,15 +99,17 @@ class Ceiling:
 
     def encode(self, camera: hb.Camera, settings: hb.Settings, timed: bool):
         """A command encoder holding the ceiling dispatch over the renderer's
-        textures of this size (filled by the last render at this size)."""
-        w, h, d = camera.width, camera.height, self.device
-        d.queue.write_buffer(self.params, 0, gpu_constants(settings, Projection.from_camera(camera), w, h).tobytes())
-        t = self.r.resources.targets_for(w, h)
+        textures of this size (filled by the last render at this size), at the AO
+        resolution, with the constants the HBAO pass gets."""
+        f, d, proj = resolution_factor(settings), self.device, Projection.from_camera(camera)
+        t = self.r.resources.targets_for(camera.width, camera.height, f)
+        d.queue.write_buffer(self.params, 0, gpu_constants(settings, proj, camera.width, camera.height, f).tobytes())
+        w, h = t.low_width, t.low_height
         g0 = d.create_bind_group(
             layout=self.layouts[0],
             entries=[
                 {"binding": 0, "resource": {"buffer": self.params}},
-                {"binding": 1, "resource": t.view(t.view_z)},
+                {"binding": 1, "resource": t.view(t.view_z_low)},
             ],
         )
         g1 = d.create_bind_group(
@@ -140,10 +144,11 @@ class Ceiling:
         return max(t1 - t0, 0.0) / 1e6
 
     def sums(self, camera: hb.Camera, settings: hb.Settings) -> np.ndarray:
-        """(H, W) float32: what the kernel wrote (the per-pixel sum of the loaded view z;
-        1 where the HBAO pass writes 1 without marching)."""
-        w, h = camera.width, camera.height
+        """(H, W) float32 at the AO resolution: what the kernel wrote (the per-pixel sum
+        of the loaded view z; 1 where the HBAO pass writes 1 without marching)."""
         enc = self.encode(camera, settings, timed=False)
+        t = self.r.resources.targets_for(camera.width, camera.height, resolution_factor(settings))
+        w, h = t.low_width, t.low_height
         bpr = -(-w * 4 // 256) * 256
         buf = self.device.create_buffer(size=bpr * h, usage=wgpu.BufferUsage.MAP_READ | wgpu.BufferUsage.COPY_DST)
         enc.copy_texture_to_buffer(

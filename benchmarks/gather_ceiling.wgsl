@@ -5,7 +5,8 @@
 // n_steps and step_px) the same sample positions, the same floor() texel and
 // the same `break` when a sample leaves the image.  The loaded view z values
 // are summed and the sum written, so no load can be optimised away.
-// Bindings and override constants are those of the HBAO pass (same layouts).
+// Bindings and override constants are those of the HBAO pass (same layouts), and
+// like it the kernel runs at the AO resolution (RES_FACTOR, common.wgsl).
 // Same pattern guarded by tests/integration/test_benchmarks_smoke.py
 // (test_ceiling_kernel_loads_what_the_twin_marches).
 #include "common.wgsl"
@@ -43,16 +44,16 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if f32(px.x) >= P.width || f32(px.y) >= P.height {
         return;
     }
-    let g = textureLoad(gbuf, px, 0);
+    let g = textureLoad(gbuf, px * i32(RES_FACTOR), 0);  // the AO texel's source texel
     if is_background(g) {
         textureStore(ao_out, px, vec4<f32>(1.0));
         return;
     }
     let center = vec2<f32>(px) + 0.5;
-    let ndc = pixel_to_ndc(P, center);
-    let pos = view_pos(P, ndc.x, ndc.y, textureLoad(zbuf, px, 0).x);
+    // hbao.wgsl: pos = ray_at(center) * -z with ray z = -1, so pos.z is z exactly
+    let z = textureLoad(zbuf, px, 0).x;
 
-    let r_px = min(min(P.radius * P.proj_scale / -pos.z, P.max_radius_px), length(vec2<f32>(P.width, P.height)));
+    let r_px = min(min(P.radius * P.proj_scale / -z, P.max_radius_px), length(vec2<f32>(P.width, P.height)));
     if !(r_px >= 1.0) {
         textureStore(ao_out, px, vec4<f32>(1.0));
         return;
@@ -70,11 +71,17 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         jit = 0.1 + 0.9 * noise.y;
     }
 
+    // The directions of hbao.wgsl main: one rotation per group of 4.
     let groups = f32(DIRECTIONS / 4u);
+    let turn = vec2<f32>(cos(HALF_PI / groups), sin(HALF_PI / groups));
+    var dir = vec2<f32>(cos(HALF_PI * rot / groups), sin(HALF_PI * rot / groups));
     var total = 0.0;
     for (var k = 0u; k < DIRECTIONS / 2u; k++) {
-        let angle = HALF_PI * (f32(k % 2u) + (f32(k / 2u) + rot) / groups);
-        let dir_px = vec2<f32>(cos(angle), sin(angle));
+        var dir_px = dir;
+        if k % 2u == 1u {
+            dir_px = vec2<f32>(-dir.y, dir.x);
+            dir = vec2<f32>(dir.x * turn.x - dir.y * turn.y, dir.x * turn.y + dir.y * turn.x);
+        }
         total += march_loads(center, dir_px, step_px, jit, n_steps);
         total += march_loads(center, -dir_px, step_px, jit, n_steps);
     }

@@ -5,8 +5,8 @@ for the G-buffer pass, with triangle count.
     python benchmarks/scaling.py --quick    # tiny sizes, 1 round, writes to a temporary folder
 
 Three sweeps on the demo scene (timestamp queries, AOResult.times_ms), each
-interleaved: every round renders every point of the sweep once (after a warm-up
-round that compiles the shaders), so load changes on a shared machine spread
+interleaved: every round renders every point of the sweep once (after compiling each
+point's shaders at 16x16), so load changes on a shared machine spread
 over all points instead of biasing one end.  Medians and minima per point.
 
 pixels:    256^2 .. 4096x2160, the default settings (blur on): every pass.
@@ -60,34 +60,49 @@ QUICK = dict(
     tri_size=(64, 64),
     runs=1,
 )
+WARM_SIZE = (16, 16)  # where each sweep's pipelines are compiled before timing
 # The G-buffer sweep keeps the compute passes as cheap as the settings allow.
 TRI_SETTINGS = hb.Settings(directions=4, steps=1, blur="none")
 
 
-def fit(x, y) -> dict:
-    """Log-log least-squares line through (x, y): time ~ x^slope."""
+def _line(x, y) -> tuple[float, float]:
     slope, icpt = np.polyfit(np.log10(np.asarray(x, float)), np.log10(np.asarray(y, float)), 1)
-    return {"slope": float(slope), "log10_intercept": float(icpt), "points": len(x)}
+    return float(slope), float(icpt)
 
 
-def rounds(points: list, runs: int, measure) -> list[list]:
-    """measure(point) for every point, round after round (one warm-up round first,
-    dropped); returns per point the list of its `runs` measurements."""
+def fit(rows: list[dict], x: str, y: str) -> dict:
+    """Log-log least-squares lines through (row[x], row[y] median) and (row[x], row[y]
+    min): time ~ x^slope.  On a shared CPU other jobs only ever add time, so the
+    minima's slope is the less disturbed one."""
+    xs = [r[x] for r in rows]
+    slope, icpt = _line(xs, [r[y]["median"] for r in rows])
+    slope_min, _ = _line(xs, [r[y]["min"] for r in rows])
+    return {"slope": slope, "log10_intercept": icpt, "slope_of_minima": slope_min, "points": len(rows)}
+
+
+def rounds(points: list, runs: int, measure, warm) -> list[list]:
+    """warm(point) once for every point (it compiles the point's pipelines at a tiny
+    size, so no timed round pays for compilation), then measure(point) for every
+    point, round after round; returns per point the list of its `runs` measurements."""
+    for pt in points:
+        warm(pt)
     out = [[] for _ in points]
-    for i in range(runs + 1):
+    for _ in range(runs):
         for k, pt in enumerate(points):
-            m = measure(pt)
-            if i:
-                out[k].append(m)
+            out[k].append(measure(pt))
     return out
 
 
-def issued_taps(renderer: Renderer, mesh, camera: Camera, settings: hb.Settings) -> dict:
+def gbuffer(renderer: Renderer, mesh, camera: Camera) -> np.ndarray:
+    """The (H, W, 4) G-buffer of the default depth encoding (the only one swept)."""
+    return renderer.render(mesh, camera, hb.Settings(blur="none"), intermediates=True).gbuffer
+
+
+def issued_taps(g: np.ndarray, camera: Camera, settings: hb.Settings) -> dict:
     """The taps the HBAO pass issues at most for these settings: per marching pixel
     directions x n_steps (twin._marching_pixels: background, the r_px < 1 early-out
     and the r_px clamp as in hbao.wgsl), summed; a march that leaves the image
     stops earlier still."""
-    g = renderer.render(mesh, camera, settings.replace(blur="none"), intermediates=True).gbuffer
     p = gpu_constants(settings, Projection.from_camera(camera), camera.width, camera.height)
     c = hbao_constants(settings, NOISE_SIZE)
     zbuf = twin.linearize_depth(g, p, settings.depth_encoding)
@@ -110,20 +125,25 @@ def sweep_pixels(renderer: Renderer, mesh, sizes, runs: int) -> dict:
     s = hb.Settings()
     renderer.resources.targets.size = max(renderer.resources.targets.size, len(sizes))  # keep every size's textures
     cams = {size: hb.demo_camera(*size) for size in sizes}
-    per = rounds(sizes, runs, lambda size: renderer.render(mesh, cams[size], s).times_ms)
+    warm = hb.demo_camera(*WARM_SIZE)
+    per = rounds(
+        sizes,
+        runs,
+        lambda size: renderer.render(mesh, cams[size], s).times_ms,
+        lambda _: renderer.render(mesh, warm, s),
+    )
     rows = []
     for size, ms in zip(sizes, per, strict=True):
         row = {"width": size[0], "height": size[1], "pixels": size[0] * size[1]}
         row.update({k: _bench.stats([m.get(k, 0.0) for m in ms]) for k in PASSES})
-        row.update(issued_taps(renderer, mesh, cams[size], s))
+        row.update(issued_taps(gbuffer(renderer, mesh, cams[size]), cams[size], s))
         rows.append(row)
         print(f"{size[0]}x{size[1]}: " + ", ".join(f"{k} {row[k]['median']:.1f}" for k in PASSES) + " ms (medians)")
-    x = _times(rows, "pixels")
-    fits = {k: fit(x, [r[k]["median"] for r in rows]) for k in PASSES}
-    fits["hbao_vs_taps_issued"] = fit(_times(rows, "taps_issued"), [r["hbao"]["median"] for r in rows])
+    fits = {k: fit(rows, "pixels", k) for k in PASSES}
+    fits["hbao_vs_taps_issued"] = fit(rows, "taps_issued", "hbao")
     big = [r for r in rows if r["pixels"] >= 512**2]
     if len(big) >= 2:
-        fits["hbao_from_512x512"] = fit(_times(big, "pixels"), [r["hbao"]["median"] for r in big])
+        fits["hbao_from_512x512"] = fit(big, "pixels", "hbao")
     return {"settings": s.__dict__, "rows": rows, "fits": fits}
 
 
@@ -132,28 +152,50 @@ def sweep_taps(renderer: Renderer, mesh, size, directions, steps, runs: int) -> 
     cam = hb.demo_camera(*size)
     grid = [(d, n) for d in directions for n in steps]
     settings = {pt: hb.Settings(directions=pt[0], steps=pt[1], blur="none") for pt in grid}
-    per = rounds(grid, runs, lambda pt: renderer.render(mesh, cam, settings[pt]).times_ms["hbao"])
-    rows = []
+    warm = hb.demo_camera(*WARM_SIZE)
+    per = rounds(
+        grid,
+        runs,
+        lambda pt: renderer.render(mesh, cam, settings[pt]).times_ms["hbao"],
+        lambda pt: renderer.render(mesh, warm, settings[pt]),
+    )
+    rows, g = [], gbuffer(renderer, mesh, cam)
     for (d, n), ms in zip(grid, per, strict=True):
         row = {"directions": d, "steps": n, "taps": d * n, "hbao": _bench.stats(ms)}
-        row.update(issued_taps(renderer, mesh, cam, settings[(d, n)]))
+        row.update(issued_taps(g, cam, settings[(d, n)]))
         rows.append(row)
         print(
             f"d{d:<2d} s{n:<2d}: hbao {row['hbao']['median']:.1f} ms, taps issued/pixel "
             f"{row['taps_issued'] / (size[0] * size[1]):.1f} (nominal {d * n})"
         )
-    med = [r["hbao"]["median"] for r in rows]
     fits = {
-        "hbao_vs_taps": fit(_times(rows, "taps"), med),
-        "hbao_vs_taps_issued": fit(_times(rows, "taps_issued"), med),
+        "hbao_vs_taps": fit(rows, "taps", "hbao"),
+        "hbao_vs_taps_issued": fit(rows, "taps_issued", "hbao"),
     }
+    fits["hbao_linear_model"] = cost_model(rows)
     for d in directions:
         sub = [r for r in rows if r["directions"] == d]
-        fits[f"hbao_vs_steps_at_d{d}"] = fit(_times(sub, "steps"), [r["hbao"]["median"] for r in sub])
+        fits[f"hbao_vs_steps_at_d{d}"] = fit(sub, "steps", "hbao")
     for n in steps:
         sub = [r for r in rows if r["steps"] == n]
-        fits[f"hbao_vs_directions_at_s{n}"] = fit(_times(sub, "directions"), [r["hbao"]["median"] for r in sub])
+        fits[f"hbao_vs_directions_at_s{n}"] = fit(sub, "directions", "hbao")
     return {"width": size[0], "height": size[1], "blur": "none", "rows": rows, "fits": fits}
+
+
+def cost_model(rows: list[dict]) -> dict:
+    """Least squares hbao_ms = fixed + per_direction * directions + per_tap * taps
+    (medians): a per-pixel cost paid once, one per direction (the tangent), one per
+    sample; a log-log slope below 1 at few taps is the fixed part showing."""
+    a = np.array([[1.0, r["directions"], r["taps"]] for r in rows])
+    y = np.array([r["hbao"]["median"] for r in rows])
+    coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+    resid = y - a @ coef
+    return {
+        "fixed_ms": float(coef[0]),
+        "per_direction_ms": float(coef[1]),
+        "per_tap_ms": float(coef[2]),
+        "rms_relative_residual": float(np.sqrt(np.mean((resid / y) ** 2))),
+    }
 
 
 def grid_mesh(triangles: int) -> trimesh.Trimesh:
@@ -182,17 +224,22 @@ def sweep_triangles(renderer: Renderer, counts, size, runs: int) -> dict:
     meshes = {c: renderer.upload(grid_mesh(c)) for c in counts}
     cams = tri_cameras(size)
     points = [(c, v) for c in counts for v in range(len(cams))]
-    per = rounds(points, runs, lambda pt: renderer.render(meshes[pt[0]], cams[pt[1]], TRI_SETTINGS).times_ms["gbuffer"])
+    per = rounds(
+        points,
+        runs,
+        lambda pt: renderer.render(meshes[pt[0]], cams[pt[1]], TRI_SETTINGS).times_ms["gbuffer"],
+        lambda pt: renderer.render(meshes[pt[0]], cams[pt[1]], TRI_SETTINGS) if pt == points[0] else None,
+    )
     rows = []
     for c in counts:
         ms = [m for (cc, _), vals in zip(points, per, strict=True) if cc == c for m in vals]
         tris = meshes[c].index_count // 3
         rows.append({"requested": c, "triangles": tris, "views": len(cams), "gbuffer": _bench.stats(ms)})
         print(f"{tris:>9d} triangles: gbuffer {rows[-1]['gbuffer']['median']:.2f} ms (median over views and rounds)")
-    fits = {"gbuffer_vs_triangles": fit(_times(rows, "triangles"), [r["gbuffer"]["median"] for r in rows])}
+    fits = {"gbuffer_vs_triangles": fit(rows, "triangles", "gbuffer")}
     big = [r for r in rows if r["triangles"] >= 100_000]
     if len(big) >= 2:
-        fits["gbuffer_vs_triangles_from_1e5"] = fit(_times(big, "triangles"), [r["gbuffer"]["median"] for r in big])
+        fits["gbuffer_vs_triangles_from_1e5"] = fit(big, "triangles", "gbuffer")
     return {"width": size[0], "height": size[1], "settings": TRI_SETTINGS.__dict__, "rows": rows, "fits": fits}
 
 
@@ -226,6 +273,9 @@ def plot(results: dict, path: Path) -> None:
         title=f"G-buffer vs triangles (slope {tr['fits']['gbuffer_vs_triangles']['slope']:.2f})",
     )
     for a in ax:
+        (x0, x1), line = a.get_xlim(), a.get_lines()[-1]
+        y0 = line.get_ydata()[0] / line.get_xdata()[0] * x0
+        a.plot([x0, x1], [y0, y0 * x1 / x0], "k--", lw=0.8, alpha=0.5, label="slope 1")
         a.grid(True, which="both", alpha=0.3)
         if a.get_legend_handles_labels()[0]:
             a.legend(fontsize=8)

@@ -83,28 +83,32 @@ def test_scaling_quick_run():
 
 
 def _reference_sums(gbuffer, settings, proj, w, h):
-    """NumPy: per pixel, the sum of the view z that hbao.wgsl's marches load (the
-    twin's march loop), 1 where the pass writes 1 without marching."""
+    """NumPy: per pixel, the sum of the view z that hbao.wgsl's marches load, from the
+    twin's marching pixels and march loop (the twin follows hbao.wgsl step by step,
+    tests/gpu/test_pipeline.py::test_gpu_matches_twin), with hbao.wgsl main's directions; 1 where the pass
+    writes 1 without marching."""
+    f32 = np.float32
     p = gpu_constants(settings, proj, w, h)
     c = hbao_constants(settings, NOISE_SIZE)
     zbuf = twin.linearize_depth(gbuffer, p, settings.depth_encoding)
-    noise = noise_texture(settings.noise, NOISE_SIZE, settings.noise_seed).astype(np.float32)
+    noise = noise_texture(settings.noise, NOISE_SIZE, settings.noise_seed).astype(f32)
     px = twin._marching_pixels(gbuffer, zbuf, noise, p, c)
-    ctx = twin._Ctx(zbuf, p, c)
-    total = np.zeros(len(px.iy), np.float32)
+    ctx, groups = twin._Ctx(zbuf, p, c), f32(c["DIRECTIONS"] // 4)
+    turn = np.array([np.cos(twin.HALF_PI / groups), np.sin(twin.HALF_PI / groups)], f32)
+    a0 = (twin.HALF_PI * px.rot / groups).astype(f32)
+    dx, dy = np.cos(a0).astype(f32), np.sin(a0).astype(f32)
+    total = np.zeros(len(px.iy), f32)
     for k in range(c["DIRECTIONS"] // 2):
-        angle = (
-            twin.HALF_PI * (np.float32(k % 2) + (np.float32(k // 2) + px.rot) / np.float32(c["DIRECTIONS"] // 4))
-        ).astype(np.float32)
-        dir_px = np.stack([np.cos(angle), np.sin(angle)], axis=-1).astype(np.float32)
+        dir_px = np.stack([dx, dy] if k % 2 == 0 else [-dy, dx], axis=-1).astype(f32)
+        if k % 2:
+            dx, dy = (dx * turn[0] - dy * turn[1]).astype(f32), (dx * turn[1] + dy * turn[0]).astype(f32)
         for sign in (1, -1):
-            part = np.zeros(len(px.iy), np.float32)
-            for use, _, _, qx, qy in twin._steps(ctx, px.pos, px.center, sign * dir_px, px.step_px, px.jit, px.n_steps):
-                iy = np.clip(np.floor(qy), 0, h - 1).astype(np.int64)
-                ix = np.clip(np.floor(qx), 0, w - 1).astype(np.int64)
-                part += np.where(use, zbuf[iy, ix], np.float32(0))
+            part = np.zeros(len(px.iy), f32)
+            for use, _, d, _ in twin._steps(ctx, px, sign * dir_px):
+                # d = ray * -z - pos with ray z = -1: the loaded z is d.z + pos.z
+                part += np.where(use, d[:, 2] + px.pos[:, 2], f32(0))
             total += part
-    out = np.ones((h, w), np.float32)
+    out = np.ones((h, w), f32)
     out[px.iy, px.ix] = total
     return out
 
