@@ -6,10 +6,14 @@ import argparse
 import os
 import sys
 import time
+from typing import TYPE_CHECKING
 
 from .files import check_extension, check_outputs, write_npy, write_png
 from .framing import SCENE_RADIUS_FRACTION, bounding_radius, frame_bounds, radius_defaults, resolve_radius
 from .settings import Settings, fields_for_cli
+
+if TYPE_CHECKING:
+    from .gpu import AOResult
 
 
 def _parse_vec(text: str):
@@ -56,7 +60,6 @@ def settings_from_args(args, relative: bool = True) -> Settings:
 
 
 def _render(args) -> int:
-    from . import Camera, demo_camera, demo_scene
     from .gpu import default_renderer
 
     if args.mesh is not None and str(args.mesh).lower().endswith(".toml"):
@@ -65,6 +68,7 @@ def _render(args) -> int:
     args.width, args.height = args.width or 512, args.height or 512
     _check_render_outputs(args)
     settings = settings_from_args(args, relative=args.mesh is not None)
+    from . import demo_scene
     from .scene import to_soup
 
     scene = to_soup(demo_scene() if args.mesh is None else args.mesh)
@@ -72,44 +76,55 @@ def _render(args) -> int:
     # so a large ground plate neither shrinks the object nor blows the radius up
     # (tests/integration/test_framing.py).
     box = frame_bounds(scene)
+    camera, what = _render_camera(args, box)
+    settings = resolve_radius(settings, box)
+    r = default_renderer()
+    t0 = time.perf_counter()
+    res = r.render(scene, camera, settings, intermediates=bool(args.npy_gbuffer or args.shade))
+    _write_render(args, res)
+    print(f"wrote {args.out} ({camera.width}x{camera.height}, {what}{', AO x light' if args.shade else ''})")
+    print(f"AO radius: {res.radius:.4g} view units (framed bounding radius {bounding_radius(box):.4g})")
+    for path in (args.npy, args.npy_gbuffer):
+        if path:
+            print(f"wrote {path}")
+    _print_timing(r, res, t0)
+    return 0
+
+
+def _render_camera(args, box):
+    """(camera, what it shows): the demo's camera or the orbit around the framed box,
+    with every camera flag given overriding it."""
+    from . import Camera, demo_camera
+
     if args.mesh is None:
         base, what = demo_camera(args.width, args.height), "built-in demo scene"
     else:
         base, what = _orbit_camera(args, box), args.mesh  # a box no camera frames: the mesh's error
-    settings = resolve_radius(settings, box)
-    # Every camera flag given overrides the demo's (or the orbit's) camera.
     overrides = {
         name: getattr(args, name) for name in ("eye", "target", "near", "far") if getattr(args, name) is not None
     }
     if args.fov is not None:
         overrides["fov_y_deg"] = args.fov
-    camera = Camera(
-        **{
-            **{k: getattr(base, k) for k in ("eye", "target", "up", "fov_y_deg", "near", "far")},
-            "width": args.width,
-            "height": args.height,
-            **overrides,
-        }
-    )
-    r = default_renderer()
-    t0 = time.perf_counter()
-    res = r.render(scene, camera, settings, intermediates=bool(args.npy_gbuffer or args.shade))
+    kw = {k: getattr(base, k) for k in ("eye", "target", "up", "fov_y_deg", "near", "far")}
+    return Camera(**{**kw, "width": args.width, "height": args.height, **overrides}), what
+
+
+def _write_render(args, res: AOResult) -> None:
+    """The PNG (AO, or AO x light with --shade) and the .npy files asked for.  `res`
+    holds the G-buffer whenever --shade or --npy-gbuffer asks for it (`_render`
+    renders with intermediates then)."""
+    picture = res.ao
     if args.shade:
         from .shade import shade
 
-        write_png(args.out, shade(res.ao, res.gbuffer), args.bits)
-    else:
-        write_png(args.out, res.ao, args.bits)
-    print(f"wrote {args.out} ({camera.width}x{camera.height}, {what}{', AO x light' if args.shade else ''})")
-    print(f"AO radius: {res.radius:.4g} view units (framed bounding radius {bounding_radius(box):.4g})")
+        assert res.gbuffer is not None
+        picture = shade(res.ao, res.gbuffer)
+    write_png(args.out, picture, args.bits)
     if args.npy:
         write_npy(args.npy, res.ao)
-        print(f"wrote {args.npy}")
     if args.npy_gbuffer:
+        assert res.gbuffer is not None
         write_npy(args.npy_gbuffer, res.gbuffer)
-        print(f"wrote {args.npy_gbuffer}")
-    _print_timing(r, res, t0)
-    return 0
 
 
 def _print_timing(r, res, t0: float) -> None:
@@ -215,6 +230,23 @@ def _parse_floats(text: str):
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
 
+# run_batch's parameter -> the `batch` flag's dest that gives it (as given)
+_BATCH_OPTIONS = {
+    "width": "width",
+    "height": "height",
+    "png": "png",
+    "png_bits": "bits",
+    "npy": "npy",
+    "gbuffer": "gbuffer",
+    "contact_sheet": "contact_sheet",
+    "resume": "resume",
+    "dask": "dask",
+    "quiet": "quiet",
+    "throttle_s": "throttle",
+    "recursive": "recursive",
+}
+
+
 def _batch(args) -> int:
     import signal
 
@@ -227,26 +259,9 @@ def _batch(args) -> int:
     )
     # SIGTERM stops like Ctrl-C: finished items are recorded, the rerun resumes.
     signal.signal(signal.SIGTERM, signal.default_int_handler)
+    kw = {param: getattr(args, dest) for param, dest in _BATCH_OPTIONS.items()}
     try:
-        s = run_batch(
-            args.inputs,
-            views,
-            args.out,
-            settings,
-            width=args.width,
-            height=args.height,
-            png=args.png,
-            png_bits=args.bits,
-            npy=args.npy,
-            gbuffer=args.gbuffer,
-            contact_sheet=args.contact_sheet,
-            resume=args.resume,
-            dask=args.dask,
-            quiet=args.quiet,
-            throttle_s=args.throttle,
-            recursive=args.recursive,
-            item_timeout_s=args.item_timeout or None,
-        )
+        s = run_batch(args.inputs, views, args.out, settings, item_timeout_s=args.item_timeout or None, **kw)
     except TypeError as e:  # a wrong type in the --cameras file (ValueError and OSError: main)
         print(f"hbao-wgpu: error: {e}", file=sys.stderr)
         return 2
@@ -267,7 +282,14 @@ def _add_batch_parser(sub) -> None:
     )
     p.add_argument("--out", required=True, help="output folder (files, manifest.jsonl, summary.json)")
     p.add_argument("--recursive", action="store_true", help="search input folders recursively")
-    v = p.add_argument_group("views")
+    _add_batch_views(p.add_argument_group("views"))
+    _add_batch_outputs(p.add_argument_group("outputs"))
+    _add_batch_run(p.add_argument_group("run"))
+    _add_settings_args(p)
+    p.set_defaults(func=_batch)
+
+
+def _add_batch_views(v) -> None:
     v.add_argument(
         "--cameras",
         default=None,
@@ -284,7 +306,9 @@ def _add_batch_parser(sub) -> None:
     v.add_argument("--fov", type=float, default=50.0, help="vertical field of view, degrees (default 50)")
     v.add_argument("--width", type=int, default=256)
     v.add_argument("--height", type=int, default=256)
-    o = p.add_argument_group("outputs")
+
+
+def _add_batch_outputs(o) -> None:
     o.add_argument("--png", default=True, action=argparse.BooleanOptionalAction, help="write <id>.png (default on)")
     o.add_argument("--bits", type=int, choices=(8, 16), default=8, help="PNG bit depth")
     o.add_argument("--npy", action="store_true", help="write <id>.npy (float32 AO)")
@@ -295,7 +319,9 @@ def _add_batch_parser(sub) -> None:
         action=argparse.BooleanOptionalAction,
         help="write contact_sheet.png and index.html at the end (default on)",
     )
-    r = p.add_argument_group("run")
+
+
+def _add_batch_run(r) -> None:
     r.add_argument(
         "--resume",
         default=True,
@@ -319,8 +345,6 @@ def _add_batch_parser(sub) -> None:
         metavar="SECONDS",
         help="time limit for loading each mesh; a mesh over it fails and the batch goes on (default 600; 0: none)",
     )
-    _add_settings_args(p)
-    p.set_defaults(func=_batch)
 
 
 def build_parser() -> argparse.ArgumentParser:

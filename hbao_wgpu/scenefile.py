@@ -36,7 +36,8 @@ import math
 import os
 import re
 import tomllib
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
+from typing import Any
 
 import numpy as np
 import trimesh
@@ -49,7 +50,7 @@ from .settings import Settings
 TOP_KEYS = ("resolution", "output", "settings", "mesh", "camera")
 TRANSFORM_KEYS = ("translate", "rotate_deg", "scale")
 # primitive -> {key: (kind, default, doc)}
-PRIMITIVES = {
+PRIMITIVES: dict[str, dict[str, tuple[str, Any, str]]] = {
     "box": {"size": ("vec3+", (1.0, 1.0, 1.0), "edge lengths x, y, z")},
     "sphere": {"radius": ("num+", 0.5, "radius"), "subdivisions": ("int", 3, "icosphere subdivisions, 0..6")},
     "cylinder": {
@@ -88,7 +89,7 @@ class SceneFile:
     settings: Settings
     outputs: list  # output PNG path per camera, absolute
     settings_table: dict  # the [settings] table as given (for CLI overrides)
-    sources: list = ()  # [(what, path), ...]: the scene file and every mesh file it reads
+    sources: list = field(default_factory=list)  # [(what, path), ...]: the scene file and every mesh file it reads
 
 
 def _where(path, table):

@@ -139,8 +139,8 @@ def _start(jobs, cfg: BatchConfig, resume: bool, lock: OutputLock) -> _State:
     done = {it.id for it in items if resume and item_complete(it, old.get(it.id), cfg.out_dir)}
     todo = [MeshJob(j.mesh, j.mesh_index, [it for it in j.items if it.id not in done]) for j in jobs]
     st = _State(cfg, items, old, done, [j for j in todo if j.items], lock.read_only, dirty)
-    if st.read_only and st.n_todo:
-        why = lock.why
+    why = lock.why  # the error that made the folder read-only, or None
+    if why is not None and st.n_todo:
         raise OSError(
             why.errno,
             f"output folder {cfg.out_dir} cannot be written ({why.strerror}): {st.n_todo} of "

@@ -8,51 +8,69 @@ from __future__ import annotations
 import os
 import threading
 import time
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
 
 from ..framing import frame_bounds
 from .work import base_record, err, finish_record, render_one, timed_load
 
-_WORKER = {"renderer": None, "lock": threading.Lock()}
+if TYPE_CHECKING:  # the GPU layer (wgpu) is imported only when a worker renders
+    from ..gpu import Renderer
+
+_LOCK = threading.Lock()  # a Renderer is not safe to share between threads
+_renderer: Renderer | None = None  # this process's, made on first use
 
 
-def worker_renderer():
-    """This process's Renderer, created on first use (each Dask worker holds one device)."""
-    if _WORKER["renderer"] is None:
+def worker_renderer() -> Renderer:
+    """This process's Renderer, created on first use (each Dask worker holds one
+    device).  The caller holds _LOCK."""
+    global _renderer
+    if _renderer is None:
         from ..gpu import Renderer
 
-        _WORKER["renderer"] = Renderer()
-    return _WORKER["renderer"]
+        _renderer = Renderer()
+    return _renderer
 
 
 def run_mesh_job(job, cfg, item_timeout_s=None) -> list[dict]:
     """Load, render and write every item of one mesh; returns the manifest records.
-    Runs in a Dask worker (or anywhere); never raises for a bad mesh or item."""
-    soup, load_err, load_ms = timed_load(job.mesh, item_timeout_s)
-    recs = []
-    with _WORKER["lock"]:  # a Renderer is not safe to share between threads
-        r = worker_renderer() if soup is not None else None
-        gm = framed = None
-        if soup is not None:
-            try:
-                gm = r.upload(soup)
-                framed = frame_bounds(soup)  # what orbit views frame, and a 'scene' radius's size
-            except Exception as e:
-                load_err = e
+    Runs in a Dask worker (or anywhere); never raises for a bad mesh or item (a
+    worker with no device raises: its task fails, `_failed_records`)."""
+    loaded, load_ms = timed_load(job.mesh, item_timeout_s)
+    with _LOCK:
+        mesh: _Uploaded | Exception = loaded if isinstance(loaded, Exception) else _upload(loaded)
+        recs = []
         for item in job.items:
             rec = base_record(item, cfg)
             rec["load_ms"] = load_ms
-            if load_err is not None:
-                rec["error"] = f"loading mesh: {err(load_err)}"
+            if isinstance(mesh, Exception):
+                rec["error"] = f"loading mesh: {err(mesh)}"
                 recs.append(rec)
                 continue
             try:
-                payload = render_one(r, gm, framed, item, cfg)
+                done = render_one(mesh.renderer, mesh.gmesh, mesh.framed, item, cfg)
             except Exception as e:
                 rec["error"] = f"rendering: {err(e)}"
                 recs.append(rec)
                 continue
-            recs.append(finish_record(rec, item, *payload, cfg, load_ms)[0])
+            recs.append(finish_record(rec, item, done, cfg)[0])
     return recs
+
+
+class _Uploaded(NamedTuple):
+    renderer: Renderer
+    gmesh: object  # the mesh on the GPU (gpu.GpuMesh)
+    framed: np.ndarray  # its framed box: what orbit views frame, and a 'scene' radius's size
+
+
+def _upload(soup) -> _Uploaded | Exception:
+    """A loaded mesh on this worker's device, or the upload's error."""
+    r = worker_renderer()
+    try:
+        return _Uploaded(r, r.upload(soup), frame_bounds(soup))
+    except Exception as e:
+        return e
 
 
 def _client(dask):
@@ -119,5 +137,6 @@ def run_dask(jobs, cfg, dask, record, item_timeout_s=None):
                 own.close()
 
 
-def _worker_adapter():
-    return worker_renderer().adapter_info
+def _worker_adapter() -> dict:
+    with _LOCK:
+        return worker_renderer().adapter_info

@@ -78,10 +78,10 @@ class LocalRun:
             if x is _DONE:
                 return
             try:
-                rec, item, payload = x
+                rec, item, done = x
                 fatal = None
-                if payload is not None:
-                    rec, fatal = finish_record(rec, item, *payload, self.cfg, rec["load_ms"])
+                if done is not None:
+                    rec, fatal = finish_record(rec, item, done, self.cfg)
                 self.record(rec)
                 if fatal is not None:
                     raise fatal
@@ -94,12 +94,14 @@ class LocalRun:
         rec["error"] = f"{what}: {err(e)}"
         self._put(self.write_q, (rec, item, None))
 
-    def _render_job(self, job, soup, load_err, load_ms):
+    def _render_job(self, job, loaded, load_ms):
+        """Upload a loaded mesh (`loaded`: the mesh or its load error) and queue its items."""
         gm = framed = None
+        load_err = loaded if isinstance(loaded, Exception) else None
         if load_err is None:
             try:
-                gm = self.renderer.upload(soup)
-                framed = frame_bounds(soup)  # what orbit views frame, and a 'scene' radius's size
+                gm = self.renderer.upload(loaded)
+                framed = frame_bounds(loaded)  # what orbit views frame, and a 'scene' radius's size
             except Exception as e:
                 load_err = e
         for item in job.items:
@@ -124,11 +126,11 @@ class LocalRun:
     def _flush_pending(self):
         for rec, item, cam, pend in self.pending:
             try:
-                payload = collect_one(cam, pend, self.cfg)
+                done = collect_one(cam, pend, self.cfg)
             except Exception as e:
                 self._fail(rec, item, "rendering", e)
                 continue
-            self._put(self.write_q, (rec, item, payload))
+            self._put(self.write_q, (rec, item, done))
         self.pending.clear()
 
     def _drain_writer(self, wt):

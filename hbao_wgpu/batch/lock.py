@@ -23,14 +23,18 @@ def _open_lock_file(path: str) -> int:
 
 class OutputLock:
     """Context manager.  `read_only` is True when the folder cannot be written (the
-    lock file cannot be created): the run may then only check what is there."""
+    lock file cannot be created; `why` is that error): the run may then only check
+    what is there."""
 
     def __init__(self, out_dir: str):
         self.out_dir = out_dir
         self.path = os.path.join(out_dir, LOCK_FILE)
-        self.fd = None
-        self.read_only = False
-        self.why = None
+        self.fd: int | None = None
+        self.why: OSError | None = None
+
+    @property
+    def read_only(self) -> bool:
+        return self.why is not None
 
     def __enter__(self) -> OutputLock:
         try:
@@ -38,7 +42,7 @@ class OutputLock:
         except OSError as e:
             if e.errno not in _READ_ONLY:
                 raise
-            self.read_only, self.why = True, e
+            self.why = e
             return self
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)

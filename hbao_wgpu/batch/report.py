@@ -37,21 +37,27 @@ def report_summary(s: dict, quiet: bool = False, out=None, err=None) -> int:
         if s.get("index"):
             n = len(s.get("contact_sheets") or ())
             print(f"pictures: {os.path.join(s['out_dir'], s['index'])} ({n} contact sheet(s))", file=out)
+    for line in _problems(s):
+        print(line, file=err)
+    return 0 if s["ok"] == s["total"] else 1
+
+
+def _problems(s: dict) -> list[str]:
+    """The lines for stderr: the failures grouped by mesh and error (the first five
+    groups), then the items whose files went missing."""
+    lines = []
     if s["failed"]:
-        print(
+        lines.append(
             f"hbao-wgpu batch: {s['failed']} item(s) failed; see {s['manifest']} "
-            f'(records with "status": "failed" carry the error), e.g.:',
-            file=err,
+            f'(records with "status": "failed" carry the error), e.g.:'
         )
         shown: dict = {}
         for f in s["failed_items"]:
             shown.setdefault((f["mesh"], f["error"]), []).append(f["id"])
-        for (mesh, e), ids in list(shown.items())[:5]:
-            print(f"  {mesh} ({len(ids)}+ item(s), e.g. {ids[0]}): {e}", file=err)
+        lines += [f"  {mesh} ({len(ids)}+ item(s), e.g. {ids[0]}): {e}" for (mesh, e), ids in list(shown.items())[:5]]
     if s["missing"]:
-        print(
+        lines.append(
             f"hbao-wgpu batch: {s['missing']} item(s) are not complete (files missing, e.g. "
-            f"{', '.join(s['missing_items'][:3])}); run again to render them",
-            file=err,
+            f"{', '.join(s['missing_items'][:3])}); run again to render them"
         )
-    return 0 if s["ok"] == s["total"] else 1
+    return lines

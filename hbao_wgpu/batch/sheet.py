@@ -109,13 +109,13 @@ def write_sheets(out_dir: str, items: list, status: dict, cell: tuple[int, int])
     written, one PER_SHEET slice of the complete items at a time (so at most one
     sheet's thumbnails are in memory), and sheets left by an earlier, larger run removed."""
     where: dict = {}
-    shown = [it for it in items if status[it.id] == "ok" and _picture_file(it)]
+    shown = [(it, f) for it in items if status[it.id] == "ok" and (f := _picture_file(it))]
     names: list = []
     batch: list = []
-    for it in shown:
+    for it, f in shown:
         try:
             # Shrunk at once: a sheet holds PER_SHEET thumbnails, never PER_SHEET full images.
-            batch.append((it, thumbnail(read_ao(os.path.join(out_dir, _picture_file(it))), cell)))
+            batch.append((it, thumbnail(read_ao(os.path.join(out_dir, f)), cell)))
         except Exception as e:  # a file changed behind the manifest's back: left off the sheet
             where[it.id] = f"image unreadable ({type(e).__name__})"
         if len(batch) == PER_SHEET:

@@ -9,6 +9,7 @@ import socket
 import threading
 import time
 from dataclasses import asdict
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -17,6 +18,10 @@ from ..framing import resolve_radius
 from .inputs import camera_dict, resolve_camera
 from .manifest import naming
 from .planning import BatchConfig, Item
+
+if TYPE_CHECKING:
+    from ..camera import Camera
+    from ..scene import TriangleSoup
 
 DISK_FULL = (errno.ENOSPC, errno.EDQUOT)
 
@@ -51,14 +56,14 @@ def err(e: BaseException) -> str:
     return f"{type(e).__name__}: {e}"
 
 
-def load_mesh(path: str):
-    """Read and validate a mesh (TriangleSoup); raises ValueError for bad files."""
+def load_mesh(path: str) -> TriangleSoup:
+    """Read and validate a mesh; raises ValueError for bad files."""
     from ..scene import to_soup
 
     return to_soup(path)  # raises ValueError for empty or invalid meshes
 
 
-def load_within(path: str, limit_s: float | None):
+def load_within(path: str, limit_s: float | None) -> TriangleSoup:
     """`load_mesh` in a daemon thread, given up after `limit_s` seconds (None: no
     limit) with a TimeoutError, so one file that takes forever to load cannot stall
     a batch (test_item_time_limit_skips_a_slow_mesh).  Python cannot stop the thread:
@@ -86,14 +91,15 @@ def load_within(path: str, limit_s: float | None):
     return box["soup"]
 
 
-def timed_load(path: str, limit_s: float | None):
-    """(soup or None, error or None, load ms)."""
+def timed_load(path: str, limit_s: float | None) -> tuple[TriangleSoup | Exception, float]:
+    """(the mesh, or the error that loading it raised; load ms)."""
     t0 = time.perf_counter()
+    loaded: TriangleSoup | Exception
     try:
-        soup, e = load_within(path, limit_s), None
-    except Exception as x:
-        soup, e = None, x
-    return soup, e, (time.perf_counter() - t0) * 1e3
+        loaded = load_within(path, limit_s)
+    except Exception as e:
+        loaded = e
+    return loaded, (time.perf_counter() - t0) * 1e3
 
 
 def submit_one(renderer, gmesh, bounds, item: Item, cfg: BatchConfig):
@@ -105,19 +111,32 @@ def submit_one(renderer, gmesh, bounds, item: Item, cfg: BatchConfig):
     return cam, renderer.submit(gmesh, cam, settings, intermediates=cfg.gbuffer)
 
 
-def collect_one(cam, pending, cfg: BatchConfig):
-    """Read a queued item back: (camera, times, wall ms, arrays dict, radius) or raises."""
+class Rendered(NamedTuple):
+    """One item read back from the GPU: what `finish_record` writes and records.  One
+    object, not a tuple spread over positional parameters, so that adding a field
+    cannot shift the others (test_batch_frames_and_records_the_radius)."""
+
+    cam: Camera  # what it was rendered with
+    times: dict[str, float] | None  # GPU ms per pass that ran
+    render_ms: float  # wall time of the render
+    arrays: dict[str, np.ndarray]  # "ao", and "gbuffer" when asked for
+    radius: float  # the absolute AO radius used, view units
+
+
+def collect_one(cam, pending, cfg: BatchConfig) -> Rendered:
+    """Read a queued item back, or raises."""
     res = pending.result()
     arrays = {"ao": res.ao}
     if cfg.gbuffer:
         arrays["gbuffer"] = res.gbuffer
     times = {k: float(v) for k, v in res.times_ms.items()} if res.times_ms else None
-    return cam, times, float(res.wall_ms), arrays, float(res.radius)
+    return Rendered(cam, times, float(res.wall_ms), arrays, float(res.radius))
 
 
-def render_one(renderer, gmesh, bounds, item: Item, cfg: BatchConfig):
-    """Render one item at once: (camera, times, wall ms, arrays dict, radius) or raises."""
-    return collect_one(*submit_one(renderer, gmesh, bounds, item, cfg), cfg)
+def render_one(renderer, gmesh, bounds, item: Item, cfg: BatchConfig) -> Rendered:
+    """Render one item at once, or raises."""
+    cam, pending = submit_one(renderer, gmesh, bounds, item, cfg)
+    return collect_one(cam, pending, cfg)
 
 
 def write_outputs(item: Item, arrays: dict, cfg: BatchConfig) -> None:
@@ -136,24 +155,23 @@ def write_outputs(item: Item, arrays: dict, cfg: BatchConfig) -> None:
             raise naming(path, e) from e
 
 
-def finish_record(rec, item, cam, times, render_ms, arrays, radius, cfg, load_ms):
+def finish_record(rec: dict, item: Item, done: Rendered, cfg: BatchConfig) -> tuple[dict, OSError | None]:
     """(record, disk-full error or None): the files written and the record filled in;
     a failed write is recorded in it, and returned as well when the disk is full (the
     run then stops: every following item would fail the same way)."""
     t0 = time.perf_counter()
     fatal = None
     try:
-        write_outputs(item, arrays, cfg)
+        write_outputs(item, done.arrays, cfg)
         rec.update(status="ok", outputs=dict(item.outputs), error=None)
     except Exception as e:  # a full disk, a permission problem...
         rec.update(status="failed", error=f"writing outputs: {err(e)}")
-        fatal = e if getattr(e, "errno", None) in DISK_FULL else None
+        fatal = e if isinstance(e, OSError) and e.errno in DISK_FULL else None
     rec.update(
-        view=camera_dict(cam),
-        radius=radius,
-        times_ms=times,
-        render_ms=render_ms,
-        load_ms=load_ms,
+        view=camera_dict(done.cam),
+        radius=done.radius,
+        times_ms=done.times,
+        render_ms=done.render_ms,
         write_ms=(time.perf_counter() - t0) * 1e3,
     )
     return rec, fatal
