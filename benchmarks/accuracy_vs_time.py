@@ -1,39 +1,52 @@
 """What accuracy costs in time: HBAO / GTAO settings against ray-traced truth.
 
-    python benchmarks/accuracy_vs_time.py            # default, 512 x 512, ~6 min on lavapipe (2 cores)
-    python benchmarks/accuracy_vs_time.py --quick    # 128 x 128, a few settings, ~10 s
+    python benchmarks/accuracy_vs_time.py            # default, 512 x 512, ~7 min on lavapipe (2 cores)
+    python benchmarks/accuracy_vs_time.py --quick    # 128 x 128, a few settings, ~15 s, to a temp folder
     python benchmarks/accuracy_vs_time.py --replot benchmarks/results/accuracy_vs_time.json  # outputs only
 
 For each scene (the demo scene, two closed-form scenes, a generated city of
 boxes) and estimator ('hbao' scored against the ray-traced 'uniform' estimand
 with W(t) = 1 - t^2/R^2, 'gtao' against 'cosine' with a hard radius R), every
 setting of the sweep (directions x steps, blur kind and passes, radius,
-resolution) is rendered once to warm up, then --reps times; the table keeps the
-median per-pass GPU time (timestamp queries) and whole-call wall time, and the
-error of the final AO against the truth over hit pixels: mean |e|, RMSE, p99.
+max_radius_px, Settings.resolution) is rendered once to warm up, then --reps
+times, through the normal renderer; the table keeps the median GPU time of each
+pass (timestamp queries) and the whole call's wall time, and the error of the
+final (full-resolution) AO against the truth over hit pixels: mean |e|, RMSE, p99.
+"AO pass" time = linearize_depth + downsample + hbao + upsample (the passes
+that turn the G-buffer into AO at full resolution), blur apart, GPU time = every
+pass, G-buffer included.
 
 Truth: trace_ao with --truth-samples (default 1024) hemisphere rays per pixel;
 its mean per-pixel standard error is reported (``truth_stderr``; the i.i.d.
 formula, which over-states the stratified sampler's real error about 4x).  The
 ray tracer's own rows (``method = 'raytrace'``) trace 1 to 256 samples with other
 seeds and are scored against the same truth (their error includes the truth's
-noise).  Preset rows ("preset NAME") render Settings.preset(NAME); the presets
-table gives, per preset, the ray tracer's time for the same mean |e| (log-log
-interpolation between its sample counts).
+noise).  Preset rows ("preset NAME") render Settings.preset(NAME), and "preset
+NAME @RES" the same at another resolution; the presets table gives, per preset,
+the ray tracer's time for the same mean |e| (log-log interpolation between its
+sample counts).
 
-Outputs: benchmarks/results/accuracy_vs_time.{json,csv,md} and
-docs/img/pareto.png (error against time; Pareto fronts per estimator).
+Outputs: only the full default run (no --quick, --only, --scenes; default
+--size, --reps, --truth-samples) writes the committed results,
+benchmarks/results/accuracy_vs_time.{json,csv,md} and docs/img/pareto.png (error
+against time; Pareto fronts per estimator).  Any other run writes them into
+--out-dir, or without it into a new temporary folder, which it prints.  Every
+file records the command line, the adapter and the load average.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import io
 import json
 import math
 import os
 import platform
+import shlex
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -41,67 +54,93 @@ import numpy as np
 from tqdm import tqdm
 
 from hbao_wgpu import Settings
+from hbao_wgpu.settings import PRESETS, RESOLUTIONS
 from hbao_wgpu.validation.raytrace import RayScene, trace_ao
 from hbao_wgpu.validation.scenes import accuracy_scenes
 
 ROOT = Path(__file__).resolve().parent.parent
+RESULTS_DIR = ROOT / "benchmarks" / "results"
+PLOT = ROOT / "docs" / "img" / "pareto.png"
+NAMES = ("accuracy_vs_time.json", "accuracy_vs_time.csv", "accuracy_vs_time.md")
+SCHEMA = 2  # rows with `resolution` and per-pass times (v1 emulated low resolution)
 
 ESTIMATORS = {"hbao": ("uniform", True), "gtao": ("cosine", False)}
 RT_SAMPLES = (1, 2, 4, 16, 64, 256)
+FULL_RUN = dict(size=512, reps=3, truth_samples=1024)
+QUICK_RUN = dict(size=128, reps=1, truth_samples=256)
+TAG = {"gaussian": "gauss", "gaussian_wide": "wide", "bilateral": "bilat", "none": "none"}
+# The passes whose time is the "AO pass": G-buffer in, full-resolution AO out (blur apart).
+AO_PASSES = ("linearize_depth", "downsample", "hbao", "upsample")
+PASS_COLUMNS = ("gbuffer", "linearize_depth", "downsample", "hbao", "blur", "upsample")
 
 
-def sweep(quick: bool):
-    """(label, dict of Settings overrides, resolution divisor)."""
-    rows = []
+def label(d, s, blur="gaussian", k=2, maxr=None, resolution="full") -> str:
+    """'d8 s8 bilat2 maxr256 half': directions, steps, blur kind and passes, clamp, resolution."""
+    parts = [f"d{d} s{s}", f"{TAG[blur]}{k if blur != 'none' else ''}"]
+    if maxr is not None:
+        parts.append(f"maxr{maxr:g}")
+    if resolution != "full":
+        parts.append(resolution)
+    return " ".join(parts)
+
+
+def setting(d, s, blur="gaussian", k=2, maxr=None, resolution="full"):
+    """(label, Settings overrides) of one sweep row."""
+    over = dict(directions=d, steps=s, blur=blur, blur_passes=max(k, 1), resolution=resolution)
+    if maxr is not None:
+        over["max_radius_px"] = float(maxr)
+    return label(d, s, blur, k, maxr, resolution), over
+
+
+def sweep(quick: bool) -> list[tuple[str, dict]]:
+    """(label, Settings overrides): the settings scored, presets at every resolution last."""
     if quick:
-        for d, s in ((4, 4), (8, 8), (16, 16)):
-            rows.append((f"d{d} s{s} gauss2", dict(directions=d, steps=s), 1))
-        rows.append(("d8 s8 none", dict(directions=8, steps=8, blur="none"), 1))
-        rows.append(("d8 s8 half-res", dict(directions=8, steps=8), 2))
-        return rows + preset_rows()[:1]
-    for d, s in ((4, 2), (4, 4), (4, 8), (8, 4), (8, 8), (8, 16), (12, 6), (16, 8), (16, 16), (32, 16), (32, 32)):
-        rows.append((f"d{d} s{s} gauss2", dict(directions=d, steps=s), 1))
-    for kind, k in (
-        ("none", 0),
-        ("gaussian", 1),
-        ("gaussian", 4),
-        ("gaussian_wide", 4),
-        ("bilateral", 2),
-        ("bilateral", 4),
-    ):
-        tag = {"gaussian": "gauss", "gaussian_wide": "wide", "bilateral": "bilat", "none": "none"}[kind]
-        rows.append((f"d8 s8 {tag}{k if k else ''}", dict(directions=8, steps=8, blur=kind, blur_passes=max(k, 1)), 1))
+        rows = [setting(d, s) for d, s in ((4, 4), (8, 8), (16, 16))]
+        rows += [setting(8, 8, "none", 0)]
+        rows += [setting(8, 8, "bilateral", 2, 256, res) for res in ("half", "quarter")]
+        return rows + preset_rows(list(PRESETS)[:1])
+    rows = [setting(d, s) for d, s in ((4, 2), (4, 4), (4, 8), (8, 4), (8, 8), (8, 16), (12, 6), (16, 8), (16, 16))]
+    rows += [setting(d, s) for d, s in ((32, 16), (32, 32))]
+    for kind, k in (("none", 0), ("gaussian", 1), ("gaussian", 4), ("gaussian_wide", 4), ("bilateral", 2)):
+        rows.append(setting(8, 8, kind, k))
+    rows += [setting(8, 8, "bilateral", 4)]
     for kind, k in (("none", 0), ("bilateral", 4)):
-        tag = "none" if kind == "none" else "bilat4"
-        rows.append((f"d16 s16 {tag}", dict(directions=16, steps=16, blur=kind, blur_passes=max(k, 1)), 1))
-        rows.append((f"d4 s4 {tag}", dict(directions=4, steps=4, blur=kind, blur_passes=max(k, 1)), 1))
-    # max_radius_px (default 64) clamps R on screen: at 512 x 512 it cuts R short
-    # for most pixels of these scenes; 256 px lets the march reach R.
-    for d, s in ((4, 4), (8, 4), (8, 8), (16, 8), (16, 16)):
-        rows.append((f"d{d} s{s} gauss2 maxr256", dict(directions=d, steps=s, max_radius_px=256.0), 1))
-    rows.append(
-        ("d8 s8 bilat2 maxr256", dict(directions=8, steps=8, blur="bilateral", blur_passes=2, max_radius_px=256.0), 1)
-    )
-    rows.append(
-        (
-            "d16 s16 bilat2 maxr256",
-            dict(directions=16, steps=16, blur="bilateral", blur_passes=2, max_radius_px=256.0),
-            1,
-        )
-    )
-    rows.append(("d8 s8 R/2", dict(directions=8, steps=8, radius_scale=0.5), 1))
-    rows.append(("d8 s8 max_r 16px", dict(directions=8, steps=8, max_radius_px=16.0), 1))
-    rows.append(("d8 s8 half-res", dict(directions=8, steps=8), 2))
-    rows.append(("d16 s16 half-res", dict(directions=16, steps=16), 2))
-    rows.append(("d8 s8 quarter-res", dict(directions=8, steps=8), 4))
-    rows.append(("defaults (bias 30)", dict(bias_deg=30.0), 1))
-    return rows + preset_rows()
+        rows += [setting(16, 16, kind, k), setting(4, 4, kind, k)]
+    rows.append(("d8 s8 R/2", dict(directions=8, steps=8, radius_scale=0.5)))
+    rows.append(("d8 s8 max_r 16px", dict(directions=8, steps=8, max_radius_px=16.0)))
+    rows.append(("defaults (bias 30)", dict(bias_deg=30.0)))
+    return rows + resolution_grid() + preset_rows(list(PRESETS))
 
 
-def preset_rows():
-    from hbao_wgpu.settings import PRESETS
+def resolution_grid() -> list[tuple[str, dict]]:
+    """max_radius_px 256 (at 64 px the clamp cuts R short for most pixels of these
+    scenes at 512 x 512, as the presets know) with Gaussian and bilateral blurs at
+    every resolution; d32 s32 only at half and quarter (full: preset rows)."""
+    rows = []
+    for res in RESOLUTIONS:
+        sizes = ((4, 4), (8, 4), (8, 8), (16, 8), (16, 16)) + (((32, 32),) if res != "full" else ())
+        for d, s in sizes:
+            rows += [setting(d, s, "gaussian", 2, 256, res), setting(d, s, "bilateral", 2, 256, res)]
+        rows += [setting(d, s, "none", 0, 256, res) for d, s in ((8, 8), (16, 16))]
+    return rows
 
-    return [(f"preset {name}", dict(PRESETS[name]), 1) for name in PRESETS if name != "custom"]
+
+def preset_rows(names) -> list[tuple[str, dict]]:
+    """'preset NAME' at the preset's own resolution, 'preset NAME @RES' at each other one."""
+    rows = []
+    for name in (n for n in names if n != "custom"):
+        own = PRESETS[name].get("resolution", "full")
+        rows.append((f"preset {name}", dict(PRESETS[name])))
+        rows += [(f"preset {name} @{res}", {**PRESETS[name], "resolution": res}) for res in RESOLUTIONS if res != own]
+    return rows
+
+
+def family(lbl: str) -> str:
+    """The label without its resolution: rows of one family differ in resolution only."""
+    words = lbl.split()
+    if words and (words[-1] in RESOLUTIONS or words[-1].lstrip("@") in RESOLUTIONS):
+        words = words[:-1]
+    return " ".join(words)
 
 
 def make_settings(R, est, over):
@@ -123,13 +162,9 @@ def errors(ao, truth, hit):
     )
 
 
-def upsample(a, f, shape):
-    return np.repeat(np.repeat(a, f, 0), f, 1)[: shape[0], : shape[1]]
-
-
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="128 x 128, 6 settings, 256-sample truth (~10 s)")
+    ap.add_argument("--quick", action="store_true", help="128 x 128, a few settings, 256-sample truth (~15 s)")
     ap.add_argument("--size", type=int, default=None, help="image side (default 512; quick 128)")
     ap.add_argument("--reps", type=int, default=None, help="timed renders per setting (default 3; quick 1)")
     ap.add_argument(
@@ -139,8 +174,12 @@ def parse_args(argv=None):
     ap.add_argument(
         "--only", default=None, help="comma-separated substrings: run only the settings whose label has one"
     )
-    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results"), help="results folder")
-    ap.add_argument("--plot", default=str(ROOT / "docs" / "img" / "pareto.png"), help="Pareto plot PNG")
+    ap.add_argument(
+        "--out-dir",
+        default=None,
+        help="write the JSON, CSV, table and pareto.png here (default: the committed results for the full "
+        "default run, a new temporary folder for any other)",
+    )
     ap.add_argument(
         "--replot",
         default=None,
@@ -150,21 +189,60 @@ def parse_args(argv=None):
     return ap.parse_args(argv)
 
 
+def run_plan(args) -> dict:
+    """size, reps, truth_samples of this run, and whether it is the full default run
+    (the only one allowed to write the committed results)."""
+    base = QUICK_RUN if args.quick else FULL_RUN
+    plan = dict(
+        size=args.size or base["size"],
+        reps=args.reps or base["reps"],
+        truth_samples=args.truth_samples or base["truth_samples"],
+    )
+    subset = args.quick or args.only or args.scenes
+    plan["full_run"] = not subset and all(plan[k] == FULL_RUN[k] for k in FULL_RUN)
+    return plan
+
+
+def destinations(out_dir, full_run: bool) -> tuple[Path, Path]:
+    """(results folder, plot path): --out-dir if given; else the committed files for
+    the full default run only, a new temporary folder for any other run
+    (tests/accuracy/test_accuracy.py::test_benchmark_quick_smoke checks a --quick run
+    leaves the committed files as they are)."""
+    if out_dir:
+        d = Path(out_dir)
+        return d, d / "pareto.png"
+    if full_run:
+        return RESULTS_DIR, PLOT
+    d = Path(tempfile.mkdtemp(prefix="accuracy_vs_time_"))
+    return d, d / "pareto.png"
+
+
+def command_line(argv) -> str:
+    """The exact command that made the results: the interpreter's own argv when run as
+    a script, else the script and the argv main() was given."""
+    if argv is None:
+        return shlex.join(getattr(sys, "orig_argv", [sys.executable, *sys.argv]))
+    return shlex.join([sys.executable, str(Path(__file__).resolve()), *argv])
+
+
+def git_revision() -> str | None:
+    """The checkout's commit, '+dirty' when tracked files differ from it (None outside git)."""
+    try:
+        run = lambda *a: subprocess.run(["git", *a], cwd=ROOT, capture_output=True, text=True, timeout=10)
+        head = run("rev-parse", "--short", "HEAD")
+        if head.returncode:
+            return None
+        dirty = run("status", "--porcelain", "--untracked-files=no").stdout.strip()
+        return head.stdout.strip() + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
 def main(argv=None):
     args = parse_args(argv)
     if args.replot:
-        data = json.loads(Path(args.replot).read_text())
-        m = data["meta"]
-        args.quick = m["quick"]
-        write_outputs(
-            data["rows"], args, m["adapter"], m["machine"], m["size"], m["truth_samples"], m["reps"], m["elapsed_s"]
-        )
-        return 0
-    size = args.size or (128 if args.quick else 512)
-    reps = args.reps or (1 if args.quick else 3)
-    n_truth = args.truth_samples or (256 if args.quick else 1024)
-    rt_samples = (1, 4, 16) if args.quick else RT_SAMPLES
-
+        return replot(args, command_line(argv))
+    plan = run_plan(args)
     from hbao_wgpu.gpu import Renderer
 
     r = Renderer()
@@ -174,32 +252,78 @@ def main(argv=None):
     )
     machine = f"{platform.machine()}, {os.cpu_count()} CPU cores, {platform.system()} {platform.release()}"
     print(f"adapter: {adapter}\nmachine: {machine}\ntimestamps: {r.has_timestamps}")
-
-    all_scenes = accuracy_scenes(size)
-    names = args.scenes.split(",") if args.scenes else list(all_scenes)
-    plan = [row for row in sweep(args.quick) if not args.only or any(o in row[0] for o in args.only.split(","))]
-    bar = tqdm(total=len(names) * len(ESTIMATORS) * (len(plan) + len(rt_samples) + 1), desc="accuracy vs time")
-    rows = []
+    meta = dict(
+        schema=SCHEMA,
+        command=command_line(argv),
+        git=git_revision(),
+        adapter=adapter,
+        machine=machine,
+        timestamps=bool(r.has_timestamps),
+        quick=bool(args.quick),
+        full_run=plan["full_run"],
+        size=plan["size"],
+        truth_samples=plan["truth_samples"],
+        reps=plan["reps"],
+        loadavg_start=list(os.getloadavg()),
+        python=sys.version.split()[0],
+        time_note="GPU time = every pass's timestamp median summed; AO pass = linearize_depth + downsample + hbao "
+        "+ upsample; raytrace rows: wall time",
+    )
     t_start = time.perf_counter()
+    rows = measure(r, args, plan)
+    meta["elapsed_s"] = time.perf_counter() - t_start
+    meta["loadavg_end"] = list(os.getloadavg())
+    out, plot = destinations(args.out_dir, plan["full_run"])
+    write_outputs(rows, meta, out, plot)
+    print(f"done in {meta['elapsed_s']:.0f} s")
+    return 0
+
+
+def replot(args, command: str) -> int:
+    """Rewrite the outputs from an earlier run's JSON (its meta kept, the replot's command added)."""
+    data = json.loads(Path(args.replot).read_text())
+    meta = data.get("meta", {})
+    if meta.get("schema") != SCHEMA:
+        raise ValueError(
+            f"{args.replot} was written by another version of this benchmark (schema {meta.get('schema')!r}, "
+            f"this one reads {SCHEMA}): run the benchmark again"
+        )
+    meta["replot_command"] = command
+    out, plot = destinations(args.out_dir, bool(meta.get("full_run")))
+    write_outputs(data["rows"], meta, out, plot)
+    return 0
+
+
+def measure(r, args, plan) -> list[dict]:
+    """Every row: per scene and estimator the ray tracer's, then the sweep's."""
+    rt_samples = (1, 4, 16) if args.quick else RT_SAMPLES
+    all_scenes = accuracy_scenes(plan["size"])
+    names = args.scenes.split(",") if args.scenes else list(all_scenes)
+    unknown = sorted(set(names) - set(all_scenes))
+    if unknown:
+        raise ValueError(f"--scenes: unknown scene(s) {unknown}; the scenes are {list(all_scenes)}")
+    todo = [row for row in sweep(args.quick) if not args.only or any(o in row[0] for o in args.only.split(","))]
+    if not todo:
+        raise ValueError(f"--only {args.only!r} matches no setting of the sweep")
+    bar = tqdm(total=len(names) * len(ESTIMATORS) * (len(todo) + len(rt_samples) + 1), desc="accuracy vs time")
+    rows = []
     for name in names:
         mesh, cam, R = all_scenes[name]
         rs = RayScene(mesh)
         for est, (estimand, att) in ESTIMATORS.items():
+            n_truth = plan["truth_samples"]
             truth = trace_ao(rs, cam, R, samples=n_truth, estimand=estimand, attenuation=att, seed=1)
-            base = truth_row(name, est, R, size, n_truth, truth)
+            base = truth_row(name, est, R, plan["size"], n_truth, truth)
             bar.update(1)
             for n in rt_samples:
                 rt = trace_ao(rs, cam, R, samples=n, estimand=estimand, attenuation=att, seed=100 + n)
                 rows.append(raytrace_row(base, n, rt, truth))
                 bar.update(1)
-            for label, over, div in plan:
-                rows.append(gpu_row(base, r, mesh, cam, label, make_settings(R, est, over), div, reps, truth))
+            for lbl, over in todo:
+                rows.append(gpu_row(base, r, mesh, cam, lbl, over, plan["reps"], truth))
                 bar.update(1)
     bar.close()
-    elapsed = time.perf_counter() - t_start
-    write_outputs(rows, args, adapter, machine, size, n_truth, reps, elapsed)
-    print(f"done in {elapsed:.0f} s")
-    return 0
+    return rows
 
 
 def truth_row(name, est, R, size, n_truth, truth) -> dict:
@@ -226,14 +350,15 @@ def raytrace_row(base, n, rt, truth) -> dict:
         base,
         method="raytrace",
         setting=f"raytrace {n} spp",
+        family=f"raytrace {n} spp",
+        overrides=None,
+        resolution=None,
         directions=None,
         steps=None,
         blur=None,
         blur_passes=None,
-        res_div=1,
-        gbuffer_ms=None,
-        hbao_ms=None,
-        blur_ms=None,
+        **{f"{p}_ms": None for p in PASS_COLUMNS},
+        ao_ms=None,
         gpu_ms=None,
         wall_ms=rt["time_s"] * 1e3,
         samples=n,
@@ -241,37 +366,51 @@ def raytrace_row(base, n, rt, truth) -> dict:
     )
 
 
-def gpu_row(base, r, mesh, cam, label, s, div, reps, truth) -> dict:
+def pass_medians(times: list[dict]) -> dict:
+    """Per pass, the median over the timed renders (ms; 0 for a pass that did not run,
+    NaN for all when the adapter has no timestamps), the AO-pass and GPU sums."""
+    if not times or any(not t for t in times):
+        nan = float("nan")
+        return {**{f"{p}_ms": nan for p in PASS_COLUMNS}, "ao_ms": nan, "gpu_ms": nan}
+    ran = dict.fromkeys(k for t in times for k in t)
+    med = {k: float(np.median([t[k] for t in times])) for k in ran}
+    unknown = set(med) - set(PASS_COLUMNS)
+    if unknown:  # a new pass must be named here, and counted in the AO pass or not
+        raise ValueError(f"times_ms has pass(es) {sorted(unknown)} this benchmark does not know: {PASS_COLUMNS}")
+    out = {f"{p}_ms": med.get(p, 0.0) for p in PASS_COLUMNS}
+    out["ao_ms"] = sum(med.get(p, 0.0) for p in AO_PASSES)
+    out["gpu_ms"] = sum(med.values())
+    return out
+
+
+def gpu_row(base, r, mesh, cam, lbl, over, reps, truth) -> dict:
     """A GPU setting's row: one warm-up render, then the medians of `reps` timed ones;
-    the error of the last render (upsampled when rendered at 1/div resolution)."""
-    c = cam if div == 1 else cam.with_size(cam.width // div, cam.height // div)
-    r.render(mesh, c, s)  # warm-up: pipeline compilation
+    the error of the last render's final AO (full resolution at every Settings.resolution)."""
+    s = make_settings(base["radius"], base["estimator"], over)
+    r.render(mesh, cam, s)  # warm-up: pipeline compilation
     times, walls, res = [], [], None
     for _ in range(reps):
-        res = r.render(mesh, c, s)
+        res = r.render(mesh, cam, s)
         times.append(res.times_ms or {})
         walls.append(res.wall_ms)
-    med = {k: float(np.median([t.get(k, np.nan) for t in times])) for k in ("gbuffer", "hbao", "blur")}
-    ao = res.ao if div == 1 else upsample(res.ao, div, truth["ao"].shape)
     return dict(
         base,
         method="gpu",
-        setting=label,
+        setting=lbl,
+        family=family(lbl),
+        overrides=dict(over),
+        resolution=s.resolution,
         directions=s.directions,
         steps=s.steps,
         blur=s.blur,
         blur_passes=s.blur_passes,
-        res_div=div,
-        gbuffer_ms=med["gbuffer"],
-        hbao_ms=med["hbao"],
-        blur_ms=med["blur"],
-        gpu_ms=med["gbuffer"] + med["hbao"] + med["blur"],
+        **pass_medians(times),
         wall_ms=float(np.median(walls)),
         samples=None,
         bias_deg=s.bias_deg,
         radius_used=s.radius,
         max_radius_px=s.max_radius_px,
-        **errors(ao, truth["ao"], truth["hit"]),
+        **errors(res.ao, truth["ao"], truth["hit"]),
     )
 
 
@@ -287,27 +426,24 @@ def pareto(points):
 
 
 def summary(rows):
-    """Per (estimator, setting): mean over scenes of time and error."""
+    """Per (estimator, setting): mean over scenes of the times and errors."""
     keys = {}
     for row in rows:
         keys.setdefault((row["estimator"], row["method"], row["setting"]), []).append(row)
+    mean = lambda rs, k: float(np.mean([x[k] for x in rs])) if rs[0][k] is not None else None
     out = []
-    for (est, method, setting), rs in keys.items():
-        t = float(np.mean([x["gpu_ms"] if x["method"] == "gpu" else x["wall_ms"] for x in rs]))
+    for (est, method, lbl), rs in keys.items():
         out.append(
             dict(
                 estimator=est,
                 method=method,
-                setting=setting,
+                setting=lbl,
+                family=rs[0]["family"],
+                resolution=rs[0]["resolution"],
+                overrides=rs[0]["overrides"],
                 scenes=len(rs),
-                time_ms=t,
-                res_div=rs[0]["res_div"],
-                wall_ms=float(np.mean([x["wall_ms"] for x in rs])),
-                hbao_ms=float(np.mean([x["hbao_ms"] for x in rs])) if method == "gpu" else None,
-                blur_ms=float(np.mean([x["blur_ms"] for x in rs])) if method == "gpu" else None,
-                mae=float(np.mean([x["mae"] for x in rs])),
-                rmse=float(np.mean([x["rmse"] for x in rs])),
-                p99=float(np.mean([x["p99"] for x in rs])),
+                time_ms=mean(rs, "gpu_ms" if method == "gpu" else "wall_ms"),
+                **{k: mean(rs, k) for k in ("wall_ms", "gbuffer_ms", "ao_ms", "blur_ms", "mae", "rmse", "p99")},
             )
         )
     return out
@@ -332,105 +468,121 @@ def raytrace_time_for(summ, est, mae):
 
 
 def preset_table(summ):
-    """Rows (preset, estimator, time, wall, mae, rmse, p99, ray-tracer ms for that mae)."""
+    """Rows (preset, resolution, whether it is the preset's own, estimator, times, errors,
+    ray-tracer ms for that mae), in PRESETS order, own resolution first."""
     out = []
     for s in summ:
         if s["method"] == "gpu" and s["setting"].startswith("preset "):
             out.append(
                 dict(
                     preset=s["setting"].split()[1],
+                    resolution=s["resolution"],
+                    own="@" not in s["setting"],
                     estimator=s["estimator"],
-                    time_ms=s["time_ms"],
-                    wall_ms=s["wall_ms"],
-                    mae=s["mae"],
-                    rmse=s["rmse"],
-                    p99=s["p99"],
+                    **{k: s[k] for k in ("time_ms", "ao_ms", "blur_ms", "wall_ms", "mae", "rmse", "p99")},
                     raytrace_ms_same_error=raytrace_time_for(summ, s["estimator"], s["mae"]),
                 )
             )
-    return out
-
-
-def write_outputs(rows, args, adapter, machine, size, n_truth, reps, elapsed):
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    summ = summary(rows)
-    mark_pareto(summ)
-    meta = dict(
-        adapter=adapter,
-        machine=machine,
-        size=size,
-        truth_samples=n_truth,
-        reps=reps,
-        quick=bool(args.quick),
-        elapsed_s=elapsed,
-        python=sys.version.split()[0],
-        time_note="GPU time = gbuffer + hbao + blur timestamp medians; raytrace rows: wall time",
-    )
-    presets = preset_table(summ)
-    (out / "accuracy_vs_time.json").write_text(
-        json.dumps(dict(meta=meta, rows=rows, summary=summ, presets=presets), indent=1)
-    )
-    cols = list(dict.fromkeys(k for row in rows for k in row))
-    with open(out / "accuracy_vs_time.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=cols)
-        w.writeheader()
-        for row in rows:
-            w.writerow(row)
-    lines = markdown_intro(rows, adapter, machine, size, n_truth)
-    for est in ESTIMATORS:
-        lines += estimator_table(summ, est)
-    if presets:
-        lines += preset_tables(rows, presets)
-    (out / "accuracy_vs_time.md").write_text("\n".join(lines))
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        print("matplotlib missing (pip install hbao-wgpu[bench]): no plot")
-        return
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5), sharey=False)
-    for ax, est in zip(axes, ESTIMATORS, strict=False):
-        plot_panel(ax, [s for s in summ if s["estimator"] == est], est, size)
-    fig.suptitle(f"{adapter}", fontsize=8)
-    fig.tight_layout()
-    Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.plot, dpi=110)
-    print(f"wrote {out}/accuracy_vs_time.{{json,csv,md}} and {args.plot}")
+    order = {n: i for i, n in enumerate(PRESETS)}
+    return sorted(out, key=lambda p: (list(ESTIMATORS).index(p["estimator"]), order.get(p["preset"], 99), not p["own"]))
 
 
 def mark_pareto(summ):
-    """Set each summary row's ``pareto`` (on its estimator's front over all rows) and
-    ``pareto_settings`` (on the front of the full-resolution GPU settings alone)."""
+    """Set each summary row's ``pareto`` (on its estimator's front over all rows, the
+    ray tracer's included) and ``pareto_settings`` (on the front of the GPU settings
+    alone, every resolution: what a Settings preset can pick)."""
     for est in ESTIMATORS:
         sel = [s for s in summ if s["estimator"] == est]
         front = pareto([(s["time_ms"], s["mae"]) for s in sel])
-        # Presets can only pick Settings, not a lower resolution or the ray
-        # tracer: the front of the full-resolution GPU settings alone.
-        full = [i for i, s in enumerate(sel) if s["method"] == "gpu" and s["res_div"] == 1]
-        front_full = [full[j] for j in pareto([(sel[i]["time_ms"], sel[i]["mae"]) for i in full])]
+        gpu = [i for i, s in enumerate(sel) if s["method"] == "gpu"]
+        front_gpu = [gpu[j] for j in pareto([(sel[i]["time_ms"], sel[i]["mae"]) for i in gpu])]
         for i, s in enumerate(sel):
             s["pareto"] = i in front
-            s["pareto_settings"] = i in front_full
+            s["pareto_settings"] = i in front_gpu
 
 
-def markdown_intro(rows, adapter, machine, size, n_truth) -> list[str]:
+def write_outputs(rows, meta, out: Path, plot: Path):
+    """The JSON, CSV, markdown table and plot, each written whole (a temporary file
+    renamed over the old one), the plot last."""
+    summ = summary(rows)
+    mark_pareto(summ)
+    presets = preset_table(summ)
+    texts = {
+        "accuracy_vs_time.json": json.dumps(dict(meta=meta, rows=rows, summary=summ, presets=presets), indent=1),
+        "accuracy_vs_time.csv": csv_text(rows, meta),
+        "accuracy_vs_time.md": markdown(rows, summ, presets, meta),
+    }
+    png = plot_png(summ, meta)
+    out.mkdir(parents=True, exist_ok=True)
+    for name, text in texts.items():
+        atomic_write(out / name, text.encode())
+    if png is not None:
+        plot.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(plot, png)
+    print(f"wrote {out}/accuracy_vs_time.{{json,csv,md}}" + (f" and {plot}" if png is not None else ""))
+
+
+def atomic_write(path: Path, data: bytes) -> None:
+    """`data` into `path` whole or not at all, with the mode the file had (new: 0644)."""
+    mode = path.stat().st_mode & 0o777 if path.exists() else 0o644
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.chmod(tmp, mode)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def csv_text(rows, meta) -> str:
+    """One line per row; every line carries the command and adapter that made it."""
+    cols = ["command", "adapter", *dict.fromkeys(k for row in rows for k in row)]
+    f = io.StringIO()
+    w = csv.DictWriter(f, fieldnames=cols, lineterminator="\n")
+    w.writeheader()
+    for row in rows:
+        cells = {k: json.dumps(v) if isinstance(v, dict) else v for k, v in row.items()}
+        w.writerow(dict(cells, command=meta["command"], adapter=meta["adapter"]))
+    return f.getvalue()
+
+
+def markdown(rows, summ, presets, meta) -> str:
+    lines = markdown_intro(rows, meta)
+    for est in ESTIMATORS:
+        lines += estimator_table(summ, est)
+    lines += resolution_table(summ)
+    if presets:
+        lines += preset_tables(rows, presets)
+    return "\n".join(lines)
+
+
+def markdown_intro(rows, meta) -> list[str]:
+    load = lambda k: "/".join(f"{v:.2f}" for v in meta[k]) if meta.get(k) else "?"
+    size = meta["size"]
     return [
         f"Accuracy against time, {size} x {size}, mean over scenes ({', '.join(sorted({r['scene'] for r in rows}))}).",
-        f"Adapter: {adapter}; machine: {machine}.",
-        f"Truth: ray tracing, {n_truth} samples/pixel; mean per-pixel stderr of the truth: "
+        f"Adapter: {meta['adapter']}; machine: {meta['machine']}.",
+        f"Command: `{meta['command']}` (git {meta.get('git')}; {meta['elapsed_s']:.0f} s).",
+        f"Load average (1/5/15 min) at the start {load('loadavg_start')}, at the end {load('loadavg_end')}: "
+        "(work of other processes on the same cores lengthens the times of the rows it overlaps: times are noisy).",
+        f"Truth: ray tracing, {meta['truth_samples']} samples/pixel; mean per-pixel stderr of the truth: "
         + ", ".join(
             f"{est} {np.mean([r['truth_stderr'] for r in rows if r['estimator'] == est]):.4f}" for est in ESTIMATORS
         )
         + ".",
-        "Time: GPU timestamps (G-buffer + AO + blur, median of the timed renders) for HBAO/GTAO rows, wall time "
-        "for ray-tracing rows.  Error: final AO minus truth over hit pixels.  * = on the Pareto front "
-        "(time, mean |e|) of its estimator; + = on the front of the full-resolution GPU settings alone "
-        "(what a Settings preset can pick).",
+        "Time: GPU timestamps, median of the timed renders, summed over every pass (G-buffer, AO pass, blur) for "
+        "HBAO/GTAO rows; wall time for ray-tracing rows.  AO pass = linearize_depth + downsample + hbao + upsample "
+        "(the last two only below full resolution).  Error: final full-resolution AO minus truth over hit pixels.  "
+        "* = on the Pareto front (time, mean |e|) of its estimator; + = on the front of the GPU settings alone, "
+        "every resolution (what a Settings preset can pick).",
         "",
     ]
+
+
+def _ms(v) -> str:
+    return "" if v is None or not math.isfinite(v) else f"{v:.1f}"
 
 
 def estimator_table(summ, est) -> list[str]:
@@ -439,44 +591,64 @@ def estimator_table(summ, est) -> list[str]:
     lines = [
         f"**{est}** (against the {estimand} estimand, {'W(t)' if att else 'hard radius'})",
         "",
-        "| setting | time ms | AO pass ms | blur ms | wall ms | mean abs | RMSE | p99 | |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+        "| setting | resolution | time ms | AO pass ms | blur ms | wall ms | mean abs | RMSE | p99 | |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
     ]
-    sel = sorted((s for s in summ if s["estimator"] == est), key=lambda s: s["time_ms"])
-    for s in sel:
-        f = lambda v: "" if v is None else f"{v:.1f}"
+    for s in sorted((s for s in summ if s["estimator"] == est), key=lambda s: s["time_ms"]):
         lines.append(
-            f"| {s['setting']} | {s['time_ms']:.1f} | {f(s['hbao_ms'])} | {f(s['blur_ms'])} | "
-            f"{s['wall_ms']:.1f} | {s['mae']:.4f} | {s['rmse']:.4f} | {s['p99']:.3f} | "
+            f"| {s['setting']} | {s['resolution'] or ''} | {_ms(s['time_ms'])} | {_ms(s['ao_ms'])} | "
+            f"{_ms(s['blur_ms'])} | {_ms(s['wall_ms'])} | {s['mae']:.4f} | {s['rmse']:.4f} | {s['p99']:.3f} | "
             f"{'*' if s['pareto'] else ''}{'+' if s['pareto_settings'] else ''} |"
         )
+    return lines + [""]
+
+
+def resolution_table(summ) -> list[str]:
+    """Each family measured at every resolution: time and mean |e| at full, half, quarter."""
+    lines = [
+        "**Resolution** (the same setting at each Settings.resolution: GPU ms / mean abs)",
+        "",
+        "| setting | estimator | " + " | ".join(RESOLUTIONS) + " |",
+        "| --- | --- |" + " ---: |" * len(RESOLUTIONS),
+    ]
+    for est in ESTIMATORS:
+        by = {}
+        for s in summ:
+            if s["estimator"] == est and s["method"] == "gpu":
+                by.setdefault(s["family"], {})[s["resolution"]] = s
+        for fam, at in by.items():
+            if len(at) == len(RESOLUTIONS):
+                cells = [f"{_ms(at[res]['time_ms'])} / {at[res]['mae']:.4f}" for res in RESOLUTIONS]
+                lines.append(f"| {fam} | {est} | " + " | ".join(cells) + " |")
     return lines + [""]
 
 
 def preset_tables(rows, presets) -> list[str]:
     """The markdown tables of the presets: mean over the scenes, then per scene."""
     lines = [
-        "**Presets** (Settings.preset(name); mean over the scenes; ray tracer: time its Monte Carlo "
-        "estimate needs for the same mean |e| against the same truth)",
+        "**Presets** (Settings.preset(name), in bold at its own resolution, then at the others; mean over the "
+        "scenes; ray tracer: time its Monte Carlo estimate needs for the same mean |e| against the same truth)",
         "",
-        "| preset | estimator (estimand) | time ms | wall ms | mean abs | RMSE | p99 | ray tracer ms, same error |",
-        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| preset | resolution | estimator (estimand) | time ms | AO pass ms | blur ms | wall ms | mean abs | RMSE "
+        "| p99 | ray tracer ms, same error |",
+        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for p in presets:
-        rt = "" if p["raytrace_ms_same_error"] is None else f"{p['raytrace_ms_same_error']:.1f}"
+        b = "**" if p["own"] else ""
         lines.append(
-            f"| {p['preset']} | {p['estimator']} ({ESTIMATORS[p['estimator']][0]}) | {p['time_ms']:.1f} | "
-            f"{p['wall_ms']:.1f} | {p['mae']:.4f} | {p['rmse']:.4f} | {p['p99']:.3f} | {rt} |"
+            f"| {b}{p['preset']}{b} | {b}{p['resolution']}{b} | {p['estimator']} ({ESTIMATORS[p['estimator']][0]}) "
+            f"| {_ms(p['time_ms'])} | {_ms(p['ao_ms'])} | {_ms(p['blur_ms'])} | {_ms(p['wall_ms'])} | "
+            f"{p['mae']:.4f} | {p['rmse']:.4f} | {p['p99']:.3f} | {_ms(p['raytrace_ms_same_error'])} |"
         )
     scenes = sorted({r["scene"] for r in rows})
     lines += [
         "",
-        "Presets per scene (mean abs error; GPU ms):",
+        "Presets per scene, at their own resolution (mean abs error; GPU ms):",
         "",
         "| preset | estimator | " + " | ".join(scenes) + " |",
         "| --- | --- |" + " ---: |" * len(scenes),
     ]
-    for p in presets:
+    for p in (p for p in presets if p["own"]):
         cells = []
         for sc in scenes:
             m = [
@@ -484,32 +656,50 @@ def preset_tables(rows, presets) -> list[str]:
                 for r in rows
                 if r["scene"] == sc and r["estimator"] == p["estimator"] and r["setting"] == f"preset {p['preset']}"
             ]
-            cells.append(f"{m[0]['mae']:.4f} ({m[0]['gpu_ms']:.0f} ms)" if m else "")
+            cells.append(f"{m[0]['mae']:.4f} ({_ms(m[0]['gpu_ms'])} ms)" if m else "")
         lines.append(f"| {p['preset']} | {p['estimator']} | " + " | ".join(cells) + " |")
     return lines + [""]
 
 
+RES_COLOUR = {"full": "tab:blue", "half": "tab:orange", "quarter": "tab:purple"}
+
+
+def plot_png(summ, meta) -> bytes | None:
+    """The two panels as PNG bytes (the command and adapter in the title and the PNG's
+    text chunks), or None without matplotlib."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("matplotlib missing (pip install hbao-wgpu[bench]): no plot")
+        return None
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5.5), sharey=False)
+    for ax, est in zip(axes, ESTIMATORS, strict=False):
+        plot_panel(ax, [s for s in summ if s["estimator"] == est], est, meta["size"])
+    fig.suptitle(f"{meta['adapter']}\n{meta['command']}", fontsize=7)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, metadata={"Description": meta["command"], "Source": meta["adapter"]})
+    plt.close(fig)
+    return buf.getvalue()
+
+
 def plot_panel(ax, sel, est, size):
-    """One estimator's error-against-time scatter: settings, ray tracer, fronts, presets."""
-    for method, mk, col in (("gpu", "o", "tab:blue"), ("raytrace", "s", "tab:red")):
-        pts = [s for s in sel if s["method"] == method]
-        label = "HBAO/GTAO settings" if method == "gpu" else "ray tracer (spp)"
-        ax.scatter([s["time_ms"] for s in pts], [s["mae"] for s in pts], marker=mk, c=col, label=label, alpha=0.8)
-    front = sorted((s for s in sel if s["pareto"]), key=lambda s: s["time_ms"])
-    ax.plot([s["time_ms"] for s in front], [s["mae"] for s in front], "k--", lw=1, label="Pareto front")
-    ff = sorted((s for s in sel if s["pareto_settings"]), key=lambda s: s["time_ms"])
-    ax.plot(
-        [s["time_ms"] for s in ff],
-        [s["mae"] for s in ff],
-        ":",
-        c="tab:gray",
-        lw=1,
-        label="front of full-resolution settings",
-    )
-    for s in front:
-        if not s["setting"].startswith("preset"):
-            ax.annotate(s["setting"], (s["time_ms"], s["mae"]), fontsize=7, xytext=(3, 3), textcoords="offset points")
-    pre = [s for s in sel if s["setting"].startswith("preset")]
+    """One estimator's error-against-time scatter: settings by resolution, ray tracer, fronts, presets."""
+    for res, col in RES_COLOUR.items():
+        pts = [s for s in sel if s["method"] == "gpu" and s["resolution"] == res]
+        xy = ([s["time_ms"] for s in pts], [s["mae"] for s in pts])
+        ax.scatter(*xy, marker="o", c=col, label=f"HBAO/GTAO settings, {res} resolution", alpha=0.7, s=18)
+    rt = [s for s in sel if s["method"] == "raytrace"]
+    ax.scatter([s["time_ms"] for s in rt], [s["mae"] for s in rt], marker="s", c="tab:red", label="ray tracer (spp)")
+    for key, style, col, name in (("pareto", "--", "k", "Pareto front"), ("pareto_settings", ":", "tab:gray", "")):
+        f = sorted((s for s in sel if s[key]), key=lambda s: s["time_ms"])
+        ax.plot([s["time_ms"] for s in f], [s["mae"] for s in f], style, c=col, lw=1, label=name or "front of settings")
+    for s in (s for s in sel if s["pareto_settings"] and not s["setting"].startswith("preset")):
+        ax.annotate(s["setting"], (s["time_ms"], s["mae"]), fontsize=6, xytext=(3, 3), textcoords="offset points")
+    pre = [s for s in sel if s["setting"].startswith("preset") and "@" not in s["setting"]]
     ax.scatter(
         [s["time_ms"] for s in pre],
         [s["mae"] for s in pre],
@@ -521,21 +711,22 @@ def plot_panel(ax, sel, est, size):
         label="presets",
     )
     for s in pre:
-        name = s["setting"].split()[1]
         pos = (s["time_ms"], s["mae"])
-        ax.annotate(name, pos, fontsize=8, color="darkgreen", xytext=(4, -10), textcoords="offset points")
-    for s in (s for s in sel if s["method"] == "raytrace" and not s["pareto"]):
+        ax.annotate(
+            s["setting"].split()[1], pos, fontsize=8, color="darkgreen", xytext=(4, -10), textcoords="offset points"
+        )
+    for s in rt:
         spp = s["setting"].replace("raytrace ", "")
         ax.annotate(
             spp, (s["time_ms"], s["mae"]), fontsize=7, color="tab:red", xytext=(4, 2), textcoords="offset points"
         )
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("time per frame, ms (GPU timestamps; ray tracer: wall)")
+    ax.set_xlabel("time per frame, ms (GPU timestamps, all passes; ray tracer: wall)")
     ax.set_ylabel("mean |AO - truth| over hit pixels")
     ax.set_title(f"{est} vs {ESTIMATORS[est][0]} truth, {size}x{size}")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7)
 
 
 if __name__ == "__main__":

@@ -345,6 +345,25 @@ def test_twin_linearised_depth_marks_background_like_the_shaders():
 # quality presets and the benchmark
 
 
+BENCH_SCRIPT = REPO / "benchmarks" / "accuracy_vs_time.py"
+# The committed results of the full benchmark run, which a --quick run must not touch.
+COMMITTED = [REPO / "benchmarks" / "results" / f"accuracy_vs_time.{ext}" for ext in ("json", "csv", "md")] + [
+    REPO / "docs" / "img" / "pareto.png"
+]
+
+
+def _benchmark_module():
+    """benchmarks/accuracy_vs_time.py as a module (a source checkout only)."""
+    import importlib.util
+
+    if not BENCH_SCRIPT.exists():
+        pytest.skip("benchmarks/ not shipped with this install")
+    spec = importlib.util.spec_from_file_location("accuracy_vs_time", BENCH_SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def test_presets():
     from hbao_wgpu.settings import PRESETS
 
@@ -352,56 +371,122 @@ def test_presets():
     assert Settings.preset("HIGH") == Settings.preset("high")
     with pytest.raises(ValueError, match="preset"):
         Settings.preset("extreme")
-    names = ["low", "medium", "high", "ultra"]
-    assert set(names) < set(PRESETS)
-    cost = [Settings.preset(n).directions * Settings.preset(n).steps for n in names]
-    assert cost == sorted(cost) and cost[0] < cost[-1]  # each step up samples at least as much
+    assert {"low", "medium", "high", "ultra"} < set(PRESETS)
     # Overrides win, the rest of the preset stays.
-    s = Settings.preset("ultra", steps=3, radius=2.0)
-    assert (s.steps, s.radius, s.directions) == (3, 2.0, Settings.preset("ultra").directions)
+    s = Settings.preset("ultra", steps=3, radius=2.0, resolution="quarter")
+    assert (s.steps, s.radius, s.resolution) == (3, 2.0, "quarter")
+    assert s.directions == Settings.preset("ultra").directions
+
+
+def test_presets_are_what_the_committed_benchmark_measured():
+    """The committed results rendered each preset as PRESETS defines it (a changed
+    preset needs the benchmark run again), and each step up, low to ultra, is slower
+    and more accurate there for HBAO (the presets' definition: points of the front)."""
+    import json
+
+    from hbao_wgpu.settings import PRESETS
+
+    path = COMMITTED[0]
+    if not path.exists():
+        pytest.skip("benchmarks/results not shipped with this install")
+    data = json.loads(path.read_text())
+    names = ["low", "medium", "high", "ultra"]
+    for name in names:
+        rows = [r for r in data["rows"] if r["setting"] == f"preset {name}"]
+        assert rows, f"no 'preset {name}' rows in {path}"
+        assert all(r["overrides"] == PRESETS[name] for r in rows), (name, rows[0]["overrides"], PRESETS[name])
+    own = {p["preset"]: p for p in data["presets"] if p["own"] and p["estimator"] == "hbao"}
+    times, maes = [own[n]["time_ms"] for n in names], [own[n]["mae"] for n in names]
+    assert times == sorted(times) and maes == sorted(maes, reverse=True), (times, maes)
+
+
+def test_benchmark_writes_the_committed_results_only_for_the_full_run(tmp_path, monkeypatch):
+    """Without --out-dir only the full default run goes to the committed files; --quick
+    and every partial run go to a new temporary folder; --out-dir goes where it says."""
+    import tempfile
+
+    mod = _benchmark_module()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    full = mod.run_plan(mod.parse_args([]))
+    assert full["full_run"] and mod.destinations(None, True) == (COMMITTED[0].parent, COMMITTED[3])
+    assert mod.run_plan(mod.parse_args(["--size", "512", "--reps", "3"]))["full_run"]  # the defaults, spelt out
+    for argv in (["--quick"], ["--only", "d8"], ["--scenes", "demo"], ["--size", "256"], ["--truth-samples", "64"]):
+        plan = mod.run_plan(mod.parse_args(argv))
+        assert not plan["full_run"], argv
+        out, plot = mod.destinations(None, plan["full_run"])
+        assert out.parent == tmp_path and out.is_dir() and plot.parent == out, argv
+    assert mod.destinations(str(tmp_path / "x"), True) == (tmp_path / "x", tmp_path / "x" / "pareto.png")
 
 
 def test_cli_preset_flag_and_overrides():
     from hbao_wgpu.cli import build_parser, settings_from_args
+    from hbao_wgpu.framing import radius_defaults
 
     ap = build_parser()
-    assert settings_from_args(ap.parse_args(["render", "--preset", "low"])) == Settings.preset("low")
+    rel = radius_defaults({})  # the CLI's radius without --radius: a fraction of the scene (a preset sets none)
+    assert settings_from_args(ap.parse_args(["render", "--preset", "low"])) == Settings.preset("low", **rel)
     s = settings_from_args(ap.parse_args(["render", "--preset", "Ultra", "--steps", "5", "--no-rotate"]))
-    assert s == Settings.preset("ultra", steps=5, rotate=False)
-    assert settings_from_args(ap.parse_args(["render"])) == Settings()
+    assert s == Settings.preset("ultra", steps=5, rotate=False, **rel)
+    s = settings_from_args(ap.parse_args(["render", "--preset", "high", "--radius", "2"]))
+    assert s == Settings.preset("high", radius=2.0)  # a radius alone stays in view units
+    assert settings_from_args(ap.parse_args(["render"])) == Settings(**rel)
     with pytest.raises(SystemExit):
         ap.parse_args(["render", "--preset", "extreme"])
 
 
+def _digests(paths) -> dict:
+    import hashlib
+
+    return {p: (hashlib.sha256(p.read_bytes()).hexdigest(), p.stat().st_mtime_ns) for p in paths if p.exists()}
+
+
 def test_benchmark_quick_smoke(renderer, tmp_path):
-    """benchmarks/accuracy_vs_time.py --quick writes its four outputs (~10 s)."""
+    """benchmarks/accuracy_vs_time.py --quick (no --out-dir) writes its four outputs into
+    a new temporary folder, leaves the committed results as they are, and records its
+    command line and adapter in each output; low resolutions run through the renderer."""
     import json
     import os
     import subprocess
     import sys
 
-    script = REPO / "benchmarks" / "accuracy_vs_time.py"
-    if not script.exists():
+    from PIL import Image
+
+    if not BENCH_SCRIPT.exists():
         pytest.skip("benchmarks/ not shipped with this install")
-    plot = tmp_path / "pareto.png"
+    before = _digests(COMMITTED)
     r = subprocess.run(
-        [sys.executable, str(script), "--quick", "--out", str(tmp_path), "--plot", str(plot)],
+        [sys.executable, str(BENCH_SCRIPT), "--quick"],
         capture_output=True,
         text=True,
-        timeout=120,
-        env={**os.environ, "XDG_RUNTIME_DIR": "/tmp"},
+        timeout=600,  # ~40 s on lavapipe with 2 busy cores
+        env={**os.environ, "XDG_RUNTIME_DIR": "/tmp", "TMPDIR": str(tmp_path)},
     )
     assert r.returncode == 0, r.stderr[-2000:]
-    assert "adapter:" in r.stdout
-    data = json.loads((tmp_path / "accuracy_vs_time.json").read_text())
-    assert data["meta"]["adapter"] and data["meta"]["quick"]
+    assert _digests(COMMITTED) == before, "a --quick run changed the committed results"
+    (out,) = tmp_path.glob("accuracy_vs_time_*")
+    assert "adapter:" in r.stdout and str(out) in r.stdout
+    data = json.loads((out / "accuracy_vs_time.json").read_text())
+    meta = data["meta"]
+    assert meta["adapter"] and meta["quick"] and not meta["full_run"] and "--quick" in meta["command"]
+    assert len(meta["loadavg_start"]) == 3
     rows = data["rows"]
     assert {x["scene"] for x in rows} == {"demo", "sphere_on_floor", "corner", "city"}
     assert {x["estimator"] for x in rows} == {"hbao", "gtao"} and {x["method"] for x in rows} == {"gpu", "raytrace"}
     assert all(math.isfinite(x["mae"]) and 0 <= x["mae"] <= x["rmse"] + 1e-12 for x in rows)
+    gpu = [x for x in rows if x["method"] == "gpu"]
+    assert {x["resolution"] for x in gpu} == {"full", "half", "quarter"}
+    assert {x["setting"] for x in gpu} >= {"preset low", "preset low @half", "preset low @quarter"}
     if renderer.has_timestamps:
-        assert all(x["hbao_ms"] > 0 for x in rows if x["method"] == "gpu")
+        for x in gpu:
+            low = x["resolution"] != "full"
+            assert x["hbao_ms"] > 0 and (x["downsample_ms"] > 0) == low and (x["upsample_ms"] > 0) == low, x
+            ao = x["linearize_depth_ms"] + x["downsample_ms"] + x["hbao_ms"] + x["upsample_ms"]
+            assert x["ao_ms"] == pytest.approx(ao) and x["gpu_ms"] == pytest.approx(ao + x["gbuffer_ms"] + x["blur_ms"])
     assert data["presets"]
-    assert (tmp_path / "accuracy_vs_time.csv").read_text().count("\n") == len(rows) + 1
-    assert "| setting |" in (tmp_path / "accuracy_vs_time.md").read_text()
-    assert plot.stat().st_size > 10_000
+    csv_lines = (out / "accuracy_vs_time.csv").read_text().splitlines()
+    assert len(csv_lines) == len(rows) + 1 and csv_lines[0].startswith("command,adapter,")
+    assert all("--quick" in line for line in csv_lines[1:])
+    md = (out / "accuracy_vs_time.md").read_text()
+    assert "| setting |" in md and meta["command"] in md and meta["adapter"] in md and "Load average" in md
+    png = Image.open(out / "pareto.png")
+    assert png.size[0] > 1000 and png.info.get("Description") == meta["command"]
