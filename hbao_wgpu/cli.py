@@ -8,7 +8,7 @@ import sys
 import time
 from typing import TYPE_CHECKING
 
-from .files import check_extension, check_outputs, write_npy, write_png
+from .files import check_extension, check_outputs, naming, write_npy, write_png
 from .framing import SCENE_RADIUS_FRACTION, bounding_radius, frame_bounds, radius_defaults, resolve_radius
 from .settings import Settings, fields_for_cli
 
@@ -110,21 +110,27 @@ def _render_camera(args, box):
 
 
 def _write_render(args, res: AOResult) -> None:
-    """The PNG (AO, or AO x light with --shade) and the .npy files asked for.  `res`
-    holds the G-buffer whenever --shade or --npy-gbuffer asks for it (`_render`
-    renders with intermediates then)."""
-    picture = res.ao
+    """The PNG (AO, or AO x light with --shade) and the .npy files asked for; an
+    OSError names the file (test_cli_unwritable_output_is_a_clear_error).  `res` holds
+    the G-buffer whenever --shade or --npy-gbuffer asks for it (`_render` renders
+    with intermediates then)."""
+    picture, gbuffer = res.ao, res.gbuffer
     if args.shade:
         from .shade import shade
 
-        assert res.gbuffer is not None
-        picture = shade(res.ao, res.gbuffer)
-    write_png(args.out, picture, args.bits)
+        assert gbuffer is not None
+        picture = shade(res.ao, gbuffer)
+    writes = [(args.out, lambda p: write_png(p, picture, args.bits))]
     if args.npy:
-        write_npy(args.npy, res.ao)
+        writes.append((args.npy, lambda p: write_npy(p, res.ao)))
     if args.npy_gbuffer:
-        assert res.gbuffer is not None
-        write_npy(args.npy_gbuffer, res.gbuffer)
+        assert gbuffer is not None
+        writes.append((args.npy_gbuffer, lambda p: write_npy(p, gbuffer)))
+    for path, write in writes:
+        try:
+            write(path)
+        except OSError as e:
+            raise naming(path, e) from e
 
 
 def _print_timing(r, res, t0: float) -> None:

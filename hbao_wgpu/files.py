@@ -38,6 +38,14 @@ def atomic_write(path: str, write, ext: str = "") -> None:
             os.remove(tmp)
 
 
+def naming(path: str, e: OSError) -> OSError:
+    """An OSError like `e` (same errno) whose message names the file that could not be
+    written (test_full_disk_on_outputs_names_the_file, test_cli_unwritable_output_is_a_clear_error)."""
+    if e.errno is None:
+        return OSError(f"could not write {path}: {e}")
+    return OSError(e.errno, f"could not write {path}: {e.strerror or e}")
+
+
 def write_text(path: str, text: str, fsync: bool = False) -> None:
     """Write a text file atomically (optionally fsynced before the rename)."""
 

@@ -43,7 +43,7 @@ import numpy as np
 import trimesh
 
 from .camera import MAX_SIDE, Camera
-from .files import check_extension, check_outputs, confined, regular_file, write_png
+from .files import check_extension, check_outputs, confined, naming, regular_file, write_png
 from .framing import frame_bounds, radius_defaults, resolve_radius
 from .settings import Settings
 
@@ -334,6 +334,9 @@ def render_scene(scene: SceneFile, renderer=None, settings: Settings | None = No
     for (name, cam), png in zip(scene.cameras, scene.outputs, strict=False):
         res = r.render(scene.meshes, cam, s)
         if write:
-            write_png(png, res.ao)  # creates the folder
+            try:
+                write_png(png, res.ao)  # creates the folder
+            except OSError as e:
+                raise naming(png, e) from e
         out.append((name, png, res))
     return out

@@ -10,7 +10,7 @@ import os
 from collections.abc import Iterable
 from dataclasses import asdict
 
-from ..files import is_temporary, write_text
+from ..files import is_temporary, naming, write_text
 
 MANIFEST = "manifest.jsonl"
 SUMMARY = "summary.json"
@@ -60,13 +60,6 @@ def write_named(path: str, text: str, fsync: bool = False) -> None:
         write_text(path, text, fsync=fsync)
     except OSError as e:
         raise naming(path, e) from e
-
-
-def naming(path: str, e: OSError) -> OSError:
-    """An OSError like `e` (same errno) whose message names the file it was about."""
-    if e.errno is None:
-        return OSError(f"could not write {path}: {e}")
-    return OSError(e.errno, f"could not write {path}: {e.strerror or e}")
 
 
 class ManifestWriter:

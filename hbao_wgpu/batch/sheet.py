@@ -26,8 +26,8 @@ from urllib.parse import quote
 
 import numpy as np
 
-from ..files import write_png
-from .manifest import item_complete, naming, write_named
+from ..files import naming, write_png
+from .manifest import item_complete, write_named
 
 SHEET = "contact_sheet.png"
 INDEX = "index.html"

@@ -13,10 +13,9 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from ..files import write_npy, write_png  # atomic: temporary file, then rename
+from ..files import naming, write_npy, write_png  # atomic: temporary file, then rename
 from ..framing import resolve_radius
 from .inputs import camera_dict, resolve_camera
-from .manifest import naming
 from .planning import BatchConfig, Item
 
 if TYPE_CHECKING:

@@ -131,8 +131,11 @@ def test_batch_matches_library_and_resumes(renderer, tmp_path, meshes):
         assert r["settings"] == json.loads(json.dumps(Settings().__dict__))
         if renderer.has_timestamps:
             assert {"gbuffer", "hbao", "blur"} <= set(r["times_ms"])
+        else:
+            assert r["times_ms"] is None
         cam = Camera(**r["view"])
         ref = renderer.render(to_soup(r["mesh"]), cam, Settings(), intermediates=True)
+        assert r["radius"] == ref.radius and min(r["load_ms"], r["render_ms"], r["write_ms"]) > 0
         ao = np.load(out / r["outputs"]["npy"])
         # Same device, same shaders, same inputs: the batch must reproduce the library call exactly.
         assert ao.dtype == np.float32 and np.array_equal(ao, ref.ao), r["id"]

@@ -14,6 +14,7 @@ import time
 
 import pytest
 
+import hbao_wgpu.batch as batch_mod
 import hbao_wgpu.batch.lock as lock_mod
 import hbao_wgpu.batch.manifest as manifest_mod
 import hbao_wgpu.batch.work as work_mod
@@ -217,8 +218,8 @@ def test_read_only_finished_batch_is_checked(renderer, tmp_path, pool, monkeypat
         raise AssertionError("a check of a read-only batch must not write")
 
     monkeypatch.setattr(lock_mod, "_open_lock_file", read_only)
-    monkeypatch.setattr(manifest_mod, "write_text", no_write)
-    monkeypatch.setattr(manifest_mod, "clean_temporaries", no_write)
+    monkeypatch.setattr(manifest_mod, "write_text", no_write)  # what write_named and the manifest rewrite call
+    monkeypatch.setattr(batch_mod, "clean_temporaries", no_write)  # where run_batch looks it up
     s = _run(root, out, renderer)
     assert (s["ok"], s["rendered"], s["read_only"]) == (4, 0, True)
     assert {f: (out / f).read_bytes() for f in os.listdir(out)} == before

@@ -3,7 +3,9 @@ exit status 2, and outputs that never overwrite an input or each other."""
 
 from __future__ import annotations
 
+import errno
 import os
+import re
 import struct
 
 import numpy as np
@@ -23,9 +25,18 @@ def test_cli_renders_demo(renderer, tmp_path, capsys):
     )
     img = iio.imread(out)
     assert img.shape == (48, 64) and img.min() < 200 and img.max() == 255
-    assert np.load(tmp_path / "ao.npy").dtype == np.float32
-    text = capsys.readouterr().out
-    assert "wrote" in text and ("GPU time: gbuffer" in text or "wall time" in text)
+    ao = np.load(tmp_path / "ao.npy")
+    assert ao.dtype == np.float32
+    np.testing.assert_array_equal(img, np.round(np.clip(ao, 0, 1) * 255).astype(np.uint8))  # one render, two files
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == f"wrote {out} (64x48, built-in demo scene)"
+    assert lines[1].startswith("AO radius: 0.5 view units (")  # the demo keeps its radius in view units
+    assert lines[2] == f"wrote {tmp_path / 'ao.npy'}" and lines[3].startswith("adapter: ")
+    # A GPU time line only where the adapter has timestamps, naming the passes that ran.
+    gpu = [line for line in lines if line.startswith("GPU time: ")]
+    assert len(gpu) == int(renderer.has_timestamps)
+    assert all(re.match(r"GPU time: gbuffer \d+\.\d\d ms, linearize_depth .* hbao \d+\.\d\d ms", g) for g in gpu), gpu
+    assert re.fullmatch(r"wall time: \d+\.\d ms; passes: gbuffer, linearize_depth, hbao(, \w+)*", lines[-1]), lines
 
 
 def test_cli_bad_setting_is_a_clear_error(tmp_path, capsys):
@@ -44,9 +55,13 @@ def test_cli_camera_flags_apply_to_the_demo(renderer, tmp_path):
 
 
 def test_cli_unwritable_output_is_a_clear_error(tmp_path, capsys):
+    """The error names the output that could not be written, not only the folder
+    that makedirs tripped over."""
     (tmp_path / "file").write_text("x")
     assert main(["render", "--out", str(tmp_path / "file" / "ao.png"), "--width", "8", "--height", "8"]) == 2
-    assert "error" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"hbao-wgpu: error: [Errno {errno.EEXIST}] could not write {tmp_path / 'file' / 'ao.png'}: " in err, err
+    assert (tmp_path / "file").read_text() == "x"
 
 
 def test_cli_orbit_camera_frames_the_mesh_bounds(renderer, tmp_path):
