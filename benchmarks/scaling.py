@@ -183,18 +183,18 @@ def sweep_taps(renderer: Renderer, mesh, size, directions, steps, runs: int) -> 
 
 
 def cost_model(rows: list[dict]) -> dict:
-    """Least squares hbao_ms = fixed + per_direction * directions + per_tap * taps
-    (medians): a per-pixel cost paid once, one per direction (the tangent), one per
-    sample; a log-log slope below 1 at few taps is the fixed part showing."""
+    """hbao_ms = fixed + per_direction * directions + per_tap * taps (medians), fitted
+    by least squares on relative errors (the timings' noise is proportional to them):
+    a per-pixel cost paid once, one per direction (its tangent and setup), one per
+    sample.  A log-log slope in steps below 1 is the per-direction part showing."""
     a = np.array([[1.0, r["directions"], r["taps"]] for r in rows])
     y = np.array([r["hbao"]["median"] for r in rows])
-    coef, *_ = np.linalg.lstsq(a, y, rcond=None)
-    resid = y - a @ coef
+    coef, *_ = np.linalg.lstsq(a / y[:, None], np.ones_like(y), rcond=None)
     return {
         "fixed_ms": float(coef[0]),
         "per_direction_ms": float(coef[1]),
         "per_tap_ms": float(coef[2]),
-        "rms_relative_residual": float(np.sqrt(np.mean((resid / y) ** 2))),
+        "rms_relative_residual": float(np.sqrt(np.mean(((a @ coef - y) / y) ** 2))),
     }
 
 
