@@ -1,4 +1,5 @@
-"""Pinhole camera: view and projection matrices (PyGLM) and pixel-centre rays.
+"""Cameras (perspective or orthographic): view and projection matrices (PyGLM) and
+pixel-centre rays.
 
 Conventions (used everywhere in the project, GPU and NumPy alike):
 
@@ -6,10 +7,14 @@ Conventions (used everywhere in the project, GPU and NumPy alike):
   points in front of the camera have z < 0.
 * Image rows go top to bottom: pixel (row i, col j) has its centre at NDC
   ``s = (j + 0.5) / W * 2 - 1`` and ``t = 1 - (i + 0.5) / H * 2``.
-* ``proj_gl`` is ``glm.perspective`` (clip z in [-w, w]); it defines the 'ogl'
-  depth encoding (the HBAO report's).  The rasterizer uses a WebGPU-style matrix
-  (clip z in [0, w], reversed Z: ``proj_reversed_z``), so the whole frustum
-  [near, far] is drawn.
+* ``proj_gl`` is the OpenGL matrix (clip z in [-w, w]: ``glm.perspective`` for a
+  field-of-view camera, glm.frustum's layout from intrinsics, ``glm.ortho``); it
+  defines the 'ogl' depth encoding (the HBAO report's).  The rasterizer uses a
+  WebGPU-style matrix (clip z in [0, w], reversed Z: ``proj_reversed_z``), so the
+  whole frustum [near, far] is drawn.
+* A view point at NDC (s, t) with view z is ``origin(s, t) + dir(s, t) * -z``
+  (`Projection.view_rays`): perspective rays start at the eye, orthographic ones
+  are parallel (dir = (0, 0, -1)) and start on the plane through the eye.
 
 Also here: `Projection` (what the compute passes need of a projection) and the
 camera maths the GPU layer uploads (`camera_block`, `mat4_bytes`) or culls with
@@ -19,7 +24,7 @@ camera maths the GPU layer uploads (`camera_block`, `mat4_bytes`) or culls with
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from pyglm import glm
@@ -48,17 +53,49 @@ def _vec3(name: str, value) -> tuple[float, float, float]:
     return tuple(float(v) for v in arr)
 
 
+#: Conventions `Camera.from_intrinsics` reads (fx, fy, cx, cy) in: see its docstring.
+CONVENTIONS = ("opencv", "opengl")
+# The principal point may lie this many image sizes from the image centre (a
+# lens-shifted view still sees its image; beyond, the NDC offset loses float32 bits).
+PRINCIPAL_RANGE = 100.0
+ORTHO_RANGE = DEPTH_RANGE  # half extents of an orthographic view, world units
+
+
+def _fov_pixels(side: int) -> tuple[float, float]:
+    """The focal lengths (pixels) that give a field of view in FOV_RANGE over `side` pixels."""
+    return side / (2.0 * math.tan(math.radians(FOV_RANGE[1]) / 2.0)), side / (
+        2.0 * math.tan(math.radians(FOV_RANGE[0]) / 2.0)
+    )
+
+
+def _pair(what: str, value, n: int) -> tuple:
+    try:
+        items = tuple(value)
+    except TypeError:
+        raise TypeError(f"camera {what} must be a sequence of {n} numbers, got {value!r}") from None
+    if len(items) != n:
+        raise ValueError(f"camera {what} must be {n} numbers, got {len(items)}: {value!r}")
+    return items
+
+
 @dataclass(frozen=True)
 class Camera:
-    """A perspective camera.
+    """A perspective or orthographic camera.
 
     eye, target, up: world-space points/vector (3 finite floats each; target at
       most 1e15 from the eye; up not parallel to target - eye).
     fov_y_deg: vertical field of view, degrees, in [0.001, 179]; default 60 (the
-      HBAO report's).
+      HBAO report's): a centred perspective with square pixels.
     near, far: clip distances, world units, in [1e-15, 1e15] with
-      1.0001 <= far/near <= 1e7 (what a float32 projection holds); defaults 0.1 / 100.
+      1.0001 <= far/near <= 1e7 (what a float32 projection holds; an orthographic
+      camera's depth is linear, so only far >= 1.0001 near); defaults 0.1 / 100.
     width, height: image size in pixels, 1..16384 (and the device limit).
+    intrinsics: None, or (fx, fy, cx, cy), pixels, OpenCV convention (see
+      `from_intrinsics`): a perspective with focal lengths fx, fy (fx != fy allowed)
+      and principal point (cx, cy); fov_y_deg is then derived from fy.
+    ortho: None, or (half_width, half_height), world units: an orthographic camera
+      seeing [-half_width, half_width] x [-half_height, half_height] around the view
+      axis (see `orthographic`); fov_y_deg is then unused.
     Wrong types raise TypeError, bad values ValueError.
     """
 
@@ -70,12 +107,20 @@ class Camera:
     far: float = 100.0
     width: int = 512
     height: int = 512
+    intrinsics: tuple | None = None
+    ortho: tuple | None = None
 
     def __post_init__(self):
         for name in ("eye", "target", "up"):
             object.__setattr__(self, name, _vec3(name, getattr(self, name)))
         for name in ("width", "height"):
             object.__setattr__(self, name, checks.integer(f"camera {name}", getattr(self, name), 1, MAX_SIDE))
+        if self.intrinsics is not None and self.ortho is not None:
+            raise ValueError("camera intrinsics and ortho exclude each other: a camera is perspective or orthographic")
+        if self.intrinsics is not None:
+            self._check_intrinsics()
+        if self.ortho is not None:
+            self._check_ortho()
         fov = checks.number("camera fov_y_deg", self.fov_y_deg, unit="degrees")
         if not FOV_RANGE[0] <= fov <= FOV_RANGE[1]:
             raise ValueError(f"camera fov_y_deg must be in [{FOV_RANGE[0]}, {FOV_RANGE[1]}] degrees, got {fov!r}")
@@ -86,7 +131,7 @@ class Camera:
                 f"camera far must be at least {MIN_FAR_OVER_NEAR} x near ({near!r}), got {far!r}: "
                 "a thinner depth range does not survive float32"
             )
-        if far / near > MAX_FAR_OVER_NEAR:
+        if far / near > MAX_FAR_OVER_NEAR and self.ortho is None:
             raise ValueError(
                 f"camera far/near = {far / near:.3g} is too large for a float32 projection: keep far/near "
                 f"<= {MAX_FAR_OVER_NEAR:g} (raise near)"
@@ -94,6 +139,37 @@ class Camera:
         for name, v in (("fov_y_deg", fov), ("near", near), ("far", far)):
             object.__setattr__(self, name, v)
         self._check_orientation()
+
+    def _check_intrinsics(self):
+        fx, fy, cx, cy = _pair("intrinsics (fx, fy, cx, cy)", self.intrinsics, 4)
+        out = []
+        for name, v, side in (("fx", fx, self.width), ("fy", fy, self.height)):
+            lo, hi = _fov_pixels(side)
+            v = checks.number(f"camera intrinsics {name}", v, unit="pixels")
+            if not lo <= v <= hi:
+                raise ValueError(
+                    f"camera intrinsics {name} must be in [{lo:.4g}, {hi:.4g}] pixels for a {side}-pixel side "
+                    f"(a field of view in [{FOV_RANGE[0]}, {FOV_RANGE[1]}] degrees), got {v!r}"
+                )
+            out.append(v)
+        for name, v, side in (("cx", cx, self.width), ("cy", cy, self.height)):
+            v = checks.number(f"camera intrinsics {name}", v, unit="pixels")
+            if not abs(v + 0.5 - side / 2) <= PRINCIPAL_RANGE * side:
+                raise ValueError(
+                    f"camera intrinsics {name} = {v!r} puts the principal point more than {PRINCIPAL_RANGE:g} "
+                    f"image sizes ({side} pixels) from the image centre"
+                )
+            out.append(v)
+        object.__setattr__(self, "intrinsics", tuple(out))
+        object.__setattr__(self, "fov_y_deg", math.degrees(2.0 * math.atan(self.height / (2.0 * out[1]))))
+
+    def _check_ortho(self):
+        items = _pair("ortho (half_width, half_height)", self.ortho, 2)
+        out = tuple(
+            checks.number(f"camera ortho {n}", v, ORTHO_RANGE[0], ORTHO_RANGE[1], "world units")
+            for n, v in zip(("half_width", "half_height"), items, strict=True)
+        )
+        object.__setattr__(self, "ortho", out)
 
     def _check_orientation(self):
         with np.errstate(under="ignore"):  # tiny (subnormal) coordinates are valid input
@@ -116,6 +192,56 @@ class Camera:
             if np.linalg.norm(np.cross(f, up)) <= 1e-12:
                 raise ValueError("camera up must not be parallel to the view direction (target - eye)")
 
+    # ----------------------------------------------------------- constructors
+    @staticmethod
+    def from_intrinsics(
+        fx, fy, cx, cy, width, height, eye=(0.0, 0.0, 5.0), target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0),
+        near=0.1, far=100.0, convention: str = "opencv",
+    ) -> Camera:  # fmt: skip
+        """A perspective camera from pinhole intrinsics, in pixels.
+
+        convention 'opencv' (default): pixel coordinates (u, v) with the origin at the
+          centre of the top-left pixel, +u right, +v down (pixel (row i, column j) has
+          its centre at (j, i)); a view point (x, y, z) (OpenGL view space) lands at
+          u = fx * x / -z + cx, v = -fy * y / -z + cy.  A centred camera has
+          cx = (width - 1) / 2, cy = (height - 1) / 2.
+        convention 'opengl': window coordinates, origin at the bottom-left corner of
+          the image, +y up, pixel centres at half-integers (pixel (row i, column j) has
+          its centre at (j + 0.5, height - i - 0.5)); the point lands at
+          x_win = fx * x / -z + cx, y_win = fy * y / -z + cy.  Centred: cx = width / 2,
+          cy = height / 2.
+        eye, target, up, near, far: as for `Camera`.  fx != fy and an off-centre
+        principal point are both allowed; the image is width x height pixels.
+        """
+        convention = checks.choice("camera convention", convention, CONVENTIONS)
+        if convention == "opengl":
+            w, h = (
+                checks.integer("camera width", width, 1, MAX_SIDE),
+                checks.integer("camera height", height, 1, MAX_SIDE),
+            )
+            cx = checks.number("camera intrinsics cx", cx, unit="pixels") - 0.5
+            cy = h - checks.number("camera intrinsics cy", cy, unit="pixels") - 0.5
+            width, height = w, h
+        return Camera(eye, target, up, near=near, far=far, width=width, height=height, intrinsics=(fx, fy, cx, cy))
+
+    @staticmethod
+    def orthographic(
+        half_width=None, half_height=None, *, eye=(0.0, 0.0, 5.0), target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0),
+        near=0.1, far=100.0, width=512, height=512,
+    ) -> Camera:  # fmt: skip
+        """An orthographic camera seeing [-half_width, half_width] x [-half_height,
+        half_height] (world units) around the view axis: parallel rays, from the
+        plane through the eye.  Give either half extent and the other follows the
+        image's aspect (square pixels), or both."""
+        if half_width is None and half_height is None:
+            raise ValueError("camera orthographic needs half_width or half_height (world units), got neither")
+        w, h = checks.integer("camera width", width, 1, MAX_SIDE), checks.integer("camera height", height, 1, MAX_SIDE)
+        if half_height is None:
+            half_height = checks.number("camera ortho half_width", half_width, unit="world units") * h / w
+        if half_width is None:
+            half_width = checks.number("camera ortho half_height", half_height, unit="world units") * w / h
+        return Camera(eye, target, up, near=near, far=far, width=w, height=h, ortho=(half_width, half_height))
+
     # ----------------------------------------------------------- matrices
     @property
     def aspect(self) -> float:
@@ -127,19 +253,56 @@ class Camera:
         """Vertical field of view in radians."""
         return math.radians(self.fov_y_deg)
 
+    @property
+    def kind(self) -> str:
+        """'orthographic' or 'perspective'."""
+        return "orthographic" if self.ortho is not None else "perspective"
+
     def view_matrix(self) -> glm.mat4:
         return glm.lookAt(glm.dvec3(*self.eye), glm.dvec3(*self.target), glm.dvec3(*self.up))
 
     def proj_gl(self) -> glm.mat4:
-        """OpenGL-style projection (clip z in [-w, w]): defines the 'ogl' depth encoding."""
+        """OpenGL-style projection (clip z in [-w, w]): defines the seed's depth.
+        glm.perspective for the fov camera (so its bits are what they always were),
+        glm.ortho for an orthographic one, glm.frustum's layout from the intrinsics."""
+        if self.ortho is not None:
+            hw, hh = self.ortho
+            return glm.ortho(-hw, hw, -hh, hh, self.near, self.far)
+        if self.intrinsics is not None:
+            return _glm(self.exact_projection().matrix())
         return glm.perspective(self.fov_y, self.aspect, self.near, self.far)
+
+    def exact_projection(self) -> Projection:
+        """The projection in float64 from the camera's own parameters (the ray tracer's;
+        the GPU gets `Projection.from_camera`, the float32 matrix's entries)."""
+        n, f = self.near, self.far
+        if self.ortho is not None:
+            hw, hh = self.ortho
+            return Projection(1.0 / hw, 1.0 / hh, -2.0 / (f - n), -(f + n) / (f - n), ortho=True)
+        z = (-(f + n) / (f - n), -2.0 * f * n / (f - n))
+        if self.intrinsics is None:
+            th = math.tan(self.fov_y / 2.0)
+            return Projection(1.0 / (th * self.aspect), 1.0 / th, *z)
+        fx, fy, cx, cy = self.intrinsics
+        w, h = self.width, self.height
+        return Projection(2 * fx / w, 2 * fy / h, *z, p02=1.0 - 2 * (cx + 0.5) / w, p12=2 * (cy + 0.5) / h - 1.0)
 
     def view_np(self) -> np.ndarray:
         """(4, 4) float64 view matrix, row-major maths layout (M @ p)."""
         return np.array(self.view_matrix(), dtype=np.float64)
 
     def with_size(self, width: int, height: int) -> Camera:
-        return Camera(self.eye, self.target, self.up, self.fov_y_deg, self.near, self.far, width, height)
+        """The same view at another image size (intrinsics scale with the image)."""
+        if self.intrinsics is None:
+            return replace(self, width=width, height=height)
+        fx, fy, cx, cy = self.intrinsics
+        sx, sy = width / self.width, height / self.height
+        return replace(
+            self,
+            width=width,
+            height=height,
+            intrinsics=(fx * sx, fy * sy, (cx + 0.5) * sx - 0.5, (cy + 0.5) * sy - 0.5),
+        )
 
     # ----------------------------------------------------------- rays
     def pixel_ndc(self) -> tuple[np.ndarray, np.ndarray]:
@@ -150,22 +313,18 @@ class Camera:
         return s, t
 
     def pixel_rays(self) -> tuple[np.ndarray, np.ndarray]:
-        """World-space rays through pixel centres.
-
-        Returns (origin (3,), directions (H, W, 3) unit float64).  A ray's
-        parameter along the direction is the distance from the eye.
-        """
-        s, t = self.pixel_ndc()
-        th = math.tan(self.fov_y / 2.0)
+        """World-space rays through pixel centres: (origins, directions (H, W, 3) unit
+        float64).  origins is the eye, (3,), for a perspective camera, and (H, W, 3)
+        points on the plane through the eye for an orthographic one (parallel rays);
+        either broadcasts against directions.  A ray's parameter along its direction
+        is the distance from its origin."""
         with np.errstate(under="ignore"):
-            return self._rays(s, t, th)
-
-    def _rays(self, s, t, th):
-        d_view = np.stack([s * th * self.aspect, t * th, -np.ones_like(s)], axis=-1)
-        inv = np.linalg.inv(self.view_np())
-        d_world = d_view @ inv[:3, :3].T
-        d_world /= np.linalg.norm(d_world, axis=-1, keepdims=True)
-        return np.array(self.eye, dtype=np.float64), d_world
+            o_view, d_view = self.exact_projection().view_rays(*self.pixel_ndc())
+            inv = np.linalg.inv(self.view_np())
+            d_world = d_view @ inv[:3, :3].T
+            d_world /= np.linalg.norm(d_world, axis=-1, keepdims=True)
+            eye = np.array(self.eye, dtype=np.float64)
+            return (eye if self.ortho is None else o_view @ inv[:3, :3].T + eye), d_world
 
     @staticmethod
     def orbit(center, radius: float, azimuth_deg: float, elevation_deg: float, **kw) -> Camera:
@@ -193,24 +352,48 @@ class Camera:
         return Camera.orbit(c, distance * radius, azimuth_deg, elevation_deg, **kw)
 
 
+def _glm(m: np.ndarray) -> glm.mat4:
+    """A (4, 4) maths-layout matrix as a PyGLM mat4 (float32, column-major)."""
+    return glm.mat4(*np.asarray(m, np.float64).T.ravel().tolist())
+
+
+# Projection entries that must be 0 (row, column; maths layout), per kind; [3] holds
+# (0, 0, -1, 0) for a perspective and (0, 0, 0, 1) for an orthographic matrix.
+_ZERO = {
+    False: [(0, 1), (0, 3), (1, 0), (1, 3), (2, 0), (2, 1)],
+    True: [(0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1)],
+}
+
+
 @dataclass(frozen=True)
 class Projection:
-    """A symmetric perspective projection, OpenGL conventions (glm.perspective):
-    the entries the compute passes need.
+    """An OpenGL projection (clip z in [-w, w]), perspective or orthographic: the
+    entries the compute passes need (row-major maths indices, 0-based).
 
-    p00 = 1 / (tan(fov/2) * aspect), p11 = 1 / tan(fov/2), p22 = -(f+n)/(f-n),
-    p23 = -2 f n / (f-n) (row-major maths indices, 0-based).  Validated on
-    construction: p00, p11 > 0, p22 < -1, p23 < 0 (so 0 < near < far), all finite
-    and within float32 range; wrong types raise TypeError, bad values ValueError.
+    Perspective (glm.perspective, glm.frustum): p00, p11 > 0 the x and y scales,
+    p02, p12 the off-centre terms (glm.frustum's (r+l)/(r-l), (t+b)/(t-b); 0 when
+    centred), p22 = -(f+n)/(f-n) < -1, p23 = -2 f n / (f-n) < 0, row 3 = (0, 0, -1, 0):
+    NDC s = p00 x / -z - p02.
+    Orthographic (glm.ortho, ortho=True): p00, p11 > 0, p03, p13 the offsets,
+    p22 = -2/(f-n) < 0, p23 = -(f+n)/(f-n) < -1 (so 0 < near < far), row 3 =
+    (0, 0, 0, 1): NDC s = p00 x + p03.
+    Validated on construction: all finite and within float32 range; wrong types
+    raise TypeError, bad values ValueError.
     """
 
     p00: float
     p11: float
     p22: float
     p23: float
+    p02: float = 0.0
+    p12: float = 0.0
+    p03: float = 0.0
+    p13: float = 0.0
+    ortho: bool = False
 
     def __post_init__(self):
-        for name in ("p00", "p11", "p22", "p23"):
+        object.__setattr__(self, "ortho", checks.boolean("projection ortho", self.ortho))
+        for name in ("p00", "p11", "p22", "p23", "p02", "p12", "p03", "p13"):
             v = checks.number(f"projection {name}", getattr(self, name))
             if not (v == 0.0 or F32_TINY <= abs(v) <= F32_MAX):
                 raise ValueError(f"projection {name} = {v!r} is outside float32 range [{F32_TINY:g}, {F32_MAX:g}]")
@@ -218,8 +401,16 @@ class Projection:
         if not (self.p00 > 0 and self.p11 > 0):
             raise ValueError(
                 f"projection p00 = {self.p00!r} and p11 = {self.p11!r} must be > 0 "
-                "(1 / (tan(fov/2) * aspect) and 1 / tan(fov/2))"
+                "(the x and y scales: 2 fx / width and 2 fy / height, 1 / half extent orthographic)"
             )
+        if self.ortho:
+            self._check_ortho()
+        else:
+            self._check_perspective()
+
+    def _check_perspective(self):
+        if self.p03 != 0.0 or self.p13 != 0.0:
+            raise ValueError(f"projection p03, p13 = {self.p03!r}, {self.p13!r} must be 0 in a perspective projection")
         if not (self.p22 < -1.0 and np.float32(self.p22) < -1.0):
             # -(f+n)/(f-n) rounds to -1 in float32 once far/near > ~3.4e7: far would be 1/0
             raise ValueError(
@@ -229,13 +420,55 @@ class Projection:
         if not self.p23 < 0.0:
             raise ValueError(f"projection p23 = {self.p23!r} must be < 0 (-2 f n / (f - n) with 0 < near < far)")
 
+    def _check_ortho(self):
+        if self.p02 != 0.0 or self.p12 != 0.0:
+            raise ValueError(
+                f"projection p02, p12 = {self.p02!r}, {self.p12!r} must be 0 in an orthographic projection"
+            )
+        if not (self.p22 < 0.0 and self.p23 < -1.0):
+            raise ValueError(
+                f"orthographic projection p22 = {self.p22!r} must be < 0 and p23 = {self.p23!r} < -1 "
+                "(-2 / (f - n) and -(f + n) / (f - n) with 0 < near < far: view z = 0 marks background)"
+            )
+
     @property
     def near(self) -> float:
-        return self.p23 / (self.p22 - 1.0)
+        return (self.p23 + 1.0) / self.p22 if self.ortho else self.p23 / (self.p22 - 1.0)
 
     @property
     def far(self) -> float:
-        return self.p23 / (self.p22 + 1.0)
+        return (self.p23 - 1.0) / self.p22 if self.ortho else self.p23 / (self.p22 + 1.0)
+
+    @property
+    def ndc_shift(self) -> tuple[float, float]:
+        """(a, b) with view x = (s + a) / p00 times -z (perspective) or times 1 (orthographic)."""
+        return (-self.p03, -self.p13) if self.ortho else (self.p02, self.p12)
+
+    def view_rays(self, s, t) -> tuple[np.ndarray, np.ndarray]:
+        """View-space rays through NDC (s, t), float64 (..., 3): (origin, direction),
+        direction z = -1, so the point at view z is origin + direction * -z.
+        Perspective: origin 0; orthographic: direction (0, 0, -1), origin on z = 0."""
+        s, t = np.broadcast_arrays(np.asarray(s, np.float64), np.asarray(t, np.float64))
+        a, b = self.ndc_shift
+        xy = np.stack([(s + a) / self.p00, (t + b) / self.p11], axis=-1)
+        zero, one = np.zeros(s.shape + (1,)), np.ones(s.shape + (1,))
+        if self.ortho:
+            return np.concatenate([xy, zero], -1), np.concatenate([zero, zero, -one], -1)
+        return np.zeros(s.shape + (3,)), np.concatenate([xy, -one], -1)
+
+    def pixel_rays(self, height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+        """`view_rays` through the pixel centres of a width x height image, (H, W, 3) each."""
+        s = (np.arange(width) + 0.5) / width * 2.0 - 1.0
+        t = 1.0 - (np.arange(height) + 0.5) / height * 2.0
+        return self.view_rays(s[None, :], t[:, None])
+
+    def matrix(self) -> np.ndarray:
+        """The (4, 4) float64 OpenGL matrix, maths layout."""
+        m = np.zeros((4, 4))
+        m[0, 0], m[1, 1], m[2, 2], m[2, 3] = self.p00, self.p11, self.p22, self.p23
+        m[0, 2], m[1, 2], m[0, 3], m[1, 3] = self.p02, self.p12, self.p03, self.p13
+        m[3, 2:] = (0.0, 1.0) if self.ortho else (-1.0, 0.0)
+        return m
 
     @staticmethod
     def from_camera(camera: Camera) -> Projection:
@@ -243,8 +476,9 @@ class Projection:
 
     @staticmethod
     def from_matrix(m) -> Projection:
-        """From a (4, 4) OpenGL-style perspective matrix in row-major maths layout
-        (the matrix M with clip = M @ [x, y, z, 1])."""
+        """From a (4, 4) OpenGL projection matrix in row-major maths layout (the matrix
+        M with clip = M @ [x, y, z, 1]): a perspective one, centred or off-centre
+        (glm.perspective, glm.frustum), or an orthographic one (glm.ortho)."""
         try:
             m = np.asarray(m, dtype=np.float64)
         except (TypeError, ValueError) as e:
@@ -253,14 +487,26 @@ class Projection:
             raise ValueError(f"projection must be a (4, 4) matrix, got shape {m.shape}")
         if not np.all(np.isfinite(m)):
             raise ValueError(f"projection matrix entries must be finite, got {m.tolist()}")
-        expect_zero = [(0, 1), (0, 2), (0, 3), (1, 0), (1, 2), (1, 3), (2, 0), (2, 1), (3, 0), (3, 1), (3, 3)]
-        if any(abs(m[i, j]) > 1e-6 * max(1.0, abs(m[0, 0])) for i, j in expect_zero) or abs(m[3, 2] + 1) > 1e-6:
+        tol = 1e-6 * max(1.0, abs(m[0, 0]))
+        ortho = bool(np.all(np.abs(m[3] - (0, 0, 0, 1)) <= 1e-6))
+        persp = bool(np.all(np.abs(m[3] - (0, 0, -1, 0)) <= 1e-6))
+        if not (ortho or persp) or any(abs(m[i, j]) > tol for i, j in _ZERO[ortho]):
             raise ValueError(
-                "projection must be a symmetric OpenGL perspective matrix (glm.perspective "
-                "layout: only [0,0], [1,1], [2,2], [2,3] free and [3,2] = -1); "
-                "off-centre or orthographic projections are not supported"
+                "projection must be an OpenGL perspective matrix (glm.perspective or glm.frustum layout: "
+                "[0,0], [0,2], [1,1], [1,2], [2,2], [2,3] free, row 3 = (0, 0, -1, 0)) or an orthographic one "
+                "(glm.ortho: [0,0], [0,3], [1,1], [1,3], [2,2], [2,3] free, row 3 = (0, 0, 0, 1)); "
+                f"got {np.round(m, 6).tolist()}"
             )
-        return Projection(float(m[0, 0]), float(m[1, 1]), float(m[2, 2]), float(m[2, 3]))
+        free = (m[0, 3], m[1, 3]) if ortho else (m[0, 2], m[1, 2])
+        kw = {"p03": free[0], "p13": free[1]} if ortho else {"p02": free[0], "p12": free[1]}
+        return Projection(
+            float(m[0, 0]),
+            float(m[1, 1]),
+            float(m[2, 2]),
+            float(m[2, 3]),
+            ortho=ortho,
+            **{k: float(v) for k, v in kw.items()},
+        )
 
 
 F32_MAX = float(np.finfo(np.float32).max)
@@ -276,9 +522,18 @@ def mat4_bytes(m) -> bytes:
 
 def proj_reversed_z(camera: Camera):
     """The rasterizer's projection: reversed Z (near -> depth 1, far -> 0, clip z in
-    [0, w]), i.e. glm.perspectiveZO with near and far swapped.  float32 depth then
-    keeps its relative precision all the way to far, so a surface just inside far
-    is drawn (tests/gpu/test_pipeline.py::test_whole_frustum_is_drawn)."""
+    [0, w]), i.e. glm.perspectiveZO (glm.orthoZO) with near and far swapped; x, y and
+    w rows as in `Camera.proj_gl`.  float32 depth then keeps its relative precision
+    all the way to far, so a surface just inside far is drawn
+    (tests/gpu/test_pipeline.py::test_whole_frustum_is_drawn)."""
+    n, f = camera.near, camera.far
+    if camera.ortho is not None:
+        hw, hh = camera.ortho
+        return glm.orthoZO(-hw, hw, -hh, hh, f, n)
+    if camera.intrinsics is not None:
+        m = camera.exact_projection().matrix()
+        m[2, 2:] = (n / (f - n), n * f / (f - n))  # perspectiveZO(.., f, n)'s z row: z = -n -> 1, -f -> 0
+        return _glm(m)
     return glm.perspectiveZO(camera.fov_y, camera.aspect, camera.far, camera.near)
 
 

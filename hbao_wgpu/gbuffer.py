@@ -26,7 +26,8 @@ FLIP_TOL = 1e-6  # cos of the angle past 90 degrees at which a normal counts as 
 
 
 def as_projection(projection) -> Projection:
-    """A `Projection` from a Projection, a Camera or a (4, 4) OpenGL perspective matrix."""
+    """A `Projection` from a Projection, a Camera or a (4, 4) OpenGL matrix (perspective,
+    centred or off-centre, or orthographic: `Projection.from_matrix`)."""
     if isinstance(projection, Projection):
         return projection
     if isinstance(projection, Camera):
@@ -61,11 +62,9 @@ def _check_depth(depth: np.ndarray, fg: np.ndarray, encoding: str) -> None:
 
 
 def _facing_camera(n: np.ndarray, proj: Projection) -> np.ndarray:
-    """Normals flipped where they point away from the camera along the pixel's view ray."""
-    h, w = n.shape[:2]
-    s = (np.arange(w) + 0.5) / w * 2.0 - 1.0
-    t = 1.0 - (np.arange(h) + 0.5) / h * 2.0
-    ray = np.stack(np.broadcast_arrays(s[None, :] / proj.p00, t[:, None] / proj.p11, -np.ones((h, 1))), axis=-1)
+    """Normals flipped where they point away from the camera along the pixel's view ray
+    (-z everywhere in an orthographic view; gbuffer.wgsl's view_ray is the same rule)."""
+    ray = proj.pixel_rays(*n.shape[:2])[1]
     ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
     away = np.sum(n * ray, axis=-1) > FLIP_TOL
     return np.where(away[..., None], -n, n)
@@ -99,16 +98,22 @@ def prepare_gbuffer(normals, depth, projection, depth_encoding: str) -> tuple[np
     return out, proj
 
 
+def view_z(d: np.ndarray, proj: Projection, depth_encoding: str) -> np.ndarray:
+    """View z (float64) of stored depths d (depth.wgsl decode_view_z, in float64)."""
+    if depth_encoding == "linear":
+        return -d
+    if proj.ortho:
+        return ((2.0 * d - 1.0) - proj.p23) / proj.p22
+    return -proj.p23 / ((2.0 * d - 1.0) + proj.p22)
+
+
 def visible_radius(g: np.ndarray, proj: Projection, depth_encoding: str) -> float:
     """The bounding radius (half the bounding-box diagonal, view space) of the surface
     points of a prepared G-buffer: the scene size a 'scene' radius refers to."""
     fg = np.sum(g[..., :3].astype(np.float64) ** 2, -1) > 0.0
     if not fg.any():
         return 1.0  # all background: the radius is never used
-    h, w = fg.shape
-    d = g[..., 3].astype(np.float64)[fg]
-    z = -d if depth_encoding == "linear" else -proj.p23 / ((2.0 * d - 1.0) + proj.p22)
-    i, j = np.nonzero(fg)
-    s, t = (j + 0.5) / w * 2.0 - 1.0, 1.0 - (i + 0.5) / h * 2.0
-    p = np.stack([s / proj.p00 * -z, t / proj.p11 * -z, z], axis=-1)
+    z = view_z(g[..., 3].astype(np.float64)[fg], proj, depth_encoding)
+    origin, direction = (a[fg] for a in proj.pixel_rays(*fg.shape))
+    p = origin + direction * -z[:, None]
     return float(np.linalg.norm(p.max(0) - p.min(0)) / 2) or float(np.abs(z).max())

@@ -23,24 +23,28 @@ WORKGROUP_SIZE = 8
 PARAMS_FIELDS: tuple[tuple[str, str], ...] = (
     ("width", "image width, pixels"),
     ("height", "image height, pixels"),
-    ("inv_p00", "tan(fov/2) * aspect = 1 / P[0][0]"),
-    ("inv_p11", "tan(fov/2) = 1 / P[1][1]"),
+    ("inv_p00", "1 / P[0][0]: tan(fov/2) * aspect for a centred perspective"),
+    ("inv_p11", "1 / P[1][1]: tan(fov/2) for a centred perspective"),
     ("p22", "OpenGL projection entry (row 3, col 3): -(f+n)/(f-n)"),
     ("p23", "OpenGL projection entry (row 3, col 4): -2fn/(f-n)"),
     ("radius", "AO radius R, view units"),
     ("inv_r2", "1 / R^2"),
     ("max_radius_px", "clamp of the projected radius, pixels"),
-    ("proj_scale", "pixels per view unit at view depth 1: P[1][1] * height / 2"),
+    ("proj_scale", "pixels per view unit (at view depth 1 in perspective), the larger axis"),
     ("bias", "tangent bias, radians"),
     ("sin_bias", "sin(bias)"),
     ("strength", "AO contrast multiplier"),
     ("sharpness", "bilateral depth sharpness / R, 1 / view units"),
     ("texel_shift", "AO texel centre -> its source texel's centre, AO texels (0 at full resolution)"),
     ("cos_bias", "cos(bias)"),
-    ("ray_kx", "view ray x per AO-texel x: 2 tan(fov/2) aspect / width"),
-    ("ray_cx", "view ray x at AO-texel x = 0"),
-    ("ray_ky", "view ray y per AO-texel y: -2 tan(fov/2) / height"),
-    ("ray_cy", "view ray y at AO-texel y = 0"),
+    ("ray_kx", "view ray (orthographic: ray origin) x per AO-texel x: 2 / (P[0][0] width)"),
+    ("ray_cx", "view ray (orthographic: ray origin) x at AO-texel x = 0"),
+    ("ray_ky", "view ray (orthographic: ray origin) y per AO-texel y: -2 / (P[1][1] height)"),
+    ("ray_cy", "view ray (orthographic: ray origin) y at AO-texel y = 0"),
+    ("shift_x", "NDC shift: view x = (s + shift_x) / P[0][0], times -z in perspective (0 centred)"),
+    ("shift_y", "NDC shift: view y = (t + shift_y) / P[1][1], times -z in perspective (0 centred)"),
+    ("px_aspect", "pixels per view unit in x / in y (1 for square pixels)"),
+    ("ortho", "1 for an orthographic projection (the ORTHO override constant), else 0"),
 )
 PARAMS_DTYPE = np.dtype([(name, "<f4") for name, _ in PARAMS_FIELDS])
 
@@ -78,18 +82,37 @@ def gpu_constants(settings: Settings, proj: Projection, width: int, height: int,
     p["radius"] = settings.radius
     p["inv_r2"] = 1.0 / (settings.radius * settings.radius)
     p["max_radius_px"] = settings.max_radius_px / factor
-    p["proj_scale"] = proj.p11 * (height / factor) / 2.0
+    sx, sy = proj.p00 * (width / factor) / 2.0, proj.p11 * (height / factor) / 2.0
+    aspect = sx / sy
+    # Square pixels to 1e-6 count as square (a centred camera's float32 entries give
+    # 1 +- 1e-7): proj_scale stays P[1][1] height / 2 and px_aspect exactly 1, so the
+    # default camera's AO keeps its bits (tests/gpu/test_golden.py).
+    if abs(aspect - 1.0) <= 1e-6:
+        sx, aspect = sy, 1.0
+    p["proj_scale"] = max(sx, sy)  # the march covers the radius along the denser axis too
+    p["px_aspect"] = aspect
     p["bias"], p["sin_bias"] = bias, math.sin(bias)
     p["strength"] = settings.strength
     p["sharpness"] = settings.blur_sharpness / settings.radius
     p["texel_shift"] = 0.5 / factor - 0.5
     p["cos_bias"] = math.cos(bias)
     # The view ray (z = -1) through AO-texel coordinates q is affine in q:
-    # ray = (q.x * ray_kx + ray_cx, q.y * ray_ky + ray_cy, -1) (hbao.wgsl ray_at)
+    # ray = (q.x * ray_kx + ray_cx, q.y * ray_ky + ray_cy, -1) (hbao.wgsl ray_at); in
+    # an orthographic view the same affine map gives the ray's origin (z = 0) and the
+    # direction is (0, 0, -1).  A shift of 0 (a centred camera) adds exactly nothing.
+    ax, ay = proj.ndc_shift
+    p["shift_x"], p["shift_y"], p["ortho"] = ax, ay, float(proj.ortho)
     w, h = width / factor, height / factor
-    p["ray_kx"], p["ray_cx"] = 2.0 / (proj.p00 * w), (2.0 * (0.5 / factor - 0.5) / w - 1.0) / proj.p00
-    p["ray_ky"], p["ray_cy"] = -2.0 / (proj.p11 * h), (1.0 - 2.0 * (0.5 / factor - 0.5) / h) / proj.p11
+    p["ray_kx"], p["ray_cx"] = 2.0 / (proj.p00 * w), (2.0 * (0.5 / factor - 0.5) / w - 1.0 + ax) / proj.p00
+    p["ray_ky"], p["ray_cy"] = -2.0 / (proj.p11 * h), (1.0 - 2.0 * (0.5 / factor - 0.5) / h + ay) / proj.p11
     return p
+
+
+def projection_constants(proj: Projection) -> dict:
+    """The override constant ORTHO (wgsl/depth.wgsl) of the passes that decode depth or
+    place points (linearize_depth, hbao, upsample): empty for a perspective projection,
+    so its pipelines are the ones they always were."""
+    return {"ORTHO": 1} if proj.ortho else {}
 
 
 def hbao_constants(settings: Settings, noise_size: int) -> dict:

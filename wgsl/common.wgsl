@@ -9,9 +9,15 @@
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var zbuf: texture_2d<f32>;
 
-// View-space position of the point at NDC (s, t) with view z.
+// View-space position of the point at NDC (s, t) with view z: on the ray from the
+// eye (perspective) or on the ray parallel to -z (ORTHO).  The shifts are 0 for a
+// centred camera and add exactly nothing.
 fn view_pos(p: Params, s: f32, t: f32, z: f32) -> vec3<f32> {
-    return vec3<f32>(s * p.inv_p00 * -z, t * p.inv_p11 * -z, z);
+    var scale = -z;
+    if ORTHO {
+        scale = 1.0;
+    }
+    return vec3<f32>((s + p.shift_x) * p.inv_p00 * scale, (t + p.shift_y) * p.inv_p11 * scale, z);
 }
 
 // At a lower AO resolution (Settings.resolution, factor RES_FACTOR) AO texel i is

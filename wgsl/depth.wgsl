@@ -7,6 +7,11 @@
 //    report's encoding); 1: d = -z_view (linear view depth).
 override DEPTH_ENCODING: u32 = 0u;
 
+// The projection's kind (hbao_wgpu/params.py, projection_constants): false for a
+// perspective one (clip w = -z), true for an orthographic one (clip w = 1, view
+// rays parallel to -z).  Left at its default, the perspective code is all there is.
+override ORTHO: bool = false;
+
 // The stored depth of a view-space point; clip = proj_gl * (pos_view, 1).
 fn encode_depth(pos_view: vec3<f32>, clip: vec4<f32>) -> f32 {
     if DEPTH_ENCODING == 1u {
@@ -20,6 +25,10 @@ fn encode_depth(pos_view: vec3<f32>, clip: vec4<f32>) -> f32 {
 fn decode_view_z(d: f32, p22: f32, p23: f32) -> f32 {
     if DEPTH_ENCODING == 1u {
         return -d;
+    }
+    if ORTHO {
+        // z_ndc = 2d - 1 = p22 z + p23
+        return ((2.0 * d - 1.0) - p23) / p22;
     }
     // z_ndc = 2d - 1 = (p22 z + p23) / (-z)  =>  z = -p23 / (z_ndc + p22)
     return -p23 / ((2.0 * d - 1.0) + p22);

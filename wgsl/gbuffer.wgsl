@@ -24,6 +24,15 @@ fn vs_main(@location(0) pos_world: vec3<f32>) -> VertexOut {
     return out;
 }
 
+// The direction of the view ray through a view point: from the eye, or -z in an
+// orthographic view (hbao_wgpu/gbuffer.py's _facing_camera is the same rule).
+fn view_ray(pos_view: vec3<f32>) -> vec3<f32> {
+    if ORTHO {
+        return vec3<f32>(0.0, 0.0, -1.0);
+    }
+    return pos_view;
+}
+
 @fragment
 fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
     // Face normal from screen-space derivatives of the view position.
@@ -47,11 +56,11 @@ fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
             n = cs * inverseSqrt(l2);
         } else {
             // a sub-pixel sliver: its derivatives are parallel; face the camera
-            n = -normalize(in.pos_view);
+            n = -normalize(view_ray(in.pos_view));
         }
     }
     // Face the camera whatever the winding.
-    if dot(n, in.pos_view) > 0.0 {
+    if dot(n, view_ray(in.pos_view)) > 0.0 {
         n = -n;
     }
     let d = encode_depth(in.pos_view, cam.proj_gl * vec4<f32>(in.pos_view, 1.0));

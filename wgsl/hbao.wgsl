@@ -36,16 +36,36 @@ struct Pixel {
 
 // The view ray (z = -1) through AO-texel coordinates q, texel centres at +0.5:
 // affine in q (Params ray_*), one fused multiply-add per axis.
+// In an orthographic view (ORTHO) the same map gives the ray's origin: x, y of the
+// result, with the direction (0, 0, -1) for every ray.
 fn ray_at(q: vec2<f32>) -> vec3<f32> {
     return vec3<f32>(q.x * P.ray_kx + P.ray_cx, q.y * P.ray_ky + P.ray_cy, -1.0);
+}
+
+// The point at view z on the ray `ray_at` gave: ray * -z, or (origin, z) orthographic.
+fn point_on(ray: vec3<f32>, z: f32) -> vec3<f32> {
+    if ORTHO {
+        return vec3<f32>(ray.xy, z);
+    }
+    return ray * -z;
 }
 
 // Elevation direction of the face plane seen along the view ray `ray`: the
 // plane through the pixel's point is cut by that ray, so perspective is
 // accounted for (the original builds the tangent from dP/du, dP/dv the same
 // way).  Where the ray runs parallel to the plane or misses it, the plane rises
-// towards the ray itself.
+// towards the ray itself.  Orthographic: the ray starts at o = (ray.xy, 0) and runs
+// along -z, and (hit - pos) * -k is (pos - o) k - dir (npos - n.o).
 fn plane_dir(px: Pixel, ray: vec3<f32>) -> vec3<f32> {
+    if ORTHO {
+        let o = vec3<f32>(ray.xy, 0.0);
+        let dir = vec3<f32>(0.0, 0.0, -1.0);
+        let ko = -px.nrm.z;
+        if ko < 0.0 {
+            return (px.pos - o) * ko - dir * (px.npos - dot(px.nrm, o));
+        }
+        return dir;
+    }
     let k = dot(px.nrm, ray);
     if k < 0.0 {
         return px.pos * k - ray * px.npos;  // (hit - pos) * -k, same direction as hit - pos
@@ -88,7 +108,7 @@ fn march_step(px: Pixel, dir_px: vec2<f32>, i: u32) -> Step {
         at = vec2<f32>(texel) + 0.5;  // the depth read belongs to the texel centre
     }
     st.ray = ray_at(at);
-    st.d = st.ray * -z - px.pos;
+    st.d = point_on(st.ray, z) - px.pos;
     st.dist2 = dot(st.d, st.d);
     st.use_it = true;
     return st;
@@ -192,7 +212,13 @@ fn gtao_arc(h: f32, n: f32, cos_n: f32) -> f32 {
 // (tests/gpu/test_hard_cases.py, the flat-floor cases).
 fn gtao_slice(px: Pixel, dir_px: vec2<f32>) -> vec2<f32> {
     let view_dir = px.view_dir;
-    let dir3 = vec3<f32>(dir_px.x, -dir_px.y, 0.0);
+    // the slice's view-space direction: a pixel step (dx, dy) runs (dx / sx, -dy / sy)
+    // in view units (sx, sy pixels per unit); px_aspect = sx / sy is exactly 1 for
+    // square pixels, which leaves dir3 unit and its bits as they were
+    var dir3 = vec3<f32>(dir_px.x, -dir_px.y * P.px_aspect, 0.0);
+    if P.px_aspect != 1.0 {
+        dir3 = normalize(dir3);
+    }
     let ortho = dir3 - dot(dir3, view_dir) * view_dir;
     let axis = normalize(cross(ortho, view_dir));
     let proj_n = px.nrm - axis * dot(px.nrm, axis);
@@ -220,15 +246,20 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     var px: Pixel;
     px.center = vec2<f32>(ip) + 0.5;
-    px.pos = ray_at(px.center) * -textureLoad(zbuf, ip, 0).x;
+    px.pos = point_on(ray_at(px.center), textureLoad(zbuf, ip, 0).x);
     px.nrm = g.xyz;
     px.npos = dot(px.nrm, px.pos);
 
-    // View-space radius projected to pixels; early-out below one pixel.  Also clamped
-    // to the image diagonal: farther samples all leave the image, and with a radius
-    // beyond the image the first step would, ending every march
+    // View-space radius projected to pixels (R / pixel size, whatever the depth in an
+    // orthographic view); early-out below one pixel.  Also clamped to the image
+    // diagonal: farther samples all leave the image, and with a radius beyond the
+    // image the first step would, ending every march
     // (tests/gpu/test_hard_cases.py::test_radius_larger_than_the_image).
-    let r_px = min(min(P.radius * P.proj_scale / -px.pos.z, P.max_radius_px), length(vec2<f32>(P.width, P.height)));
+    var r_proj = P.radius * P.proj_scale / -px.pos.z;
+    if ORTHO {
+        r_proj = P.radius * P.proj_scale;
+    }
+    let r_px = min(min(r_proj, P.max_radius_px), length(vec2<f32>(P.width, P.height)));
     if !(r_px >= 1.0) {
         textureStore(ao_out, ip, vec4<f32>(1.0));
         return;
@@ -246,6 +277,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         px.jit = 0.1 + 0.9 * noise.y;
     }
     px.view_dir = normalize(-px.pos);
+    if ORTHO {
+        px.view_dir = vec3<f32>(0.0, 0.0, 1.0);
+    }
 
     // Slices: direction k and its opposite of each group of 4 orthogonal directions;
     // slice 2m at angle (m + rot) * 90deg / groups, slice 2m + 1 a quarter turn on.

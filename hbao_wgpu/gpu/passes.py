@@ -16,8 +16,16 @@ from dataclasses import dataclass, field
 import numpy as np
 import wgpu
 
-from ..camera import Camera, aabb_in_frustum, camera_block
-from ..params import DEPTH_CODE, PARAMS_DTYPE, WORKGROUP_SIZE, blur_plan, hbao_constants, resolution_constants
+from ..camera import Camera, Projection, aabb_in_frustum, camera_block
+from ..params import (
+    DEPTH_CODE,
+    PARAMS_DTYPE,
+    WORKGROUP_SIZE,
+    blur_plan,
+    hbao_constants,
+    projection_constants,
+    resolution_constants,
+)
 from ..settings import Settings
 from .resources import LRU, NOISE_SIZE, Resources, Targets
 from .shaders import shader_source
@@ -51,6 +59,7 @@ class Frame:
     params_group: object = None  # group 0 of the passes that write it (full-resolution constants)
     mesh: GpuMesh | None = None
     camera: Camera | None = None
+    proj: Projection | None = None  # the projection (its kind picks the ORTHO constant)
     dispatches: list = field(default_factory=list)  # names, in order, as encoded
     draws: int = 0
     final: object = None  # the texture holding the finished AO
@@ -109,6 +118,7 @@ class Pass:
 
     name = ""
     shader = ""
+    projected = False  # its shader decodes depth or places points: it takes ORTHO
 
     def __init__(self, device, shared_layouts: dict):
         self.device = device
@@ -119,6 +129,12 @@ class Pass:
 
     def constants(self, settings: Settings) -> dict:
         return {}
+
+    def pipeline(self, pipes: Pipelines, frame: Frame):
+        """This pass's pipeline for the frame: its constants from the settings, and
+        ORTHO from the projection where the shader takes it."""
+        extra = projection_constants(frame.proj) if self.projected and frame.proj is not None else {}
+        return pipes.get(self, {**self.constants(frame.settings), **extra})
 
     def build(self, device, module, layout, constants):
         return device.create_compute_pipeline(
@@ -166,6 +182,7 @@ class GBufferPass(Pass):
     """Rasterise the mesh: view-space face normal and encoded depth per pixel."""
 
     name = shader = "gbuffer"
+    projected = True
 
     def __init__(self, device, shared_layouts: dict):
         super().__init__(device, shared_layouts)
@@ -225,7 +242,7 @@ class GBufferPass(Pass):
             timestamp_writes=ts,
             label=self.name,
         )
-        rp.set_pipeline(pipes.get(self, self.constants(frame.settings)))
+        rp.set_pipeline(self.pipeline(pipes, frame))
         rp.set_bind_group(0, self.group)
         rp.set_vertex_buffer(0, mesh.vertex_buffer)
         rp.set_index_buffer(mesh.index_buffer, "uint32")
@@ -242,6 +259,7 @@ class LinearizeDepthPass(Pass):
     """Decode the G-buffer depth once into the view-z texture the later passes read."""
 
     name = shader = "linearize_depth"
+    projected = True
 
     def make_layouts(self, device, shared):
         own = _layout(
@@ -263,7 +281,7 @@ class LinearizeDepthPass(Pass):
             )
 
         group = t.bind_groups.get(self.name, make)
-        steps = [(self.name, pipes.get(self, self.constants(frame.settings)), group)]
+        steps = [(self.name, self.pipeline(pipes, frame), group)]
         self._dispatch(enc, frame, ts, steps, group0=frame.params_group, groups=frame.full_groups)
 
 
@@ -298,6 +316,7 @@ class HbaoPass(Pass):
     """March the horizons per pixel (HBAO or GTAO) into the raw AO texture."""
 
     name = shader = "hbao"
+    projected = True
 
     def make_layouts(self, device, shared):
         own = _layout(
@@ -329,7 +348,7 @@ class HbaoPass(Pass):
             )
 
         group = t.bind_groups.get((self.name, s.noise, s.noise_seed), make)
-        self._dispatch(enc, frame, ts, [(self.name, pipes.get(self, self.constants(s)), group)])
+        self._dispatch(enc, frame, ts, [(self.name, self.pipeline(pipes, frame), group)])
         frame.final = t.ao[0]
 
 
@@ -382,6 +401,7 @@ class UpsamplePass(Pass):
     """AO from the AO resolution to the full one, depth- and normal-aware (wgsl/upsample.wgsl)."""
 
     name = shader = "upsample"
+    projected = True
 
     def make_layouts(self, device, shared):
         tex = (S.COMPUTE, {"texture": UNFILTERABLE})
@@ -403,7 +423,7 @@ class UpsamplePass(Pass):
             return self.own_group([{"binding": i, "resource": t.view(v)} for i, v in enumerate(views)], self.name)
 
         group = t.bind_groups.get((self.name, id(src)), make)
-        steps = [(self.name, pipes.get(self, self.constants(frame.settings)), group)]
+        steps = [(self.name, self.pipeline(pipes, frame), group)]
         self._dispatch(enc, frame, ts, steps, groups=frame.full_groups)
         frame.final = t.ao_full
 

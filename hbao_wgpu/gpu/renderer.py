@@ -262,7 +262,7 @@ class Renderer:
         with self._lock:
             f = resolution_factor(settings)
             t = self.resources.targets_for(w, h, f)
-            frame = Frame(settings, t, mesh=mesh, camera=camera)
+            frame = Frame(settings, t, mesh=mesh, camera=camera, proj=proj)
             frame.shared_group, frame.params_group = self._groups(t)
             q = self.device.queue
             q.write_buffer(self._params, 0, gpu_constants(settings, proj, w, h, f).tobytes())

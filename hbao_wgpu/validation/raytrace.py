@@ -259,8 +259,9 @@ def trace_gbuffer(mesh, camera: Camera, chunk_rays: int = 2_000_000) -> dict:
     scene = _as_scene(mesh)
     chunk_rays = integer("chunk_rays", chunk_rays, lo=1)
     H, W = camera.height, camera.width
-    eye, dirs = camera.pixel_rays()
+    origins, dirs = camera.pixel_rays()  # the eye, or one origin a pixel (orthographic: parallel rays)
     dirs = dirs.reshape(-1, 3)
+    origins = origins.reshape(-1, 3) if origins.ndim > 1 else origins
     view = camera.view_np()
     rot, trans = view[:3, :3], view[:3, 3]
     n = H * W
@@ -272,7 +273,8 @@ def trace_gbuffer(mesh, camera: Camera, chunk_rays: int = 2_000_000) -> dict:
     step = min(chunk_rays, _PRIMARY_BATCH)
     with ThreadPoolExecutor(scene.threads) as pool:
         for a in range(0, n, step):
-            ok, fh, p, fn = _primary_hits(scene, camera, eye, dirs[a : a + step], pool)
+            org = origins[a : a + step] if origins.ndim > 1 else origins
+            ok, fh, p, fn = _primary_hits(scene, camera, org, dirs[a : a + step], pool)
             rows = a + ok
             face[rows], pos_w[rows], nrm_w[rows] = fh, p, fn
             pos_v[rows] = p @ rot.T + trans
@@ -289,9 +291,10 @@ def trace_gbuffer(mesh, camera: Camera, chunk_rays: int = 2_000_000) -> dict:
 
 
 def _primary_hits(scene, camera, eye, d, pool):
-    """Closest hits of the rays eye + t d (d: (M, 3) float64) between the camera's near
-    and far planes: (indices into d of the hits, their faces, world points, face
-    normals flipped to face the camera)."""
+    """Closest hits of the rays eye + t d (d: (M, 3) float64; eye (3,) or one origin per
+    ray, (M, 3), on the plane through the eye) between the camera's near and far planes:
+    (indices into d of the hits, their faces, world points, face normals flipped to face
+    the camera)."""
     # Start each ray on the near plane and stop it at the far plane.
     cos_fwd = d @ -camera.view_np()[2, :3]  # world-space viewing direction (view -z)
     t_near = camera.near / cos_fwd
@@ -301,7 +304,7 @@ def _primary_hits(scene, camera, eye, d, pool):
     del org, seg
     ok = np.flatnonzero(fh >= 0)
     dh = d[ok]
-    p = eye + (t_near[ok] + th[ok])[:, None] * dh
+    p = (eye[ok] if eye.ndim > 1 else eye) + (t_near[ok] + th[ok])[:, None] * dh
     fn = scene.face_normals[fh[ok]]
     fn[np.einsum("ij,ij->i", fn, dh) > 0.0] *= -1.0  # face the camera
     return ok, fh[ok], p, fn

@@ -26,17 +26,26 @@ HALF_PI = f32(np.pi / 2)
 
 
 # ----------------------------------------------------------------- common.wgsl
+def is_ortho(p) -> bool:
+    """The ORTHO override constant of the shaders, from the Params record."""
+    return bool(p["ortho"] > 0.5)
+
+
 def view_z(p, d: np.ndarray, depth_encoding: str) -> np.ndarray:
-    """View-space z (negative in front) from the stored depth d."""
+    """View-space z (negative in front) from the stored depth d (depth.wgsl decode_view_z)."""
     d = d.astype(f32)
     if depth_encoding == "linear":
         return -d
+    if is_ortho(p):
+        return ((f32(2) * d - f32(1)) - p["p23"]) / p["p22"]
     return -p["p23"] / ((f32(2) * d - f32(1)) + p["p22"])
 
 
 def view_pos(p, s, t, z) -> np.ndarray:
-    """(..., 3) view positions from NDC (s, t) and view z."""
-    return np.stack([s * p["inv_p00"] * -z, t * p["inv_p11"] * -z, z], axis=-1).astype(f32)
+    """(..., 3) view positions from NDC (s, t) and view z (common.wgsl view_pos)."""
+    scale = np.ones_like(z) if is_ortho(p) else -z
+    x = (s + p["shift_x"]) * p["inv_p00"] * scale
+    return np.stack([x, (t + p["shift_y"]) * p["inv_p11"] * scale, z], axis=-1).astype(f32)
 
 
 def pixel_to_ndc(p, qx, qy):
@@ -69,8 +78,16 @@ def reconstruct(gbuffer: np.ndarray, p, depth_encoding: str) -> np.ndarray:
 
 # ----------------------------------------------------------------- hbao.wgsl
 def ray_at(p, qx, qy) -> np.ndarray:
-    """hbao.wgsl ray_at: the view ray (z = -1) through AO-texel coordinates q."""
+    """hbao.wgsl ray_at: the view ray (z = -1) through AO-texel coordinates q (orthographic:
+    x, y are the ray's origin)."""
     return np.stack([qx * p["ray_kx"] + p["ray_cx"], qy * p["ray_ky"] + p["ray_cy"], -np.ones_like(qx)], -1).astype(f32)
+
+
+def point_on(p, ray, z) -> np.ndarray:
+    """hbao.wgsl point_on: the point at view z (..., ) on the rays (..., 3)."""
+    if is_ortho(p):
+        return np.concatenate([ray[..., :2], np.asarray(z, f32)[..., None]], -1).astype(f32)
+    return (ray * -np.asarray(z, f32)[..., None]).astype(f32)
 
 
 def _fetch_sample(zbuf, p, qx, qy, snap):
@@ -84,8 +101,14 @@ def _fetch_sample(zbuf, p, qx, qy, snap):
     return ray_at(p, ax.astype(f32), ay.astype(f32)), z, inside, inside & (z != 0)
 
 
-def plane_dir(px, ray):
+def plane_dir(px, ray, ortho=False):
     """hbao.wgsl plane_dir: from the pixel's point towards the face plane's point on `ray`."""
+    if ortho:
+        o = np.concatenate([ray[:, :2], np.zeros((len(ray), 1), f32)], -1)
+        d = np.broadcast_to(np.array([0, 0, -1], f32), ray.shape)
+        k = -px.nrm[:, 2]
+        off = px.npos - np.sum(px.nrm * o, -1, dtype=f32)
+        return np.where((k < 0)[:, None], (px.pos - o) * k[:, None] - d * off[:, None], d).astype(f32)
     k = np.sum(px.nrm * ray, axis=-1, dtype=f32)
     return np.where((k < 0)[:, None], px.pos * k[:, None] - ray * px.npos[:, None], ray).astype(f32)
 
@@ -96,7 +119,7 @@ def sin_elevation(t):
 
 def tangent_sines(p, px, dir_px):
     """hbao.wgsl tangent_sines: (sin of the biased start horizon, sin of the tangent)."""
-    t = plane_dir(px, ray_at(p, px.center[:, 0] + dir_px[:, 0], px.center[:, 1] + dir_px[:, 1]))
+    t = plane_dir(px, ray_at(p, px.center[:, 0] + dir_px[:, 0], px.center[:, 1] + dir_px[:, 1]), is_ortho(p))
     len2 = np.sum(t * t, -1, dtype=f32)
     with np.errstate(divide="ignore", invalid="ignore"):
         inv = (f32(1) / np.sqrt(len2)).astype(f32)
@@ -127,7 +150,7 @@ def _steps(ctx, px, dir_px):
         ray, z, inside, valid = _fetch_sample(ctx.zbuf, ctx.p, qx, qy, ctx.c["SNAP"])
         alive &= ~(live & ~inside)  # leaving the image ends the march
         with np.errstate(invalid="ignore", over="ignore"):
-            d = (ray * -z[:, None] - px.pos).astype(f32)
+            d = (point_on(ctx.p, ray, z) - px.pos).astype(f32)
             dist2 = np.sum(d * d, axis=-1, dtype=f32)
         yield live & valid, ray, d, dist2
 
@@ -142,7 +165,7 @@ def march_hbao(ctx, px, dir_px):
             use = use & (dist2 > 0) & (dist2 * p["inv_r2"] < 1)  # not the centre texel, inside R
             sin_s = d[:, 2] / np.sqrt(dist2)
             if c["SNAP"]:
-                sin_s = sin_s + (sin_t - sin_elevation(plane_dir(px, ray)))
+                sin_s = sin_s + (sin_t - sin_elevation(plane_dir(px, ray, is_ortho(p))))
             rise = use & (sin_s > sin_h)
             w = (f32(1) - dist2 * p["inv_r2"]) if c["ATTENUATION"] else np.ones_like(dist2)
             ao = np.where(rise, ao + w * (sin_s - sin_h), ao).astype(f32)
@@ -164,7 +187,7 @@ def march_gtao(ctx, px, dir_px, low_cos):
                 w = np.where(dist2 * p["inv_r2"] < 1, f32(1), f32(0))
             cos_s = np.sum(d * view_dir, axis=-1, dtype=f32) / np.sqrt(dist2)
             if c["SNAP"]:  # the face plane's own cosine off the slice
-                tv = plane_dir(px, ray)
+                tv = plane_dir(px, ray, is_ortho(p))
                 cos_s = cos_s + (
                     low_cos
                     - np.sum(tv * view_dir, -1, dtype=f32)
@@ -201,10 +224,13 @@ def _marching_pixels(gbuffer, zbuf, noise, p, c) -> _Pixels:
     z from the linearised depth)."""
     iy, ix = np.nonzero(~is_background(gbuffer))
     center = np.stack([ix.astype(f32) + f32(0.5), iy.astype(f32) + f32(0.5)], axis=-1)
-    pos = (ray_at(p, center[:, 0], center[:, 1]) * -zbuf[iy, ix][:, None]).astype(f32)
+    pos = point_on(p, ray_at(p, center[:, 0], center[:, 1]), zbuf[iy, ix])
     nrm = gbuffer[iy, ix, :3].astype(f32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        r_px = np.minimum(p["radius"] * p["proj_scale"] / -pos[:, 2], p["max_radius_px"]).astype(f32)
+        r_proj = p["radius"] * p["proj_scale"] / -pos[:, 2]  # orthographic: R / pixel size at any depth
+        if is_ortho(p):
+            r_proj = np.full(len(pos), p["radius"] * p["proj_scale"], f32)
+        r_px = np.minimum(r_proj, p["max_radius_px"]).astype(f32)
     diag = np.sqrt(p["width"] * p["width"] + p["height"] * p["height"], dtype=f32)  # length(vec2(w, h))
     r_px = np.minimum(r_px, diag).astype(f32)
     act = r_px >= 1  # early-out below one pixel (NaN fails too)
@@ -215,6 +241,8 @@ def _marching_pixels(gbuffer, zbuf, noise, p, c) -> _Pixels:
     rot = nz[:, 0].astype(f32) if c["ROTATE"] else np.zeros(len(iy), f32)
     jit = (f32(0.1) + f32(0.9) * nz[:, 1]).astype(f32) if c["JITTER"] else np.ones(len(iy), f32)
     view_dir = -pos / np.linalg.norm(pos, axis=-1, keepdims=True).astype(f32)
+    if is_ortho(p):  # parallel rays: every point sees the eye along +z
+        view_dir = np.broadcast_to(np.array([0, 0, 1], f32), pos.shape).copy()
     npos = np.sum(nrm * pos, -1, dtype=f32)
     return _Pixels(iy, ix, pos, nrm, npos, center, view_dir, step_px, jit, n_steps, rot)
 
@@ -224,7 +252,10 @@ def gtao_slice(ctx, px: _Pixels, dir_px):
     cosine-weighted visible arc times the projected normal's length and the
     slice's Jacobian, that Jacobian)."""
     pos, nrm, view_dir = px.pos, px.nrm, px.view_dir
-    dir3 = np.stack([dir_px[:, 0], -dir_px[:, 1], np.zeros(len(pos), f32)], axis=-1)
+    a = ctx.p["px_aspect"]  # exactly 1 for square pixels: dir3 stays unit, as in the shader
+    dir3 = np.stack([dir_px[:, 0], -dir_px[:, 1] * a, np.zeros(len(pos), f32)], axis=-1).astype(f32)
+    if a != 1:
+        dir3 = (dir3 / np.linalg.norm(dir3, axis=-1, keepdims=True)).astype(f32)
     ortho = dir3 - np.sum(dir3 * view_dir, -1, keepdims=True) * view_dir
     axis = np.cross(ortho, view_dir)
     axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
