@@ -200,6 +200,7 @@ def test_faults_are_recorded_and_the_batch_goes_on(renderer, tmp_path, meshes):
 
 
 # ------------------------------------------------------------------ kill and resume (CLI)
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["SIGKILL", "SIGINT"])
 def test_killed_batch_resumes_with_every_output_whole(renderer, tmp_path, meshes, sig):
     _, folder = meshes
@@ -261,6 +262,7 @@ def test_killed_batch_resumes_with_every_output_whole(renderer, tmp_path, meshes
 
 
 # ------------------------------------------------------------------ Dask
+@pytest.mark.slow
 def test_dask_local_cluster_matches_local_run(renderer, tmp_path, meshes):
     distributed = pytest.importorskip("distributed")
     paths, _ = meshes
