@@ -131,9 +131,10 @@ def test_projection_wrong_types():
 
 
 def test_bad_projection_matrix():
-    ortho = np.array(glm.ortho(-1, 1, -1, 1, 0.1, 10))
+    skewed = np.array(glm.perspective(1.0, 1.0, 0.1, 10.0), np.float64)
+    skewed[3, 0] = 0.3  # w depends on x: no perspective or orthographic camera makes this
     with pytest.raises(ValueError, match="perspective"):
-        Projection.from_matrix(ortho)
+        Projection.from_matrix(skewed)
     with pytest.raises(ValueError, match="finite"):
         Projection.from_matrix(np.full((4, 4), np.nan))
     with pytest.raises(ValueError, match="shape"):
