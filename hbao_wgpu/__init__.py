@@ -53,16 +53,23 @@ def render_ao(mesh, camera: Camera, settings: Settings | None = None):
     return render(mesh, camera, settings).ao
 
 
-def ao_from_gbuffer(normals, depth, projection, settings: Settings | None = None, intermediates: bool = False):
-    """HBAO on your own G-buffer; returns an AOResult.
+def ao_from_gbuffer(
+    normals=None, depth=None, projection=None, settings: Settings | None = None, intermediates: bool = False
+):
+    """HBAO on your own G-buffer, or on a depth buffer alone; returns an AOResult.
 
     normals: (H, W, 3) view-space normals (OpenGL view space: the camera looks down
       -z); a zero vector marks background, any other is normalised, and one facing
-      away from the camera is flipped.
+      away from the camera is flipped.  None: derived from the depth on the GPU
+      (wgsl/normals.wgsl; each axis takes the neighbour nearer in depth, so
+      silhouettes do not smear); background is then a non-finite depth or the
+      encoding's clear value ('ogl' 1.0, 'linear' 0.0).
     depth: (H, W), encoded as `settings.depth_encoding` says: 'ogl' (NDC depth
       (z_clip / w) * 0.5 + 0.5 of the OpenGL matrix, in [0, 1]) or 'linear' (view
       distance -z, > 0).  A surface depth outside that range is a ValueError.
-    projection: a `Projection`, a `Camera`, or a (4, 4) OpenGL perspective matrix.
+      Required (so is projection); all three may be given by position as before.
+    projection: a `Projection`, a `Camera`, or a (4, 4) OpenGL matrix: perspective
+      (centred or off-centre, glm.perspective / glm.frustum) or orthographic (glm.ortho).
     The rules in full: hbao_wgpu/gbuffer.py.
     """
     from .gpu import default_renderer

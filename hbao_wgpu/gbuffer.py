@@ -9,6 +9,10 @@ The rules (tests/gpu/test_gbuffer_input.py guards each):
   library's own G-buffer goes through bit for bit), and one pointing away from the
   camera (dot with the pixel's view ray > 1e-6) is flipped, as the G-buffer pass
   does for meshes whatever their winding;
+* normals None (depth alone): background is where the depth is not finite (NaN,
+  inf) or is the encoding's clear value ('ogl' 1.0, the far plane; 'linear' 0.0);
+  the normals pass (wgsl/normals.wgsl) derives every other pixel's normal from the
+  view positions of its neighbours (on each axis the one nearer in depth);
 * the depth of a surface pixel must lie in the encoding's range: 'ogl' (the HBAO
   report's NDC depth) in [0, 1], i.e. between near and far; 'linear' (view distance
   -z) > 0 and finite.  Anything else is a ValueError naming how many pixels and the
@@ -70,8 +74,31 @@ def _facing_camera(n: np.ndarray, proj: Projection) -> np.ndarray:
     return np.where(away[..., None], -n, n)
 
 
+def _depth_only(depth, proj: Projection, depth_encoding: str) -> np.ndarray:
+    """The G-buffer of a depth-only input: a placeholder unit normal (0, 0, 1) on surface
+    pixels, which the normals pass replaces; background (0, 0, 0, 1)."""
+    d = _real("depth", depth, "(H, W)")
+    if d.ndim != 2:
+        raise ValueError(f"depth must be (H, W), got shape {d.shape}")
+    clear = 1.0 if depth_encoding == "ogl" else 0.0
+    with np.errstate(invalid="ignore"):
+        fg = np.isfinite(d) & (d != clear)
+    _check_depth(d, fg, depth_encoding)
+    out = np.zeros(d.shape + (4,), np.float32)
+    out[..., 3] = 1.0
+    out[fg, 2] = 1.0
+    out[fg, 3] = np.asarray(depth, np.float32)[fg]
+    return out
+
+
 def prepare_gbuffer(normals, depth, projection, depth_encoding: str) -> tuple[np.ndarray, Projection]:
-    """The (H, W, 4) float32 G-buffer and the Projection for `render_gbuffer_input`."""
+    """The (H, W, 4) float32 G-buffer and the Projection for `render_gbuffer_input`;
+    normals None: depth alone (`_depth_only`)."""
+    if depth is None or projection is None:
+        raise TypeError("ao_from_gbuffer needs depth and projection (normals may be None: derived from depth)")
+    if normals is None:
+        proj = as_projection(projection)
+        return _depth_only(depth, proj, depth_encoding), proj
     n = _real("normals", normals, "(H, W, 3)")
     d = _real("depth", depth, "(H, W)")
     if n.ndim != 3 or n.shape[2] != 3:

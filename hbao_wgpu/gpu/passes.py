@@ -33,6 +33,7 @@ from .shaders import shader_source
 S = wgpu.ShaderStage
 UNFILTERABLE = {"sample_type": "unfilterable-float", "view_dimension": "2d"}
 STORE_R32 = {"access": "write-only", "format": "r32float", "view_dimension": "2d"}
+STORE_RGBA32 = {"access": "write-only", "format": "rgba32float", "view_dimension": "2d"}
 UNIFORM = {"type": "uniform"}
 
 
@@ -60,6 +61,7 @@ class Frame:
     mesh: GpuMesh | None = None
     camera: Camera | None = None
     proj: Projection | None = None  # the projection (its kind picks the ORTHO constant)
+    derive_normals: bool = False  # the G-buffer came without normals: the normals pass makes them
     dispatches: list = field(default_factory=list)  # names, in order, as encoded
     draws: int = 0
     final: object = None  # the texture holding the finished AO
@@ -283,6 +285,48 @@ class LinearizeDepthPass(Pass):
         group = t.bind_groups.get(self.name, make)
         steps = [(self.name, self.pipeline(pipes, frame), group)]
         self._dispatch(enc, frame, ts, steps, group0=frame.params_group, groups=frame.full_groups)
+
+
+class NormalsPass(Pass):
+    """Normals from the view z alone (wgsl/normals.wgsl), for a G-buffer given without
+    normals: written into a texture of its own, then copied over the G-buffer, so the
+    later passes read them as they read given ones."""
+
+    name = shader = "normals"
+    projected = True
+
+    def __init__(self, device, shared_layouts: dict):
+        super().__init__(device, shared_layouts)
+        self._textures = LRU(4)
+
+    def make_layouts(self, device, shared):
+        tex = (S.COMPUTE, {"texture": UNFILTERABLE})
+        own = _layout(
+            device, "normals: gbuffer, view_z, gbuffer out", [tex, tex, (S.COMPUTE, {"storage_texture": STORE_RGBA32})]
+        )
+        return [shared["params"], own]
+
+    def _texture(self, t: Targets):
+        def make():
+            usage = wgpu.TextureUsage.STORAGE_BINDING | wgpu.TextureUsage.COPY_SRC
+            size = (t.width, t.height, 1)
+            tex = self.device.create_texture(size=size, format="rgba32float", usage=usage, label="derived normals")
+            return tex, tex.create_view(label="derived normals")
+
+        return self._textures.get((t.width, t.height), make)
+
+    def encode(self, enc, frame, pipes, res, ts):
+        t = frame.targets
+        out, out_view = self._texture(t)
+
+        def make():
+            views = (t.view(t.gbuffer), t.view(t.view_z), out_view)
+            return self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], self.name)
+
+        group = t.bind_groups.get((self.name, id(out)), make)
+        steps = [(self.name, self.pipeline(pipes, frame), group)]
+        self._dispatch(enc, frame, ts, steps, group0=frame.params_group, groups=frame.full_groups)
+        enc.copy_texture_to_texture({"texture": out}, {"texture": t.gbuffer}, (t.width, t.height, 1))
 
 
 class DownsamplePass(Pass):

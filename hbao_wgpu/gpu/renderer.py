@@ -32,6 +32,7 @@ from .passes import (
     GpuMesh,
     HbaoPass,
     LinearizeDepthPass,
+    NormalsPass,
     Pipelines,
     UpsamplePass,
     forced,
@@ -40,7 +41,7 @@ from .passes import (
 )
 from .resources import Resources
 
-MAX_PASSES = 6  # timestamp pairs: gbuffer, linearize_depth, downsample, hbao, blur, upsample
+MAX_PASSES = 7  # timestamp pairs: gbuffer, linearize_depth, normals, downsample, hbao, blur, upsample
 
 
 @dataclass
@@ -148,6 +149,7 @@ class Renderer:
         self.gbuffer_pass = GBufferPass(d, shared)
         self.ao_passes = [
             LinearizeDepthPass(d, shared),
+            NormalsPass(d, shared),
             DownsamplePass(d, shared),
             HbaoPass(d, shared),
             BlurPass(d, shared),
@@ -245,24 +247,27 @@ class Renderer:
         return self._run(settings, proj, camera.width, camera.height, intermediates, t0, mesh=mesh, camera=camera)
 
     def render_gbuffer_input(
-        self, normals, depth, projection, settings: Settings | None = None, intermediates: bool = False
+        self, normals=None, depth=None, projection=None, settings: Settings | None = None, intermediates: bool = False
     ) -> AOResult:
-        """HBAO on a G-buffer from elsewhere (hbao_wgpu.ao_from_gbuffer documents the rules)."""
+        """HBAO on a G-buffer from elsewhere, or on depth alone (normals None: the normals
+        pass derives them); hbao_wgpu.ao_from_gbuffer documents the rules."""
         t0 = time.perf_counter()
         settings = Settings.coerce(settings)
         g, proj = prepare_gbuffer(normals, depth, projection, settings.depth_encoding)
         settings = settings.for_scene(visible_radius(g, proj, settings.depth_encoding))
         h, w = g.shape[:2]
         self.check_size(w, h)
-        return self._run(settings, proj, w, h, intermediates, t0, gbuffer=g).result()
+        return self._run(settings, proj, w, h, intermediates, t0, gbuffer=g, derive=normals is None).result()
 
-    def _run(self, settings, proj, w, h, intermediates, t0, mesh=None, camera=None, gbuffer=None) -> PendingRender:
+    def _run(
+        self, settings, proj, w, h, intermediates, t0, mesh=None, camera=None, gbuffer=None, derive=False
+    ) -> PendingRender:
         """The tail both entry points share: constants, the pass list, encoding,
         read-back copies and submission, under the lock."""
         with self._lock:
             f = resolution_factor(settings)
             t = self.resources.targets_for(w, h, f)
-            frame = Frame(settings, t, mesh=mesh, camera=camera, proj=proj)
+            frame = Frame(settings, t, mesh=mesh, camera=camera, proj=proj, derive_normals=derive)
             frame.shared_group, frame.params_group = self._groups(t)
             q = self.device.queue
             q.write_buffer(self._params, 0, gpu_constants(settings, proj, w, h, f).tobytes())
@@ -270,6 +275,8 @@ class Renderer:
             if gbuffer is not None:
                 q.write_texture({"texture": t.gbuffer}, gbuffer, {"bytes_per_row": w * 16}, (w, h, 1))
             skip = {"blur"} if not settings.blur_enabled else set()
+            if not derive:
+                skip.add("normals")
             if f == 1:
                 skip |= {"downsample", "upsample"}
             passes = ([self.gbuffer_pass] if mesh is not None else []) + [

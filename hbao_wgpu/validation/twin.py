@@ -76,6 +76,43 @@ def reconstruct(gbuffer: np.ndarray, p, depth_encoding: str) -> np.ndarray:
     return pos
 
 
+# ----------------------------------------------------------------- normals.wgsl
+def _shifted(a: np.ndarray, dy: int, dx: int, fill) -> np.ndarray:
+    """a[i + dy, j + dx] for every (i, j) (|dy|, |dx| <= 1), `fill` outside the image."""
+    h, w = a.shape[:2]
+    pad = ((1, 1), (1, 1)) + ((0, 0),) * (a.ndim - 2)
+    return np.pad(a, pad, constant_values=fill)[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w]
+
+
+def _axis_diff(pos, zbuf, dy, dx):
+    """normals.wgsl axis_diff over the whole image: (difference vectors, has one)."""
+    za, zb = _shifted(zbuf, dy, dx, f32(0)), _shifted(zbuf, -dy, -dx, f32(0))
+    pa, pb = _shifted(pos, dy, dx, f32(0)), _shifted(pos, -dy, -dx, f32(0))
+    has_a, has_b = za != 0, zb != 0
+    ahead = has_a & (~has_b | (np.abs(za - zbuf) <= np.abs(zb - zbuf)))
+    d = np.where(ahead[..., None], pa - pos, np.where(has_b[..., None], pos - pb, f32(0)))
+    return d.astype(f32), has_a | has_b
+
+
+def derive_normals(zbuf: np.ndarray, p) -> np.ndarray:
+    """(H, W, 3) float32 view normals from the full-resolution view z alone (zeros on
+    background), as wgsl/normals.wgsl makes them: on each axis the difference to the
+    neighbour nearer in z, the cross product of the two, facing the camera."""
+    h, w = zbuf.shape
+    qx, qy = np.meshgrid(np.arange(w, dtype=f32) + f32(0.5), np.arange(h, dtype=f32) + f32(0.5))
+    pos = view_pos(p, *pixel_to_ndc(p, qx, qy), zbuf)
+    ray = np.broadcast_to(np.array([0, 0, -1], f32), pos.shape) if is_ortho(p) else pos
+    dx, okx = _axis_diff(pos, zbuf, 0, 1)
+    dy, oky = _axis_diff(pos, zbuf, 1, 0)
+    m = np.cross(dy, dx).astype(f32)
+    len2 = np.sum(m * m, -1, dtype=f32)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        facing = (-ray / np.sqrt(np.sum(ray * ray, -1, dtype=f32))[..., None]).astype(f32)
+        n = np.where((okx & oky & (len2 > 0))[..., None], m / np.sqrt(len2)[..., None], facing).astype(f32)
+    n = np.where((np.sum(n * ray, -1, dtype=f32) > 0)[..., None], -n, n)
+    return np.where((zbuf != 0)[..., None], n, f32(0)).astype(f32)
+
+
 # ----------------------------------------------------------------- hbao.wgsl
 def ray_at(p, qx, qy) -> np.ndarray:
     """hbao.wgsl ray_at: the view ray (z = -1) through AO-texel coordinates q (orthographic:

@@ -122,3 +122,114 @@ def test_bad_arrays_and_projections_are_refused_before_gpu_work(
     monkeypatch.setattr(renderer, "_run", lambda *a, **k: pytest.fail("GPU work before the check"))
     with pytest.raises(err, match=needle):
         renderer.render_gbuffer_input(normals, depth, proj if proj is not None else cam)
+
+
+# ---------------------------------------------------------------- depth alone
+
+
+def _depth_only_case(renderer, camera, estimator="hbao"):
+    """sphere_on_floor's G-buffer and AO from its true normals, its depth with NaN on
+    background, and the AO from that depth alone (intermediates: the derived normals)."""
+    from helpers import sphere_on_floor
+
+    mesh, _ = sphere_on_floor()
+    s = hb.Settings(radius=1.5, estimator=estimator)
+    res = renderer.render(mesh, camera, s, intermediates=True)
+    d = np.where(fg_mask(res.gbuffer), res.gbuffer[..., 3], np.nan)
+    return res, d, renderer.render_gbuffer_input(None, d, camera, s, intermediates=True), s
+
+
+def _cameras():
+    from helpers import sphere_on_floor
+
+    cam = sphere_on_floor()[1]
+    ortho = hb.Camera.orthographic(
+        half_height=2.6, eye=cam.eye, target=cam.target, near=0.5, far=30, width=96, height=80
+    )
+    return {"perspective": cam, "ortho": ortho}
+
+
+@pytest.mark.parametrize("kind", ["perspective", "ortho"])
+def test_normals_pass_matches_twin(renderer, kind):
+    """wgsl/normals.wgsl == twin.derive_normals on the same depth: the same float32
+    formula, so only inverseSqrt's last bit differs (measured max 6e-8); a different
+    neighbour choice on one texel changes a normal by > 1e-2.  The depth goes through
+    unchanged and background stays background."""
+    from hbao_wgpu.camera import Projection
+    from hbao_wgpu.gbuffer import prepare_gbuffer
+    from hbao_wgpu.params import gpu_constants
+    from hbao_wgpu.validation import twin
+
+    cam = _cameras()[kind]
+    res, d, dep, s = _depth_only_case(renderer, cam)
+    assert dep.passes[:2] == ["linearize_depth", "normals"]
+    g_in, _ = prepare_gbuffer(None, d, cam, "ogl")
+    p = gpu_constants(s, Projection.from_camera(cam), cam.width, cam.height)
+    want = twin.derive_normals(twin.linearize_depth(g_in, p, "ogl"), p)
+    assert np.abs(dep.gbuffer[..., :3] - want).max() < 1e-5
+    fg = ~np.isnan(d)
+    assert np.array_equal(fg_mask(dep.gbuffer), fg) and np.array_equal(dep.gbuffer[fg, 3], res.gbuffer[fg, 3])
+    assert (
+        "normals" not in res.passes
+        and "normals" not in renderer.render_gbuffer_input(res.gbuffer[..., :3], res.gbuffer[..., 3], cam, s).passes
+    )
+
+
+def _silhouette_band(g, z, width=3):
+    """Foreground pixels within `width` pixels of background or of a depth jump (> 5%)."""
+    from scipy import ndimage
+
+    fg = fg_mask(g)
+    jump = np.zeros_like(fg)
+    jump[:, 1:] |= np.abs(np.diff(z, axis=1)) > 0.05 * np.abs(z[:, 1:])
+    jump[1:, :] |= np.abs(np.diff(z, axis=0)) > 0.05 * np.abs(z[1:, :])
+    return fg & ndimage.binary_dilation(~fg | jump, iterations=width)
+
+
+@pytest.mark.parametrize("estimator", ["hbao", "gtao"])
+@pytest.mark.parametrize("kind", ["perspective", "ortho"])
+def test_depth_only_ao_is_the_normal_input_ao_away_from_silhouettes(renderer, kind, estimator):
+    """AO from depth alone is the AO from the true normals, away from silhouettes: there
+    the derived normal is the face's own (flat triangles) except on the facets' edges
+    of the tessellated sphere, which tilt it a few degrees.  Measured (96 x 80, R 1.5):
+    mean |diff| <= 1.4e-4, max <= 0.022 (HBAO, orthographic); bounds 5e-4 and 0.05 (a
+    floor normal tilted to face the camera darkens the floor by > 0.1).  At silhouettes
+    the nearer-neighbour rule keeps the normal on its own surface: every rim pixel
+    within 15 degrees of the true normal (measured 100%; always taking the neighbour
+    ahead leaves 80-85%); the bound is 98%."""
+    from hbao_wgpu.camera import Projection
+    from hbao_wgpu.params import gpu_constants
+    from hbao_wgpu.validation import twin
+
+    cam = _cameras()[kind]
+    res, d, dep, s = _depth_only_case(renderer, cam, estimator)
+
+    z = twin.linearize_depth(res.gbuffer, gpu_constants(s, Projection.from_camera(cam), 96, 80), "ogl")
+    band = _silhouette_band(res.gbuffer, z)
+    away = fg_mask(res.gbuffer) & ~band
+    assert away.mean() > 0.4 and (res.ao[away] < 0.95).mean() > 0.02  # enough occluded, non-rim pixels
+    diff = np.abs(dep.ao - res.ao)[away]
+    assert diff.mean() < 5e-4 and diff.max() < 0.05, (diff.mean(), diff.max())
+    rim = _silhouette_band(res.gbuffer, z, width=1)
+    cos = np.sum(dep.gbuffer[..., :3] * res.gbuffer[..., :3], -1)[rim]
+    assert (cos > np.cos(np.radians(15))).mean() > 0.98, (cos > np.cos(np.radians(15))).mean()
+
+
+def test_depth_only_background_and_bad_input(renderer):
+    """Depth alone: its clear value (1.0 'ogl', 0.0 'linear') and non-finite depths are
+    background (AO 1); anything else outside the encoding, a wrong shape, or a missing
+    depth is refused."""
+    cam = hb.Camera(width=8, height=6)
+    for enc, clear in (("ogl", 1.0), ("linear", 0.0)):
+        d = np.full((6, 8), clear)
+        d[0, 0], d[0, 1] = np.nan, np.inf
+        res = renderer.render_gbuffer_input(None, d, cam, hb.Settings(depth_encoding=enc), intermediates=True)
+        assert np.all(res.ao == 1.0) and not fg_mask(res.gbuffer).any()
+    with pytest.raises(ValueError, match="'ogl' depth must be in"):
+        renderer.render_gbuffer_input(None, np.full((6, 8), 1.5), cam)
+    with pytest.raises(ValueError, match=r"depth must be \(H, W\)"):
+        renderer.render_gbuffer_input(None, np.zeros((6, 8, 1)), cam)
+    with pytest.raises(TypeError, match="needs depth and projection"):
+        hb.ao_from_gbuffer(None, None, cam)
+    with pytest.raises(TypeError, match="needs depth and projection"):
+        hb.ao_from_gbuffer(depth=np.zeros((6, 8)))
