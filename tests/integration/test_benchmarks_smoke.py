@@ -18,7 +18,7 @@ import hbao_wgpu as hb
 from hbao_wgpu.camera import Projection
 from hbao_wgpu.gpu.resources import NOISE_SIZE
 from hbao_wgpu.noise import noise_texture
-from hbao_wgpu.params import gpu_constants, hbao_constants
+from hbao_wgpu.params import gpu_constants, hbao_constants, resolution_factor
 from hbao_wgpu.validation import twin
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -86,10 +86,11 @@ def _reference_sums(gbuffer, settings, proj, w, h):
     """NumPy: per pixel, the sum of the view z that hbao.wgsl's marches load, from the
     twin's marching pixels and march loop (the twin follows hbao.wgsl step by step,
     tests/gpu/test_pipeline.py::test_gpu_matches_twin), with hbao.wgsl main's directions; 1 where the pass
-    writes 1 without marching."""
+    writes 1 without marching.  At the AO resolution of the settings, as the pass runs."""
     f32 = np.float32
-    p = gpu_constants(settings, proj, w, h)
+    p = gpu_constants(settings, proj, w, h, resolution_factor(settings))
     c = hbao_constants(settings, NOISE_SIZE)
+    gbuffer = twin.at_ao_resolution(gbuffer, settings)
     zbuf = twin.linearize_depth(gbuffer, p, settings.depth_encoding)
     noise = noise_texture(settings.noise, NOISE_SIZE, settings.noise_seed).astype(f32)
     px = twin._marching_pixels(gbuffer, zbuf, noise, p, c)
@@ -108,12 +109,12 @@ def _reference_sums(gbuffer, settings, proj, w, h):
                 # d = ray * -z - pos with ray z = -1: the loaded z is d.z + pos.z
                 part += np.where(use, d[:, 2] + px.pos[:, 2], f32(0))
             total += part
-    out = np.ones((h, w), f32)
+    out = np.ones(gbuffer.shape[:2], f32)
     out[px.iy, px.ix] = total
     return out
 
 
-@pytest.mark.parametrize("preset", ["default", "low", "high"])
+@pytest.mark.parametrize("preset", ["default", "low", "high"])  # full, quarter and half AO resolution
 def test_ceiling_kernel_loads_what_the_twin_marches(renderer, preset):
     sys.path.insert(0, str(BENCH))
     try:
