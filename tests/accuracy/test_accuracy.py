@@ -41,6 +41,7 @@ import embreex  # noqa: F401  (the test extra's dependency; fail, don't skip)
 import numpy as np
 import pytest
 
+import hbao_wgpu as hb
 from hbao_wgpu.params import Projection, gpu_constants
 from hbao_wgpu.settings import Settings
 from hbao_wgpu.validation import closed_form as cf
@@ -70,15 +71,47 @@ MIN_R_PX = 4.0
 
 
 def _project(camera, pts):
-    """World points (..., 3) -> (col, row) float pixel coords and view depth."""
+    """World points (..., 3) -> (col, row) float pixel coords and view depth, through
+    the camera's own projection (perspective, off-centre or orthographic)."""
     v = camera.view_np()
     pv = pts @ v[:3, :3].T + v[:3, 3]
     depth = -pv[..., 2]
-    th = math.tan(camera.fov_y / 2.0)
+    m = camera.exact_projection().matrix()
+    w = pv @ m[3, :3] + m[3, 3]
     with np.errstate(divide="ignore", invalid="ignore"):
-        s = pv[..., 0] / (depth * th * camera.aspect)
-        t = pv[..., 1] / (depth * th)
+        s = (pv @ m[0, :3] + m[0, 3]) / w
+        t = (pv @ m[1, :3] + m[1, 3]) / w
     return (s + 1.0) * 0.5 * camera.width, (1.0 - t) * 0.5 * camera.height, depth
+
+
+def _ortho(sc):
+    """The wall seen by an orthographic camera from the same eye, half height 1.5 (the
+    60-degree view spans 1.73 at the target's distance)."""
+    c = sc.camera
+    cam = hb.Camera.orthographic(
+        half_height=1.5, eye=c.eye, target=c.target, near=c.near, far=c.far, width=SIZE, height=SIZE
+    )
+    return sc._replace(camera=cam)
+
+
+def _off_centre(sc):
+    """The corner seen with the principal point off the image centre (fx = fy: with
+    fx != fy the march's directions are spread evenly in pixels, not in view angle,
+    which adds a bias of its own; tests/gpu/test_projections.py covers fx != fy)."""
+    c = sc.camera
+    f = SIZE / (2.0 * math.tan(math.radians(30.0)))
+    cam = hb.Camera.from_intrinsics(f, f, 0.42 * SIZE, 0.58 * SIZE, SIZE, SIZE, c.eye, c.target, c.up, c.near, c.far)
+    return sc._replace(camera=cam)
+
+
+# The closed-form scenes scored, with two seen through the other projections.
+SCENES = {
+    "sphere_on_floor": lambda: cf.ALL_SCENES["sphere_on_floor"](size=SIZE),
+    "wall": lambda: cf.ALL_SCENES["wall"](size=SIZE),
+    "corner": lambda: cf.ALL_SCENES["corner"](size=SIZE),
+    "wall_ortho": lambda: _ortho(cf.ALL_SCENES["wall"](size=SIZE)),
+    "corner_off_centre": lambda: _off_centre(cf.ALL_SCENES["corner"](size=SIZE)),
+}
 
 
 def _neighbourhood(a, r, fn, fill):
@@ -138,13 +171,13 @@ def cases(renderer):
 def build_cases(renderer):
     """Per scene: the traced G-buffer, the exclusion masks and both renders."""
     out = {}
-    for name in ("sphere_on_floor", "wall", "corner"):
-        sc = cf.ALL_SCENES[name](size=SIZE)
+    for name, make in SCENES.items():
+        sc = make()
         rs = RayScene(sc.mesh)
         gb = trace_gbuffer(rs, sc.camera)
         p = gpu_constants(ACCURATE, Projection.from_camera(sc.camera), SIZE, SIZE)
         depth = np.where(gb["hit"], gb["depth_view"], np.inf)
-        r_px = RADIUS * float(p["proj_scale"]) / depth
+        r_px = RADIUS * float(p["proj_scale"]) / (np.where(gb["hit"], 1.0, np.inf) if p["ortho"] else depth)
         nrm = gb["normal_world"]
         same = np.ones(gb["hit"].shape, bool)
         for dy in range(-EDGE_PX, EDGE_PX + 1):
@@ -179,6 +212,10 @@ TOL = {
     ("wall", "gtao"): (0.01, 0.015, 0.04),
     ("corner", "hbao"): (0.01, 0.015, 0.04),
     ("corner", "gtao"): (0.01, 0.015, 0.04),
+    ("wall_ortho", "hbao"): (0.01, 0.015, 0.04),
+    ("wall_ortho", "gtao"): (0.01, 0.015, 0.04),
+    ("corner_off_centre", "hbao"): (0.01, 0.015, 0.04),
+    ("corner_off_centre", "gtao"): (0.01, 0.015, 0.04),
 }
 # Why these numbers: with 32 directions (16 slices) the azimuthal quadrature
 # of these smooth integrands errs by < 1e-3; with 32 steps over the projected
@@ -197,6 +234,12 @@ TOL = {
 # on an open flat floor: both fail the mean bound.  A wrong estimand (uniform vs
 # cosine differ by up to 0.17 on the sphere's floor) or a wrong radius (W off by a
 # factor) fails these too; test_wrong_estimand_fails checks that on the same pixels.
+# The same bounds hold through the other projections (wall_ortho: an orthographic
+# camera from the wall's eye; corner_off_centre: the principal point at (0.42, 0.58)
+# of the image): measured mean error +0.003 (HBAO and GTAO, orthographic: parallel
+# rays take the off-axis part of the bias away) and +0.009 / +0.005 (off-centre: the
+# corner sits farther off the optical axis, where the view-plane elevation errs
+# more), p95 <= 0.017.
 
 
 def _scored(case):
