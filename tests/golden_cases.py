@@ -60,7 +60,11 @@ SETTINGS = {
     ),
     "plain": hb.Settings(rotate=False, jitter=False, snap=False, attenuation=False, blur="none", directions=4, steps=3),
     "gtao_noatt_gauss": hb.Settings(estimator="gtao", attenuation=False, blur="gaussian", blur_passes=1, noise="none"),
-    "high": hb.Settings.preset("high"),
+    # explicit, not a preset: re-deriving the presets from a new benchmark run must not
+    # change what the refactor guard holds
+    "d16s16_bilateral": hb.Settings(directions=16, steps=16, bias_deg=0.0, max_radius_px=256.0, blur="bilateral"),
+    "half_gtao": hb.Settings(resolution="half", estimator="gtao"),
+    "quarter_bilateral": hb.Settings(resolution="quarter", blur="bilateral"),
 }
 
 
