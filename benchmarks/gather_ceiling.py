@@ -1,7 +1,7 @@
 """How close the HBAO pass is to its gather ceiling: HBAO pass time / the time of a
 kernel that makes only its texture loads.
 
-    python benchmarks/gather_ceiling.py            # 512x512 and 1920x1080, ~5 min on lavapipe (2 cores)
+    python benchmarks/gather_ceiling.py            # 512x512 and 1920x1080, ~4 min on lavapipe (2 cores)
     python benchmarks/gather_ceiling.py --quick    # 64x64, 2 runs, writes to a temporary folder
 
 The ceiling kernel (benchmarks/gather_ceiling.wgsl) reads, per pixel, exactly what
@@ -179,13 +179,15 @@ def measure(renderer: Renderer, ceiling: Ceiling, mesh, size, settings: dict, ru
     rows = []
     for name, (hb_t, c_t) in times.items():
         s = settings[name]
-        row = {"size": f"{w}x{h}", "setting": name, "directions": s.directions, "steps": s.steps}
+        row = {"size": f"{w}x{h}", "setting": name, "resolution": s.resolution, "directions": s.directions}
+        row["steps"] = s.steps
         row.update(max_radius_px=s.max_radius_px, hbao_ms=_bench.stats(hb_t), ceiling_ms=_bench.stats(c_t))
         row["ratio_median"] = statistics.median(a / b for a, b in zip(hb_t, c_t, strict=True))
         row["ratio_of_minima"] = min(hb_t) / min(c_t)
         rows.append(row)
         print(
-            f"{w}x{h} {name:8s} d{s.directions:<2d} s{s.steps:<2d}: hbao {row['hbao_ms']['median']:9.2f} ms, "
+            f"{w}x{h} {name:8s} d{s.directions:<2d} s{s.steps:<2d} {s.resolution:7s}: "
+            f"hbao {row['hbao_ms']['median']:9.2f} ms, "
             f"ceiling {row['ceiling_ms']['median']:9.2f} ms, ratio {row['ratio_median']:.2f} (median of {runs})"
         )
     return rows
@@ -197,7 +199,7 @@ def parse_args(argv):
     ap.add_argument("--runs", default="5,3", help="measured rounds per size (one number, or one per size)")
     ap.add_argument(
         "--skip",
-        default="1920x1080:ultra",
+        default="",
         help="SIZE:SETTING pairs not measured (too slow on lavapipe), comma-separated",
     )
     ap.add_argument("--quick", action="store_true", help="smoke run: 64x64, 2 rounds, output to a temporary folder")
