@@ -50,7 +50,7 @@ def _vec3(name: str, value) -> tuple[float, float, float]:
     arr = np.asarray(value, dtype=np.float64).reshape(-1)
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
         raise ValueError(f"camera {name} must be 3 finite numbers, got {value!r}")
-    return tuple(float(v) for v in arr)
+    return float(arr[0]), float(arr[1]), float(arr[2])
 
 
 #: Conventions `Camera.from_intrinsics` reads (fx, fy, cx, cy) in: see its docstring.
@@ -544,7 +544,9 @@ def camera_block(camera: Camera, origin=None) -> bytes:
     reach float32."""
     view = camera.view_matrix()
     if origin is not None:
-        view = view * glm.translate(glm.dvec3(*np.asarray(origin, np.float64)))
+        o = np.asarray(origin, np.float64)
+        # pyglm's stubs type dmat4 * dmat4 as a mat4x2: the product is a dmat4
+        view = view * glm.translate(glm.dvec3(float(o[0]), float(o[1]), float(o[2])))  # type: ignore[assignment]
     return b"".join(mat4_bytes(m) for m in (view, proj_reversed_z(camera), camera.proj_gl()))
 
 

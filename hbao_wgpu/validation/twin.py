@@ -100,7 +100,8 @@ def derive_normals(zbuf: np.ndarray, p) -> np.ndarray:
     neighbour nearer in z, the cross product of the two, facing the camera."""
     h, w = zbuf.shape
     qx, qy = np.meshgrid(np.arange(w, dtype=f32) + f32(0.5), np.arange(h, dtype=f32) + f32(0.5))
-    pos = view_pos(p, *pixel_to_ndc(p, qx, qy), zbuf)
+    s, t = pixel_to_ndc(p, qx, qy)
+    pos = view_pos(p, s, t, zbuf)
     ray = np.broadcast_to(np.array([0, 0, -1], f32), pos.shape) if is_ortho(p) else pos
     dx, okx = _axis_diff(pos, zbuf, 0, 1)
     dy, oky = _axis_diff(pos, zbuf, 1, 0)
@@ -108,8 +109,10 @@ def derive_normals(zbuf: np.ndarray, p) -> np.ndarray:
     len2 = np.sum(m * m, -1, dtype=f32)
     with np.errstate(divide="ignore", invalid="ignore"):
         facing = (-ray / np.sqrt(np.sum(ray * ray, -1, dtype=f32))[..., None]).astype(f32)
-        n = np.where((okx & oky & (len2 > 0))[..., None], m / np.sqrt(len2)[..., None], facing).astype(f32)
-    n = np.where((np.sum(n * ray, -1, dtype=f32) > 0)[..., None], -n, n)
+        ok = np.asarray(okx & oky & (len2 > 0))
+        n = np.where(ok[..., None], m / np.sqrt(len2)[..., None], facing).astype(f32)
+    away = np.asarray(np.sum(n * ray, -1, dtype=f32) > 0)
+    n = np.where(away[..., None], -n, n)
     return np.where((zbuf != 0)[..., None], n, f32(0)).astype(f32)
 
 
@@ -280,7 +283,7 @@ def _marching_pixels(gbuffer, zbuf, noise, p, c) -> _Pixels:
     view_dir = -pos / np.linalg.norm(pos, axis=-1, keepdims=True).astype(f32)
     if is_ortho(p):  # parallel rays: every point sees the eye along +z
         view_dir = np.broadcast_to(np.array([0, 0, 1], f32), pos.shape).copy()
-    npos = np.sum(nrm * pos, -1, dtype=f32)
+    npos = np.asarray(np.sum(nrm * pos, -1, dtype=f32))
     return _Pixels(iy, ix, pos, nrm, npos, center, view_dir, step_px, jit, n_steps, rot)
 
 
