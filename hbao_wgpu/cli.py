@@ -82,7 +82,8 @@ def _render(args) -> int:
     t0 = time.perf_counter()
     res = r.render(scene, camera, settings, intermediates=bool(args.npy_gbuffer or args.shade))
     _write_render(args, res)
-    print(f"wrote {args.out} ({camera.width}x{camera.height}, {what}{', AO x light' if args.shade else ''})")
+    proj = {"orthographic": ", orthographic", "perspective": ", intrinsics" if camera.intrinsics else ""}[camera.kind]
+    print(f"wrote {args.out} ({camera.width}x{camera.height}, {what}{proj}{', AO x light' if args.shade else ''})")
     print(f"AO radius: {res.radius:.4g} view units (framed bounding radius {bounding_radius(box):.4g})")
     for path in (args.npy, args.npy_gbuffer):
         if path:
@@ -93,20 +94,32 @@ def _render(args) -> int:
 
 def _render_camera(args, box):
     """(camera, what it shows): the demo's camera or the orbit around the framed box,
-    with every camera flag given overriding it."""
-    from . import Camera, demo_camera
+    with every camera flag given overriding it; --fov, --intrinsics or --ortho replace
+    its projection, which is kept otherwise
+    (tests/integration/test_cameras.py::test_cli_projections_match_the_library)."""
+    from . import demo_camera
+    from .camera_input import make_camera, projection_of
 
     if args.mesh is None:
         base, what = demo_camera(args.width, args.height), "built-in demo scene"
     else:
         base, what = _orbit_camera(args, box), args.mesh  # a box no camera frames: the mesh's error
-    overrides = {
-        name: getattr(args, name) for name in ("eye", "target", "near", "far") if getattr(args, name) is not None
-    }
-    if args.fov is not None:
-        overrides["fov_y_deg"] = args.fov
-    kw = {k: getattr(base, k) for k in ("eye", "target", "up", "fov_y_deg", "near", "far")}
-    return Camera(**{**kw, "width": args.width, "height": args.height, **overrides}), what
+    pose = {k: getattr(base, k) for k in ("eye", "target", "up", "near", "far")}
+    pose.update({k: getattr(args, k) for k in ("eye", "target", "near", "far") if getattr(args, k) is not None})
+    return make_camera(args.width, args.height, **pose, **(_projection_flags(args) or projection_of(base))), what
+
+
+def _projection_flags(args) -> dict:
+    """The projection the flags ask for ({} for none): --fov, --intrinsics (with
+    --convention) or --ortho HALF_HEIGHT (argparse keeps them exclusive)."""
+    if args.convention is not None and args.intrinsics is None:
+        raise ValueError("--convention applies to --intrinsics FX,FY,CX,CY only; give --intrinsics too")
+    if args.intrinsics is not None:
+        table = dict(zip(("fx", "fy", "cx", "cy"), args.intrinsics, strict=True))
+        return {"intrinsics": {**table, "convention": args.convention or "opencv"}}
+    if args.ortho is not None:
+        return {"ortho": {"half_height": args.ortho}}
+    return {} if args.fov is None else {"fov_y_deg": args.fov}
 
 
 def _write_render(args, res: AOResult) -> None:
@@ -190,6 +203,9 @@ def _render_scene_file(args) -> int:
         "near": "[[camera]]",
         "far": "[[camera]]",
         "fov": "[[camera]]",
+        "intrinsics": "[[camera]]",
+        "convention": "[[camera]]",
+        "ortho": "[[camera]]",
         "npy": "output",
         "npy_gbuffer": "output",
         "shade": "output",
@@ -353,6 +369,47 @@ def _add_batch_run(r) -> None:
     )
 
 
+def _parse_intrinsics(text: str):
+    v = _parse_floats(text)
+    if len(v) != 4:
+        raise argparse.ArgumentTypeError(f"expected four comma-separated numbers FX,FY,CX,CY (pixels), got {text!r}")
+    return v
+
+
+def _add_projection_args(p: argparse.ArgumentParser) -> None:
+    """--fov, --intrinsics (+ --convention) and --ortho: one projection at most
+    (argparse refuses two with exit status 2: test_cameras.py::test_cli_bad_projections_exit_2)."""
+    g = p.add_argument_group("projection", "one of --fov, --intrinsics or --ortho (docs/cameras.md)")
+    one = g.add_mutually_exclusive_group()
+    one.add_argument(
+        "--fov", type=float, default=None, help="vertical field of view, degrees (default 50, or 60 for an orbit)"
+    )
+    one.add_argument(
+        "--intrinsics",
+        type=_parse_intrinsics,
+        default=None,
+        metavar="FX,FY,CX,CY",
+        help="pinhole intrinsics in pixels of the --width x --height image (fx != fy and an off-centre "
+        "principal point allowed); see --convention",
+    )
+    one.add_argument(
+        "--ortho",
+        type=float,
+        default=None,
+        metavar="HALF_HEIGHT",
+        help="orthographic camera seeing HALF_HEIGHT world units above and below the view axis "
+        "(the half width follows the image's aspect)",
+    )
+    g.add_argument(
+        "--convention",
+        default=None,
+        type=str.lower,
+        choices=("opencv", "opengl"),
+        help="how --intrinsics are given: opencv (default; pixel centres at integers, +v down, centred: "
+        "cx = (W-1)/2) or opengl (window coordinates from the bottom-left, centred: cx = W/2)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="hbao-wgpu", description="Horizon-based ambient occlusion on the GPU (wgpu).")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -379,9 +436,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--width", type=int, default=None, help="image width, pixels (default 512)")
     p.add_argument("--height", type=int, default=None, help="image height, pixels (default 512)")
-    p.add_argument(
-        "--fov", type=float, default=None, help="vertical field of view, degrees (default 50, or 60 for an orbit)"
-    )
+    _add_projection_args(p)
     p.add_argument(
         "--eye", type=_parse_vec, default=None, help="camera position x,y,z (default: the demo's camera, or an orbit)"
     )
