@@ -9,15 +9,7 @@
 // like it the kernel runs at the AO resolution (RES_FACTOR, common.wgsl).
 // Same pattern guarded by tests/integration/test_benchmarks_smoke.py
 // (test_ceiling_kernel_loads_what_the_twin_marches).
-#include "common.wgsl"
-
-override DIRECTIONS: u32 = 8u;
-override STEPS: u32 = 6u;
-override ROTATE: bool = true;
-override JITTER: bool = true;
-override NOISE_SIZE: u32 = 64u;
-
-const HALF_PI: f32 = 1.5707963267948966;
+#include "march.wgsl"
 
 @group(1) @binding(0) var gbuf: texture_2d<f32>;
 @group(1) @binding(1) var noise_tex: texture_2d<f32>;
@@ -53,7 +45,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     // hbao.wgsl: pos = ray_at(center) * -z with ray z = -1, so pos.z is z exactly
     let z = textureLoad(zbuf, px, 0).x;
 
-    let r_px = min(min(P.radius * P.proj_scale / -z, P.max_radius_px), length(vec2<f32>(P.width, P.height)));
+    let r_px = projected_radius(z);
     if !(r_px >= 1.0) {
         textureStore(ao_out, px, vec4<f32>(1.0));
         return;
@@ -61,29 +53,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let n_steps = min(STEPS, u32(r_px));
     let step_px = r_px / f32(n_steps);
 
-    let noise = textureLoad(noise_tex, vec2<i32>(gid.xy % vec2<u32>(NOISE_SIZE)), 0);
-    var rot = 0.0;
-    if ROTATE {
-        rot = noise.x;
-    }
-    var jit = 1.0;
-    if JITTER {
-        jit = 0.1 + 0.9 * noise.y;
-    }
-
-    // The directions of hbao.wgsl main: one rotation per group of 4.
-    let groups = f32(DIRECTIONS / 4u);
-    let turn = vec2<f32>(cos(HALF_PI / groups), sin(HALF_PI / groups));
-    var dir = vec2<f32>(cos(HALF_PI * rot / groups), sin(HALF_PI * rot / groups));
+    let rj = rotation_jitter(gid.xy, noise_tex);
+    var state = first_slice(rj.x);
     var total = 0.0;
     for (var k = 0u; k < DIRECTIONS / 2u; k++) {
-        var dir_px = dir;
-        if k % 2u == 1u {
-            dir_px = vec2<f32>(-dir.y, dir.x);
-            dir = vec2<f32>(dir.x * turn.x - dir.y * turn.y, dir.x * turn.y + dir.y * turn.x);
-        }
-        total += march_loads(center, dir_px, step_px, jit, n_steps);
-        total += march_loads(center, -dir_px, step_px, jit, n_steps);
+        let sd = slice_direction(k, state);
+        state = vec4<f32>(sd.zw, state.zw);
+        total += march_loads(center, sd.xy, step_px, rj.y, n_steps);
+        total += march_loads(center, -sd.xy, step_px, rj.y, n_steps);
     }
     textureStore(ao_out, px, vec4<f32>(total));
 }

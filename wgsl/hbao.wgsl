@@ -5,18 +5,11 @@
 // (cosine-weighted; Jimenez et al. 2016).  Switched-off effects are `override`
 // constants, so the compiler removes their code.
 // Twin: hbao_wgpu/validation/twin.py, hbao() and the functions named as here.
-#include "common.wgsl"
+#include "march.wgsl"
 
-override DIRECTIONS: u32 = 8u;     // multiple of 4
-override STEPS: u32 = 6u;          // samples per direction (at most)
-override ROTATE: bool = true;      // per-pixel rotation of the direction set
-override JITTER: bool = true;      // per-pixel offset of the first step
 override SNAP: bool = true;        // snap samples to texel centres
 override ATTENUATION: bool = true; // W(r) = 1 - r^2 / R^2
 override ESTIMATOR: u32 = 0u;      // 0: HBAO (uniform), 1: GTAO (cosine)
-override NOISE_SIZE: u32 = 64u;    // side of the tiled noise texture
-
-const HALF_PI: f32 = 1.5707963267948966;
 
 @group(1) @binding(0) var gbuf: texture_2d<f32>;
 @group(1) @binding(1) var noise_tex: texture_2d<f32>;
@@ -250,16 +243,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     px.nrm = g.xyz;
     px.npos = dot(px.nrm, px.pos);
 
-    // View-space radius projected to pixels (R / pixel size, whatever the depth in an
-    // orthographic view); early-out below one pixel.  Also clamped to the image
-    // diagonal: farther samples all leave the image, and with a radius beyond the
-    // image the first step would, ending every march
-    // (tests/gpu/test_hard_cases.py::test_radius_larger_than_the_image).
-    var r_proj = P.radius * P.proj_scale / -px.pos.z;
-    if ORTHO {
-        r_proj = P.radius * P.proj_scale;
-    }
-    let r_px = min(min(r_proj, P.max_radius_px), length(vec2<f32>(P.width, P.height)));
+    let r_px = projected_radius(px.pos.z);
     if !(r_px >= 1.0) {
         textureStore(ao_out, ip, vec4<f32>(1.0));
         return;
@@ -267,34 +251,20 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     px.n_steps = min(STEPS, u32(r_px));
     px.step_px = r_px / f32(px.n_steps);
 
-    let noise = textureLoad(noise_tex, vec2<i32>(gid.xy % vec2<u32>(NOISE_SIZE)), 0);
-    var rot = 0.0;
-    if ROTATE {
-        rot = noise.x;
-    }
-    px.jit = 1.0;
-    if JITTER {
-        px.jit = 0.1 + 0.9 * noise.y;
-    }
+    let rj = rotation_jitter(gid.xy, noise_tex);
+    px.jit = rj.y;
     px.view_dir = normalize(-px.pos);
     if ORTHO {
         px.view_dir = vec3<f32>(0.0, 0.0, 1.0);
     }
 
-    // Slices: direction k and its opposite of each group of 4 orthogonal directions;
-    // slice 2m at angle (m + rot) * 90deg / groups, slice 2m + 1 a quarter turn on.
-    // The angles come from one rotation per group, not a cos/sin per slice.
-    let groups = f32(DIRECTIONS / 4u);
-    let turn = vec2<f32>(cos(HALF_PI / groups), sin(HALF_PI / groups));
-    var dir = vec2<f32>(cos(HALF_PI * rot / groups), sin(HALF_PI * rot / groups));
+    var state = first_slice(rj.x);
     var total = 0.0;
     var wsum = 0.0;
     for (var k = 0u; k < DIRECTIONS / 2u; k++) {
-        var dir_px = dir;
-        if k % 2u == 1u {
-            dir_px = vec2<f32>(-dir.y, dir.x);
-            dir = vec2<f32>(dir.x * turn.x - dir.y * turn.y, dir.x * turn.y + dir.y * turn.x);
-        }
+        let sd = slice_direction(k, state);
+        let dir_px = sd.xy;
+        state = vec4<f32>(sd.zw, state.zw);
         if ESTIMATOR == 0u {
             total += march_hbao(px, dir_px);
             total += march_hbao(px, -dir_px);

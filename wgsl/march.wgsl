@@ -1,0 +1,62 @@
+// The per-pixel march set-up that the HBAO pass (hbao.wgsl) and the gather-ceiling
+// benchmark (benchmarks/gather_ceiling.wgsl) share, so the ceiling makes exactly
+// the HBAO pass's loads (tests/integration/test_benchmarks_smoke.py checks it):
+// the sampling constants, the projected radius, rotation and jitter from the
+// noise texel, and the slice directions.
+#include "common.wgsl"
+
+override DIRECTIONS: u32 = 8u;     // multiple of 4
+override STEPS: u32 = 6u;          // samples per direction (at most)
+override ROTATE: bool = true;      // per-pixel rotation of the direction set
+override JITTER: bool = true;      // per-pixel offset of the first step
+override NOISE_SIZE: u32 = 64u;    // side of the tiled noise texture
+
+const HALF_PI: f32 = 1.5707963267948966;
+
+// The AO radius projected to AO texels at view z (R / pixel size, whatever the
+// depth, in an orthographic view).  Also clamped to the image diagonal: farther
+// samples all leave the image, and with a radius beyond the image the first step
+// would, ending every march (tests/gpu/test_hard_cases.py::
+// test_radius_larger_than_the_image).  Below 1 (or NaN) the pixel leaves early.
+fn projected_radius(z: f32) -> f32 {
+    var r_proj = P.radius * P.proj_scale / -z;
+    if ORTHO {
+        r_proj = P.radius * P.proj_scale;
+    }
+    return min(min(r_proj, P.max_radius_px), length(vec2<f32>(P.width, P.height)));
+}
+
+// (rotation in [0, 1) of the direction set, first step in steps) from the pixel's
+// noise texel; 0 and 1 where the effect is compiled out.
+fn rotation_jitter(gid: vec2<u32>, noise_tex: texture_2d<f32>) -> vec2<f32> {
+    let noise = textureLoad(noise_tex, vec2<i32>(gid % vec2<u32>(NOISE_SIZE)), 0);
+    var rj = vec2<f32>(0.0, 1.0);
+    if ROTATE {
+        rj.x = noise.x;
+    }
+    if JITTER {
+        rj.y = 0.1 + 0.9 * noise.y;
+    }
+    return rj;
+}
+
+// Slices: direction k and its opposite of each group of 4 orthogonal directions;
+// slice 2m at angle (m + rot) * 90deg / groups, slice 2m + 1 a quarter turn on.
+// The angles come from one rotation per group, not a cos/sin per slice: the state
+// holds the current even-slice direction (xy) and the per-group turn (zw).
+fn first_slice(rot: f32) -> vec4<f32> {
+    let groups = f32(DIRECTIONS / 4u);
+    return vec4<f32>(cos(HALF_PI * rot / groups), sin(HALF_PI * rot / groups),
+                     cos(HALF_PI / groups), sin(HALF_PI / groups));
+}
+
+// Slice k's direction (xy) and the state for slice k + 1 (zw: the new even direction).
+fn slice_direction(k: u32, state: vec4<f32>) -> vec4<f32> {
+    let dir = state.xy;
+    let turn = state.zw;
+    if k % 2u == 1u {
+        let next = vec2<f32>(dir.x * turn.x - dir.y * turn.y, dir.x * turn.y + dir.y * turn.x);
+        return vec4<f32>(-dir.y, dir.x, next);
+    }
+    return vec4<f32>(dir, dir);
+}
