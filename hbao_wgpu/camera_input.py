@@ -11,7 +11,7 @@ what the library call with the equivalent Camera renders, bit for bit
 from __future__ import annotations
 
 from . import checks
-from .camera import CONVENTIONS, Camera
+from .camera import CONVENTIONS, ORTHO_RANGE, Camera
 
 INTRINSICS_KEYS = ("fx", "fy", "cx", "cy", "convention")
 ORTHO_KEYS = ("half_width", "half_height")
@@ -42,7 +42,7 @@ def parse_intrinsics(table, at: str) -> dict:
             f"{at} needs {', '.join(missing)}: intrinsics are fx, fy, cx, cy in pixels "
             f"(and convention, one of {', '.join(CONVENTIONS)}; default opencv)"
         )
-    out = {k: checks.number(f"{at}.{k}", t[k], unit="pixels") for k in INTRINSICS_KEYS[:4]}
+    out = {k: checks.number(f"{at}.{k}", t[k]) for k in INTRINSICS_KEYS[:4]}
     out["convention"] = checks.choice(f"{at}.convention", t.get("convention", "opencv"), CONVENTIONS)
     return out
 
@@ -51,7 +51,9 @@ def parse_ortho(table, at: str, allow_empty: bool = False) -> dict:
     """{half_width?, half_height?} (world units) from a table; at least one unless
     `allow_empty` (an orbit view then frames the bounding sphere: `orbit_ortho`)."""
     t = _table(table, at, ORTHO_KEYS)
-    out = {k: checks.number(f"{at}.{k}", t[k], unit="world units") for k in ORTHO_KEYS if k in t}
+    # the range here, not only in Camera: there a bad half height shows as the half width it implies
+    lo, hi = ORTHO_RANGE
+    out = {k: checks.number(f"{at}.{k}", t[k], lo, hi, "world units") for k in ORTHO_KEYS if k in t}
     if not out and not allow_empty:
         raise ValueError(
             f"{at} needs half_width or half_height (world units), or both; the other follows the image's aspect"

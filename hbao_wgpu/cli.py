@@ -118,7 +118,11 @@ def _projection_flags(args) -> dict:
         table = dict(zip(("fx", "fy", "cx", "cy"), args.intrinsics, strict=True))
         return {"intrinsics": {**table, "convention": args.convention or "opencv"}}
     if args.ortho is not None:
-        return {"ortho": {"half_height": args.ortho}}
+        from .camera import ORTHO_RANGE
+        from .checks import number
+
+        # checked here: the Camera would name the half width it implies
+        return {"ortho": {"half_height": number("--ortho HALF_HEIGHT", args.ortho, *ORTHO_RANGE, "world units")}}
     return {} if args.fov is None else {"fov_y_deg": args.fov}
 
 

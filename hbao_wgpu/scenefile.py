@@ -42,7 +42,8 @@ from typing import Any
 import numpy as np
 import trimesh
 
-from .camera import MAX_SIDE, Camera
+from .camera import MAX_SIDE
+from .camera_input import PROJECTION_KEYS, make_camera, one_projection, parse_intrinsics, parse_ortho
 from .files import check_extension, check_outputs, confined, naming, regular_file, write_png
 from .framing import frame_bounds, radius_defaults, resolve_radius
 from .settings import Settings
@@ -68,6 +69,8 @@ CAMERA_KEYS = {
     "target": "point looked at [x, y, z] (default [0, 0, 0])",
     "up": "up vector [x, y, z] (default [0, 1, 0])",
     "fov_y_deg": "vertical field of view, degrees (default 50)",
+    "intrinsics": "instead of fov_y_deg: {fx, fy, cx, cy} in pixels, convention = 'opencv' (default) or 'opengl'",
+    "ortho": "instead of fov_y_deg: orthographic, {half_width, half_height} world units (one or both)",
     "near": "near clip distance (default 0.1)",
     "far": "far clip distance (default 100)",
     "resolution": "[width, height] for this camera (default: the file's resolution)",
@@ -219,18 +222,30 @@ def _camera(t, i, path, resolution):
     if "eye" not in t:
         raise ValueError(f"{at}.eye is required: {CAMERA_KEYS['eye']}")
     w, h = _resolution(t["resolution"], f"{at}.resolution") if "resolution" in t else resolution
-    kw = dict(
+    pose = dict(
         eye=_vec(t["eye"], 3, f"{at}.eye"),
         target=_vec(t.get("target", [0, 0, 0]), 3, f"{at}.target"),
         up=_vec(t.get("up", [0, 1, 0]), 3, f"{at}.up"),
-        fov_y_deg=_num(t.get("fov_y_deg", 50.0), f"{at}.fov_y_deg"),
         near=_num(t.get("near", 0.1), f"{at}.near"),
         far=_num(t.get("far", 100.0), f"{at}.far"),
     )
     try:
-        return name, Camera(width=w, height=h, **kw)
-    except ValueError as e:
-        raise ValueError(f"{at} ({name}): {e}") from None
+        proj = _projection(t, f"{at} ({name})")
+        return name, make_camera(w, h, **pose, **proj)
+    except (TypeError, ValueError) as e:  # a scene file's content: every mistake is a ValueError
+        msg = str(e)
+        raise ValueError(msg if msg.startswith(at) else f"{at} ({name}): {msg}") from None
+
+
+def _projection(t, at) -> dict:
+    """The camera's projection keyword for `make_camera`: fov_y_deg (default 50), or
+    an intrinsics or ortho table (test_scenefile.py::test_camera_projections)."""
+    one_projection({k: k in t for k in PROJECTION_KEYS}, at)
+    if "intrinsics" in t:
+        return {"intrinsics": parse_intrinsics(t["intrinsics"], f"{at}.intrinsics")}
+    if "ortho" in t:
+        return {"ortho": parse_ortho(t["ortho"], f"{at}.ortho")}
+    return {"fov_y_deg": _num(t.get("fov_y_deg", 50.0), f"{at}.fov_y_deg")}
 
 
 def settings_from_table(table, at="[settings]") -> Settings:

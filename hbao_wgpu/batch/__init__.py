@@ -10,8 +10,9 @@ view index, so ids are unique and do not change when other files are added; two
 meshes that would share an id are refused before rendering.  For each item the AO
 is written as a grey PNG (8 or 16 bit) and/or float32 .npy, optionally with the
 G-buffer (H, W, 4) .npy, into ``out_dir``; every item gets one line in
-``out_dir/manifest.jsonl`` (id, mesh, view, output paths, settings, the absolute AO
-radius used, per-pass GPU times, status, error), appended whole or not at all
+``out_dir/manifest.jsonl`` (id, mesh, view: every field of the Camera used,
+projection: its kind, output paths, settings, the absolute AO radius used, per-pass
+GPU times, status, error), appended whole or not at all
 (`manifest`).  Orbit views frame each mesh's framed box and a 'scene' radius is a
 fraction of it (`hbao_wgpu.framing`: a flat ground much larger than the rest is left
 out).
@@ -311,7 +312,7 @@ def run_batch(
     meshes = collect_named_inputs(inputs, recursive=boolean("recursive", recursive))
     if not meshes:
         raise ValueError(f"no mesh files found in {inputs!r}")
-    specs = view_specs(views)
+    specs = view_specs(views, (cfg.width, cfg.height))  # every camera checked before rendering
     jobs = plan(meshes, specs, cfg)
     os.makedirs(cfg.out_dir, exist_ok=True)
     with OutputLock(cfg.out_dir) as lock:

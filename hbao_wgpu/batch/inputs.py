@@ -11,13 +11,25 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 from ..camera import MAX_SIDE, Camera
+from ..camera_input import (
+    PROJECTION_KEYS,
+    make_camera,
+    one_projection,
+    orbit_ortho,
+    parse_intrinsics,
+    parse_ortho,
+    projection_of,
+)
 from ..checks import integer, number
+from ..framing import bounding_radius
 
 MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".glb", ".gltf", ".off")
 
-ORBIT_KEYS = ("kind", "azimuth", "elevation", "distance", "fov_y_deg", "width", "height")
-ABSOLUTE_KEYS = ("kind", "eye", "target", "up", "fov_y_deg", "near", "far", "width", "height")
-ORBIT_DEFAULTS = {"distance": 2.5, "fov_y_deg": 50.0}
+ORBIT_KEYS = ("kind", "azimuth", "elevation", "distance", *PROJECTION_KEYS, "width", "height")
+ABSOLUTE_KEYS = ("kind", "eye", "target", "up", *PROJECTION_KEYS, "near", "far", "width", "height")
+ORBIT_DEFAULTS = {"distance": 2.5}
+ORBIT_FOV = 50.0  # an orbit view's fov_y_deg when it gives no projection
+POSE_KEYS = ("eye", "target", "up", "near", "far")
 
 
 # ====================================================================== meshes
@@ -165,15 +177,20 @@ def _fov(what: str, v) -> float:
     return f
 
 
-def load_camera_list(path) -> list[dict]:
+def load_camera_list(path, size=None) -> list[dict]:
     """View specs from a JSON file: a list (or {"cameras": [...]}) of objects, each either
 
-    * absolute: {"eye": [x, y, z], "target": [..], "up"?: [..], "fov_y_deg"?, "near"?, "far"?}
+    * absolute: {"eye": [x, y, z], "target": [..], "up"?: [..], "near"?, "far"?, projection?}
     * orbit, relative to each mesh's bounding sphere:
-      {"azimuth": deg, "elevation": deg, "distance"?: radii (2.5), "fov_y_deg"? (50)}
+      {"azimuth": deg, "elevation": deg, "distance"?: radii (2.5), projection?}
 
-    "width"/"height" may be given per camera; otherwise the batch's size is used.
-    Every entry is validated here (see `validate_spec`); errors name the file and entry.
+    projection: at most one of "fov_y_deg" (default 50), "intrinsics": {"fx", "fy",
+    "cx", "cy" (pixels), "convention"?: "opencv" | "opengl"} or "ortho":
+    {"half_width"?, "half_height"?} (world units; an orbit view may give {}: a half
+    height of 1.1 framed bounding radii).  docs/cameras.md has the details.
+    "width"/"height" may be given per camera; otherwise the batch's `size` (width,
+    height) is used, which intrinsics are checked against (see `validate_spec`).
+    Every entry is validated here; errors name the file and entry.
     """
     with open(path, encoding="utf-8") as fh:
         text = fh.read()
@@ -185,13 +202,14 @@ def load_camera_list(path) -> list[dict]:
         data = data.get("cameras")
     if not isinstance(data, list) or not data:
         raise ValueError(f"camera list {path}: expected a non-empty JSON list of cameras (or {{'cameras': [...]}})")
-    return [_spec_from(c, f"camera list {path}: entry {i}") for i, c in enumerate(data)]
+    return [_spec_from(c, f"camera list {path}: entry {i}", size) for i, c in enumerate(data)]
 
 
-def _spec_from(c, where: str) -> dict:
+def _spec_from(c, where: str, size=None) -> dict:
     """A view spec from a dict (kind inferred from its keys) or a Camera, validated."""
     if isinstance(c, Camera):
-        return validate_spec({"kind": "absolute", **camera_dict(c)}, where)
+        spec = {"kind": "absolute", "width": c.width, "height": c.height, **projection_of(c)}
+        return validate_spec({**spec, **{k: getattr(c, k) for k in POSE_KEYS}}, where)
     if not isinstance(c, dict):
         raise TypeError(f"{where} must be a Camera or an object (dict), got {type(c).__name__}")
     if "kind" not in c:
@@ -201,13 +219,17 @@ def _spec_from(c, where: str) -> dict:
             c = {"kind": "orbit", **c}
         else:
             raise ValueError(f"{where} needs 'eye' (absolute) or 'azimuth' and 'elevation' (orbit)")
-    return validate_spec(c, where)
+    return validate_spec(c, where, size)
 
 
-def validate_spec(spec: dict, where: str = "view") -> dict:
+def validate_spec(spec: dict, where: str = "view", size=None) -> dict:
     """The spec with numbers checked and normalised (floats, ints), defaults filled in.
     Orbit: azimuth, elevation in [-90, 90], distance > 1 radius, fov_y_deg in (0, 180);
-    absolute: what Camera accepts.  width/height, if given, integers in [1, MAX_SIDE]."""
+    absolute: what Camera accepts; either: one projection at most (fov_y_deg,
+    intrinsics or ortho).  width/height, if given, integers in [1, MAX_SIDE]; `size`
+    (width, height): the batch's, for a spec without its own.  Intrinsics ranges depend
+    on the image size: with neither, they are checked when the batch resolves the
+    camera (`resolve_camera`)."""
     kind = spec.get("kind")
     if kind not in ("orbit", "absolute"):
         raise ValueError(f"{where}: kind must be 'orbit' or 'absolute', got {kind!r}")
@@ -215,38 +237,48 @@ def validate_spec(spec: dict, where: str = "view") -> dict:
     unknown = sorted(set(spec) - set(allowed))
     if unknown:
         raise ValueError(f"{where}: unknown key(s) {unknown} for an {kind} camera; allowed: {list(allowed)}")
+    one_projection({k: k in spec for k in PROJECTION_KEYS}, where)
     out = {"kind": kind}
     if kind == "orbit":
         out.update(ORBIT_DEFAULTS, **{k: v for k, v in spec.items() if k != "kind"})
         out["azimuth"] = number(f"{where} azimuth", out["azimuth"], unit="degrees")
         out["elevation"] = number(f"{where} elevation", out["elevation"], -90.0, 90.0, "degrees")
         out["distance"] = _orbit_distance(f"{where} distance", out["distance"])
-        out["fov_y_deg"] = _fov(f"{where} fov_y_deg", out["fov_y_deg"])
+        if "intrinsics" not in out and "ortho" not in out:
+            out["fov_y_deg"] = _fov(f"{where} fov_y_deg", out.get("fov_y_deg", ORBIT_FOV))
     else:
         out.update({k: v for k, v in spec.items() if k != "kind"})
+    if "intrinsics" in out:
+        out["intrinsics"] = parse_intrinsics(out["intrinsics"], f"{where} intrinsics")
+    if "ortho" in out:
+        out["ortho"] = parse_ortho(out["ortho"], f"{where} ortho", allow_empty=kind == "orbit")
     for n in ("width", "height"):
         if n in out:
             out[n] = integer(f"{where} {n}", out[n], 1, MAX_SIDE)
+    w, h = size or (1, 1)
+    sized = size is not None or ("width" in out and "height" in out)
+    probe = out if sized else {k: v for k, v in out.items() if k != "intrinsics"}
     try:
-        cam = _camera(out, [[-1.0] * 3, [1.0] * 3], 1, 1)  # the rest of Camera's checks
+        cam = _camera(probe, [[-1.0] * 3, [1.0] * 3], w, h)  # the rest of Camera's checks
     except ValueError as e:
         raise ValueError(f"{where}: {e}") from None
-    if kind == "absolute":
-        out.update({k: v for k, v in camera_dict(cam).items() if k in out})
+    if kind == "absolute":  # the pose normalised as the Camera holds it
+        out.update({k: v for k, v in camera_dict(cam).items() if k in out and k in (*POSE_KEYS, "fov_y_deg")})
     return out
 
 
-def view_specs(views) -> list[dict]:
+def view_specs(views, size=None) -> list[dict]:
     """Validated view specs from OrbitViews, an int (orbit count), a camera list file
-    or a sequence of Camera / view dicts."""
+    or a sequence of Camera / view dicts; size: the batch's (width, height), which
+    intrinsics without their own width and height are checked against."""
     if isinstance(views, OrbitViews):
         return views.specs()
     if isinstance(views, int) and not isinstance(views, bool):
         return OrbitViews(views).specs()
     if isinstance(views, (str, os.PathLike)):
-        return load_camera_list(views)
+        return load_camera_list(views, size)
     if isinstance(views, Sequence):
-        out = [_spec_from(v, f"view {i}") for i, v in enumerate(views)]
+        out = [_spec_from(v, f"view {i}", size) for i, v in enumerate(views)]
         if not out:
             raise ValueError("no views given")
         return out
@@ -256,6 +288,9 @@ def view_specs(views) -> list[dict]:
 
 
 def camera_dict(c: Camera) -> dict:
+    """Every field of a Camera, JSON-ready (the manifest's "view"): ``Camera(**d)``
+    gives the camera back.  intrinsics: [fx, fy, cx, cy] in OpenCV pixels, or None;
+    ortho: [half_width, half_height], or None (fov_y_deg then unused)."""
     return {
         "eye": list(c.eye),
         "target": list(c.target),
@@ -265,26 +300,26 @@ def camera_dict(c: Camera) -> dict:
         "far": c.far,
         "width": c.width,
         "height": c.height,
+        "intrinsics": None if c.intrinsics is None else list(c.intrinsics),
+        "ortho": None if c.ortho is None else list(c.ortho),
     }
 
 
 def resolve_camera(spec: dict, bounds, width: int, height: int) -> Camera:
     """The Camera of a view spec for a mesh whose framed box (framing.frame_bounds) is
     `bounds` (2, 3): orbit views look at it."""
-    return _camera(validate_spec(spec), bounds, width, height)
+    return _camera(validate_spec(spec, size=(width, height)), bounds, width, height)
 
 
 def _camera(spec: dict, bounds, width: int, height: int) -> Camera:
     w, h = spec.get("width", width), spec.get("height", height)
-    if spec["kind"] == "orbit":
-        return Camera.around_bounds(
-            bounds,
-            spec["azimuth"],
-            spec["elevation"],
-            distance=spec["distance"],
-            fov_y_deg=spec["fov_y_deg"],
-            width=w,
-            height=h,
-        )
-    kw = {k: spec[k] for k in ("eye", "target", "up", "fov_y_deg", "near", "far") if k in spec}
-    return Camera(width=w, height=h, **kw)
+    proj = {k: spec[k] for k in PROJECTION_KEYS if k in spec}
+    if spec["kind"] != "orbit":
+        return make_camera(w, h, **{k: spec[k] for k in POSE_KEYS if k in spec}, **proj)
+    orbit = Camera.around_bounds(
+        bounds, spec["azimuth"], spec["elevation"], distance=spec["distance"], width=w, height=h
+    )
+    if "ortho" in proj:
+        # Camera.around_bounds's radius: half the box diagonal, 1 for a point
+        proj["ortho"] = orbit_ortho(proj["ortho"], bounding_radius(bounds) or 1.0)
+    return make_camera(w, h, **{k: getattr(orbit, k) for k in POSE_KEYS}, **proj)

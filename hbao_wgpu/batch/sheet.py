@@ -148,12 +148,19 @@ def _link(name: str) -> str:
 
 
 def _view_text(rec: dict | None, item) -> str:
+    """The camera of a record: where it is and its projection (a record written before
+    cameras had intrinsics or ortho holds neither: a fov perspective;
+    test_cameras.py::test_batch_records_the_projection)."""
     v = (rec or {}).get("view")
-    if v:
-        eye = ", ".join(f"{c:.3g}" for c in v["eye"])
-        target = ", ".join(f"{c:.3g}" for c in v["target"])
-        return f"eye ({eye}), target ({target}), fov {v['fov_y_deg']:.3g} deg"
-    return ", ".join(f"{k} {val}" for k, val in item.view.items())
+    if not v:
+        return ", ".join(f"{k} {val}" for k, val in item.view.items())
+    f = lambda xs: ", ".join(f"{c:.3g}" for c in xs)
+    where = f"eye ({f(v['eye'])}), target ({f(v['target'])})"
+    if v.get("ortho"):
+        return f"{where}, orthographic, half extents {v['ortho'][0]:.3g} x {v['ortho'][1]:.3g}"
+    if v.get("intrinsics"):
+        return f"{where}, perspective, intrinsics fx, fy, cx, cy ({f(v['intrinsics'])}) px"
+    return f"{where}, perspective, fov {v['fov_y_deg']:.3g} deg"
 
 
 def _row(item, rec, status: str, cell, where) -> str:

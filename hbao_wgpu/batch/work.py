@@ -167,7 +167,8 @@ def finish_record(rec: dict, item: Item, done: Rendered, cfg: BatchConfig) -> tu
         rec.update(status="failed", error=f"writing outputs: {err(e)}")
         fatal = e if isinstance(e, OSError) and e.errno in DISK_FULL else None
     rec.update(
-        view=camera_dict(done.cam),
+        view=camera_dict(done.cam),  # Camera(**view) is the camera (test_cameras.py: the manifest)
+        projection=done.cam.kind,
         radius=done.radius,
         times_ms=done.times,
         render_ms=done.render_ms,
