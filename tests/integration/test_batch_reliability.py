@@ -267,6 +267,27 @@ def test_camera_list_is_validated_like_the_flags(tmp_path):
         ({"azimuth": 0, "elevaton": 0}, ValueError, "needs 'eye'"),
         ({"azimuth": 0, "elevation": 0, "elevaton": 0}, ValueError, r"unknown key\(s\) \['elevaton'\]"),
         ({"eye": [0, 0, 0], "target": [0, 0, 0]}, ValueError, "eye and target must differ"),
+        # projections (docs/cameras.md): one a camera, each key checked
+        ({"azimuth": 0, "elevation": 0, "ortho": {}, "fov_y_deg": 40}, ValueError, "fov_y_deg and ortho exclude"),
+        ({"eye": [0, 0, 5], "ortho": {}}, ValueError, "entry 0 ortho needs half_width or half_height"),
+        ({"eye": [0, 0, 5], "ortho": {"half_depth": 1}}, ValueError, r"ortho.half_depth: unknown key"),
+        ({"eye": [0, 0, 5], "ortho": 2}, TypeError, "entry 0 ortho must be a table of half_width, half_height"),
+        ({"eye": [0, 0, 5], "intrinsics": {"fx": 9, "fy": 9, "cx": 4}}, ValueError, "intrinsics needs cy"),
+        (
+            {"eye": [0, 0, 5], "intrinsics": {"fx": "9", "fy": 9, "cx": 4, "cy": 4}},
+            TypeError,
+            "entry 0 intrinsics.fx must be a number",
+        ),
+        (
+            {"eye": [0, 0, 5], "intrinsics": {"fx": 9, "fy": 9, "cx": 4, "cy": 4, "convention": "dx"}},
+            ValueError,
+            r"intrinsics.convention must be one of \['opencv', 'opengl'\]",
+        ),
+        (  # a size in the entry: checked against it at once
+            {"eye": [0, 0, 5], "intrinsics": {"fx": 9, "fy": 9, "cx": 4e4, "cy": 4}, "width": 8, "height": 8},
+            ValueError,
+            "entry 0: camera intrinsics cx = 40000.0 puts the principal point",
+        ),
     ]
     for cam, kind, msg in cases:
         f.write_text(json.dumps([cam]))

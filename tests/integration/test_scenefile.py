@@ -152,6 +152,39 @@ BAD = [
     ("[[camera]]\neye = [1, 1, 1]\nfar = 0.01\n", "[[camera]] #2 (camera2): camera far must be at least"),
     ("[[camera]]\neye = [1, 1, 1]\nresolution = [0, 5]\n", "[[camera]] #2.resolution must be [width, height]"),
     ("resolution = [8, 8\n", "not valid TOML"),
+    # projections: one a camera; each key of the intrinsics / ortho table named
+    (
+        "[[camera]]\neye = [1, 1, 1]\northo = {half_height = 1}\nfov_y_deg = 40\n",
+        "[[camera]] #2 (camera2): fov_y_deg and ortho exclude each other",
+    ),
+    (
+        "[[camera]]\neye = [1, 1, 1]\northo = {half_height = 1}\nintrinsics = {fx = 9, fy = 9, cx = 4, cy = 4}\n",
+        "[[camera]] #2 (camera2): intrinsics and ortho exclude each other",
+    ),
+    ("[[camera]]\neye = [1, 1, 1]\nintrinsics = {fx = 30, fy = 30, cx = 19.5}\n", "(camera2).intrinsics needs cy"),
+    (
+        "[[camera]]\neye = [1, 1, 1]\nintrinsics = {fx = 30, fy = 30, cx = 19.5, cy = 15, k1 = 0.1}\n",
+        "[[camera]] #2 (camera2).intrinsics.k1: unknown key; allowed: fx, fy, cx, cy, convention",
+    ),
+    (
+        "[[camera]]\neye = [1, 1, 1]\nintrinsics = {fx = 30, fy = 30, cx = 19.5, cy = 15, convention = 'dx'}\n",
+        "(camera2).intrinsics.convention must be one of ['opencv', 'opengl'], got 'dx'",
+    ),
+    (
+        "[[camera]]\neye = [1, 1, 1]\nintrinsics = {fx = '30', fy = 30, cx = 19.5, cy = 15}\n",
+        "(camera2).intrinsics.fx must be a number, got '30' (str)",
+    ),
+    (
+        "[[camera]]\neye = [1, 1, 1]\nintrinsics = {fx = 1e9, fy = 30, cx = 19.5, cy = 15}\n",
+        "[[camera]] #2 (camera2): camera intrinsics fx must be in [0.1745, 2.292e+06] pixels for a 40-pixel side",
+    ),
+    ("[[camera]]\neye = [1, 1, 1]\nintrinsics = [30, 30, 19.5, 15]\n", "(camera2).intrinsics must be a table of fx"),
+    ("[[camera]]\neye = [1, 1, 1]\northo = {}\n", "(camera2).ortho needs half_width or half_height"),
+    (
+        "[[camera]]\neye = [1, 1, 1]\northo = {half_height = -1}\n",
+        "(camera2).ortho.half_height must be in [1e-15, 1e+15] world units, got -1.0",
+    ),
+    ("[[camera]]\neye = [1, 1, 1]\northo = {depth = 1}\n", "(camera2).ortho.depth: unknown key; allowed: half_width"),
 ]
 
 
