@@ -21,6 +21,7 @@
     name = "front"
     eye = [2.6, 2.2, 3.0]
     target = [-0.3, 0.4, -0.6]
+    # fov_y_deg = 50, or intrinsics = {fx, fy, cx, cy, convention}, or ortho = {half_height}
 
 `load_scene(path)` validates everything before any GPU work: unknown keys and bad
 values raise ValueError naming the key with its table path and what is allowed.

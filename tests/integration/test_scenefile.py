@@ -331,3 +331,16 @@ def test_scene_file_radius_rule(renderer, tmp_path, table, unit, radius):
     box_radius = float(np.linalg.norm([0.2, 0.4, 0.2]) / 2)
     expect = radius * box_radius if unit == "scene" else radius
     assert np.isclose(res.radius, expect, rtol=1e-12), (res.radius, expect)
+
+
+def test_documented_example_loads(tmp_path):
+    """The TOML example of docs/scenefile.md is a valid scene file, and its cameras have
+    the projections it says (a fov, intrinsics, an orthographic view)."""
+    import re
+
+    block = re.search(r"```toml\n(.*?)```", (REPO / "docs" / "scenefile.md").read_text(), re.S).group(1)
+    shutil.copy(EXAMPLES / "ring.obj", tmp_path / "ring.obj")
+    cams = dict(load_scene(write(tmp_path, block, "corner.toml")).cameras)
+    assert cams["front"].intrinsics is None and cams["front"].fov_y_deg == 50.0
+    assert cams["calibrated"].intrinsics == (420.0, 418.5, 241.3, 176.9)
+    assert cams["plan"].kind == "orthographic" and cams["plan"].ortho == (2.0 * 480 / 360, 2.0)
