@@ -246,3 +246,18 @@ def test_bad_camera_list_projection_stops_the_cli_batch(tmp_path, boxes, capsys)
     err = capsys.readouterr().err
     assert f"camera list {cams}: entry 0: camera intrinsics cx = 100000.0 puts the principal point" in err, err
     assert not (out / MANIFEST).exists()
+
+
+def test_camera_objects_as_batch_views_keep_their_projection():
+    """run_batch(views=[Camera, ...]): each view resolves to the very Camera given,
+    intrinsics and orthographic ones included (their spec is the Camera's projection)."""
+    from hbao_wgpu.batch import resolve_camera, view_specs
+
+    given = [
+        Camera.from_intrinsics(30, 28, 10.5, 9, 24, 20, eye=(1, 2, 3), convention="opengl"),
+        Camera.orthographic(half_height=0.7, eye=(1, 2, 3), target=(0, 1, 0), near=1e-6, far=1e3, width=24, height=20),
+        Camera(eye=(1, 2, 3), fov_y_deg=33, width=24, height=20),
+    ]
+    specs = view_specs(given, (8, 8))
+    assert [s.get("fov_y_deg") for s in specs] == [None, None, 33.0]
+    assert [resolve_camera(s, np.zeros((2, 3)), 8, 8) for s in specs] == given
