@@ -62,6 +62,7 @@ class Frame:
     camera: Camera | None = None
     proj: Projection | None = None  # the projection (its kind picks the ORTHO constant)
     derive_normals: bool = False  # the G-buffer came without normals: the normals pass makes them
+    external: object = None  # Renderer.encode_ao: the caller's textures (gpu/external.py, TextureInput)
     dispatches: list = field(default_factory=list)  # names, in order, as encoded
     draws: int = 0
     final: object = None  # the texture holding the finished AO
@@ -306,18 +307,9 @@ class NormalsPass(Pass):
         )
         return [shared["params"], own]
 
-    def _texture(self, t: Targets):
-        def make():
-            usage = wgpu.TextureUsage.STORAGE_BINDING | wgpu.TextureUsage.COPY_SRC
-            size = (t.width, t.height, 1)
-            tex = self.device.create_texture(size=size, format="rgba32float", usage=usage, label="derived normals")
-            return tex, tex.create_view(label="derived normals")
-
-        return self._textures.get((t.width, t.height), make)
-
     def encode(self, enc, frame, pipes, res, ts):
         t = frame.targets
-        out, out_view = self._texture(t)
+        out, out_view = _gbuffer_scratch(self.device, self._textures, t, "derived normals")
 
         def make():
             views = (t.view(t.gbuffer), t.view(t.view_z), out_view)
@@ -327,6 +319,18 @@ class NormalsPass(Pass):
         steps = [(self.name, self.pipeline(pipes, frame), group)]
         self._dispatch(enc, frame, ts, steps, group0=frame.params_group, groups=frame.full_groups)
         enc.copy_texture_to_texture({"texture": out}, {"texture": t.gbuffer}, (t.width, t.height, 1))
+
+
+def _gbuffer_scratch(device, cache: LRU, t: Targets, label: str):
+    """(texture, view): an rgba32float storage texture of the G-buffer's size, kept in
+    `cache`, for a pass that writes G-buffer texels and copies them over the G-buffer."""
+
+    def make():
+        usage = wgpu.TextureUsage.STORAGE_BINDING | wgpu.TextureUsage.COPY_SRC
+        tex = device.create_texture(size=(t.width, t.height, 1), format="rgba32float", usage=usage, label=label)
+        return tex, tex.create_view(label=label)
+
+    return cache.get((t.width, t.height), make)
 
 
 class DownsamplePass(Pass):
@@ -470,6 +474,75 @@ class UpsamplePass(Pass):
         steps = [(self.name, self.pipeline(pipes, frame), group)]
         self._dispatch(enc, frame, ts, steps, groups=frame.full_groups)
         frame.final = t.ao_full
+
+
+class ImportDepthPass(Pass):
+    """Renderer.encode_ao's first pass, in place of the depth linearisation: the view z
+    and G-buffer normals from the caller's depth texture (and normals texture, if
+    given), decoded as gpu/external.py's TextureInput says (wgsl/import_depth.wgsl)."""
+
+    name = shader = "import_depth"
+    projected = True
+
+    def __init__(self, device, shared_layouts: dict):
+        super().__init__(device, shared_layouts)
+        self._textures = LRU(4)
+
+    def make_layouts(self, device, shared):
+        tex = (S.COMPUTE, {"texture": UNFILTERABLE})
+        own = _layout(
+            device,
+            "import_depth: depth, normals, decode, view_z out, gbuffer out",
+            [
+                tex,
+                tex,
+                (S.COMPUTE, {"buffer": UNIFORM}),
+                (S.COMPUTE, {"storage_texture": STORE_R32}),
+                (S.COMPUTE, {"storage_texture": STORE_RGBA32}),
+            ],
+        )
+        return [shared["params"], own]
+
+    def encode(self, enc, frame, pipes, res, ts):
+        t, x = frame.targets, frame.external
+        g_out, g_view = _gbuffer_scratch(self.device, self._textures, t, "imported normals")
+        # without HAS_NORMALS binding 1 is never read: any texture this pass does not write
+        normals = x.normals if x.normals is not None else t.view(t.ao[0])
+        views = (x.depth, normals, {"buffer": x.decode}, t.view(t.view_z), g_view)
+        # made per call, never cached: the caller's views may be new objects every frame (pygfx makes
+        # them so), and a cache keyed on them would keep them alive or match a recycled id
+        group = self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], self.name)
+        consts = {"DEPTH_KIND": x.kind_code, "HAS_NORMALS": int(x.normals is not None)}
+        steps = [(self.name, pipes.get(self, {**consts, **projection_constants(frame.proj)}), group)]
+        self._dispatch(enc, frame, ts, steps, group0=frame.params_group, groups=frame.full_groups)
+        if x.normals is not None:  # without, the normals pass writes every G-buffer texel itself
+            enc.copy_texture_to_texture({"texture": g_out}, {"texture": t.gbuffer}, (t.width, t.height, 1))
+
+
+class ExportPass(Pass):
+    """Renderer.encode_ao's last pass: the finished AO into the caller's texture of
+    `format` (wgsl/export_<format>.wgsl; rgba formats get (ao, ao, ao, 1))."""
+
+    name = "export"
+
+    def __init__(self, device, shared_layouts: dict, format: str):
+        self.format, self.shader = format, f"export_{format}"
+        super().__init__(device, shared_layouts)
+
+    def make_layouts(self, device, shared):
+        store = {"access": "write-only", "format": self.format, "view_dimension": "2d"}
+        own = _layout(
+            device,
+            f"export: ao, {self.format} out",
+            [(S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, {"storage_texture": store})],
+        )
+        return [shared["params"], own]
+
+    def encode(self, enc, frame, pipes, res, ts):
+        t = frame.targets
+        entries = [{"binding": 0, "resource": t.view(frame.final)}, {"binding": 1, "resource": frame.external.out}]
+        steps = [(self.shader, pipes.get(self, {}), self.own_group(entries, self.shader))]
+        self._dispatch(enc, frame, ts, steps, group0=frame.params_group, groups=frame.full_groups)
 
 
 def params_buffer(device):

@@ -23,6 +23,7 @@ from ..gbuffer import prepare_gbuffer, visible_radius
 from ..params import gpu_constants, resolution_factor
 from ..scene import to_soup
 from ..settings import Settings
+from . import external
 from .device import request_device
 from .passes import (
     BlurPass,
@@ -147,8 +148,8 @@ class Renderer:
         self.resources, self.pipelines = Resources(d), Pipelines(d)
         shared = shared_layouts(d)
         self.gbuffer_pass = GBufferPass(d, shared)
+        self.linearize_pass = LinearizeDepthPass(d, shared)  # encode_ao puts its import pass here
         self.ao_passes = [
-            LinearizeDepthPass(d, shared),
             NormalsPass(d, shared),
             DownsamplePass(d, shared),
             HbaoPass(d, shared),
@@ -159,6 +160,7 @@ class Renderer:
         # (depth linearisation); the same record when the AO runs at full resolution
         self._shared_layouts, self._params, self._params_full = shared, params_buffer(d), params_buffer(d)
         self._lock = threading.RLock()
+        self.texture_passes = None  # encode_ao's passes (gpu/external.py), made on its first call
         if self.has_timestamps:
             self._query_set = d.create_query_set(type="timestamp", count=2 * MAX_PASSES, label="pass times")
             self._query_buffer = d.create_buffer(
@@ -259,32 +261,26 @@ class Renderer:
         self.check_size(w, h)
         return self._run(settings, proj, w, h, intermediates, t0, gbuffer=g, derive=normals is None).result()
 
+    def encode_ao(self, encoder, depth, projection, out, normals=None, settings=None, depth_kind="webgpu") -> list:
+        """HBAO of wgpu textures on this renderer's device (Renderer(device=theirs)), written
+        into `out` and recorded into `encoder` (None: a new one, submitted here); no read-back.
+        depth, projection, out, normals, depth_kind: hbao_wgpu/gpu/external.py has the rules.
+        Returns the dispatch names."""
+        return external.encode_ao(self, encoder, depth, projection, out, normals, settings, depth_kind)
+
     def _run(
         self, settings, proj, w, h, intermediates, t0, mesh=None, camera=None, gbuffer=None, derive=False
     ) -> PendingRender:
-        """The tail both entry points share: constants, the pass list, encoding,
-        read-back copies and submission, under the lock."""
+        """The tail both read-back entry points share: the pass list, encoding, read-back
+        copies and submission, under the lock."""
         with self._lock:
-            f = resolution_factor(settings)
-            t = self.resources.targets_for(w, h, f)
-            frame = Frame(settings, t, mesh=mesh, camera=camera, proj=proj, derive_normals=derive)
-            frame.shared_group, frame.params_group = self._groups(t)
-            q = self.device.queue
-            q.write_buffer(self._params, 0, gpu_constants(settings, proj, w, h, f).tobytes())
-            q.write_buffer(self._params_full, 0, gpu_constants(settings, proj, w, h).tobytes())
-            if gbuffer is not None:
-                q.write_texture({"texture": t.gbuffer}, gbuffer, {"bytes_per_row": w * 16}, (w, h, 1))
-            skip = {"blur"} if not settings.blur_enabled else set()
-            if not derive:
-                skip.add("normals")
-            if f == 1:
-                skip |= {"downsample", "upsample"}
-            passes = ([self.gbuffer_pass] if mesh is not None else []) + [
-                p for p in self.ao_passes if p.name not in skip
-            ]
             enc = self.device.create_command_encoder(label="hbao-wgpu")
-            for i, p in enumerate(passes):
-                p.encode(enc, frame, self.pipelines, self.resources, self._timestamps(i))
+            frame = self._begin(enc, settings, proj, w, h, mesh=mesh, camera=camera, derive_normals=derive)
+            t = frame.targets
+            if gbuffer is not None:
+                self.device.queue.write_texture({"texture": t.gbuffer}, gbuffer, {"bytes_per_row": w * 16}, (w, h, 1))
+            lead = ([self.gbuffer_pass] if mesh is not None else []) + [self.linearize_pass]
+            passes = self._encode(enc, frame, lead, timed=True)
             reads = {"ao": self._readback(enc, frame.final, 4, 1)}
             if intermediates:
                 reads["raw_ao"] = self._readback(enc, t.ao[0], 4, 1)
@@ -297,6 +293,35 @@ class Renderer:
                 enc.copy_buffer_to_buffer(self._query_buffer, 0, query, 0, 8 * n)
             self.device.queue.submit([enc.finish()])
             return PendingRender(self, frame, reads, query, [p.name for p in passes], t0)
+
+    def _begin(self, enc, settings, proj, w, h, **frame_kw) -> Frame:
+        """A frame's textures, bind groups and constants (the caller holds the lock).  The
+        constants are copied into place by `enc` itself, so each recording carries its own
+        even when several wait in one encoder before a submit
+        (tests/gpu/test_texture_api.py::test_two_calls_in_one_encoder_keep_their_own_constants)."""
+        f = resolution_factor(settings)
+        t = self.resources.targets_for(w, h, f)
+        frame = Frame(settings, t, proj=proj, **frame_kw)
+        frame.shared_group, frame.params_group = self._groups(t)
+        for buf, factor in ((self._params, f), (self._params_full, 1)):
+            data = gpu_constants(settings, proj, w, h, factor).tobytes()
+            src = self.device.create_buffer_with_data(data=data, usage=wgpu.BufferUsage.COPY_SRC, label="params upload")
+            enc.copy_buffer_to_buffer(src, 0, buf, 0, len(data))
+        return frame
+
+    def _encode(self, enc, frame: Frame, lead: list, timed: bool) -> list:
+        """Encode `lead` (the passes that fill the G-buffer and view z), then the AO passes
+        the frame's settings ask for; returns the passes, in order (timestamp slot i each)."""
+        s = frame.settings
+        skip = {"blur"} if not s.blur_enabled else set()
+        if not frame.derive_normals:
+            skip.add("normals")
+        if frame.targets.factor == 1:
+            skip |= {"downsample", "upsample"}
+        passes = lead + [p for p in self.ao_passes if p.name not in skip]
+        for i, p in enumerate(passes):
+            p.encode(enc, frame, self.pipelines, self.resources, self._timestamps(i) if timed else None)
+        return passes
 
     def _groups(self, t):
         """The shared group-0 bind groups of the compute passes for these textures."""

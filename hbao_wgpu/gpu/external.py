@@ -1,0 +1,199 @@
+"""AO on wgpu textures of the caller's device, with no read-back: `Renderer.encode_ao`.
+
+The rules (tests/gpu/test_texture_api.py guards each):
+* depth: a depth32float texture (depth_kind 'webgpu': d = clip z / clip w in [0, 1]
+  of `projection`, as a WebGPU renderer writes its depth buffer, forward or reversed
+  Z; background is the far plane's depth, 1 forward, 0 reversed) or an r32float one
+  (depth_kind 'linear': view distance -z, background where it is not > 0 and finite);
+  usage TEXTURE_BINDING.
+* projection: a (4, 4) WebGPU matrix (clip z in [0, w], row-major maths layout
+  clip = M @ [x, y, z, 1]; pygfx's camera.projection_matrix) — perspective, centred or
+  off-centre, finite or infinite far, forward or reversed Z, or orthographic (near may
+  be <= 0: the view z is then shifted along -z, which changes no orthographic AO) — or
+  a hbao_wgpu Projection / Camera (an OpenGL frustum: the depth is then its forward
+  [0, 1] depth, which is the 'ogl' encoding).  View space is OpenGL's (right-handed,
+  looking down -z), as pygfx's is.
+* normals (optional): rgba16float or rgba32float view-space normals (xyz), usage
+  TEXTURE_BINDING; gbuffer.py's rules (zero = background, normalised, flipped to face
+  the camera).  None: derived from the depth by the normals pass.
+* out: r32float, rgba16float or rgba8unorm, usage STORAGE_BINDING, the depth's size.
+* settings: a radius in view units (radius_unit 'scene' needs the depth on the CPU).
+Textures or their default views are accepted; all are checked before anything is
+encoded, and a bad one is a TypeError / ValueError naming what is wrong and allowed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import wgpu
+
+from .. import checks
+from ..camera import MAX_FAR_OVER_NEAR, Camera, Projection
+from ..gbuffer import as_projection
+from ..settings import Settings
+from .passes import ExportPass, ImportDepthPass
+
+TU = wgpu.TextureUsage
+DEPTH_FORMATS = {"webgpu": ("depth32float",), "linear": ("r32float",)}
+NORMAL_FORMATS = ("rgba16float", "rgba32float")
+OUT_FORMATS = ("r32float", "rgba16float", "rgba8unorm")  # storage-writable in core WebGPU
+KIND_CODE = {"webgpu": 0, "linear": 1}
+
+
+@dataclass
+class TextureInput:
+    """What the import and export passes read of one encode_ao call (Frame.external)."""
+
+    kind_code: int
+    depth: object  # texture views
+    normals: object
+    out: object
+    decode: object  # the import pass's Decode uniform (k0, k1, far_d, sign)
+
+
+@dataclass(frozen=True)
+class Decode:
+    """The import pass's depth decode (wgsl/import_depth.wgsl): z = -k1 / ((d - far_d) + k0)
+    perspective, ((d - far_d) + k0) / k1 orthographic; sign +1 forward Z, -1 reversed."""
+
+    k0: float
+    k1: float
+    far_d: float
+    sign: float
+
+    def view_z(self, d, ortho: bool) -> np.ndarray:
+        """The same decode in float64 (NaN for background), for tests and NumPy users."""
+        e = np.asarray(d, np.float64) - self.far_d
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z = (e + self.k0) / self.k1 if ortho else -self.k1 / (e + self.k0)
+        return np.where(self.sign * e < 0, z, np.nan)
+
+
+def _distance(num: float, den: float) -> float:
+    """num / den as a view distance: inf where den is 0 (the plane at infinity)."""
+    return np.inf if den == 0.0 else num / den
+
+
+def webgpu_decode(projection) -> tuple[Projection, Decode]:
+    """The Projection the passes after the import read (its x and y rows) and the depth
+    decode, from a WebGPU matrix or a hbao_wgpu Projection / Camera (module docstring)."""
+    if isinstance(projection, (Projection, Camera)):
+        m = as_projection(projection).matrix()
+        m[2] = (m[2] + m[3]) / 2  # OpenGL z_ndc in [-1, 1] -> WebGPU depth (z_ndc + 1) / 2
+    else:
+        try:
+            m = np.array(projection, dtype=np.float64)
+        except (TypeError, ValueError) as e:
+            raise TypeError(
+                f"projection must be a (4, 4) matrix of numbers, got {type(projection).__name__}: {e}"
+            ) from None
+        if m.shape != (4, 4) or not np.all(np.isfinite(m)):
+            raise ValueError(f"projection must be a (4, 4) matrix of finite numbers, got {np.round(m, 6).tolist()}")
+    ortho = bool(np.all(np.abs(m[3] - (0, 0, 0, 1)) <= 1e-6))
+    a, b = float(m[2, 2]), float(m[2, 3])
+    # view distances D (z = -D) where the depth is 0 and 1: d = b/D - a perspective, b - a D ortho
+    d0, d1 = (_distance(b, a), _distance(b - 1.0, a)) if ortho else (_distance(b, a), _distance(b, a + 1.0))
+    near, far = min(d0, d1), max(d0, d1)
+    if not (near < far and np.isfinite(near) and (ortho or near > 0.0)) or (ortho and not np.isfinite(far)):
+        raise ValueError(
+            "projection's depth row must map [near, far] onto [0, 1] (a WebGPU matrix, clip z in [0, w]); "
+            f"this one maps depth 0 and 1 to view distances {d0!r} and {d1!r}"
+        )
+    far_d = 1.0 if d1 > d0 else 0.0
+    if ortho:
+        shift = 0.0 if near > 0.0 else 2.0 * near - far  # z' = z + shift: the visible range in z' < 0
+        b2 = b - a * shift
+        near, far = near - shift, far - shift
+        dec = Decode(far_d - b2, a, far_d, 1.0 if far_d else -1.0)
+    else:
+        dec = Decode(a + far_d, b, far_d, 1.0 if far_d else -1.0)
+        # only the x and y rows are read after the import pass (linearize_depth alone reads the z
+        # row), so a far plane beyond what Projection holds (at infinity, say) is pulled in
+        far = min(far, near * MAX_FAR_OVER_NEAR)
+    gl = m.copy()
+    gl[2, 2:] = (-2 / (far - near), -(far + near) / (far - near)) if ortho else (
+        -(far + near) / (far - near), -2 * far * near / (far - near))  # fmt: skip
+    return Projection.from_matrix(gl), dec
+
+
+def _usage_names(flags: int) -> list[str]:
+    return [name for name in ("COPY_SRC", "COPY_DST", "TEXTURE_BINDING", "STORAGE_BINDING", "RENDER_ATTACHMENT")
+            if flags & getattr(TU, name)]  # fmt: skip
+
+
+def _texture(device, what: str, tex, formats, usage: int, size=None):
+    """(view, (width, height)) of a checked texture or texture view."""
+    if isinstance(tex, wgpu.GPUTextureView):
+        view, tex = tex, tex.texture
+    elif isinstance(tex, wgpu.GPUTexture):
+        view = tex.create_view(label=f"encode_ao {what}")
+    else:
+        raise TypeError(f"{what} must be a wgpu GPUTexture or GPUTextureView, got {type(tex).__name__}")
+    if getattr(tex, "_device", device) is not device:
+        raise ValueError(f"{what} texture was made on another device than this Renderer's: Renderer(device=...)")
+    if tex.format not in formats:
+        raise ValueError(f"{what} texture must have format {' or '.join(formats)}, got {tex.format}")
+    if tex.dimension != "2d" or tex.size[2] != 1 or tex.sample_count != 1:
+        raise ValueError(
+            f"{what} texture must be 2d, one layer, one sample; got {tex.dimension}, {tex.size[2]} layers, "
+            f"{tex.sample_count} samples"
+        )
+    if not tex.usage & usage:
+        has = " | ".join(_usage_names(tex.usage)) or "none"
+        raise ValueError(
+            f"{what} texture lacks the {_usage_names(usage)[0]} usage it needs (it has {has}): "
+            f"create it with usage including wgpu.TextureUsage.{_usage_names(usage)[0]}"
+        )
+    if size is not None and tuple(tex.size[:2]) != size:
+        raise ValueError(
+            f"{what} texture must be the depth texture's size {size[0]}x{size[1]}, got {tex.width}x{tex.height}"
+        )
+    return view, (tex.width, tex.height)
+
+
+class TexturePasses:
+    """The passes of encode_ao, made on a Renderer's first call: the import, one export per format."""
+
+    def __init__(self, device, shared):
+        self.import_pass = ImportDepthPass(device, shared)
+        self.export = {f: ExportPass(device, shared, f) for f in OUT_FORMATS}
+
+
+def encode_ao(r, encoder, depth, projection, out, normals=None, settings=None, depth_kind="webgpu") -> list:
+    """Renderer.encode_ao (see there and the module docstring); returns the dispatch names."""
+    settings = Settings.coerce(settings)
+    kind = checks.choice("depth_kind", depth_kind, tuple(DEPTH_FORMATS))
+    if settings.radius_unit != "view":
+        raise ValueError(
+            "encode_ao needs settings.radius_unit='view' (a radius in view-space units): a 'scene' radius "
+            "is a fraction of the scene's size, which needs the depth on the CPU"
+        )
+    if encoder is not None and not isinstance(encoder, wgpu.GPUCommandEncoder):
+        raise TypeError(f"encoder must be a wgpu GPUCommandEncoder or None, got {type(encoder).__name__}")
+    proj, dec = webgpu_decode(projection)
+    d = r.device
+    depth_view, size = _texture(d, "depth", depth, DEPTH_FORMATS[kind], TU.TEXTURE_BINDING)
+    r.check_size(*size)
+    normals_view = (
+        None if normals is None else _texture(d, "normals", normals, NORMAL_FORMATS, TU.TEXTURE_BINDING, size)[0]
+    )
+    out_view, _ = _texture(d, "out", out, OUT_FORMATS, TU.STORAGE_BINDING, size)
+    read = {depth_view.texture} | ({normals_view.texture} if normals_view is not None else set())
+    if out_view.texture in read:
+        raise ValueError("out must be another texture than depth and normals (the AO cannot overwrite its input)")
+    data = np.array([dec.k0, dec.k1, dec.far_d, dec.sign], np.float32)
+    with r._lock:
+        if r.texture_passes is None:
+            r.texture_passes = TexturePasses(d, r._shared_layouts)
+        tp = r.texture_passes
+        enc = encoder or d.create_command_encoder(label="hbao-wgpu encode_ao")
+        buf = d.create_buffer_with_data(data=data, usage=wgpu.BufferUsage.UNIFORM, label="encode_ao decode")
+        ext = TextureInput(KIND_CODE[kind], depth_view, normals_view, out_view, buf)
+        frame = r._begin(enc, settings, proj, *size, derive_normals=normals is None, external=ext)
+        r._encode(enc, frame, [tp.import_pass], timed=False)
+        tp.export[out_view.texture.format].encode(enc, frame, r.pipelines, r.resources, None)
+        if encoder is None:
+            d.queue.submit([enc.finish()])
+    return frame.dispatches
