@@ -42,7 +42,7 @@ def parse_intrinsics(table, at: str) -> dict:
             f"{at} needs {', '.join(missing)}: intrinsics are fx, fy, cx, cy in pixels "
             f"(and convention, one of {', '.join(CONVENTIONS)}; default opencv)"
         )
-    out = {k: checks.number(f"{at}.{k}", t[k]) for k in INTRINSICS_KEYS[:4]}
+    out: dict = {k: checks.number(f"{at}.{k}", t[k]) for k in INTRINSICS_KEYS[:4]}
     out["convention"] = checks.choice(f"{at}.convention", t.get("convention", "opencv"), CONVENTIONS)
     return out
 
