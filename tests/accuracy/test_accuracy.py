@@ -518,7 +518,11 @@ def test_benchmark_quick_smoke(renderer, tmp_path):
     assert all(math.isfinite(x["mae"]) and 0 <= x["mae"] <= x["rmse"] + 1e-12 for x in rows)
     gpu = [x for x in rows if x["method"] == "gpu"]
     assert {x["resolution"] for x in gpu} == {"full", "half", "quarter"}
-    assert {x["setting"] for x in gpu} >= {"preset low", "preset low @half", "preset low @quarter"}
+    low = {x["setting"]: x["resolution"] for x in gpu if x["setting"].split()[:2] == ["preset", "low"]}
+    assert (
+        sorted(low.values()) == sorted(["full", "half", "quarter"])
+        and low["preset low"] == Settings.preset("low").resolution
+    )
     if renderer.has_timestamps:
         for x in gpu:
             low = x["resolution"] != "full"
