@@ -697,8 +697,13 @@ def plot_panel(ax, sel, est, size):
     for key, style, col, name in (("pareto", "--", "k", "Pareto front"), ("pareto_settings", ":", "tab:gray", "")):
         f = sorted((s for s in sel if s[key]), key=lambda s: s["time_ms"])
         ax.plot([s["time_ms"] for s in f], [s["mae"] for s in f], style, c=col, lw=1, label=name or "front of settings")
-    for s in (s for s in sel if s["pareto_settings"] and not s["setting"].startswith("preset")):
-        ax.annotate(s["setting"], (s["time_ms"], s["mae"]), fontsize=6, xytext=(3, 3), textcoords="offset points")
+    last = 0.0  # label a front point only 25% or more to the right of the last labelled one: legible
+    for s in sorted(
+        (s for s in sel if s["pareto_settings"] and "preset" not in s["setting"]), key=lambda s: s["time_ms"]
+    ):
+        if s["time_ms"] >= 1.25 * last:
+            ax.annotate(s["setting"], (s["time_ms"], s["mae"]), fontsize=6, xytext=(3, 4), textcoords="offset points")
+            last = s["time_ms"]
     pre = [s for s in sel if s["setting"].startswith("preset") and "@" not in s["setting"]]
     ax.scatter(
         [s["time_ms"] for s in pre],
