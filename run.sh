@@ -22,7 +22,7 @@ fi
 [ -x .venv/bin/python ] || python3 -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
 case "$job" in
-    test) extras="test,reference,dask" ;;
+    test) extras="test,reference,dask,pygfx" ;;
     lint) extras="lint" ;;
     *) extras="reference" ;;
 esac
