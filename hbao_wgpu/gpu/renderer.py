@@ -100,6 +100,25 @@ def _read_array(r: _Read) -> np.ndarray:
     return a.reshape(r.height, r.width) if r.channels == 1 else a.reshape(r.height, r.width, r.channels)
 
 
+def readback(enc, res: Resources, tex, texel_bytes: int, channels: int, max_bytes: int) -> _Read:
+    """Copy a texture into staging buffers, in row tiles of at most max_bytes (rows
+    padded to 256 bytes)."""
+    w, h = tex.size[0], tex.size[1]
+    bpr = -(-w * texel_bytes // 256) * 256
+    rows_per_tile = max(1, min(h, max_bytes // bpr))
+    tiles = []
+    for y0 in range(0, h, rows_per_tile):
+        rows = min(rows_per_tile, h - y0)
+        buf = res.staging(bpr * rows)
+        enc.copy_texture_to_buffer(
+            {"texture": tex, "origin": (0, y0, 0)},
+            {"buffer": buf, "offset": 0, "bytes_per_row": bpr, "rows_per_image": rows},
+            (w, rows, 1),
+        )
+        tiles.append((buf, y0, rows))
+    return _Read(tiles, w, h, bpr, texel_bytes, channels)
+
+
 class PendingRender:
     """A render queued on the GPU (Renderer.submit); `result()` reads it back once
     (later calls return the same AOResult)."""
@@ -281,10 +300,12 @@ class Renderer:
                 self.device.queue.write_texture({"texture": t.gbuffer}, gbuffer, {"bytes_per_row": w * 16}, (w, h, 1))
             lead = ([self.gbuffer_pass] if mesh is not None else []) + [self.linearize_pass]
             passes = self._encode(enc, frame, lead, timed=True)
-            reads = {"ao": self._readback(enc, frame.final, 4, 1)}
+            read = lambda tex, texel_bytes, channels: readback(
+                enc, self.resources, tex, texel_bytes, channels, self.max_readback_bytes
+            )
+            reads = {"ao": read(frame.final, 4, 1)}
             if intermediates:
-                reads["raw_ao"] = self._readback(enc, t.ao[0], 4, 1)
-                reads["gbuffer"] = self._readback(enc, t.gbuffer, 16, 4)
+                reads["raw_ao"], reads["gbuffer"] = read(t.ao[0], 4, 1), read(t.gbuffer, 16, 4)
             query = None
             if self.has_timestamps:
                 n = 2 * len(passes)
@@ -344,21 +365,3 @@ class Renderer:
             "beginning_of_pass_write_index": 2 * i,
             "end_of_pass_write_index": 2 * i + 1,
         }
-
-    def _readback(self, enc, tex, texel_bytes: int, channels: int) -> _Read:
-        """Copy a texture into staging buffers, in row tiles of at most
-        max_readback_bytes (rows padded to 256 bytes)."""
-        w, h = tex.size[0], tex.size[1]
-        bpr = -(-w * texel_bytes // 256) * 256
-        rows_per_tile = max(1, min(h, self.max_readback_bytes // bpr))
-        tiles = []
-        for y0 in range(0, h, rows_per_tile):
-            rows = min(rows_per_tile, h - y0)
-            buf = self.resources.staging(bpr * rows)
-            enc.copy_texture_to_buffer(
-                {"texture": tex, "origin": (0, y0, 0)},
-                {"buffer": buf, "offset": 0, "bytes_per_row": bpr, "rows_per_image": rows},
-                (w, rows, 1),
-            )
-            tiles.append((buf, y0, rows))
-        return _Read(tiles, w, h, bpr, texel_bytes, channels)
