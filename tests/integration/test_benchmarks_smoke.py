@@ -134,3 +134,24 @@ def test_ceiling_kernel_loads_what_the_twin_marches(renderer, preset):
     close = np.isclose(got, want, rtol=1e-4, atol=1e-4)
     assert close.mean() > 0.99, f"{(~close).sum()} of {close.size} pixels differ"
     assert (want != 1).sum() > 0.5 * want.size  # most pixels march: the comparison is not vacuous
+
+
+@pytest.mark.gpu
+@pytest.mark.slow
+@pytest.mark.parametrize("script", ["readback.py", "depth_only.py"])
+def test_other_benchmarks_quick_runs_leave_the_committed_results_alone(script):
+    """readback.py and depth_only.py --quick finish and write to a temporary folder,
+    never over benchmarks/results/."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "XDG_RUNTIME_DIR": "/tmp"}
+    committed = ROOT / "benchmarks" / "results" / script.replace(".py", ".json")
+    before = committed.read_bytes() if committed.exists() else None
+    proc = subprocess.run(
+        [sys.executable, str(BENCH / script), "--quick"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=180
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    wrote = [line.removeprefix("wrote ") for line in proc.stdout.splitlines() if line.startswith("wrote ")]
+    assert len(wrote) == 1, proc.stdout[-2000:]
+    written = Path(wrote[0])
+    assert written.is_file() and written.resolve() != committed.resolve()
+    assert json.loads(written.read_text())  # whole JSON
+    assert (committed.read_bytes() if committed.exists() else None) == before
