@@ -154,6 +154,66 @@ class PendingRender:
         return res
 
 
+class Timestamps:
+    """One timestamp pair per encoded pass (slot i: queries 2i, 2i + 1), resolved into a
+    staging buffer that the PendingRender reads back."""
+
+    def __init__(self, device, resources: Resources):
+        self.resources = resources
+        self.query_set = device.create_query_set(type="timestamp", count=2 * MAX_PASSES, label="pass times")
+        self.buffer = device.create_buffer(
+            size=16 * MAX_PASSES, usage=wgpu.BufferUsage.QUERY_RESOLVE | wgpu.BufferUsage.COPY_SRC, label="times"
+        )
+
+    def writes(self, i: int) -> dict:
+        return {
+            "query_set": self.query_set,
+            "beginning_of_pass_write_index": 2 * i,
+            "end_of_pass_write_index": 2 * i + 1,
+        }
+
+    def resolve(self, enc, n_passes: int):
+        n = 2 * n_passes
+        enc.resolve_query_set(self.query_set, 0, n, self.buffer, 0)
+        staging = self.resources.staging(8 * n)
+        enc.copy_buffer_to_buffer(self.buffer, 0, staging, 0, 8 * n)
+        return staging
+
+
+def upload_mesh(device, scene, max_buffer: int, lock) -> GpuMesh:
+    """A mesh (anything `to_soup` accepts) in vertex and index buffers.  float64 world
+    coordinates become float32 only relative to the mesh's own origin (its bounding-box
+    centre), which the G-buffer pass folds into the view matrix in float64: a scene at
+    1e7 renders as it does at 0 (tests/gpu/test_hard_cases.py::
+    test_ao_is_invariant_to_a_world_offset)."""
+    soup = to_soup(scene)
+    origin = soup.bounds.mean(axis=0)
+    v = np.ascontiguousarray(soup.vertices - origin, np.float32)
+    f = np.ascontiguousarray(soup.faces, np.uint32).reshape(-1)
+    if max(v.nbytes, f.nbytes) > max_buffer:
+        raise ValueError(
+            f"the mesh needs a {max(v.nbytes, f.nbytes)} B buffer; this device allows {max_buffer} B "
+            "(max-buffer-size): split it or decimate it"
+        )
+    with lock:
+        vb = device.create_buffer_with_data(data=v, usage=wgpu.BufferUsage.VERTEX, label="vertices")
+        ib = device.create_buffer_with_data(data=f, usage=wgpu.BufferUsage.INDEX, label="indices")
+    return GpuMesh(vb, ib, int(f.size), soup.bounds, tuple(soup.parts), origin)
+
+
+def shared_groups(device, layouts: dict, t, params, params_full) -> tuple:
+    """The shared group-0 bind groups of the compute passes for the textures `t`: the
+    constants at the AO resolution with its view z, and the full-resolution constants."""
+
+    def make(name, entries):
+        return lambda: device.create_bind_group(layout=layouts[name], entries=entries, label=name)
+
+    z = {"binding": 1, "resource": t.view(t.view_z_low)}
+    work = make("compute", [{"binding": 0, "resource": {"buffer": params}}, z])
+    full = make("params", [{"binding": 0, "resource": {"buffer": params_full}}])
+    return t.bind_groups.get("shared", work), t.bind_groups.get("params", full)
+
+
 class Renderer:
     """HBAO on one wgpu device: the passes, their pipelines (built once per
     specialisation) and the resources they reuse across calls."""
@@ -180,11 +240,7 @@ class Renderer:
         self._shared_layouts, self._params, self._params_full = shared, params_buffer(d), params_buffer(d)
         self._lock = threading.RLock()
         self.texture_passes = None  # encode_ao's passes (gpu/external.py), made on its first call
-        if self.has_timestamps:
-            self._query_set = d.create_query_set(type="timestamp", count=2 * MAX_PASSES, label="pass times")
-            self._query_buffer = d.create_buffer(
-                size=16 * MAX_PASSES, usage=wgpu.BufferUsage.QUERY_RESOLVE | wgpu.BufferUsage.COPY_SRC, label="times"
-            )
+        self._times = Timestamps(d, self.resources) if self.has_timestamps else None
 
     @property
     def adapter_info(self) -> dict:
@@ -223,26 +279,8 @@ class Renderer:
             )
 
     def upload(self, scene) -> GpuMesh:
-        """Upload a mesh (anything `to_soup` accepts) to the device."""
-        if isinstance(scene, GpuMesh):
-            return scene
-        soup = to_soup(scene)
-        # float64 world coordinates become float32 only relative to the mesh's own
-        # origin (its bounding-box centre), which the G-buffer pass folds into the view
-        # matrix in float64: a scene at 1e7 renders as it does at 0
-        # (tests/gpu/test_hard_cases.py::test_ao_is_invariant_to_a_world_offset).
-        origin = soup.bounds.mean(axis=0)
-        v = np.ascontiguousarray(soup.vertices - origin, np.float32)
-        f = np.ascontiguousarray(soup.faces, np.uint32).reshape(-1)
-        if max(v.nbytes, f.nbytes) > self.max_buffer:
-            raise ValueError(
-                f"the mesh needs a {max(v.nbytes, f.nbytes)} B buffer; this device allows {self.max_buffer} B "
-                "(max-buffer-size): split it or decimate it"
-            )
-        with self._lock:
-            vb = self.device.create_buffer_with_data(data=v, usage=wgpu.BufferUsage.VERTEX, label="vertices")
-            ib = self.device.create_buffer_with_data(data=f, usage=wgpu.BufferUsage.INDEX, label="indices")
-        return GpuMesh(vb, ib, int(f.size), soup.bounds, tuple(soup.parts), origin)
+        """Upload a mesh (anything `to_soup` accepts) to the device (upload_mesh)."""
+        return scene if isinstance(scene, GpuMesh) else upload_mesh(self.device, scene, self.max_buffer, self._lock)
 
     def render(self, scene, camera: Camera, settings: Settings | None = None, intermediates: bool = False) -> AOResult:
         """Rasterise `scene` from `camera`, run HBAO and the blur, read back.
@@ -306,12 +344,7 @@ class Renderer:
             reads = {"ao": read(frame.final, 4, 1)}
             if intermediates:
                 reads["raw_ao"], reads["gbuffer"] = read(t.ao[0], 4, 1), read(t.gbuffer, 16, 4)
-            query = None
-            if self.has_timestamps:
-                n = 2 * len(passes)
-                enc.resolve_query_set(self._query_set, 0, n, self._query_buffer, 0)
-                query = self.resources.staging(8 * n)
-                enc.copy_buffer_to_buffer(self._query_buffer, 0, query, 0, 8 * n)
+            query = self._times.resolve(enc, len(passes)) if self._times else None
             self.device.queue.submit([enc.finish()])
             return PendingRender(self, frame, reads, query, [p.name for p in passes], t0)
 
@@ -323,7 +356,9 @@ class Renderer:
         f = resolution_factor(settings)
         t = self.resources.targets_for(w, h, f)
         frame = Frame(settings, t, proj=proj, **frame_kw)
-        frame.shared_group, frame.params_group = self._groups(t)
+        frame.shared_group, frame.params_group = shared_groups(
+            self.device, self._shared_layouts, t, self._params, self._params_full
+        )
         for buf, factor in ((self._params, f), (self._params_full, 1)):
             data = gpu_constants(settings, proj, w, h, factor).tobytes()
             src = self.device.create_buffer_with_data(data=data, usage=wgpu.BufferUsage.COPY_SRC, label="params upload")
@@ -341,27 +376,7 @@ class Renderer:
             skip |= {"downsample", "upsample"}
         passes = lead + [p for p in self.ao_passes if p.name not in skip]
         for i, p in enumerate(passes):
-            p.encode(enc, frame, self.pipelines, self.resources, self._timestamps(i) if timed else None)
+            p.encode(
+                enc, frame, self.pipelines, self.resources, self._times.writes(i) if timed and self._times else None
+            )
         return passes
-
-    def _groups(self, t):
-        """The shared group-0 bind groups of the compute passes for these textures."""
-
-        def make(name, entries):
-            return lambda: self.device.create_bind_group(layout=self._shared_layouts[name], entries=entries, label=name)
-
-        params = {"binding": 0, "resource": {"buffer": self._params}}
-        full = {"binding": 0, "resource": {"buffer": self._params_full}}
-        z = {"binding": 1, "resource": t.view(t.view_z_low)}
-        return t.bind_groups.get("shared", make("compute", [params, z])), t.bind_groups.get(
-            "params", make("params", [full])
-        )
-
-    def _timestamps(self, i: int):
-        if not self.has_timestamps:
-            return None
-        return {
-            "query_set": self._query_set,
-            "beginning_of_pass_write_index": 2 * i,
-            "end_of_pass_write_index": 2 * i + 1,
-        }
