@@ -78,6 +78,74 @@ def _pair(what: str, value, n: int) -> tuple:
     return items
 
 
+def _checked_depths(near, far, ortho: bool) -> tuple[float, float]:
+    near = checks.number("camera near", near, DEPTH_RANGE[0], DEPTH_RANGE[1], "world units")
+    far = checks.number("camera far", far, DEPTH_RANGE[0], DEPTH_RANGE[1], "world units")
+    if not far >= near * MIN_FAR_OVER_NEAR:
+        raise ValueError(
+            f"camera far must be at least {MIN_FAR_OVER_NEAR} x near ({near!r}), got {far!r}: "
+            "a thinner depth range does not survive float32"
+        )
+    if far / near > MAX_FAR_OVER_NEAR and not ortho:
+        raise ValueError(
+            f"camera far/near = {far / near:.3g} is too large for a float32 projection: keep far/near "
+            f"<= {MAX_FAR_OVER_NEAR:g} (raise near)"
+        )
+    return near, far
+
+
+def _checked_intrinsics(intrinsics, width: int, height: int) -> tuple:
+    fx, fy, cx, cy = _pair("intrinsics (fx, fy, cx, cy)", intrinsics, 4)
+    out = []
+    for name, v, side in (("fx", fx, width), ("fy", fy, height)):
+        lo, hi = _fov_pixels(side)
+        v = checks.number(f"camera intrinsics {name}", v, unit="pixels")
+        if not lo <= v <= hi:
+            raise ValueError(
+                f"camera intrinsics {name} must be in [{lo:.4g}, {hi:.4g}] pixels for a {side}-pixel side "
+                f"(a field of view in [{FOV_RANGE[0]}, {FOV_RANGE[1]}] degrees), got {v!r}"
+            )
+        out.append(v)
+    for name, v, side in (("cx", cx, width), ("cy", cy, height)):
+        v = checks.number(f"camera intrinsics {name}", v, unit="pixels")
+        if not abs(v + 0.5 - side / 2) <= PRINCIPAL_RANGE * side:
+            raise ValueError(
+                f"camera intrinsics {name} = {v!r} puts the principal point more than {PRINCIPAL_RANGE:g} "
+                f"image sizes ({side} pixels) from the image centre"
+            )
+        out.append(v)
+    return tuple(out)
+
+
+def _checked_ortho(ortho) -> tuple:
+    items = _pair("ortho (half_width, half_height)", ortho, 2)
+    return tuple(
+        checks.number(f"camera ortho {n}", v, ORTHO_RANGE[0], ORTHO_RANGE[1], "world units")
+        for n, v in zip(("half_width", "half_height"), items, strict=True)
+    )
+
+
+def _check_orientation(eye, target, up) -> None:
+    with np.errstate(under="ignore"):  # tiny (subnormal) coordinates are valid input
+        fwd = np.subtract(target, eye)
+        dist = float(np.max(np.abs(fwd)))
+        if dist == 0.0:
+            raise ValueError("camera eye and target must differ")
+        if not dist <= MAX_DISTANCE:
+            raise ValueError(
+                f"camera target is {dist:.3g} from the eye; at most {MAX_DISTANCE:g} world units (float32 view space)"
+            )
+        # unit vectors first, so huge or tiny coordinates neither overflow nor underflow
+        f = fwd / dist
+        f /= np.linalg.norm(f)
+        u = np.asarray(up) / max(float(np.max(np.abs(up))), 1e-300)
+        if np.linalg.norm(u) == 0.0:
+            raise ValueError("camera up must not be the zero vector")
+        u /= np.linalg.norm(u)
+        if np.linalg.norm(np.cross(f, u)) <= 1e-12:
+            raise ValueError("camera up must not be parallel to the view direction (target - eye)")
+
+
 @dataclass(frozen=True)
 class Camera:
     """A perspective or orthographic camera.
@@ -118,79 +186,18 @@ class Camera:
         if self.intrinsics is not None and self.ortho is not None:
             raise ValueError("camera intrinsics and ortho exclude each other: a camera is perspective or orthographic")
         if self.intrinsics is not None:
-            self._check_intrinsics()
+            intr = _checked_intrinsics(self.intrinsics, self.width, self.height)
+            object.__setattr__(self, "intrinsics", intr)
+            object.__setattr__(self, "fov_y_deg", math.degrees(2.0 * math.atan(self.height / (2.0 * intr[1]))))
         if self.ortho is not None:
-            self._check_ortho()
+            object.__setattr__(self, "ortho", _checked_ortho(self.ortho))
         fov = checks.number("camera fov_y_deg", self.fov_y_deg, unit="degrees")
         if not FOV_RANGE[0] <= fov <= FOV_RANGE[1]:
             raise ValueError(f"camera fov_y_deg must be in [{FOV_RANGE[0]}, {FOV_RANGE[1]}] degrees, got {fov!r}")
-        near = checks.number("camera near", self.near, DEPTH_RANGE[0], DEPTH_RANGE[1], "world units")
-        far = checks.number("camera far", self.far, DEPTH_RANGE[0], DEPTH_RANGE[1], "world units")
-        if not far >= near * MIN_FAR_OVER_NEAR:
-            raise ValueError(
-                f"camera far must be at least {MIN_FAR_OVER_NEAR} x near ({near!r}), got {far!r}: "
-                "a thinner depth range does not survive float32"
-            )
-        if far / near > MAX_FAR_OVER_NEAR and self.ortho is None:
-            raise ValueError(
-                f"camera far/near = {far / near:.3g} is too large for a float32 projection: keep far/near "
-                f"<= {MAX_FAR_OVER_NEAR:g} (raise near)"
-            )
+        near, far = _checked_depths(self.near, self.far, self.ortho is not None)
         for name, v in (("fov_y_deg", fov), ("near", near), ("far", far)):
             object.__setattr__(self, name, v)
-        self._check_orientation()
-
-    def _check_intrinsics(self):
-        fx, fy, cx, cy = _pair("intrinsics (fx, fy, cx, cy)", self.intrinsics, 4)
-        out = []
-        for name, v, side in (("fx", fx, self.width), ("fy", fy, self.height)):
-            lo, hi = _fov_pixels(side)
-            v = checks.number(f"camera intrinsics {name}", v, unit="pixels")
-            if not lo <= v <= hi:
-                raise ValueError(
-                    f"camera intrinsics {name} must be in [{lo:.4g}, {hi:.4g}] pixels for a {side}-pixel side "
-                    f"(a field of view in [{FOV_RANGE[0]}, {FOV_RANGE[1]}] degrees), got {v!r}"
-                )
-            out.append(v)
-        for name, v, side in (("cx", cx, self.width), ("cy", cy, self.height)):
-            v = checks.number(f"camera intrinsics {name}", v, unit="pixels")
-            if not abs(v + 0.5 - side / 2) <= PRINCIPAL_RANGE * side:
-                raise ValueError(
-                    f"camera intrinsics {name} = {v!r} puts the principal point more than {PRINCIPAL_RANGE:g} "
-                    f"image sizes ({side} pixels) from the image centre"
-                )
-            out.append(v)
-        object.__setattr__(self, "intrinsics", tuple(out))
-        object.__setattr__(self, "fov_y_deg", math.degrees(2.0 * math.atan(self.height / (2.0 * out[1]))))
-
-    def _check_ortho(self):
-        items = _pair("ortho (half_width, half_height)", self.ortho, 2)
-        out = tuple(
-            checks.number(f"camera ortho {n}", v, ORTHO_RANGE[0], ORTHO_RANGE[1], "world units")
-            for n, v in zip(("half_width", "half_height"), items, strict=True)
-        )
-        object.__setattr__(self, "ortho", out)
-
-    def _check_orientation(self):
-        with np.errstate(under="ignore"):  # tiny (subnormal) coordinates are valid input
-            fwd = np.subtract(self.target, self.eye)
-            dist = float(np.max(np.abs(fwd)))
-            if dist == 0.0:
-                raise ValueError("camera eye and target must differ")
-            if not dist <= MAX_DISTANCE:
-                raise ValueError(
-                    f"camera target is {dist:.3g} from the eye; at most {MAX_DISTANCE:g} world units "
-                    "(float32 view space)"
-                )
-            # unit vectors first, so huge or tiny coordinates neither overflow nor underflow
-            f = fwd / dist
-            f /= np.linalg.norm(f)
-            up = np.asarray(self.up) / max(float(np.max(np.abs(self.up))), 1e-300)
-            if np.linalg.norm(up) == 0.0:
-                raise ValueError("camera up must not be the zero vector")
-            up /= np.linalg.norm(up)
-            if np.linalg.norm(np.cross(f, up)) <= 1e-12:
-                raise ValueError("camera up must not be parallel to the view direction (target - eye)")
+        _check_orientation(self.eye, self.target, self.up)
 
     # ----------------------------------------------------------- constructors
     @staticmethod
