@@ -128,7 +128,13 @@ def hbao_constants(settings: Settings, noise_size: int) -> dict:
         "NOISE_SIZE": noise_size,
         "DEPTH_ENCODING": DEPTH_CODE[settings.depth_encoding],
         **resolution_constants(settings),
+        **({"LAYERS": 2} if settings.layers == 2 else {}),  # absent with one layer: the default pipelines stay
     }
+
+
+def layer_separation(settings: Settings) -> float:
+    """The second layer's minimum distance behind the first, view units (Settings.layer_separation x R)."""
+    return settings.layer_separation * settings.radius
 
 
 def resolution_factor(settings: Settings) -> int:

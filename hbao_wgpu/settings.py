@@ -142,6 +142,27 @@ class Settings:
         "integration of the same horizons (Jimenez et al. 2016).",
         "choice",
     )
+    # ---- depth layers ------------------------------------------------------
+    layers: int = _f(
+        1,
+        "count",
+        1,
+        2,
+        "Depth layers the march sees: 1, the visible surface only; 2 adds a second, depth-peeled "
+        "layer (the nearest surface at least layer_separation behind the first, as in Mara et al., "
+        "'Fast Global Illumination Approximations on Deep G-Buffers', HPG 2016), so occluders hidden "
+        "behind the visible surface count too. Needs a mesh (Renderer.render) and resolution 'full'.",
+        "int",
+    )
+    layer_separation: float = _f(
+        0.5,
+        "AO radius",
+        0.0,
+        100.0,
+        "Layers=2 only: the second layer starts this fraction of the AO radius R behind the first. "
+        "0.5 R skips the back faces of objects thinner than R/2, whose inside a layer-1 horizon already "
+        "counts as occluded, while surfaces farther back, which can hold an occluder within R, are kept.",
+    )
     # ---- blur ------------------------------------------------------------
     blur: str = _f(
         "gaussian",

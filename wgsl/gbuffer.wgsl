@@ -33,8 +33,9 @@ fn view_ray(pos_view: vec3<f32>) -> vec3<f32> {
     return pos_view;
 }
 
-@fragment
-fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
+// The G-buffer texel of a fragment: what both the first layer (fs_main) and the
+// peeled second layer (fs_peel) store, so the two layers share one encoding.
+fn gbuffer_texel(in: VertexOut) -> vec4<f32> {
     // Face normal from screen-space derivatives of the view position.
     let dx = dpdx(in.pos_view);
     let dy = dpdy(in.pos_view);
@@ -65,4 +66,9 @@ fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
     }
     let d = encode_depth(in.pos_view, cam.proj_gl * vec4<f32>(in.pos_view, 1.0));
     return vec4<f32>(n, d);
+}
+
+@fragment
+fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
+    return gbuffer_texel(in);
 }

@@ -10,10 +10,27 @@
 override SNAP: bool = true;        // snap samples to texel centres
 override ATTENUATION: bool = true; // W(r) = 1 - r^2 / R^2
 override ESTIMATOR: u32 = 0u;      // 0: HBAO (uniform), 1: GTAO (cosine)
+override LAYERS: u32 = 1u;         // depth layers marched (Settings.layers)
 
 @group(1) @binding(0) var gbuf: texture_2d<f32>;
 @group(1) @binding(1) var noise_tex: texture_2d<f32>;
 @group(1) @binding(2) var ao_out: texture_storage_2d<r32float, write>;
+@group(1) @binding(3) var zbuf2: texture_2d<f32>;  // layer 2's view z (LAYERS = 2; 0 = nothing behind)
+
+// Two layers (LAYERS = 2).  Each sample texel offers two occluder candidates: the
+// visible point (layer 1) and the nearest point at least layer_separation behind it
+// (layer 2, depth-peeled: wgsl/gbuffer_peel.wgsl).  The horizon takes the highest
+// candidate that lies within the radius: where layer 1 is beyond R (an object well in
+// front of the pixel) the surface behind it still occludes, and occluders the camera
+// cannot see (under an overhang, the lower half of a sphere) are found in layer 2.
+// What it estimates: horizon-based AO over the union of the two layers' points.  Where
+// it still differs from ray-traced truth: (1) surfaces less than layer_separation
+// behind layer 1 and third layers are never seen; (2) it is still a horizon: below the
+// highest candidate everything counts as occluded, so the gap between a thin object
+// and the surface behind it stays occluded (a slab test would need each layer-1
+// point's thickness, which the peel gives only as an upper bound z1 - z2);
+// (3) off-screen occluders are missing as with one layer (no guard band).
+// Twin: hbao_wgpu/validation/twin.py, the same names, layer 2 in _steps.
 
 // What every march of one pixel shares, computed once per pixel.
 struct Pixel {
@@ -81,6 +98,9 @@ struct Step {
     dist2: f32,
     stop: bool,
     use_it: bool,
+    d2: vec3<f32>,  // LAYERS = 2: the layer-2 point's offset, |d2|^2, and whether there is one
+    dist2_2: f32,
+    use2: bool,
 };
 
 fn march_step(px: Pixel, dir_px: vec2<f32>, i: u32) -> Step {
@@ -89,12 +109,13 @@ fn march_step(px: Pixel, dir_px: vec2<f32>, i: u32) -> Step {
     let texel = vec2<i32>(floor(q));
     st.stop = !(texel.x >= 0 && texel.y >= 0 && f32(texel.x) < P.width && f32(texel.y) < P.height);
     st.use_it = false;
+    st.use2 = false;
     if st.stop {
         return st;
     }
     let z = textureLoad(zbuf, texel, 0).x;
     if z == 0.0 {
-        return st;  // background never occludes
+        return st;  // background never occludes (and layer 2 is empty where layer 1 is)
     }
     var at = q;
     if SNAP {
@@ -104,6 +125,12 @@ fn march_step(px: Pixel, dir_px: vec2<f32>, i: u32) -> Step {
     st.d = point_on(st.ray, z) - px.pos;
     st.dist2 = dot(st.d, st.d);
     st.use_it = true;
+    if LAYERS == 2u {
+        let z2 = textureLoad(zbuf2, texel, 0).x;
+        st.use2 = z2 != 0.0;
+        st.d2 = point_on(st.ray, z2) - px.pos;
+        st.dist2_2 = dot(st.d2, st.d2);
+    }
     return st;
 }
 
@@ -139,20 +166,42 @@ fn march_hbao(px: Pixel, dir_px: vec2<f32>) -> f32 {
         if st.stop {
             break;
         }
-        if !st.use_it || st.dist2 <= 0.0 || st.dist2 * P.inv_r2 >= 1.0 {
+        let use1 = st.use_it && st.dist2 > 0.0 && st.dist2 * P.inv_r2 < 1.0;
+        // layer 2 only under a usable layer-1 texel other than the centre (as in march_gtao)
+        let use2 = LAYERS == 2u && st.use2 && st.dist2 > 0.0 && st.dist2_2 > 0.0 && st.dist2_2 * P.inv_r2 < 1.0;
+        if !use1 && !use2 {
             continue;  // background, the centre texel itself, or beyond the radius
         }
-        var sin_s = st.d.z * inverseSqrt(st.dist2);
+        var corr = 0.0;
         if SNAP {
             // a snapped sample sits off the march line, in another azimuth, where the
             // plane's elevation differs from the tangent's: subtracting it (and adding
             // the tangent's back) keeps samples on the plane itself from occluding
-            sin_s += sin_t - sin_elevation(plane_dir(px, st.ray));
+            corr = sin_t - sin_elevation(plane_dir(px, st.ray));
+        }
+        var sin_s = -2.0;
+        var dist2 = st.dist2;
+        if use1 {
+            sin_s = st.d.z * inverseSqrt(st.dist2);
+            if SNAP {
+                sin_s += corr;
+            }
+        }
+        if use2 {
+            // the higher of the two candidates within R is the horizon sample
+            var s2 = st.d2.z * inverseSqrt(st.dist2_2);
+            if SNAP {
+                s2 += corr;
+            }
+            if s2 > sin_s {
+                sin_s = s2;
+                dist2 = st.dist2_2;
+            }
         }
         if sin_s > sin_h {
             var w = 1.0;
             if ATTENUATION {
-                w = 1.0 - st.dist2 * P.inv_r2;
+                w = 1.0 - dist2 * P.inv_r2;
             }
             ao += w * (sin_s - sin_h);
             sin_h = sin_s;
@@ -177,20 +226,30 @@ fn march_gtao(px: Pixel, dir_px: vec2<f32>, low_cos: f32) -> f32 {
         if !st.use_it || st.dist2 <= 0.0 {
             continue;
         }
-        var w: f32;
-        if ATTENUATION {
-            w = max(1.0 - st.dist2 * P.inv_r2, 0.0);
-        } else {
-            w = select(0.0, 1.0, st.dist2 * P.inv_r2 < 1.0);
+        hc = max(hc, gtao_candidate(px, st.ray, st.d, st.dist2, low_cos));
+        if LAYERS == 2u && st.use2 && st.dist2_2 > 0.0 {
+            // layer 2's candidate, blended by its own falloff: the horizon is the higher
+            hc = max(hc, gtao_candidate(px, st.ray, st.d2, st.dist2_2, low_cos));
         }
-        var cos_s = dot(st.d, px.view_dir) * inverseSqrt(st.dist2);
-        if SNAP {
-            let t = plane_dir(px, st.ray);
-            cos_s += low_cos - dot(t, px.view_dir) * inverseSqrt(max(dot(t, t), 1e-30));
-        }
-        hc = max(hc, mix(low_cos, cos_s, w));
     }
     return hc;
+}
+
+// march_gtao's horizon cosine of one sample point at offset d (|d|^2 = dist2) on the
+// view ray `ray`, blended towards low_cos by its falloff weight.
+fn gtao_candidate(px: Pixel, ray: vec3<f32>, d: vec3<f32>, dist2: f32, low_cos: f32) -> f32 {
+    var w: f32;
+    if ATTENUATION {
+        w = max(1.0 - dist2 * P.inv_r2, 0.0);
+    } else {
+        w = select(0.0, 1.0, dist2 * P.inv_r2 < 1.0);
+    }
+    var cos_s = dot(d, px.view_dir) * inverseSqrt(dist2);
+    if SNAP {
+        let t = plane_dir(px, ray);
+        cos_s += low_cos - dot(t, px.view_dir) * inverseSqrt(max(dot(t, t), 1e-30));
+    }
+    return mix(low_cos, cos_s, w);
 }
 
 // Cosine-weighted visible arc of one slice side, horizon angle h, normal angle n.

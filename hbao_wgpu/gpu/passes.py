@@ -23,6 +23,7 @@ from ..params import (
     WORKGROUP_SIZE,
     blur_plan,
     hbao_constants,
+    layer_separation,
     projection_constants,
     resolution_constants,
 )
@@ -192,16 +193,28 @@ class GBufferPass(Pass):
         self.camera_buffer = device.create_buffer(
             size=3 * 64, usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST, label="camera"
         )
-        self.group = device.create_bind_group(
-            layout=self.layouts[0], entries=[{"binding": 0, "resource": {"buffer": self.camera_buffer}}], label="camera"
-        )
+        self.group = self.camera_group()
         self.cull = True  # frustum-cull whole mesh parts
+
+    fragment_entry = "fs_main"
 
     def make_layouts(self, device, shared):
         return [_layout(device, "gbuffer: camera", [(S.VERTEX | S.FRAGMENT, {"buffer": UNIFORM})])]
 
     def constants(self, settings):
         return {"DEPTH_ENCODING": DEPTH_CODE[settings.depth_encoding]}
+
+    def camera_group(self):
+        return self.device.create_bind_group(
+            layout=self.layouts[0], entries=[{"binding": 0, "resource": {"buffer": self.camera_buffer}}], label="camera"
+        )
+
+    def target(self, t: Targets):
+        """The colour attachment this pass writes."""
+        return t.gbuffer
+
+    def bind_group(self, frame: Frame):
+        return self.group
 
     def build(self, device, module, layout, constants):
         return device.create_render_pipeline(
@@ -223,7 +236,7 @@ class GBufferPass(Pass):
             depth_stencil={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"},
             fragment={
                 "module": module,
-                "entry_point": "fs_main",
+                "entry_point": self.fragment_entry,
                 "constants": constants,
                 "targets": [{"format": "rgba32float"}],
             },
@@ -234,7 +247,7 @@ class GBufferPass(Pass):
         self.device.queue.write_buffer(self.camera_buffer, 0, camera_block(camera, mesh.origin))
         rp = enc.begin_render_pass(
             color_attachments=[
-                {"view": t.view(t.gbuffer), "clear_value": (0, 0, 0, 1), "load_op": "clear", "store_op": "store"}
+                {"view": t.view(self.target(t)), "clear_value": (0, 0, 0, 1), "load_op": "clear", "store_op": "store"}
             ],
             depth_stencil_attachment={
                 "view": t.view(t.depth),
@@ -246,7 +259,7 @@ class GBufferPass(Pass):
             label=self.name,
         )
         rp.set_pipeline(self.pipeline(pipes, frame))
-        rp.set_bind_group(0, self.group)
+        rp.set_bind_group(0, self.bind_group(frame))
         rp.set_vertex_buffer(0, mesh.vertex_buffer)
         rp.set_index_buffer(mesh.index_buffer, "uint32")
         for first, count, bounds in mesh.parts or ((0, mesh.index_count // 3, mesh.bounds),):
@@ -258,11 +271,65 @@ class GBufferPass(Pass):
         frame.dispatches.append(self.name)
 
 
+class PeelPass(GBufferPass):
+    """Settings.layers = 2: the second depth layer, rasterised again with a fragment
+    shader that keeps only surfaces at least params.layer_separation behind layer 1's
+    view z at their pixel (wgsl/gbuffer_peel.wgsl), into the layer-2 G-buffer."""
+
+    name = "gbuffer_peel"
+    shader = "gbuffer_peel"
+    fragment_entry = "fs_peel"
+
+    def __init__(self, device, shared_layouts: dict):
+        super().__init__(device, shared_layouts)
+        self.peel_buffer = device.create_buffer(
+            size=16, usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST, label="peel"
+        )
+
+    def make_layouts(self, device, shared):
+        entries = [
+            (S.VERTEX | S.FRAGMENT, {"buffer": UNIFORM}),
+            (S.FRAGMENT, {"texture": UNFILTERABLE}),
+            (S.FRAGMENT, {"buffer": UNIFORM}),
+        ]
+        return [_layout(device, "gbuffer_peel: camera, layer-1 view z, peel", entries)]
+
+    def camera_group(self):
+        return None  # per frame: it holds the frame's layer-1 view z (bind_group)
+
+    def target(self, t: Targets):
+        return t.layer2.gbuffer
+
+    def bind_group(self, frame: Frame):
+        t = frame.targets
+        sep = np.array([layer_separation(frame.settings), 0, 0, 0], np.float32)
+        self.device.queue.write_buffer(self.peel_buffer, 0, sep)
+
+        def make():
+            views = ({"buffer": self.camera_buffer}, t.view(t.view_z), {"buffer": self.peel_buffer})
+            return self.device.create_bind_group(
+                layout=self.layouts[0],
+                entries=[{"binding": i, "resource": v} for i, v in enumerate(views)],
+                label=self.name,
+            )
+
+        return t.bind_groups.get(self.name, make)
+
+
 class LinearizeDepthPass(Pass):
-    """Decode the G-buffer depth once into the view-z texture the later passes read."""
+    """Decode the G-buffer depth once into the view-z texture the later passes read.
+    `layer` 2 decodes the peeled G-buffer into the layer-2 view z, with the layouts
+    (and so the pipeline) of the layer-1 pass `first`."""
 
     name = shader = "linearize_depth"
     projected = True
+
+    def __init__(self, device, shared_layouts: dict, layer: int = 1, first: LinearizeDepthPass | None = None):
+        self.layer = layer
+        if layer == 2:
+            self.name, self.device, self.layouts = "linearize_depth_2", device, first.layouts
+        else:
+            super().__init__(device, shared_layouts)
 
     def make_layouts(self, device, shared):
         own = _layout(
@@ -277,10 +344,11 @@ class LinearizeDepthPass(Pass):
 
     def encode(self, enc, frame, pipes, res, ts):
         t = frame.targets
+        src, dst = (t.gbuffer, t.view_z) if self.layer == 1 else (t.layer2.gbuffer, t.layer2.view_z)
 
         def make():
             return self.own_group(
-                [{"binding": 0, "resource": t.view(t.gbuffer)}, {"binding": 1, "resource": t.view(t.view_z)}], self.name
+                [{"binding": 0, "resource": t.view(src)}, {"binding": 1, "resource": t.view(dst)}], self.name
             )
 
         group = t.bind_groups.get(self.name, make)
@@ -369,11 +437,12 @@ class HbaoPass(Pass):
     def make_layouts(self, device, shared):
         own = _layout(
             device,
-            "hbao: gbuffer, noise, ao out",
+            "hbao: gbuffer, noise, ao out, layer-2 view z",
             [
                 (S.COMPUTE, {"texture": UNFILTERABLE}),
                 (S.COMPUTE, {"texture": UNFILTERABLE}),
                 (S.COMPUTE, {"storage_texture": STORE_R32}),
+                (S.COMPUTE, {"texture": UNFILTERABLE}),
             ],
         )
         return [shared["compute"], own]
@@ -384,6 +453,9 @@ class HbaoPass(Pass):
     def encode(self, enc, frame, pipes, res, ts):
         t, s = frame.targets, frame.settings
         noise = res.noise_view(s.noise, s.noise_seed)
+        # with one layer the shader never reads binding 3 (LAYERS = 1 compiles the read
+        # out) and no layer-2 texture exists: layer 1's view z stands in for it
+        z2 = t.layer2.view_z if s.layers == 2 else t.view_z_low
 
         def make():
             return self.own_group(
@@ -391,11 +463,12 @@ class HbaoPass(Pass):
                     {"binding": 0, "resource": t.view(t.gbuffer)},
                     {"binding": 1, "resource": noise},
                     {"binding": 2, "resource": t.view(t.ao[0])},
+                    {"binding": 3, "resource": t.view(z2)},
                 ],
                 self.name,
             )
 
-        group = t.bind_groups.get((self.name, s.noise, s.noise_seed), make)
+        group = t.bind_groups.get((self.name, s.noise, s.noise_seed, s.layers), make)
         self._dispatch(enc, frame, ts, [(self.name, self.pipeline(pipes, frame), group)])
         frame.final = t.ao[0]
 

@@ -34,6 +34,7 @@ from .passes import (
     HbaoPass,
     LinearizeDepthPass,
     NormalsPass,
+    PeelPass,
     Pipelines,
     UpsamplePass,
     forced,
@@ -52,6 +53,7 @@ class AOResult:
     ao: (H, W) float32 in [0, 1], 1 = unoccluded (after the blur).
     raw_ao: (H, W) float32, the HBAO pass output before the blur (if requested).
     gbuffer: (H, W, 4) float32, view normal xyz + encoded depth (if requested).
+    gbuffer2: the same of the second depth layer (Settings.layers = 2, if requested).
     times_ms: GPU time in ms of each pass that ran, by pass name ('gbuffer',
       'linearize_depth', 'hbao', 'blur'; timestamp queries), or None when the
       adapter has no timestamps.
@@ -70,6 +72,7 @@ class AOResult:
     passes: list = field(default_factory=list)
     draws: int = 0
     radius: float = 0.0
+    gbuffer2: np.ndarray | None = None
 
 
 @dataclass
@@ -119,6 +122,20 @@ def readback(enc, res: Resources, tex, texel_bytes: int, channels: int, max_byte
     return _Read(tiles, w, h, bpr, texel_bytes, channels)
 
 
+def check_layers(settings: Settings, has_mesh: bool) -> None:
+    """Settings.layers = 2 peels the mesh again at full resolution: a G-buffer or
+    depth from elsewhere has no second layer, and the downsample pass has none either."""
+    if settings.layers == 1:
+        return
+    if not has_mesh:
+        raise ValueError(
+            "settings.layers=2 needs the mesh (Renderer.render / submit): a given G-buffer or depth has one "
+            "layer only; use layers=1"
+        )
+    if settings.resolution != "full":
+        raise ValueError(f"settings.layers=2 runs at resolution 'full' only, got resolution={settings.resolution!r}")
+
+
 class PendingRender:
     """A render queued on the GPU (Renderer.submit); `result()` reads it back once
     (later calls return the same AOResult)."""
@@ -145,7 +162,7 @@ class PendingRender:
         arrays = {name: _read_array(r) for name, r in self._reads.items()}
         f = self._frame
         res = AOResult(arrays["ao"], arrays.get("raw_ao"), arrays.get("gbuffer"), passes=f.dispatches, draws=f.draws)
-        res.radius = f.settings.radius
+        res.radius, res.gbuffer2 = f.settings.radius, arrays.get("gbuffer2")
         if self._query is not None:
             q = _map(self._query, 16 * len(self._timed)).view(np.uint64).astype(np.float64)
             # wgpu-native reports timestamps in nanoseconds
@@ -228,6 +245,8 @@ class Renderer:
         shared = shared_layouts(d)
         self.gbuffer_pass = GBufferPass(d, shared)
         self.linearize_pass = LinearizeDepthPass(d, shared)  # encode_ao puts its import pass here
+        # Settings.layers = 2: the peeled G-buffer and its view z, after layer 1's
+        self.layer2_passes = [PeelPass(d, shared), LinearizeDepthPass(d, shared, 2, self.linearize_pass)]
         self.ao_passes = [
             NormalsPass(d, shared),
             DownsamplePass(d, shared),
@@ -337,6 +356,7 @@ class Renderer:
             if gbuffer is not None:
                 self.device.queue.write_texture({"texture": t.gbuffer}, gbuffer, {"bytes_per_row": w * 16}, (w, h, 1))
             lead = ([self.gbuffer_pass] if mesh is not None else []) + [self.linearize_pass]
+            lead += self.layer2_passes if settings.layers == 2 else []
             passes = self._encode(enc, frame, lead, timed=True)
             read = lambda tex, texel_bytes, channels: readback(
                 enc, self.resources, tex, texel_bytes, channels, self.max_readback_bytes
@@ -344,6 +364,8 @@ class Renderer:
             reads = {"ao": read(frame.final, 4, 1)}
             if intermediates:
                 reads["raw_ao"], reads["gbuffer"] = read(t.ao[0], 4, 1), read(t.gbuffer, 16, 4)
+                if settings.layers == 2:
+                    reads["gbuffer2"] = read(t.layer2.gbuffer, 16, 4)
             query = self._times.resolve(enc, len(passes)) if self._times else None
             self.device.queue.submit([enc.finish()])
             return PendingRender(self, frame, reads, query, [p.name for p in passes], t0)
@@ -353,6 +375,7 @@ class Renderer:
         constants are copied into place by `enc` itself, so each recording carries its own
         even when several wait in one encoder before a submit
         (tests/gpu/test_texture_api.py::test_two_calls_in_one_encoder_keep_their_own_constants)."""
+        check_layers(settings, frame_kw.get("mesh") is not None)  # before any GPU work (encode_ao too)
         f = resolution_factor(settings)
         t = self.resources.targets_for(w, h, f)
         frame = Frame(settings, t, proj=proj, **frame_kw)

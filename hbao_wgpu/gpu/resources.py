@@ -76,12 +76,43 @@ class Targets:
         self.ao_full = None if factor == 1 else r32(size, f"ao upsampled {width}x{height}")
         self._views: dict = {}
         self.bind_groups = LRU(32)
+        self._device, self._layer2 = device, None
+
+    @property
+    def layer2(self) -> Layer2:
+        """The second depth layer's textures (Settings.layers = 2), made on first use:
+        with one layer they never exist (tests/gpu/test_layers.py checks it)."""
+        if self._layer2 is None:
+            self._layer2 = Layer2(self._device, self.width, self.height)
+        return self._layer2
+
+    @property
+    def has_layer2(self) -> bool:
+        return self._layer2 is not None
 
     def view(self, tex):
         key = id(tex)
         if key not in self._views:
             self._views[key] = tex.create_view(label=tex.label)
         return self._views[key]
+
+
+class Layer2:
+    """The peeled layer's full-size G-buffer (same texel layout as layer 1's) and its view z."""
+
+    def __init__(self, device, width: int, height: int):
+        self.gbuffer = device.create_texture(
+            size=(width, height, 1),
+            format="rgba32float",
+            label=f"gbuffer layer 2 {width}x{height}",
+            usage=TU.RENDER_ATTACHMENT | TU.TEXTURE_BINDING | TU.COPY_SRC,
+        )
+        self.view_z = device.create_texture(
+            size=(width, height, 1),
+            format="r32float",
+            usage=TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_SRC,
+            label=f"view_z layer 2 {width}x{height}",
+        )
 
 
 class Resources:

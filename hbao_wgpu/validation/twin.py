@@ -171,17 +171,36 @@ def tangent_sines(p, px, dir_px):
 
 
 class _Ctx:
-    """What every march reads (the shader's bindings and override constants)."""
+    """What every march reads (the shader's bindings and override constants); zbuf2 is
+    layer 2's view z (LAYERS = 2) or None."""
 
-    def __init__(self, zbuf, p, c):
-        self.zbuf, self.p, self.c = zbuf, p, c
+    def __init__(self, zbuf, p, c, zbuf2=None):
+        self.zbuf, self.p, self.c, self.zbuf2 = zbuf, p, c, zbuf2
+
+
+class _Step(NamedTuple):
+    """One march step for every pixel (hbao.wgsl struct Step)."""
+
+    use: np.ndarray  # inside, not background, before the first exit
+    ray: np.ndarray
+    d: np.ndarray
+    dist2: np.ndarray
+    use2: np.ndarray | None = None  # LAYERS = 2: a layer-2 point under the texel
+    d2: np.ndarray | None = None
+    dist2_2: np.ndarray | None = None
+
+
+def _offset(p, ray, z, pos):
+    with np.errstate(invalid="ignore", over="ignore"):
+        d = (point_on(p, ray, z) - pos).astype(f32)
+        return d, np.sum(d * d, axis=-1, dtype=f32)
 
 
 def _steps(ctx, px, dir_px):
-    """The march loop shared by both estimators (hbao.wgsl march_step): yields (use, ray,
-    d, dist2) per step; `use` marks the pixels whose sample is inside, not background,
-    and before the first exit."""
+    """The march loop shared by both estimators (hbao.wgsl march_step): yields a _Step
+    per step, with the layer-2 point of the same texel when ctx.zbuf2 is given."""
     alive = np.ones(len(px.pos), bool)
+    h, w = ctx.zbuf.shape
     for i in range(ctx.c["STEPS"]):
         live = alive & (i < px.n_steps)
         tpx = (f32(i) + px.jit) * px.step_px
@@ -189,10 +208,14 @@ def _steps(ctx, px, dir_px):
         qy = px.center[:, 1] + dir_px[:, 1] * tpx
         ray, z, inside, valid = _fetch_sample(ctx.zbuf, ctx.p, qx, qy, ctx.c["SNAP"])
         alive &= ~(live & ~inside)  # leaving the image ends the march
-        with np.errstate(invalid="ignore", over="ignore"):
-            d = (point_on(ctx.p, ray, z) - px.pos).astype(f32)
-            dist2 = np.sum(d * d, axis=-1, dtype=f32)
-        yield live & valid, ray, d, dist2
+        d, dist2 = _offset(ctx.p, ray, z, px.pos)
+        if ctx.zbuf2 is None:
+            yield _Step(live & valid, ray, d, dist2)
+            continue
+        ty, tx = np.clip(np.floor(qy), 0, h - 1).astype(np.int64), np.clip(np.floor(qx), 0, w - 1).astype(np.int64)
+        z2 = ctx.zbuf2[ty, tx]
+        d2, dist2_2 = _offset(ctx.p, ray, z2, px.pos)
+        yield _Step(live & valid, ray, d, dist2, live & valid & (z2 != 0), d2, dist2_2)
 
 
 def march_hbao(ctx, px, dir_px):
@@ -200,12 +223,18 @@ def march_hbao(ctx, px, dir_px):
     p, c = ctx.p, ctx.c
     sin_h, sin_t = tangent_sines(p, px, dir_px)
     ao = np.zeros(len(px.pos), f32)
-    for use, ray, d, dist2 in _steps(ctx, px, dir_px):
+    for st in _steps(ctx, px, dir_px):
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-            use = use & (dist2 > 0) & (dist2 * p["inv_r2"] < 1)  # not the centre texel, inside R
-            sin_s = d[:, 2] / np.sqrt(dist2)
-            if c["SNAP"]:
-                sin_s = sin_s + (sin_t - sin_elevation(plane_dir(px, ray, is_ortho(p))))
+            dist2 = st.dist2
+            use = st.use & (dist2 > 0) & (dist2 * p["inv_r2"] < 1)  # not the centre texel, inside R
+            corr = (sin_t - sin_elevation(plane_dir(px, st.ray, is_ortho(p)))) if c["SNAP"] else f32(0)
+            sin_s = np.where(use, st.d[:, 2] / np.sqrt(dist2) + corr, f32(-2)).astype(f32)
+            if st.use2 is not None:  # the higher candidate within R is the horizon sample
+                use2 = st.use2 & (st.dist2 > 0) & (st.dist2_2 > 0) & (st.dist2_2 * p["inv_r2"] < 1)
+                s2 = (st.d2[:, 2] / np.sqrt(st.dist2_2) + corr).astype(f32)
+                higher = use2 & (s2 > sin_s)
+                sin_s, dist2 = np.where(higher, s2, sin_s), np.where(higher, st.dist2_2, dist2)
+                use = use | use2
             rise = use & (sin_s > sin_h)
             w = (f32(1) - dist2 * p["inv_r2"]) if c["ATTENUATION"] else np.ones_like(dist2)
             ao = np.where(rise, ao + w * (sin_s - sin_h), ao).astype(f32)
@@ -215,27 +244,33 @@ def march_hbao(ctx, px, dir_px):
 
 def march_gtao(ctx, px, dir_px, low_cos):
     """hbao.wgsl march_gtao: the largest (falloff-blended) horizon cosine along one direction."""
-    p, c = ctx.p, ctx.c
     hc = low_cos.copy()
-    view_dir = px.view_dir
-    for use, ray, d, dist2 in _steps(ctx, px, dir_px):
-        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-            use = use & (dist2 > 0)
-            if c["ATTENUATION"]:
-                w = np.maximum(f32(1) - dist2 * p["inv_r2"], f32(0))
-            else:
-                w = np.where(dist2 * p["inv_r2"] < 1, f32(1), f32(0))
-            cos_s = np.sum(d * view_dir, axis=-1, dtype=f32) / np.sqrt(dist2)
-            if c["SNAP"]:  # the face plane's own cosine off the slice
-                tv = plane_dir(px, ray, is_ortho(p))
-                cos_s = cos_s + (
-                    low_cos
-                    - np.sum(tv * view_dir, -1, dtype=f32)
-                    / np.sqrt(np.maximum(np.sum(tv * tv, -1, dtype=f32), f32(1e-30)))
-                )
-            mixed = low_cos + (cos_s - low_cos) * w
-            hc = np.where(use, np.maximum(hc, mixed), hc).astype(f32)
+    for st in _steps(ctx, px, dir_px):
+        use = st.use & (st.dist2 > 0)
+        hc = np.where(use, np.maximum(hc, _gtao_candidate(ctx, px, st.ray, st.d, st.dist2, low_cos)), hc).astype(f32)
+        if st.use2 is not None:  # layer 2's candidate, blended by its own falloff
+            use2 = use & st.use2 & (st.dist2_2 > 0)
+            mixed = _gtao_candidate(ctx, px, st.ray, st.d2, st.dist2_2, low_cos)
+            hc = np.where(use2, np.maximum(hc, mixed), hc).astype(f32)
     return hc
+
+
+def _gtao_candidate(ctx, px, ray, d, dist2, low_cos):
+    """march_gtao's horizon cosine of one sample point, blended towards low_cos by its falloff."""
+    p, c, view_dir = ctx.p, ctx.c, px.view_dir
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        if c["ATTENUATION"]:
+            w = np.maximum(f32(1) - dist2 * p["inv_r2"], f32(0))
+        else:
+            w = np.where(dist2 * p["inv_r2"] < 1, f32(1), f32(0))
+        cos_s = np.sum(d * view_dir, axis=-1, dtype=f32) / np.sqrt(dist2)
+        if c["SNAP"]:  # the face plane's own cosine off the slice
+            tv = plane_dir(px, ray, is_ortho(p))
+            cos_s = cos_s + (
+                low_cos
+                - np.sum(tv * view_dir, -1, dtype=f32) / np.sqrt(np.maximum(np.sum(tv * tv, -1, dtype=f32), f32(1e-30)))
+            )
+        return (low_cos + (cos_s - low_cos) * w).astype(f32)
 
 
 def gtao_arc(h, n, cos_n):
@@ -319,15 +354,32 @@ def at_ao_resolution(gbuffer: np.ndarray, settings: Settings) -> np.ndarray:
     return gbuffer if f == 1 else gbuffer[::f, ::f]
 
 
-def hbao(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> np.ndarray:
+def peel_violations(z1: np.ndarray, z2: np.ndarray, separation: float, tol: float = 0.0) -> np.ndarray:
+    """The texels (bool (H, W)) that break the peel's invariant (wgsl/gbuffer_peel.wgsl):
+    every layer-2 texel is background (0) or at least `separation` behind layer 1 at
+    that pixel (z2 <= z1 - separation, view z negative), and layer 2 is empty where
+    layer 1 is.  `tol`: view units allowed for the depth decode of both layers (the
+    shader compares the exact fragment z with layer 1's decoded z)."""
+    has2 = z2 != 0
+    return (has2 & (z1 == 0)) | (has2 & (z1 != 0) & (z2 > z1 - f32(separation) + f32(tol)))
+
+
+def hbao(
+    gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings, gbuffer2: np.ndarray | None = None
+) -> np.ndarray:
     """Raw AO at the AO resolution, float32 in [0, 1], from the full G-buffer (H, W, 4),
     the noise texture (N, N, 4) and the Params record of the AO resolution
-    (params.gpu_constants with the resolution factor), as wgsl/hbao.wgsl computes it."""
+    (params.gpu_constants with the resolution factor), as wgsl/hbao.wgsl computes it.
+    Settings.layers = 2 takes the GPU's layer-2 G-buffer `gbuffer2` too (the twin does
+    not rasterise; check it with peel_violations)."""
+    if (settings.layers == 2) != (gbuffer2 is not None):
+        raise ValueError(f"settings.layers={settings.layers} needs gbuffer2 exactly when layers is 2")
     gbuffer = at_ao_resolution(gbuffer, settings)
     c = hbao_constants(settings, noise.shape[0])
     zbuf = linearize_depth(gbuffer, p, settings.depth_encoding)
     px = _marching_pixels(gbuffer, zbuf, noise, p, c)
-    ctx = _Ctx(zbuf, p, c)
+    zbuf2 = None if gbuffer2 is None else linearize_depth(gbuffer2, p, settings.depth_encoding)
+    ctx = _Ctx(zbuf, p, c, zbuf2)
     dirs = c["DIRECTIONS"]
     groups = f32(dirs // 4)
     total = np.zeros(len(px.iy), f32)
@@ -457,10 +509,10 @@ def upsample(ao_low: np.ndarray, gbuffer: np.ndarray, p, settings: Settings) -> 
     return out
 
 
-def run(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings) -> tuple[np.ndarray, np.ndarray]:
-    """(raw AO at the AO resolution, final full-resolution AO) from a G-buffer, as the
-    GPU passes compute them."""
-    raw = hbao(gbuffer, noise, p, settings)
+def run(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings, gbuffer2=None) -> tuple[np.ndarray, np.ndarray]:
+    """(raw AO at the AO resolution, final full-resolution AO) from a G-buffer (and the
+    layer-2 one with Settings.layers = 2), as the GPU passes compute them."""
+    raw = hbao(gbuffer, noise, p, settings, gbuffer2)
     out = blur(raw, gbuffer, p, settings)
     if resolution_factor(settings) > 1:
         out = upsample(out, gbuffer, p, settings)

@@ -1,0 +1,90 @@
+"""Settings.layers = 2: the depth-peeled second layer (wgsl/gbuffer_peel.wgsl) and the
+two-layer march (wgsl/hbao.wgsl LAYERS), against the NumPy twin; with one layer no
+second pass runs and no second texture exists."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hbao_wgpu as hb
+from hbao_wgpu.camera import Projection
+from hbao_wgpu.noise import noise_texture
+from hbao_wgpu.params import gpu_constants, layer_separation
+from hbao_wgpu.validation import twin
+
+from helpers import TOL, demo, sphere_on_floor
+
+
+def _inputs(cam, s):
+    return gpu_constants(s, Projection.from_camera(cam), cam.width, cam.height), noise_texture(
+        s.noise, 64, s.noise_seed
+    )
+
+
+def _peel_tol(z1):
+    """Allowed slack of the peel invariant, view units: the shader compares the exact
+    fragment z with layer 1's z decoded from the 'ogl' depth (float32: relative error
+    about 1e-6 |z| near, growing as z^2 / near far away); 1e-4 |z| covers both scenes'
+    depth ranges and is 1000x smaller than any layer_separation tested here."""
+    return 1e-4 * np.abs(z1)
+
+
+@pytest.mark.parametrize("scene", ["demo", "sphere_on_floor"])
+def test_layer_two_is_background_or_behind_layer_one(renderer, scene):
+    mesh, cam = {"demo": demo, "sphere_on_floor": sphere_on_floor}[scene]()
+    s = hb.Settings(layers=2, radius=0.8)
+    res = renderer.render(mesh, cam, s, intermediates=True)
+    p, _ = _inputs(cam, s)
+    z1 = twin.linearize_depth(res.gbuffer, p, s.depth_encoding)
+    z2 = twin.linearize_depth(res.gbuffer2, p, s.depth_encoding)
+    bad = twin.peel_violations(z1, z2, layer_separation(s), _peel_tol(z1))
+    assert not bad.any(), f"{bad.sum()} layer-2 texels closer than {layer_separation(s)} behind layer 1"
+    # the test means something only where layer 2 holds surfaces (the floor under the sphere, back faces)
+    assert (z2 != 0).mean() > 0.05, (z2 != 0).mean()
+    assert ((z2 != 0) & (z2 > z1 - 2 * layer_separation(s))).any(), "no texel near the separation was tested"
+
+
+def test_peel_violations_finds_a_texel_too_close():
+    z1 = np.array([[-1.0, -1.0, 0.0]], np.float32)
+    z2 = np.array([[-1.6, -1.2, -3.0]], np.float32)  # ok; only 0.2 behind; behind background
+    np.testing.assert_array_equal(twin.peel_violations(z1, z2, 0.5), [[False, True, True]])
+
+
+@pytest.mark.parametrize("scene", ["demo", "sphere_on_floor"])
+@pytest.mark.parametrize("estimator", ["hbao", "gtao"])
+def test_two_layer_march_matches_twin(renderer, compare, scene, estimator):
+    mesh, cam = {"demo": demo, "sphere_on_floor": sphere_on_floor}[scene]()
+    s = hb.Settings(estimator=estimator, radius=0.8, layers=2)
+    res = renderer.render(mesh, cam, s, intermediates=True)
+    p, noise = _inputs(cam, s)
+    raw = twin.hbao(res.gbuffer, noise, p, s, res.gbuffer2)
+    compare(res.raw_ao, raw, *TOL[estimator], what=f"{scene} {estimator} two layers")
+    # layer 2 must change something, else the comparison would not test it
+    one = twin.hbao(res.gbuffer, noise, p, s.replace(layers=1))
+    assert np.abs(one - raw).max() > 0.05
+
+
+def test_one_layer_has_no_second_pass_or_texture():
+    r = hb.Renderer()
+    mesh, cam = demo(32)
+    res = r.render(mesh, cam, hb.Settings(), intermediates=True)
+    assert "gbuffer_peel" not in res.passes and "linearize_depth_2" not in res.passes
+    assert res.gbuffer2 is None
+    assert not any(t.has_layer2 for _, t in r.resources.targets.items())
+    assert all(key[0] != "gbuffer_peel" and "LAYERS" not in dict(key[1]) for key in r.compiled)
+    res2 = r.render(mesh, cam, hb.Settings(layers=2), intermediates=True)
+    assert res2.passes[:4] == ["gbuffer", "linearize_depth", "gbuffer_peel", "linearize_depth_2"]
+    assert any(key[0] == "gbuffer_peel" for key in r.compiled)
+    assert any(dict(key[1]).get("LAYERS") == 2 for key in r.compiled if key[0] == "hbao")
+
+
+def test_two_layers_need_the_mesh_and_full_resolution(renderer):
+    mesh, cam = demo(32)
+    g = renderer.render(mesh, cam, intermediates=True).gbuffer
+    with pytest.raises(ValueError, match="needs the mesh"):
+        hb.ao_from_gbuffer(g[..., :3], g[..., 3], cam, hb.Settings(layers=2))
+    with pytest.raises(ValueError, match="resolution 'full'"):
+        renderer.render(mesh, cam, hb.Settings(layers=2, resolution="half"))
+    with pytest.raises(ValueError, match="layers"):
+        hb.Settings(layers=3)
