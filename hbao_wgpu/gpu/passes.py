@@ -327,6 +327,8 @@ class LinearizeDepthPass(Pass):
     def __init__(self, device, shared_layouts: dict, layer: int = 1, first: LinearizeDepthPass | None = None):
         self.layer = layer
         if layer == 2:
+            if first is None:
+                raise ValueError("the layer-2 linearisation pass shares the layouts of a layer-1 pass: give `first`")
             self.name, self.device, self.layouts = "linearize_depth_2", device, first.layouts
         else:
             super().__init__(device, shared_layouts)

@@ -34,6 +34,7 @@ from .passes import (
     HbaoPass,
     LinearizeDepthPass,
     NormalsPass,
+    Pass,
     PeelPass,
     Pipelines,
     UpsamplePass,
@@ -355,8 +356,8 @@ class Renderer:
             t = frame.targets
             if gbuffer is not None:
                 self.device.queue.write_texture({"texture": t.gbuffer}, gbuffer, {"bytes_per_row": w * 16}, (w, h, 1))
-            lead = ([self.gbuffer_pass] if mesh is not None else []) + [self.linearize_pass]
-            lead += self.layer2_passes if settings.layers == 2 else []
+            lead: list[Pass] = [self.gbuffer_pass] if mesh is not None else []
+            lead += [self.linearize_pass] + (self.layer2_passes if settings.layers == 2 else [])
             passes = self._encode(enc, frame, lead, timed=True)
             read = lambda tex, texel_bytes, channels: readback(
                 enc, self.resources, tex, texel_bytes, channels, self.max_readback_bytes

@@ -76,7 +76,8 @@ class Targets:
         self.ao_full = None if factor == 1 else r32(size, f"ao upsampled {width}x{height}")
         self._views: dict = {}
         self.bind_groups = LRU(32)
-        self._device, self._layer2 = device, None
+        self._device = device
+        self._layer2: Layer2 | None = None
 
     @property
     def layer2(self) -> Layer2:
