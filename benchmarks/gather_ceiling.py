@@ -118,6 +118,8 @@ class Ceiling:
                 {"binding": 0, "resource": t.view(t.gbuffer)},
                 {"binding": 1, "resource": self.r.resources.noise_view(settings.noise, settings.noise_seed)},
                 {"binding": 2, "resource": self.output(w, h).create_view()},
+                # the HBAO layout's layer-2 view z: one layer here, so layer 1's, never read
+                {"binding": 3, "resource": t.view(t.view_z_low)},
             ],
         )
         enc = d.create_command_encoder(label="gather ceiling")

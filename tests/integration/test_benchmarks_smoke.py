@@ -105,9 +105,9 @@ def _reference_sums(gbuffer, settings, proj, w, h):
             dx, dy = (dx * turn[0] - dy * turn[1]).astype(f32), (dx * turn[1] + dy * turn[0]).astype(f32)
         for sign in (1, -1):
             part = np.zeros(len(px.iy), f32)
-            for use, _, d, _ in twin._steps(ctx, px, sign * dir_px):
+            for st in twin._steps(ctx, px, sign * dir_px):
                 # d = ray * -z - pos with ray z = -1: the loaded z is d.z + pos.z
-                part += np.where(use, d[:, 2] + px.pos[:, 2], f32(0))
+                part += np.where(st.use, st.d[:, 2] + px.pos[:, 2], f32(0))
             total += part
     out = np.ones(gbuffer.shape[:2], f32)
     out[px.iy, px.ix] = total
