@@ -44,6 +44,39 @@ def sphere_on_floor():
     return mesh, hb.Camera(eye=(0, 4, 5), target=(0, 0.5, 0), near=0.5, far=30, width=96, height=80)
 
 
+# The accuracy tests' sampling: many directions and steps, no randomisation, no bias,
+# no blur, no pixel clamp, so what remains is the estimator's own error.
+ACCURATE = hb.Settings(
+    directions=32,
+    steps=32,
+    radius=1.0,
+    max_radius_px=4096.0,
+    bias_deg=0.0,
+    rotate=False,
+    jitter=False,
+    noise="none",
+    blur="none",
+)
+# estimator -> (the ray tracer's estimand it is scored against, attenuation)
+ESTIMATORS = {"hbao": ("uniform", True), "gtao": ("cosine", False)}
+
+
+def scaled_view(mesh, camera, k: float):
+    """The mesh and camera (eye, target, near, far) scaled by k: the same picture."""
+    m = mesh.copy()
+    m.apply_scale(k)
+    c = hb.Camera(
+        eye=tuple(np.multiply(camera.eye, k)),
+        target=tuple(np.multiply(camera.target, k)),
+        fov_y_deg=camera.fov_y_deg,
+        near=camera.near * k,
+        far=camera.far * k,
+        width=camera.width,
+        height=camera.height,
+    )
+    return m, c
+
+
 def quad(z_world: float, half: float = 1000.0) -> trimesh.Trimesh:
     """A square of side 2*half in the plane z = z_world."""
     v = np.array([[-half, -half, z_world], [half, -half, z_world], [half, half, z_world], [-half, half, z_world]])

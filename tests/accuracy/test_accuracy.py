@@ -49,22 +49,12 @@ from hbao_wgpu.validation import twin
 from hbao_wgpu.validation.raytrace import RayScene, trace_gbuffer
 from hbao_wgpu.validation.sampling import hammersley, hemisphere_directions, offset_origins, orthonormal_basis, to_world
 
-from helpers import REPO
+from helpers import ACCURATE as _ACCURATE
+from helpers import ESTIMATORS, REPO
 
 SIZE = 128
 RADIUS = 1.0
-ACCURATE = Settings(
-    directions=32,
-    steps=32,
-    radius=RADIUS,
-    max_radius_px=4096.0,
-    bias_deg=0.0,
-    rotate=False,
-    jitter=False,
-    noise="none",
-    blur="none",
-)
-ESTIMATORS = {"hbao": ("uniform", True), "gtao": ("cosine", False)}
+ACCURATE = _ACCURATE.replace(radius=RADIUS)
 VIS_RAYS = 64
 EDGE_PX = 2
 MIN_R_PX = 4.0

@@ -25,19 +25,9 @@ import hbao_wgpu as hb
 from hbao_wgpu.validation import closed_form as cf
 from hbao_wgpu.validation.raytrace import RayScene, trace_ao, trace_gbuffer
 
+from helpers import ACCURATE, ESTIMATORS
+
 SIZE = 96
-ACCURATE = hb.Settings(
-    directions=32,
-    steps=32,
-    radius=1.0,
-    max_radius_px=4096.0,
-    bias_deg=0.0,
-    rotate=False,
-    jitter=False,
-    noise="none",
-    blur="none",
-)
-ESTIMATORS = {"hbao": ("uniform", True), "gtao": ("cosine", False)}
 
 
 def _errors(renderer, mesh, cam, truth, keep, settings):

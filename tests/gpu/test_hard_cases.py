@@ -24,7 +24,7 @@ from hbao_wgpu.noise import noise_texture
 from hbao_wgpu.params import Projection, gpu_constants
 from hbao_wgpu.validation import twin
 
-from helpers import TOL, demo, fg_mask, plane_mesh, quad
+from helpers import TOL, demo, fg_mask, plane_mesh, quad, scaled_view
 from helpers import compare as _compare
 
 EPS32 = float(np.finfo(np.float32).eps)
@@ -210,17 +210,9 @@ def test_ao_is_scale_invariant_over_the_whole_range(renderer, save_failure_image
     scene, cam = demo48(40, 40)
     s = hb.Settings(estimator=estimator, depth_encoding=encoding, radius=0.6)
     ref = renderer.render(scene, cam, s, intermediates=True)
-    cam_k = hb.Camera(
-        eye=tuple(np.multiply(cam.eye, k)),
-        target=tuple(np.multiply(cam.target, k)),
-        fov_y_deg=cam.fov_y_deg,
-        near=cam.near * k,
-        far=cam.far * k,
-        width=40,
-        height=40,
-    )
+    scene_k, cam_k = scaled_view(scene, cam, k)
     s_k = s.replace(radius=0.6 * k)
-    res, _, _ = check_case(renderer, save_failure_images, scaled(scene, k), cam_k, s_k, f"scale {k:g}")
+    res, _, _ = check_case(renderer, save_failure_images, scene_k, cam_k, s_k, f"scale {k:g}")
     _same_picture(save_failure_images, ref, res, f"scale {k:g}")
 
 

@@ -9,22 +9,7 @@ import pytest
 
 import hbao_wgpu as hb
 
-from helpers import demo
-
-
-def _scaled(mesh, cam, k):
-    m = mesh.copy()
-    m.apply_scale(k)
-    c = hb.Camera(
-        eye=tuple(np.multiply(cam.eye, k)),
-        target=tuple(np.multiply(cam.target, k)),
-        fov_y_deg=cam.fov_y_deg,
-        near=cam.near * k,
-        far=cam.far * k,
-        width=cam.width,
-        height=cam.height,
-    )
-    return m, c
+from helpers import demo, scaled_view
 
 
 def test_scene_radius_is_the_fraction_of_the_bounding_radius(renderer):
@@ -42,7 +27,7 @@ def test_scene_radius_gives_the_same_picture_in_any_units(renderer, k):
     mesh, cam = demo(40)
     s = hb.Settings(radius=0.15, radius_unit="scene")
     ref = renderer.render(mesh, cam, s)
-    got = renderer.render(*_scaled(mesh, cam, k), s)
+    got = renderer.render(*scaled_view(mesh, cam, k), s)
     assert got.radius == pytest.approx(ref.radius * k, rel=1e-9)
     # float32 rounding of positions at another scale flips a sample now and then
     # (tests/gpu/test_hard_cases.py SCALE_* bounds, with their reason)
