@@ -358,17 +358,26 @@ class LinearizeDepthPass(Pass):
         self._dispatch(enc, frame, ts, steps, group0=frame.params_group, groups=frame.full_groups)
 
 
-class NormalsPass(Pass):
-    """Normals from the view z alone (wgsl/normals.wgsl), for a G-buffer given without
-    normals: written into a texture of its own, then copied over the G-buffer, so the
-    later passes read them as they read given ones."""
+class _GBufferWriterPass(Pass):
+    """A pass that writes G-buffer normals into a scratch rgba32float texture of its own
+    (one per image size, bounded), which is then copied over the G-buffer."""
 
-    name = shader = "normals"
     projected = True
 
     def __init__(self, device, shared_layouts: dict):
         super().__init__(device, shared_layouts)
         self._textures = LRU(4)
+
+    def scratch(self, t: Targets, label: str):
+        return _gbuffer_scratch(self.device, self._textures, t, label)
+
+
+class NormalsPass(_GBufferWriterPass):
+    """Normals from the view z alone (wgsl/normals.wgsl), for a G-buffer given without
+    normals: written into a texture of its own, then copied over the G-buffer, so the
+    later passes read them as they read given ones."""
+
+    name = shader = "normals"
 
     def make_layouts(self, device, shared):
         tex = (S.COMPUTE, {"texture": UNFILTERABLE})
@@ -379,7 +388,7 @@ class NormalsPass(Pass):
 
     def encode(self, enc, frame, pipes, res, ts):
         t = frame.targets
-        out, out_view = _gbuffer_scratch(self.device, self._textures, t, "derived normals")
+        out, out_view = self.scratch(t, "derived normals")
 
         def make():
             views = (t.view(t.gbuffer), t.view(t.view_z), out_view)
@@ -551,17 +560,12 @@ class UpsamplePass(Pass):
         frame.final = t.ao_full
 
 
-class ImportDepthPass(Pass):
+class ImportDepthPass(_GBufferWriterPass):
     """Renderer.encode_ao's first pass, in place of the depth linearisation: the view z
     and G-buffer normals from the caller's depth texture (and normals texture, if
     given), decoded as gpu/external.py's TextureInput says (wgsl/import_depth.wgsl)."""
 
     name = shader = "import_depth"
-    projected = True
-
-    def __init__(self, device, shared_layouts: dict):
-        super().__init__(device, shared_layouts)
-        self._textures = LRU(4)
 
     def make_layouts(self, device, shared):
         tex = (S.COMPUTE, {"texture": UNFILTERABLE})
@@ -580,7 +584,7 @@ class ImportDepthPass(Pass):
 
     def encode(self, enc, frame, pipes, res, ts):
         t, x = frame.targets, frame.external
-        g_out, g_view = _gbuffer_scratch(self.device, self._textures, t, "imported normals")
+        g_out, g_view = self.scratch(t, "imported normals")
         # without HAS_NORMALS binding 1 is never read: any texture this pass does not write
         normals = x.normals if x.normals is not None else t.view(t.ao[0])
         views = (x.depth, normals, {"buffer": x.decode}, t.view(t.view_z), g_view)
