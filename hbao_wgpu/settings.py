@@ -151,7 +151,8 @@ class Settings:
         "Depth layers the march sees: 1, the visible surface only; 2 adds a second, depth-peeled "
         "layer (the nearest surface at least layer_separation behind the first, as in Mara et al., "
         "'Fast Global Illumination Approximations on Deep G-Buffers', HPG 2016), so occluders hidden "
-        "behind the visible surface count too. Needs a mesh (Renderer.render) and resolution 'full'.",
+        "behind the visible surface count too. Needs a mesh (Renderer.render). Below full resolution "
+        "layer 2 is downsampled through the same texel as layer 1.",
         "int",
     )
     layer_separation: float = _f(

@@ -430,12 +430,21 @@ class DownsamplePass(Pass):
 
     def encode(self, enc, frame, pipes, res, ts):
         t = frame.targets
+        pipe = pipes.get(self, self.constants(frame.settings))
+        pairs = [(self.name, t.view_z, t.view_z_low)]
+        if frame.settings.layers == 2:
+            # layer 2 through the same texel of each block: an AO texel's two view z are
+            # the two layers of one source pixel (tests/gpu/test_layers.py::
+            # test_two_layer_march_matches_twin_below_full_resolution)
+            pairs.append((f"{self.name}_2", t.layer2.view_z, t.layer2.view_z_low))
+        steps = []
+        for name, src, dst in pairs:
 
-        def make():
-            entries = [{"binding": 0, "resource": t.view(t.view_z)}, {"binding": 1, "resource": t.view(t.view_z_low)}]
-            return self.own_group(entries, self.name)
+            def make(name=name, src=src, dst=dst):
+                entries = [{"binding": 0, "resource": t.view(src)}, {"binding": 1, "resource": t.view(dst)}]
+                return self.own_group(entries, name)
 
-        steps = [(self.name, pipes.get(self, self.constants(frame.settings)), t.bind_groups.get(self.name, make))]
+            steps.append((name, pipe, t.bind_groups.get(name, make)))
         self._dispatch(enc, frame, ts, steps, group0=frame.params_group)
 
 
@@ -466,7 +475,7 @@ class HbaoPass(Pass):
         noise = res.noise_view(s.noise, s.noise_seed)
         # with one layer the shader never reads binding 3 (LAYERS = 1 compiles the read
         # out) and no layer-2 texture exists: layer 1's view z stands in for it
-        z2 = t.layer2.view_z if s.layers == 2 else t.view_z_low
+        z2 = t.layer2.view_z_low if s.layers == 2 else t.view_z_low
 
         def make():
             return self.own_group(

@@ -44,7 +44,9 @@ from .passes import (
 )
 from .resources import Resources
 
-MAX_PASSES = 7  # timestamp pairs: gbuffer, linearize_depth, normals, downsample, hbao, blur, upsample
+# timestamp pairs: gbuffer, linearize_depth, [gbuffer_peel, linearize_depth_2], normals, downsample, hbao,
+# blur, upsample
+MAX_PASSES = 9
 
 
 @dataclass
@@ -124,8 +126,9 @@ def readback(enc, res: Resources, tex, texel_bytes: int, channels: int, max_byte
 
 
 def check_layers(settings: Settings, has_mesh: bool) -> None:
-    """Settings.layers = 2 peels the mesh again at full resolution: a G-buffer or
-    depth from elsewhere has no second layer, and the downsample pass has none either."""
+    """Settings.layers = 2 peels the mesh again (at full resolution; below it the
+    downsample pass takes layer 2 through the same texel as layer 1): a G-buffer or
+    depth from elsewhere has no second layer."""
     if settings.layers == 1:
         return
     if not has_mesh:
@@ -133,8 +136,6 @@ def check_layers(settings: Settings, has_mesh: bool) -> None:
             "settings.layers=2 needs the mesh (Renderer.render / submit): a given G-buffer or depth has one "
             "layer only; use layers=1"
         )
-    if settings.resolution != "full":
-        raise ValueError(f"settings.layers=2 runs at resolution 'full' only, got resolution={settings.resolution!r}")
 
 
 class PendingRender:

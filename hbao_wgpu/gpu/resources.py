@@ -84,7 +84,7 @@ class Targets:
         """The second depth layer's textures (Settings.layers = 2), made on first use:
         with one layer they never exist (tests/gpu/test_layers.py checks it)."""
         if self._layer2 is None:
-            self._layer2 = Layer2(self._device, self.width, self.height)
+            self._layer2 = Layer2(self._device, self.width, self.height, self.factor)
         return self._layer2
 
     @property
@@ -99,9 +99,11 @@ class Targets:
 
 
 class Layer2:
-    """The peeled layer's full-size G-buffer (same texel layout as layer 1's) and its view z."""
+    """The second layer's full-size G-buffer (same texel layout as layer 1's), its view z
+    and, below full resolution (factor f > 1), that view z at the AO resolution
+    (view_z_low: the same texel of each block as layer 1's, DownsamplePass)."""
 
-    def __init__(self, device, width: int, height: int):
+    def __init__(self, device, width: int, height: int, factor: int = 1):
         self.gbuffer = device.create_texture(
             size=(width, height, 1),
             format="rgba32float",
@@ -113,6 +115,17 @@ class Layer2:
             format="r32float",
             usage=TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_SRC,
             label=f"view_z layer 2 {width}x{height}",
+        )
+        lw, lh = -(-width // factor), -(-height // factor)
+        self.view_z_low = (
+            self.view_z
+            if factor == 1
+            else device.create_texture(
+                size=(lw, lh, 1),
+                format="r32float",
+                usage=TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_SRC,
+                label=f"view_z layer 2 1/{factor} {lw}x{lh}",
+            )
         )
 
 

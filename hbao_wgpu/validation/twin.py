@@ -370,15 +370,17 @@ def hbao(
     """Raw AO at the AO resolution, float32 in [0, 1], from the full G-buffer (H, W, 4),
     the noise texture (N, N, 4) and the Params record of the AO resolution
     (params.gpu_constants with the resolution factor), as wgsl/hbao.wgsl computes it.
-    Settings.layers = 2 takes the GPU's layer-2 G-buffer `gbuffer2` too (the twin does
-    not rasterise; check it with peel_violations)."""
+    Settings.layers = 2 takes the GPU's full-resolution layer-2 G-buffer `gbuffer2` too
+    (the twin does not rasterise; check it with peel_violations)."""
     if (settings.layers == 2) != (gbuffer2 is not None):
         raise ValueError(f"settings.layers={settings.layers} needs gbuffer2 exactly when layers is 2")
     gbuffer = at_ao_resolution(gbuffer, settings)
     c = hbao_constants(settings, noise.shape[0])
     zbuf = linearize_depth(gbuffer, p, settings.depth_encoding)
     px = _marching_pixels(gbuffer, zbuf, noise, p, c)
-    zbuf2 = None if gbuffer2 is None else linearize_depth(gbuffer2, p, settings.depth_encoding)
+    # layer 2 through the same texel of each block as layer 1 (downsample.wgsl, DownsamplePass)
+    g2 = None if gbuffer2 is None else at_ao_resolution(gbuffer2, settings)
+    zbuf2 = None if g2 is None else linearize_depth(g2, p, settings.depth_encoding)
     ctx = _Ctx(zbuf, p, c, zbuf2)
     dirs = c["DIRECTIONS"]
     groups = f32(dirs // 4)

@@ -13,7 +13,7 @@ from hbao_wgpu.noise import noise_texture
 from hbao_wgpu.params import gpu_constants, layer_separation
 from hbao_wgpu.validation import twin
 
-from helpers import TOL, demo, sphere_on_floor
+from helpers import TOL, demo, sphere_on_floor, twin_inputs
 
 
 def _inputs(cam, s):
@@ -65,6 +65,26 @@ def test_two_layer_march_matches_twin(renderer, compare, scene, estimator):
     assert np.abs(one - raw).max() > 0.05
 
 
+@pytest.mark.parametrize("resolution", ["half", "quarter"])
+@pytest.mark.parametrize("estimator", ["hbao", "gtao"])
+def test_two_layer_march_matches_twin_below_full_resolution(renderer, compare, resolution, estimator):
+    """Below full resolution layer 2 is downsampled through the same texel of each block
+    as layer 1 (so an AO texel's two view z are one source pixel's two layers), the march
+    takes both, and the upsample is guided by layer 1 as with one layer."""
+    mesh, cam = sphere_on_floor()
+    s = hb.Settings(estimator=estimator, radius=0.8, layers=2, resolution=resolution)
+    res = renderer.render(mesh, cam, s, intermediates=True)
+    assert "downsample_2" in res.passes and res.passes.index("downsample_2") < res.passes.index("hbao")
+    p, noise = twin_inputs(cam, s)
+    raw = twin.hbao(res.gbuffer, noise, p, s, res.gbuffer2)
+    compare(res.raw_ao, raw, *TOL[estimator], what=f"{resolution} {estimator} two layers")
+    one = twin.hbao(res.gbuffer, noise, p, s.replace(layers=1))
+    assert np.abs(one - raw).max() > 0.05  # layer 2 changes the low-resolution march
+    # blur and upsample of the GPU's raw AO, guided by layer 1 alone as with one layer
+    want = twin.upsample(twin.blur(res.raw_ao, res.gbuffer, p, s), res.gbuffer, p, s)
+    compare(res.ao, want, *TOL["blur"], what=f"{resolution} two layers, blurred + upsampled")
+
+
 def test_one_layer_has_no_second_pass_or_texture():
     r = hb.Renderer()
     mesh, cam = demo(32)
@@ -79,12 +99,10 @@ def test_one_layer_has_no_second_pass_or_texture():
     assert any(dict(key[1]).get("LAYERS") == 2 for key in r.compiled if key[0] == "hbao")
 
 
-def test_two_layers_need_the_mesh_and_full_resolution(renderer):
+def test_two_layers_need_the_mesh(renderer):
     mesh, cam = demo(32)
     g = renderer.render(mesh, cam, intermediates=True).gbuffer
     with pytest.raises(ValueError, match="needs the mesh"):
         hb.ao_from_gbuffer(g[..., :3], g[..., 3], cam, hb.Settings(layers=2))
-    with pytest.raises(ValueError, match="resolution 'full'"):
-        renderer.render(mesh, cam, hb.Settings(layers=2, resolution="half"))
     with pytest.raises(ValueError, match="layers"):
         hb.Settings(layers=3)
