@@ -54,7 +54,7 @@ def render_ao(mesh, camera: Camera, settings: Settings | None = None):
 
 
 def ao_from_gbuffer(
-    normals=None, depth=None, projection=None, settings: Settings | None = None, intermediates: bool = False
+    normals=None, depth=None, projection=None, settings: Settings | None = None, intermediates=False, depth2=None
 ):
     """HBAO on your own G-buffer, or on a depth buffer alone; returns an AOResult.
 
@@ -70,8 +70,12 @@ def ao_from_gbuffer(
       Required (so is projection); all three may be given by position as before.
     projection: a `Projection`, a `Camera`, or a (4, 4) OpenGL matrix: perspective
       (centred or off-centre, glm.perspective / glm.frustum) or orthographic (glm.ortho).
+    depth2: Settings.layers = 2 only (and then required): (H, W), the depth of the
+      nearest surface at least layer_separation x R behind the visible one, in the
+      same encoding; background (nothing behind) as for depth alone.  Only its depth
+      is used (the march reads layer 2's view z, not its normals).
     The rules in full: hbao_wgpu/gbuffer.py.
     """
     from .gpu import default_renderer
 
-    return default_renderer().render_gbuffer_input(normals, depth, projection, settings, intermediates)
+    return default_renderer().render_gbuffer_input(normals, depth, projection, settings, intermediates, depth2)

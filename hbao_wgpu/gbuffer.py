@@ -17,6 +17,17 @@ The rules (tests/gpu/test_gbuffer_input.py guards each):
   report's NDC depth) in [0, 1], i.e. between near and far; 'linear' (view distance
   -z) > 0 and finite.  Anything else is a ValueError naming how many pixels and the
   first one: such a depth puts the surface behind the camera or beyond float32.
+
+A second layer (Settings.layers = 2, `depth2`; tests/gpu/test_layers.py
+test_given_second_layer_*): the depth of the nearest surface behind the visible one per
+pixel, as Renderer.render's depth peel makes it.  The march reads its view z only (the
+occluder candidate under a sample texel), so no layer-2 normals are taken.
+* depth2 (H, W), the shape of depth, in the same encoding; background (nothing
+  behind) where it is not finite or is the encoding's clear value, as for depth alone;
+* a surface pixel of layer 2 must lie in the encoding's range, where layer 1 has a
+  surface, and at least layer_separation x R behind layer 1 (view z2 <= z1 - that,
+  to LAYER_TOL relative): layer 2 in front of layer 1, closer than the separation or
+  under layer-1 background is a ValueError naming how many pixels and the first one.
 """
 
 from __future__ import annotations
@@ -24,9 +35,14 @@ from __future__ import annotations
 import numpy as np
 
 from .camera import Camera, Projection
+from .settings import Settings
 
 UNIT_TOL = 1e-6  # |n|^2 within this of 1: already unit (float32 normalisation is exact to ~1e-7)
 FLIP_TOL = 1e-6  # cos of the angle past 90 degrees at which a normal counts as facing away
+# relative slack of the layer-2 separation rule: the depths arrive as float32 (relative
+# rounding 6e-8, 'ogl' decodes amplify it by about far / near); 1e-5 |z1| lets a layer
+# placed exactly at the separation pass and is far below any separation one would set
+LAYER_TOL = 1e-5
 
 
 def as_projection(projection) -> Projection:
@@ -74,12 +90,12 @@ def _facing_camera(n: np.ndarray, proj: Projection) -> np.ndarray:
     return np.where(away[..., None], -n, n)
 
 
-def _depth_only(depth, proj: Projection, depth_encoding: str) -> np.ndarray:
+def _depth_only(depth, proj: Projection, depth_encoding: str, what: str = "depth") -> np.ndarray:
     """The G-buffer of a depth-only input: a placeholder unit normal (0, 0, 1) on surface
     pixels, which the normals pass replaces; background (0, 0, 0, 1)."""
-    d = _real("depth", depth, "(H, W)")
+    d = _real(what, depth, "(H, W)")
     if d.ndim != 2:
-        raise ValueError(f"depth must be (H, W), got shape {d.shape}")
+        raise ValueError(f"{what} must be (H, W), got shape {d.shape}")
     clear = 1.0 if depth_encoding == "ogl" else 0.0
     with np.errstate(invalid="ignore"):
         fg = np.isfinite(d) & (d != clear)
@@ -89,6 +105,30 @@ def _depth_only(depth, proj: Projection, depth_encoding: str) -> np.ndarray:
     out[fg, 2] = 1.0
     out[fg, 3] = np.asarray(depth, np.float32)[fg]
     return out
+
+
+def prepare_layer2(depth2, g: np.ndarray, proj: Projection, depth_encoding: str, separation: float) -> np.ndarray:
+    """The layer-2 G-buffer (H, W, 4) float32 of `depth2` behind the prepared layer-1
+    G-buffer `g` (the module docstring's rules; placeholder normals (0, 0, 1), which no
+    pass reads), checked against layer 1 with the minimum `separation` in view units."""
+    d2 = np.asarray(depth2) if depth2 is not None else None
+    if d2 is not None and d2.ndim == 2 and d2.shape != g.shape[:2]:
+        raise ValueError(f"depth2 must have the shape of depth {g.shape[:2]}, got {d2.shape}")
+    g2 = _depth_only(depth2, proj, depth_encoding, "depth2")
+    has1, has2 = np.sum(g[..., :3] ** 2, -1) > 0.0, g2[..., 2] > 0.0
+    if (bad := has2 & ~has1).any():
+        raise ValueError(f"depth2 has a surface where layer 1 is background; {_first(bad)}")
+    z1 = view_z(g[..., 3].astype(np.float64), proj, depth_encoding)
+    z2 = view_z(g2[..., 3].astype(np.float64), proj, depth_encoding)
+    with np.errstate(invalid="ignore"):
+        bad = has2 & ~(z2 <= z1 - separation + LAYER_TOL * np.abs(z1))
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise ValueError(
+            f"depth2 must lie at least layer_separation x R = {separation:g} view units behind layer 1 (or be "
+            f"background); {_first(bad)} are in front or closer, e.g. {z1[i, j] - z2[i, j]:g} behind"
+        )
+    return g2
 
 
 def prepare_gbuffer(normals, depth, projection, depth_encoding: str) -> tuple[np.ndarray, Projection]:
@@ -144,3 +184,21 @@ def visible_radius(g: np.ndarray, proj: Projection, depth_encoding: str) -> floa
     origin, direction = (a[fg] for a in proj.pixel_rays(*fg.shape))
     p = origin + direction * -z[:, None]
     return float(np.linalg.norm(p.max(0) - p.min(0)) / 2) or float(np.abs(z).max())
+
+
+def check_layers(settings: Settings, has_mesh: bool, has_layer2: bool = False) -> None:
+    """Settings.layers = 2 peels the mesh again (at full resolution; below it the
+    downsample pass takes layer 2 through the same texel as layer 1), or takes the
+    second layer given with a G-buffer or depth from elsewhere (`has_layer2`)."""
+    if settings.layers == 1:
+        if has_layer2:
+            raise ValueError("a second depth layer (depth2) was given but settings.layers=1: set layers=2 to use it")
+        return
+    if has_mesh and has_layer2:
+        raise ValueError("depth2 is for a G-buffer or depth from elsewhere: with a mesh layer 2 is peeled from it")
+    if not has_mesh and not has_layer2:
+        raise ValueError(
+            "settings.layers=2 needs a second depth layer: pass depth2=... (the depth of the nearest surface at "
+            "least layer_separation x R behind the visible one; hbao_wgpu/gbuffer.py has the rules), render the "
+            "mesh (Renderer.render / submit), or use layers=1"
+        )

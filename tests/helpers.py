@@ -137,3 +137,24 @@ def interleaved_medians(fn_a, fn_b, n):
         a.append(fn_a())
         b.append(fn_b())
     return float(np.median(a)), float(np.median(b))
+
+
+def read_texture(device, tex, channels: int = 1) -> np.ndarray:
+    """A float32 texture (r32float, depth32float or rgba32float) as an (H, W[, 4]) array."""
+    w, h = tex.width, tex.height
+    bpr = -(-w * 4 * channels // 256) * 256
+    raw = np.frombuffer(device.queue.read_texture({"texture": tex}, {"bytes_per_row": bpr}, (w, h, 1)), np.float32)
+    a = raw.reshape(h, bpr // 4)[:, : w * channels]
+    return a.reshape(h, w, channels) if channels > 1 else a
+
+
+def upload_texture(device, a: np.ndarray, fmt: str, usage=None):
+    """An (H, W[, C]) array in a new texture of format `fmt` (TEXTURE_BINDING | COPY_DST by default)."""
+    import wgpu
+
+    usage = usage if usage is not None else wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST
+    h, w = a.shape[:2]
+    tex = device.create_texture(size=(w, h, 1), format=fmt, usage=usage)
+    data = np.ascontiguousarray(a, np.float16 if fmt == "rgba16float" else np.float32)
+    device.queue.write_texture({"texture": tex}, data, {"bytes_per_row": data.nbytes // h}, (w, h, 1))
+    return tex

@@ -15,6 +15,11 @@
 // g_out is a scratch texture the pass copies over the G-buffer when normals are
 // given (hbao_wgpu/gpu/passes.py, ImportDepthPass); without, the normals pass writes
 // every G-buffer texel and g_out (a placeholder (0, 0, 1)) goes unused.
+// LAYER2: the second depth layer (Settings.layers = 2) into layer 2's view z; binding 1
+// is then layer 1's view z (written by the dispatch before), and a texel where layer 1
+// is background or that lies less than D.min_separation behind layer 1 is dropped
+// (nothing behind): the depth peel's rule (gbuffer_peel.wgsl), enforced here because
+// the caller's texture cannot be checked on the CPU.  g_out goes unused.
 // Guarded by tests/gpu/test_texture_api.py.
 #include "common.wgsl"
 
@@ -23,10 +28,12 @@ struct Decode {
     k1: f32,
     far_d: f32,
     sign: f32,  // +1: forward Z (background d >= far_d = 1), -1: reversed (d <= far_d = 0)
+    min_separation: f32,  // LAYER2: params.layer_separation, view units
 };
 
 override DEPTH_KIND: u32 = 0u;
 override HAS_NORMALS: bool = false;
+override LAYER2: bool = false;
 const F32_MAX: f32 = 3.40282347e38;
 const UNIT_TOL: f32 = 1e-6;  // gbuffer.py UNIT_TOL
 const FLIP_TOL: f32 = 1e-6;  // gbuffer.py FLIP_TOL
@@ -62,6 +69,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     var z = view_z_of(textureLoad(depth_in, px, 0).x);
+    if LAYER2 {
+        let z1 = textureLoad(normals_in, px, 0).x;
+        if z1 == 0.0 || z > z1 - D.min_separation {
+            z = 0.0;
+        }
+        textureStore(z_out, px, vec4<f32>(z));
+        return;
+    }
     var g = vec4<f32>(0.0, 0.0, 0.0, 1.0);  // background: the G-buffer's clear value
     if z != 0.0 {
         g = vec4<f32>(0.0, 0.0, 1.0, 0.0);

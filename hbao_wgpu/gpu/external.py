@@ -16,6 +16,13 @@ The rules (tests/gpu/test_texture_api.py guards each):
 * normals (optional): rgba16float or rgba32float view-space normals (xyz), usage
   TEXTURE_BINDING; gbuffer.py's rules (zero = background, normalised, flipped to face
   the camera).  None: derived from the depth by the normals pass.
+* depth2 (Settings.layers = 2 only, and then required): the second depth layer, the
+  nearest surface behind the visible one per pixel, a texture of depth's format, kind
+  and size (background: as for depth).  Only its depth is read (the march takes layer
+  2's view z).  A texel where depth is background, or that lies less than
+  layer_separation x R behind depth's surface, is dropped on the GPU (read as nothing
+  behind: the depth peel's rule, wgsl/import_depth.wgsl LAYER2), as no CPU check of a
+  texture is possible without a read-back.
 * out: r32float, rgba16float or rgba8unorm, usage STORAGE_BINDING, the depth's size.
 * settings: a radius in view units (radius_unit 'scene' needs the depth on the CPU).
 Textures or their default views are accepted; all are checked before anything is
@@ -31,7 +38,8 @@ import wgpu
 
 from .. import checks
 from ..camera import MAX_FAR_OVER_NEAR, Camera, Projection
-from ..gbuffer import as_projection
+from ..gbuffer import as_projection, check_layers
+from ..params import layer_separation
 from ..settings import Settings
 from .passes import ExportPass, ImportDepthPass
 
@@ -50,7 +58,8 @@ class TextureInput:
     depth: object  # texture views
     normals: object
     out: object
-    decode: object  # the import pass's Decode uniform (k0, k1, far_d, sign)
+    decode: object  # the import pass's Decode uniform (k0, k1, far_d, sign, min_separation)
+    depth2: object = None  # the second depth layer's view (Settings.layers = 2)
 
 
 @dataclass(frozen=True)
@@ -161,9 +170,12 @@ class TexturePasses:
         self.export = {f: ExportPass(device, shared, f) for f in OUT_FORMATS}
 
 
-def encode_ao(r, encoder, depth, projection, out, normals=None, settings=None, depth_kind="webgpu") -> list:
+def encode_ao(
+    r, encoder, depth, projection, out, normals=None, settings=None, depth_kind="webgpu", depth2=None
+) -> list:
     """Renderer.encode_ao (see there and the module docstring); returns the dispatch names."""
     settings = Settings.coerce(settings)
+    check_layers(settings, False, depth2 is not None)
     kind = checks.choice("depth_kind", depth_kind, tuple(DEPTH_FORMATS))
     if settings.radius_unit != "view":
         raise ValueError(
@@ -179,18 +191,23 @@ def encode_ao(r, encoder, depth, projection, out, normals=None, settings=None, d
     normals_view = (
         None if normals is None else _texture(d, "normals", normals, NORMAL_FORMATS, TU.TEXTURE_BINDING, size)[0]
     )
+    depth2_view = (
+        None if depth2 is None else _texture(d, "depth2", depth2, DEPTH_FORMATS[kind], TU.TEXTURE_BINDING, size)[0]
+    )
     out_view, _ = _texture(d, "out", out, OUT_FORMATS, TU.STORAGE_BINDING, size)
-    read = {depth_view.texture} | ({normals_view.texture} if normals_view is not None else set())
+    read = {v.texture for v in (depth_view, normals_view, depth2_view) if v is not None}
     if out_view.texture in read:
-        raise ValueError("out must be another texture than depth and normals (the AO cannot overwrite its input)")
-    data = np.array([dec.k0, dec.k1, dec.far_d, dec.sign], np.float32)
+        raise ValueError(
+            "out must be another texture than depth, normals and depth2 (the AO cannot overwrite its input)"
+        )
+    data = np.array([dec.k0, dec.k1, dec.far_d, dec.sign, layer_separation(settings)], np.float32)
     with r._lock:
         if r.texture_passes is None:
             r.texture_passes = TexturePasses(d, r._shared_layouts)
         tp = r.texture_passes
         enc = encoder or d.create_command_encoder(label="hbao-wgpu encode_ao")
         buf = d.create_buffer_with_data(data=data, usage=wgpu.BufferUsage.UNIFORM, label="encode_ao decode")
-        ext = TextureInput(KIND_CODE[kind], depth_view, normals_view, out_view, buf)
+        ext = TextureInput(KIND_CODE[kind], depth_view, normals_view, out_view, buf, depth2_view)
         frame = r._begin(enc, settings, proj, *size, derive_normals=normals is None, external=ext)
         r._encode(enc, frame, [tp.import_pass], timed=False)
         tp.export[out_view.texture.format].encode(enc, frame, r.pipelines, r.resources, None)

@@ -596,12 +596,17 @@ class ImportDepthPass(_GBufferWriterPass):
         g_out, g_view = self.scratch(t, "imported normals")
         # without HAS_NORMALS binding 1 is never read: any texture this pass does not write
         normals = x.normals if x.normals is not None else t.view(t.ao[0])
-        views = (x.depth, normals, {"buffer": x.decode}, t.view(t.view_z), g_view)
-        # made per call, never cached: the caller's views may be new objects every frame (pygfx makes
-        # them so), and a cache keyed on them would keep them alive or match a recycled id
-        group = self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], self.name)
-        consts = {"DEPTH_KIND": x.kind_code, "HAS_NORMALS": int(x.normals is not None)}
-        steps = [(self.name, pipes.get(self, {**consts, **projection_constants(frame.proj)}), group)]
+        consts = {"DEPTH_KIND": x.kind_code, **projection_constants(frame.proj)}
+        layers = [(self.name, x.depth, normals, t.view_z, {"HAS_NORMALS": int(x.normals is not None)})]
+        if x.depth2 is not None:  # LAYER2 reads layer 1's view z, written by the dispatch before
+            layers.append((f"{self.name}_2", x.depth2, t.view(t.view_z), t.layer2.view_z, {"LAYER2": 1}))
+        steps = []
+        for name, depth, second, z_out, own in layers:
+            views = (depth, second, {"buffer": x.decode}, t.view(z_out), g_view)
+            # made per call, never cached: the caller's views may be new objects every frame (pygfx makes
+            # them so), and a cache keyed on them would keep them alive or match a recycled id
+            group = self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], name)
+            steps.append((name, pipes.get(self, {**consts, **own}), group))
         self._dispatch(enc, frame, ts, steps, group0=frame.params_group, groups=frame.full_groups)
         if x.normals is not None:  # without, the normals pass writes every G-buffer texel itself
             enc.copy_texture_to_texture({"texture": g_out}, {"texture": t.gbuffer}, (t.width, t.height, 1))

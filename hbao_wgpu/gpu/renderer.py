@@ -19,8 +19,8 @@ import numpy as np
 import wgpu
 
 from ..camera import Camera, Projection
-from ..gbuffer import prepare_gbuffer, visible_radius
-from ..params import gpu_constants, resolution_factor
+from ..gbuffer import check_layers, prepare_gbuffer, prepare_layer2, visible_radius
+from ..params import gpu_constants, layer_separation, resolution_factor
 from ..scene import to_soup
 from ..settings import Settings
 from . import external
@@ -123,19 +123,6 @@ def readback(enc, res: Resources, tex, texel_bytes: int, channels: int, max_byte
         )
         tiles.append((buf, y0, rows))
     return _Read(tiles, w, h, bpr, texel_bytes, channels)
-
-
-def check_layers(settings: Settings, has_mesh: bool) -> None:
-    """Settings.layers = 2 peels the mesh again (at full resolution; below it the
-    downsample pass takes layer 2 through the same texel as layer 1): a G-buffer or
-    depth from elsewhere has no second layer."""
-    if settings.layers == 1:
-        return
-    if not has_mesh:
-        raise ValueError(
-            "settings.layers=2 needs the mesh (Renderer.render / submit): a given G-buffer or depth has one "
-            "layer only; use layers=1"
-        )
 
 
 class PendingRender:
@@ -322,43 +309,61 @@ class Renderer:
             raise TypeError(f"camera must be a hbao_wgpu.Camera, got {type(camera).__name__}")
         self.check_size(camera.width, camera.height)
         proj = Projection.from_camera(camera)
+        check_layers(settings, True)
         mesh = self.upload(scene)  # validates the mesh before any GPU work
         settings = settings.for_scene(float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0]) / 2))
         return self._run(settings, proj, camera.width, camera.height, intermediates, t0, mesh=mesh, camera=camera)
 
     def render_gbuffer_input(
-        self, normals=None, depth=None, projection=None, settings: Settings | None = None, intermediates: bool = False
+        self,
+        normals=None,
+        depth=None,
+        projection=None,
+        settings: Settings | None = None,
+        intermediates: bool = False,
+        depth2=None,
     ) -> AOResult:
         """HBAO on a G-buffer from elsewhere, or on depth alone (normals None: the normals
-        pass derives them); hbao_wgpu.ao_from_gbuffer documents the rules."""
+        pass derives them), with a second depth layer `depth2` for Settings.layers = 2;
+        hbao_wgpu.ao_from_gbuffer documents the rules."""
         t0 = time.perf_counter()
         settings = Settings.coerce(settings)
+        check_layers(settings, False, depth2 is not None)
         g, proj = prepare_gbuffer(normals, depth, projection, settings.depth_encoding)
         settings = settings.for_scene(visible_radius(g, proj, settings.depth_encoding))
+        g2 = None
+        if depth2 is not None:
+            g2 = prepare_layer2(depth2, g, proj, settings.depth_encoding, layer_separation(settings))
         h, w = g.shape[:2]
         self.check_size(w, h)
-        return self._run(settings, proj, w, h, intermediates, t0, gbuffer=g, derive=normals is None).result()
+        return self._run(settings, proj, w, h, intermediates, t0, gbuffer=(g, g2), derive=normals is None).result()
 
-    def encode_ao(self, encoder, depth, projection, out, normals=None, settings=None, depth_kind="webgpu") -> list:
+    def encode_ao(
+        self, encoder, depth, projection, out, normals=None, settings=None, depth_kind="webgpu", depth2=None
+    ) -> list:
         """HBAO of wgpu textures on this renderer's device (Renderer(device=theirs)), written
         into `out` and recorded into `encoder` (None: a new one, submitted here); no read-back.
-        depth, projection, out, normals, depth_kind: hbao_wgpu/gpu/external.py has the rules.
-        Returns the dispatch names."""
-        return external.encode_ao(self, encoder, depth, projection, out, normals, settings, depth_kind)
+        depth, projection, out, normals, depth_kind, depth2 (the second layer, Settings.layers
+        = 2): hbao_wgpu/gpu/external.py has the rules.  Returns the dispatch names."""
+        return external.encode_ao(self, encoder, depth, projection, out, normals, settings, depth_kind, depth2)
 
     def _run(
         self, settings, proj, w, h, intermediates, t0, mesh=None, camera=None, gbuffer=None, derive=False
     ) -> PendingRender:
         """The tail both read-back entry points share: the pass list, encoding, read-back
-        copies and submission, under the lock."""
+        copies and submission, under the lock.  gbuffer: (layer 1, layer 2 or None)."""
         with self._lock:
             enc = self.device.create_command_encoder(label="hbao-wgpu")
             frame = self._begin(enc, settings, proj, w, h, mesh=mesh, camera=camera, derive_normals=derive)
             t = frame.targets
-            if gbuffer is not None:
-                self.device.queue.write_texture({"texture": t.gbuffer}, gbuffer, {"bytes_per_row": w * 16}, (w, h, 1))
+            g1, g2 = gbuffer if gbuffer is not None else (None, None)  # G-buffers from elsewhere
+            for data, tex in ((g1, t.gbuffer), (g2, t.layer2.gbuffer if g2 is not None else None)):
+                if data is not None:
+                    self.device.queue.write_texture({"texture": tex}, data, {"bytes_per_row": w * 16}, (w, h, 1))
             lead: list[Pass] = [self.gbuffer_pass] if mesh is not None else []
-            lead += [self.linearize_pass] + (self.layer2_passes if settings.layers == 2 else [])
+            lead.append(self.linearize_pass)
+            if settings.layers == 2:  # layer 2 peeled from the mesh, or given: its view z
+                lead += self.layer2_passes if mesh is not None else self.layer2_passes[1:]
             passes = self._encode(enc, frame, lead, timed=True)
             read = lambda tex, texel_bytes, channels: readback(
                 enc, self.resources, tex, texel_bytes, channels, self.max_readback_bytes
@@ -377,7 +382,6 @@ class Renderer:
         constants are copied into place by `enc` itself, so each recording carries its own
         even when several wait in one encoder before a submit
         (tests/gpu/test_texture_api.py::test_two_calls_in_one_encoder_keep_their_own_constants)."""
-        check_layers(settings, frame_kw.get("mesh") is not None)  # before any GPU work (encode_ao too)
         f = resolution_factor(settings)
         t = self.resources.targets_for(w, h, f)
         frame = Frame(settings, t, proj=proj, **frame_kw)

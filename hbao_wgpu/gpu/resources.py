@@ -108,7 +108,7 @@ class Layer2:
             size=(width, height, 1),
             format="rgba32float",
             label=f"gbuffer layer 2 {width}x{height}",
-            usage=TU.RENDER_ATTACHMENT | TU.TEXTURE_BINDING | TU.COPY_SRC,
+            usage=TU.RENDER_ATTACHMENT | TU.TEXTURE_BINDING | TU.COPY_SRC | TU.COPY_DST,
         )
         self.view_z = device.create_texture(
             size=(width, height, 1),

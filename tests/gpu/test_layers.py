@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import wgpu
 
 import hbao_wgpu as hb
 from hbao_wgpu.camera import Projection
@@ -13,7 +14,9 @@ from hbao_wgpu.noise import noise_texture
 from hbao_wgpu.params import gpu_constants, layer_separation
 from hbao_wgpu.validation import twin
 
-from helpers import TOL, demo, sphere_on_floor, twin_inputs
+from helpers import TOL, demo, read_texture, sphere_on_floor, twin_inputs, upload_texture
+
+STORE = wgpu.TextureUsage.STORAGE_BINDING | wgpu.TextureUsage.COPY_SRC
 
 
 def _inputs(cam, s):
@@ -99,10 +102,91 @@ def test_one_layer_has_no_second_pass_or_texture():
     assert any(dict(key[1]).get("LAYERS") == 2 for key in r.compiled if key[0] == "hbao")
 
 
-def test_two_layers_need_the_mesh(renderer):
+def test_two_layers_need_a_second_layer(renderer):
+    """Without a mesh to peel, layers=2 needs depth2, on both input paths, before any GPU work."""
     mesh, cam = demo(32)
     g = renderer.render(mesh, cam, intermediates=True).gbuffer
-    with pytest.raises(ValueError, match="needs the mesh"):
+    with pytest.raises(ValueError, match="needs a second depth layer: pass depth2="):
         hb.ao_from_gbuffer(g[..., :3], g[..., 3], cam, hb.Settings(layers=2))
+    depth = upload_texture(renderer.device, g[..., 3], "r32float")
+    out = renderer.device.create_texture(size=(32, 32, 1), format="r32float", usage=STORE)
+    with pytest.raises(ValueError, match="pass depth2="):
+        renderer.encode_ao(None, depth, cam, out, settings=hb.Settings(layers=2), depth_kind="linear")
     with pytest.raises(ValueError, match="layers"):
         hb.Settings(layers=3)
+
+
+def _peeled(renderer, enc: str, resolution: str = "full"):
+    """The sphere on the floor rendered with two layers: (result, camera, settings, depth2)
+    with depth2 layer 2's depth as ao_from_gbuffer takes it (background: the clear value)."""
+    mesh, cam = sphere_on_floor()
+    s = hb.Settings(layers=2, radius=0.8, depth_encoding=enc, resolution=resolution)
+    res = renderer.render(mesh, cam, s, intermediates=True)
+    bg2 = np.sum(res.gbuffer2[..., :3] ** 2, -1) < 0.25
+    depth2 = np.where(bg2, np.float32(1.0 if enc == "ogl" else 0.0), res.gbuffer2[..., 3])
+    return res, cam, s, depth2
+
+
+@pytest.mark.parametrize("enc, resolution", [("ogl", "full"), ("linear", "full"), ("linear", "half")])
+def test_given_second_layer_goes_through_bit_for_bit(renderer, enc, resolution):
+    """ao_from_gbuffer with the peel's own two layers is the mesh render's AO bit for bit:
+    the same view z of both layers reach the same passes (layer-2 normals are not read)."""
+    res, cam, s, depth2 = _peeled(renderer, enc, resolution)
+    g = res.gbuffer
+    got = renderer.render_gbuffer_input(g[..., :3], g[..., 3], cam, s, intermediates=True, depth2=depth2)
+    assert got.passes[:2] == ["linearize_depth", "linearize_depth_2"]
+    one = renderer.render_gbuffer_input(g[..., :3], g[..., 3], cam, s.replace(layers=1)).ao
+    assert np.abs(one - res.ao).max() > 0.05  # layer 2 matters here
+    np.testing.assert_array_equal(got.ao, res.ao)
+
+
+def test_given_second_layer_is_checked_before_gpu_work(renderer, monkeypatch):
+    res, cam, s, depth2 = _peeled(renderer, "linear")
+    g = res.gbuffer
+    monkeypatch.setattr(renderer, "_run", lambda *a, **k: pytest.fail("GPU work before the check"))
+    run = lambda d2, settings=s: renderer.render_gbuffer_input(g[..., :3], g[..., 3], cam, settings, depth2=d2)
+    with pytest.raises(ValueError, match="shape of depth"):
+        run(depth2[:-1])
+    has2 = np.argwhere(depth2 > 0)
+    i, j = has2[len(has2) // 2]
+    sep = layer_separation(s)
+    for value in (g[i, j, 3] * 0.9, g[i, j, 3] + 0.9 * sep):  # in front of layer 1; behind, but too close
+        d2 = depth2.copy()
+        d2[i, j] = value
+        with pytest.raises(ValueError, match=rf"at least layer_separation .* 1 pixels \(first: row {i}, column {j}\)"):
+            run(d2)
+    bg1 = np.sum(g[..., :3] ** 2, -1) == 0
+    d2 = depth2.copy()
+    d2[bg1] = 50.0
+    with pytest.raises(ValueError, match=f"where layer 1 is background; {bg1.sum()} pixels"):
+        run(d2)
+    with pytest.raises(ValueError, match="pass depth2="):
+        run(None)
+    with pytest.raises(ValueError, match="settings.layers=1"):
+        run(depth2, s.replace(layers=1))
+    with pytest.raises(pytest.fail.Exception, match="GPU work"):
+        run(depth2)  # the peel's own layer 2 passes every check and reaches the GPU
+
+
+@pytest.mark.parametrize("resolution", ["full", "half"])
+def test_texture_second_layer_is_the_array_input_bit_for_bit(renderer, resolution):
+    """encode_ao with depth2: 'linear' r32float textures decode as the NumPy upload does
+    (z = -d), so the AO is ao_from_gbuffer's (and the mesh render's) bit for bit.  A
+    depth2 equal to depth lies 0 behind layer 1, less than the separation: the import
+    drops every texel (import_depth.wgsl LAYER2) and the AO is the one-layer AO."""
+    res, cam, s, depth2 = _peeled(renderer, "linear", resolution)
+    d, g = renderer.device, res.gbuffer
+    rgba = np.concatenate([g[..., :3], np.zeros(g.shape[:2] + (1,), np.float32)], -1)
+    normals, depth = upload_texture(d, rgba, "rgba32float"), upload_texture(d, g[..., 3], "r32float")
+
+    def encode(d2):
+        out = d.create_texture(size=(cam.width, cam.height, 1), format="r32float", usage=STORE)
+        kw = dict(normals=normals, settings=s, depth_kind="linear", depth2=upload_texture(d, d2, "r32float"))
+        return renderer.encode_ao(None, depth, cam, out, **kw), read_texture(d, out)
+
+    passes, ao = encode(depth2)
+    assert passes[:2] == ["import_depth", "import_depth_2"]
+    np.testing.assert_array_equal(ao, res.ao)
+    one = renderer.render_gbuffer_input(g[..., :3], g[..., 3], cam, s.replace(layers=1)).ao
+    assert np.abs(one - ao).max() > 0.05  # layer 2 matters here
+    np.testing.assert_array_equal(encode(g[..., 3])[1], one)

@@ -14,7 +14,7 @@ from hbao_wgpu.camera import Projection, proj_reversed_z
 from hbao_wgpu.gpu import Renderer
 from hbao_wgpu.gpu.external import webgpu_decode
 
-from helpers import plane_mesh
+from helpers import plane_mesh, read_texture, upload_texture
 
 TU = wgpu.TextureUsage
 W, H = 64, 48
@@ -90,23 +90,6 @@ def render_depth(device, mesh, cam, proj_zo: np.ndarray, reversed_z: bool):
     return tex
 
 
-def read(device, tex, channels: int = 1) -> np.ndarray:
-    """A float32 texture (r32float, depth32float or rgba32float) as an (H, W[, 4]) array."""
-    w, h = tex.width, tex.height
-    bpr = -(-w * 4 * channels // 256) * 256
-    raw = np.frombuffer(device.queue.read_texture({"texture": tex}, {"bytes_per_row": bpr}, (w, h, 1)), np.float32)
-    a = raw.reshape(h, bpr // 4)[:, : w * channels]
-    return a.reshape(h, w, channels) if channels > 1 else a
-
-
-def upload(device, a: np.ndarray, fmt: str, usage=TU.TEXTURE_BINDING | TU.COPY_DST):
-    h, w = a.shape[:2]
-    tex = device.create_texture(size=(w, h, 1), format=fmt, usage=usage)
-    data = np.ascontiguousarray(a, np.float16 if fmt == "rgba16float" else np.float32)
-    device.queue.write_texture({"texture": tex}, data, {"bytes_per_row": data.nbytes // h}, (w, h, 1))
-    return tex
-
-
 def out_texture(device, fmt="r32float", size=(W, H)):
     return device.create_texture(size=(*size, 1), format=fmt, usage=TU.STORAGE_BINDING | TU.COPY_SRC | TU.COPY_DST)
 
@@ -137,8 +120,8 @@ def test_ao_of_a_depth_buffer_is_ao_from_gbuffer_of_it_read_back(renderer, z):
     depth = render_depth(d, mesh, cam, m, reversed_z=z == "reversed")
     out = out_texture(d)
     passes = renderer.encode_ao(None, depth, m, out, settings=SETTINGS)
-    ao = read(d, out)
-    dist = view_distance(read(d, depth), m, clear=0.0 if z == "reversed" else 1.0)
+    ao = read_texture(d, out)
+    dist = view_distance(read_texture(d, depth), m, clear=0.0 if z == "reversed" else 1.0)
     ref = renderer.render_gbuffer_input(None, dist, Projection.from_camera(cam), SETTINGS).ao
     assert passes[:2] == ["import_depth", "normals"] and passes[-1] == "export_r32float"
     assert ref.min() < 0.9  # the crease is occluded: the comparison is not 1 == 1
@@ -154,12 +137,12 @@ def test_linear_depth_and_normals_go_through_bit_for_bit(renderer):
     normals = np.concatenate([g[..., :3], np.zeros((H, W, 1), np.float32)], -1)
     out = out_texture(d)
     renderer.encode_ao(
-        None, upload(d, g[..., 3], "r32float"), cam, out, normals=upload(d, normals, "rgba32float"),
+        None, upload_texture(d, g[..., 3], "r32float"), cam, out, normals=upload_texture(d, normals, "rgba32float"),
         settings=SETTINGS, depth_kind="linear",
     )  # fmt: skip
     ref = renderer.render_gbuffer_input(g[..., :3], g[..., 3], cam, SETTINGS).ao
     assert ref.min() < 0.8
-    np.testing.assert_array_equal(read(d, out), ref)
+    np.testing.assert_array_equal(read_texture(d, out), ref)
 
 
 @pytest.mark.parametrize("fmt, step", [("rgba16float", 2.0**-11), ("rgba8unorm", 1 / 255)])
@@ -178,7 +161,7 @@ def test_other_output_formats_hold_the_ao_to_their_precision(renderer, fmt, step
     raw = d.queue.read_texture({"texture": other}, {"bytes_per_row": W * (8 if fmt == "rgba16float" else 4)}, (W, H, 1))
     px = np.frombuffer(raw, np.float16 if fmt == "rgba16float" else np.uint8).reshape(H, W, 4).astype(np.float64)
     px = px if fmt == "rgba16float" else px / 255
-    ao = read(d, r32)
+    ao = read_texture(d, r32)
     assert np.abs(px[..., :3] - ao[..., None]).max() <= step + 1e-7
     assert np.all(px[..., 3] == 1.0)
 
@@ -197,7 +180,7 @@ def test_two_calls_in_one_encoder_keep_their_own_constants(renderer):
     for r in radii:
         out = out_texture(d)
         renderer.encode_ao(None, depth, m, out, settings=SETTINGS.replace(radius=r))
-        alone.append(read(d, out))
+        alone.append(read_texture(d, out))
     enc = d.create_command_encoder()
     outs = [out_texture(d) for _ in radii]
     for r, out in zip(radii, outs, strict=True):
@@ -205,13 +188,13 @@ def test_two_calls_in_one_encoder_keep_their_own_constants(renderer):
     d.queue.submit([enc.finish()])
     assert np.abs(alone[0] - alone[1]).max() > 0.05  # the radii give different pictures
     for a, out in zip(alone, outs, strict=True):
-        np.testing.assert_array_equal(read(d, out), a)
+        np.testing.assert_array_equal(read_texture(d, out), a)
 
 
 def _bad_cases(d, m):
     """(name, kwargs overrides, error type, message fragment)."""
     both = TU.TEXTURE_BINDING | TU.STORAGE_BINDING | TU.COPY_DST
-    depth_lin = upload(d, np.ones((H, W), np.float32), "r32float", both)
+    depth_lin = upload_texture(d, np.ones((H, W), np.float32), "r32float", both)
     no_near = m.copy()
     no_near[2, 3] = 0.0  # depth 0 at the eye: no near plane
     return [
@@ -226,7 +209,7 @@ def _bad_cases(d, m):
         ),  # fmt: skip
         (
             "out usage",
-            {"out": upload(d, np.ones((H, W), np.float32), "r32float")},
+            {"out": upload_texture(d, np.ones((H, W), np.float32), "r32float")},
             ValueError,
             "lacks the STORAGE_BINDING usage",
         ),  # fmt: skip
@@ -238,7 +221,7 @@ def _bad_cases(d, m):
         ),  # fmt: skip
         ("out size", {"out": out_texture(d, size=(W, H + 1))}, ValueError, f"the depth texture's size {W}x{H}"),
         ("normals format", {"normals": out_texture(d)}, ValueError, "rgba16float or rgba32float"),
-        ("normals size", {"normals": upload(d, np.zeros((H, W + 2, 4)), "rgba32float")}, ValueError, "size"),
+        ("normals size", {"normals": upload_texture(d, np.zeros((H, W + 2, 4)), "rgba32float")}, ValueError, "size"),
         (
             "out is the depth",
             {"depth": depth_lin, "out": depth_lin, "depth_kind": "linear"},
@@ -269,7 +252,7 @@ def test_bad_textures_are_clear_errors_and_encode_nothing(renderer):
         with pytest.raises(err, match=msg.replace("(", r"\(").replace(")", r"\)")):
             renderer.encode_ao(**kw)
         d.queue.submit([enc.finish()])
-        assert np.all(read(d, out) == 0.25), name
+        assert np.all(read_texture(d, out) == 0.25), name
 
 
 def _reversed_infinite(m: np.ndarray) -> np.ndarray:
