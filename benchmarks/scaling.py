@@ -41,7 +41,7 @@ from hbao_wgpu.noise import noise_texture
 from hbao_wgpu.params import gpu_constants, hbao_constants
 from hbao_wgpu.validation import twin
 
-PASSES = ("gbuffer", "linearize_depth", "hbao", "blur")
+PASSES = ("gbuffer", "hbao", "blur")  # a mesh render has no linearize_depth: the G-buffer pass writes view z
 FULL = dict(
     pixels=[(256, 256), (512, 512), (1024, 1024), (1920, 1080), (2560, 1440), (4096, 2160)],
     directions=(4, 8, 16, 32),

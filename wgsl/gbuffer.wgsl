@@ -1,5 +1,8 @@
 // G-buffer render pass: view-space face normal (rgb) and encoded depth (a) in
-// one rgba32float texel.  Background keeps the clear value (0, 0, 0, 1).
+// one rgba32float texel (location 0), and the view z of that stored depth in an
+// r32float target (location 1), the texture every later pass reads: so a mesh
+// render needs no depth-linearisation pass.  Background keeps the clear values
+// (0, 0, 0, 1) and view z 0 (valid z is <= -near < 0).
 #include "depth.wgsl"
 
 struct Camera {
@@ -68,7 +71,23 @@ fn gbuffer_texel(in: VertexOut) -> vec4<f32> {
     return vec4<f32>(n, d);
 }
 
+// What the fragment shaders write: the G-buffer texel and its view z.
+struct GBufferOut {
+    @location(0) texel: vec4<f32>,
+    @location(1) view_z: f32,
+};
+
+// The view z is decoded from the stored depth with the same decode_view_z as the
+// depth-linearisation pass (which an own G-buffer still goes through), not taken
+// from pos_view.z: both paths then give the same view z for the same G-buffer, to
+// the bit (tests/gpu/test_pipeline.py::test_gbuffer_pass_writes_the_view_z_of_its_
+// stored_depth, test_ao_from_own_gbuffer_matches_render).  proj_gl's (3, 3) and (3, 4) entries are Params.p22, p23.
+fn gbuffer_out(in: VertexOut) -> GBufferOut {
+    let g = gbuffer_texel(in);
+    return GBufferOut(g, decode_view_z(g.w, cam.proj_gl[2][2], cam.proj_gl[3][2]));
+}
+
 @fragment
-fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
-    return gbuffer_texel(in);
+fn fs_main(in: VertexOut) -> GBufferOut {
+    return gbuffer_out(in);
 }

@@ -1,4 +1,5 @@
-// The G-buffer pass of the second depth layer: wgsl/gbuffer.wgsl with fs_peel.
+// The G-buffer pass of the second depth layer: wgsl/gbuffer.wgsl with fs_peel
+// (the layer-2 G-buffer texel and its view z, as fs_main writes layer 1's).
 #include "gbuffer.wgsl"
 
 // Layer 2 (Settings.layers = 2): depth peeling with a minimum separation (Mara,
@@ -16,10 +17,10 @@ struct Peel {
 @group(0) @binding(2) var<uniform> peel: Peel;
 
 @fragment
-fn fs_peel(in: VertexOut) -> @location(0) vec4<f32> {
+fn fs_peel(in: VertexOut) -> GBufferOut {
     let z1 = textureLoad(layer1_z, vec2<i32>(floor(in.clip.xy)), 0).x;
     if z1 == 0.0 || in.pos_view.z > z1 - peel.min_separation {
         discard;  // nothing in front here, or closer than the separation behind layer 1
     }
-    return gbuffer_texel(in);
+    return gbuffer_out(in);
 }

@@ -1,5 +1,7 @@
-// Depth linearisation: the view-space z of every texel, decoded once from the
-// G-buffer depth, into an r32float texture that the HBAO and blur passes sample
+// Depth linearisation of a G-buffer from elsewhere (Renderer.render_gbuffer_input;
+// the G-buffer pass writes its own view z with the same decode_view_z): the
+// view-space z of every texel, decoded once from the G-buffer depth, into an
+// r32float texture that the HBAO and blur passes sample
 // (4 bytes a sample instead of the 16-byte G-buffer texel, and no decode per
 // sample).  Background texels get 0 (valid z is <= -near < 0).
 // Twin: hbao_wgpu/validation/twin.py, linearize_depth().

@@ -183,7 +183,9 @@ def shared_layouts(device) -> dict:
 
 
 class GBufferPass(Pass):
-    """Rasterise the mesh: view-space face normal and encoded depth per pixel."""
+    """Rasterise the mesh: view-space face normal and encoded depth per pixel, and the
+    view z the compute passes read (a second colour target: a mesh render has no
+    depth-linearisation pass)."""
 
     name = shader = "gbuffer"
     projected = True
@@ -209,9 +211,9 @@ class GBufferPass(Pass):
             layout=self.layouts[0], entries=[{"binding": 0, "resource": {"buffer": self.camera_buffer}}], label="camera"
         )
 
-    def target(self, t: Targets):
-        """The colour attachment this pass writes."""
-        return t.gbuffer
+    def targets(self, t: Targets) -> tuple:
+        """The colour attachments this pass writes: the G-buffer and its view z."""
+        return t.gbuffer, t.view_z
 
     def bind_group(self, frame: Frame):
         return self.group
@@ -238,16 +240,19 @@ class GBufferPass(Pass):
                 "module": module,
                 "entry_point": self.fragment_entry,
                 "constants": constants,
-                "targets": [{"format": "rgba32float"}],
+                "targets": [{"format": "rgba32float"}, {"format": "r32float"}],
             },
         )
 
     def encode(self, enc, frame, pipes, res, ts):
         mesh, camera, t = frame.mesh, frame.camera, frame.targets
         self.device.queue.write_buffer(self.camera_buffer, 0, camera_block(camera, mesh.origin))
+        gbuffer, view_z = self.targets(t)
+        clear = {"load_op": "clear", "store_op": "store"}
         rp = enc.begin_render_pass(
             color_attachments=[
-                {"view": t.view(self.target(t)), "clear_value": (0, 0, 0, 1), "load_op": "clear", "store_op": "store"}
+                {"view": t.view(gbuffer), "clear_value": (0, 0, 0, 1), **clear},
+                {"view": t.view(view_z), "clear_value": (0, 0, 0, 0), **clear},  # 0: background
             ],
             depth_stencil_attachment={
                 "view": t.view(t.depth),
@@ -274,7 +279,8 @@ class GBufferPass(Pass):
 class PeelPass(GBufferPass):
     """Settings.layers = 2: the second depth layer, rasterised again with a fragment
     shader that keeps only surfaces at least params.layer_separation behind layer 1's
-    view z at their pixel (wgsl/gbuffer_peel.wgsl), into the layer-2 G-buffer."""
+    view z at their pixel (wgsl/gbuffer_peel.wgsl), into the layer-2 G-buffer and its
+    view z."""
 
     name = "gbuffer_peel"
     shader = "gbuffer_peel"
@@ -297,8 +303,8 @@ class PeelPass(GBufferPass):
     def camera_group(self):
         return None  # per frame: it holds the frame's layer-1 view z (bind_group)
 
-    def target(self, t: Targets):
-        return t.layer2.gbuffer
+    def targets(self, t: Targets) -> tuple:
+        return t.layer2.gbuffer, t.layer2.view_z
 
     def bind_group(self, frame: Frame):
         t = frame.targets
@@ -317,9 +323,10 @@ class PeelPass(GBufferPass):
 
 
 class LinearizeDepthPass(Pass):
-    """Decode the G-buffer depth once into the view-z texture the later passes read.
-    `layer` 2 decodes the peeled G-buffer into the layer-2 view z, with the layouts
-    (and so the pipeline) of the layer-1 pass `first`."""
+    """Decode the depth of a G-buffer from elsewhere (Renderer.render_gbuffer_input) once
+    into the view-z texture the later passes read (the G-buffer passes write their own).
+    `layer` 2 decodes the given second-layer G-buffer into the layer-2 view z, with the
+    layouts (and so the pipeline) of the layer-1 pass `first`."""
 
     name = shader = "linearize_depth"
     projected = True

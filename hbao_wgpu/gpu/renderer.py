@@ -44,8 +44,8 @@ from .passes import (
 )
 from .resources import Resources
 
-# timestamp pairs: gbuffer, linearize_depth, [gbuffer_peel, linearize_depth_2], normals, downsample, hbao,
-# blur, upsample
+# timestamp pairs, a bound on the passes one call encodes: gbuffer or linearize_depth,
+# gbuffer_peel or normals, downsample, hbao, blur, upsample
 MAX_PASSES = 9
 
 
@@ -58,8 +58,8 @@ class AOResult:
     gbuffer: (H, W, 4) float32, view normal xyz + encoded depth (if requested).
     gbuffer2: the same of the second depth layer (Settings.layers = 2, if requested).
     times_ms: GPU time in ms of each pass that ran, by pass name ('gbuffer',
-      'linearize_depth', 'hbao', 'blur'; timestamp queries), or None when the
-      adapter has no timestamps.
+      'hbao', 'blur'; 'linearize_depth' for a G-buffer from elsewhere; timestamp
+      queries), or None when the adapter has no timestamps.
     wall_ms: wall time of the whole call, ms.
     passes: the dispatches, in order (the G-buffer pass, then one name per compute
       dispatch, e.g. 'blur_x').
@@ -360,10 +360,10 @@ class Renderer:
             for data, tex in ((g1, t.gbuffer), (g2, t.layer2.gbuffer if g2 is not None else None)):
                 if data is not None:
                     self.device.queue.write_texture({"texture": tex}, data, {"bytes_per_row": w * 16}, (w, h, 1))
-            lead: list[Pass] = [self.gbuffer_pass] if mesh is not None else []
-            lead.append(self.linearize_pass)
+            # the G-buffer passes write view z themselves; G-buffers from elsewhere are linearised
+            lead: list[Pass] = [self.gbuffer_pass] if mesh is not None else [self.linearize_pass]
             if settings.layers == 2:  # layer 2 peeled from the mesh, or given: its view z
-                lead += self.layer2_passes if mesh is not None else self.layer2_passes[1:]
+                lead += self.layer2_passes[:1] if mesh is not None else self.layer2_passes[1:]
             passes = self._encode(enc, frame, lead, timed=True)
             read = lambda tex, texel_bytes, channels: readback(
                 enc, self.resources, tex, texel_bytes, channels, self.max_readback_bytes

@@ -70,7 +70,10 @@ class Targets:
         usage = TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_SRC
         r32 = lambda sz, name: device.create_texture(size=sz, format="r32float", usage=usage, label=name)
         lw, lh = self.low_width, self.low_height
-        self.view_z = r32(size, f"view_z {width}x{height}")
+        # view z: the G-buffer pass's second colour target, or written by a compute pass
+        self.view_z = device.create_texture(
+            size=size, format="r32float", usage=usage | TU.RENDER_ATTACHMENT, label=f"view_z {width}x{height}"
+        )
         self.view_z_low = self.view_z if factor == 1 else r32(low, f"view_z 1/{factor} {lw}x{lh}")
         self.ao = [r32(low, f"ao{i} {lw}x{lh}") for i in range(3)]
         self.ao_full = None if factor == 1 else r32(size, f"ao upsampled {width}x{height}")
@@ -113,7 +116,8 @@ class Layer2:
         self.view_z = device.create_texture(
             size=(width, height, 1),
             format="r32float",
-            usage=TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_SRC,
+            # the peel pass's second colour target, or the layer-2 linearisation's output
+            usage=TU.RENDER_ATTACHMENT | TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_SRC,
             label=f"view_z layer 2 {width}x{height}",
         )
         lw, lh = -(-width // factor), -(-height // factor)

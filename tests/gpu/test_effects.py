@@ -52,10 +52,10 @@ PASS_LISTS = [
 def test_pass_list_and_timestamps(renderer, kw, blur_passes):
     mesh, cam = demo(32)
     res = renderer.render(mesh, cam, hb.Settings(**kw))
-    assert res.passes == ["gbuffer", "linearize_depth", "hbao"] + blur_passes
+    assert res.passes == ["gbuffer", "hbao"] + blur_passes  # the G-buffer pass writes view z itself
     if renderer.has_timestamps:  # every pass kind that ran has its GPU time; none that did not
         t = res.times_ms
-        assert list(t) == ["gbuffer", "linearize_depth", "hbao"] + (["blur"] if blur_passes else []), t
+        assert list(t) == ["gbuffer", "hbao"] + (["blur"] if blur_passes else []), t
         assert all(v > 0 for v in t.values()), t
 
 
@@ -65,14 +65,13 @@ def test_no_blur_pipeline_is_even_built_without_blur(renderer):
     r = Renderer(renderer.device)
     mesh, cam = demo(16)
     r.render(mesh, cam, hb.Settings(blur="none"))
-    assert sorted(name for name, _ in r.compiled) == ["gbuffer", "hbao", "linearize_depth"]
+    assert sorted(name for name, _ in r.compiled) == ["gbuffer", "hbao"]
     r.render(mesh, cam, hb.Settings(blur="bilateral"))
     assert sorted(name for name, _ in r.compiled) == [
         "blur",
         "blur",
         "gbuffer",
         "hbao",
-        "linearize_depth",
     ]
 
 
@@ -183,7 +182,7 @@ def test_effect_combination_matches_twin(renderer, compare, kw):
     p, noise = twin_inputs(cam, s)
     compare(res.raw_ao, twin.hbao(res.gbuffer, noise, p, s), *TOL_AO, what=f"{kw} raw AO")
     compare(res.ao, twin.blur(res.raw_ao, res.gbuffer, p, s), *TOL_BLUR, what=f"{kw} blur")
-    assert len(res.passes) - 3 == len(__import__("hbao_wgpu.params").params.blur_plan(s))  # gbuffer, linearize, hbao
+    assert len(res.passes) - 2 == len(__import__("hbao_wgpu.params").params.blur_plan(s))  # gbuffer, hbao
 
 
 # ------------------------------------------------------------- cross-bilateral blur keeps edges

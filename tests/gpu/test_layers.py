@@ -92,12 +92,12 @@ def test_one_layer_has_no_second_pass_or_texture():
     r = hb.Renderer()
     mesh, cam = demo(32)
     res = r.render(mesh, cam, hb.Settings(), intermediates=True)
-    assert "gbuffer_peel" not in res.passes and "linearize_depth_2" not in res.passes
+    assert "gbuffer_peel" not in res.passes
     assert res.gbuffer2 is None
     assert not any(t.has_layer2 for _, t in r.resources.targets.items())
     assert all(key[0] != "gbuffer_peel" and "LAYERS" not in dict(key[1]) for key in r.compiled)
     res2 = r.render(mesh, cam, hb.Settings(layers=2), intermediates=True)
-    assert res2.passes[:4] == ["gbuffer", "linearize_depth", "gbuffer_peel", "linearize_depth_2"]
+    assert res2.passes[:2] == ["gbuffer", "gbuffer_peel"]  # each G-buffer pass writes its own view z
     assert any(key[0] == "gbuffer_peel" for key in r.compiled)
     assert any(dict(key[1]).get("LAYERS") == 2 for key in r.compiled if key[0] == "hbao")
 

@@ -293,6 +293,29 @@ def test_ao_from_own_gbuffer_matches_render(renderer):
     np.testing.assert_array_equal(other.ao, res.ao)
 
 
+@pytest.mark.parametrize("ortho", [False, True])
+@pytest.mark.parametrize("encoding", ["ogl", "linear"])
+def test_gbuffer_pass_writes_the_view_z_of_its_stored_depth(renderer, encoding, ortho):
+    """The G-buffer pass's second target holds exactly what the depth linearisation
+    (twin.linearize_depth, the own-G-buffer path's pass) makes of the stored depth:
+    the same decode, bit for bit, and 0 on background."""
+    from hbao_wgpu.gpu.renderer import _read_array, readback
+
+    mesh = hb.demo_scene()
+    cam = hb.Camera.orthographic(half_height=2.0, eye=(2, 2.5, 3.5), width=40, height=24) if ortho else demo(40, 24)[1]
+    s = hb.Settings(depth_encoding=encoding)
+    res = renderer.render(mesh, cam, s, intermediates=True)
+    t = renderer.resources.targets_for(40, 24, 1)
+    enc = renderer.device.create_command_encoder()
+    r = readback(enc, renderer.resources, t.view_z, 4, 1, renderer.max_readback_bytes)
+    renderer.device.queue.submit([enc.finish()])
+    z = _read_array(r)
+    p = gpu_constants(s, Projection.from_camera(cam), 40, 24)
+    want = twin.linearize_depth(res.gbuffer, p, encoding)
+    assert 0.2 < (want != 0).mean() < 1.0, "the view must hold surface and background"
+    np.testing.assert_array_equal(z.view(np.uint32), want.view(np.uint32))
+
+
 @pytest.mark.parametrize("ext", ["obj", "ply", "stl", "glb"])
 def test_mesh_formats_load(renderer, tmp_path, ext):
     box = trimesh.creation.box(extents=(1, 1, 1))

@@ -37,9 +37,9 @@ def test_lower_resolution_passes_run_only_when_asked(renderer):
     full = renderer.render(mesh, cam)
     half = renderer.render(mesh, cam, hb.Settings(resolution="half"))
     assert "downsample" not in full.passes and "upsample" not in full.passes
-    assert half.passes[:3] == ["gbuffer", "linearize_depth", "downsample"] and half.passes[-1] == "upsample"
+    assert half.passes[:2] == ["gbuffer", "downsample"] and half.passes[-1] == "upsample"
     if renderer.has_timestamps:
-        assert set(half.times_ms) == {"gbuffer", "linearize_depth", "downsample", "hbao", "blur", "upsample"}
+        assert set(half.times_ms) == {"gbuffer", "downsample", "hbao", "blur", "upsample"}
 
 
 def _bilinear(lo, h, w, f):
