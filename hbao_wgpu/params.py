@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from .camera import Projection
+from .camera import Camera, Projection, nearest_visible_depth
 from .settings import Settings
 
 #: The compute workgroup is WORKGROUP_SIZE x WORKGROUP_SIZE invocations, in the
@@ -179,3 +179,47 @@ def blur_plan(settings: Settings) -> list[tuple[str, int, np.ndarray]]:
     w = gaussian_half(sigma)  # blur_passes <= 64 keeps the half-width <= 24 < 64 slots
     name = "blur" if settings.blur == "gaussian_wide" else "bilateral_blur"
     return [(name, 0, w), (name, 1, w)]
+
+
+# ----------------------------------------------------------------- guard band
+def guard_margin(settings: Settings, camera: Camera, bounds, max_side: int) -> int:
+    """Full-resolution pixels the G-buffer extends beyond each side of the image
+    (Settings.guard_band x the projected radius, which is how far the march reaches past
+    the border): R * proj_scale / z at the nearest point of `bounds` (the mesh's box,
+    world units) that the image sees (orthographic: R * proj_scale at every depth),
+    clamped to max_radius_px and to the image's larger side, rounded up to a multiple of
+    the resolution factor (so the AO blocks keep their source texels), and at most what
+    keeps the padded image within `max_side`.  0 with guard_band 0 or nothing in view.
+    `settings` has its radius in view units (Settings.for_scene)."""
+    if settings.guard_band == 0:
+        return 0
+    w, h, f = camera.width, camera.height, resolution_factor(settings)
+    scale = float(gpu_constants(settings, Projection.from_camera(camera), w, h)["proj_scale"])
+    if camera.ortho is not None:
+        r_px = settings.radius * scale
+    else:
+        z = nearest_visible_depth(bounds, camera)
+        if z is None:
+            return 0
+        r_px = settings.radius * scale / z
+    px = min(settings.guard_band * min(r_px, settings.max_radius_px), max(w, h))
+    room = (max_side - max(w, h)) // 2 // f * f
+    return int(min(f * math.ceil(px / f), room))
+
+
+def guard_texels(margin: int, settings: Settings) -> int:
+    """The guard margin in AO texels (margin is a multiple of the resolution factor)."""
+    return margin // resolution_factor(settings)
+
+
+def shift_noise(noise: np.ndarray, texels: int) -> np.ndarray:
+    """The tiled noise texture (N, N, C) as a padded render reads it: rolled by the guard
+    margin in AO texels, so every pixel of the image keeps the noise it has without the
+    band (hbao.wgsl reads noise[texel % N]).  `noise` itself when the roll is whole tiles."""
+    k = texels % noise.shape[0]
+    return noise if k == 0 else np.roll(noise, (k, k), axis=(0, 1))
+
+
+def crop_guard(a: np.ndarray, texels: int) -> np.ndarray:
+    """The image part of a padded (H, W, ...) array: `texels` dropped on every side."""
+    return a if texels == 0 else a[texels : a.shape[0] - texels, texels : a.shape[1] - texels]

@@ -202,6 +202,20 @@ class Settings:
         "far away in float32); 'linear': view depth -z, bounded relative error.",
         "choice",
     )
+    # ---- guard band ----------------------------------------------------------
+    guard_band: float = _f(
+        0.0,
+        "projected AO radius",
+        0.0,
+        4.0,
+        "A margin beyond every side of the image, as a multiple of the projected AO radius: the "
+        "G-buffer (both layers) and the AO passes cover it too, so occluders just outside the frame "
+        "count, and the AO is returned for the image itself. The radius is R * proj_scale / z at the "
+        "nearest point of the mesh's bounds that the image sees (orthographic: R / pixel size), clamped "
+        "to max_radius_px and the image's larger side; the margin is rounded up to a multiple of the "
+        "resolution factor. Costs about (1 + 2 margin / side)^2. Renderer.render only (a given "
+        "G-buffer or texture holds nothing beyond the image). 0: off.",
+    )
 
     def __post_init__(self):
         # Wrong types raise TypeError, bad values ValueError; NumPy scalars are accepted

@@ -22,6 +22,7 @@ from ..params import (
     PARAMS_DTYPE,
     WORKGROUP_SIZE,
     blur_plan,
+    guard_texels,
     hbao_constants,
     layer_separation,
     projection_constants,
@@ -63,6 +64,7 @@ class Frame:
     camera: Camera | None = None
     proj: Projection | None = None  # the projection (its kind picks the ORTHO constant)
     derive_normals: bool = False  # the G-buffer came without normals: the normals pass makes them
+    guard: int = 0  # Settings.guard_band's margin, full-resolution pixels per side (the targets include it)
     external: object = None  # Renderer.encode_ao: the caller's textures (gpu/external.py, TextureInput)
     dispatches: list = field(default_factory=list)  # names, in order, as encoded
     draws: int = 0
@@ -479,7 +481,8 @@ class HbaoPass(Pass):
 
     def encode(self, enc, frame, pipes, res, ts):
         t, s = frame.targets, frame.settings
-        noise = res.noise_view(s.noise, s.noise_seed)
+        shift = guard_texels(frame.guard, s)  # the image's pixels keep their noise under a guard band
+        noise = res.noise_view(s.noise, s.noise_seed, shift)
         # with one layer the shader never reads binding 3 (LAYERS = 1 compiles the read
         # out) and no layer-2 texture exists: layer 1's view z stands in for it
         z2 = t.layer2.view_z_low if s.layers == 2 else t.view_z_low
@@ -495,7 +498,7 @@ class HbaoPass(Pass):
                 self.name,
             )
 
-        group = t.bind_groups.get((self.name, s.noise, s.noise_seed, s.layers), make)
+        group = t.bind_groups.get((self.name, s.noise, s.noise_seed, s.layers, shift), make)
         self._dispatch(enc, frame, ts, [(self.name, self.pipeline(pipes, frame), group)])
         frame.final = t.ao[0]
 

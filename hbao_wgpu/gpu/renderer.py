@@ -18,9 +18,9 @@ from types import MappingProxyType
 import numpy as np
 import wgpu
 
-from ..camera import Camera, Projection
+from ..camera import Camera, Projection, padded_camera
 from ..gbuffer import check_layers, prepare_gbuffer, prepare_layer2, visible_radius
-from ..params import gpu_constants, layer_separation, resolution_factor
+from ..params import crop_guard, gpu_constants, guard_margin, guard_texels, layer_separation, resolution_factor
 from ..scene import to_soup
 from ..settings import Settings
 from . import external
@@ -65,6 +65,10 @@ class AOResult:
       dispatch, e.g. 'blur_x').
     draws: draw_indexed calls of the G-buffer pass (mesh parts left after frustum culling).
     radius: the AO radius used, view-space units (a 'scene' radius resolved).
+    guard_px: the guard band's margin (Settings.guard_band), full-resolution pixels per
+      side; ao, raw_ao, gbuffer and gbuffer2 are cropped to the image all the same.
+    padded: with a guard band and intermediates, the uncropped raw_ao, gbuffer (and
+      gbuffer2): what the passes saw, for the twin (validation/twin.py run_guarded).
     """
 
     ao: np.ndarray
@@ -76,6 +80,8 @@ class AOResult:
     draws: int = 0
     radius: float = 0.0
     gbuffer2: np.ndarray | None = None
+    guard_px: int = 0
+    padded: dict | None = None
 
 
 @dataclass
@@ -106,10 +112,10 @@ def _read_array(r: _Read) -> np.ndarray:
     return a.reshape(r.height, r.width) if r.channels == 1 else a.reshape(r.height, r.width, r.channels)
 
 
-def readback(enc, res: Resources, tex, texel_bytes: int, channels: int, max_bytes: int) -> _Read:
+def readback(enc, res: Resources, tex, texel_bytes: int, channels: int, max_bytes: int, inset: int = 0) -> _Read:
     """Copy a texture into staging buffers, in row tiles of at most max_bytes (rows
-    padded to 256 bytes)."""
-    w, h = tex.size[0], tex.size[1]
+    padded to 256 bytes); `inset` texels on every side are left out (a guard band)."""
+    w, h = tex.size[0] - 2 * inset, tex.size[1] - 2 * inset
     bpr = -(-w * texel_bytes // 256) * 256
     rows_per_tile = max(1, min(h, max_bytes // bpr))
     tiles = []
@@ -117,12 +123,23 @@ def readback(enc, res: Resources, tex, texel_bytes: int, channels: int, max_byte
         rows = min(rows_per_tile, h - y0)
         buf = res.staging(bpr * rows)
         enc.copy_texture_to_buffer(
-            {"texture": tex, "origin": (0, y0, 0)},
+            {"texture": tex, "origin": (inset, inset + y0, 0)},
             {"buffer": buf, "offset": 0, "bytes_per_row": bpr, "rows_per_image": rows},
             (w, rows, 1),
         )
         tiles.append((buf, y0, rows))
     return _Read(tiles, w, h, bpr, texel_bytes, channels)
+
+
+def check_guard(settings: Settings, has_mesh: bool) -> None:
+    """Settings.guard_band > 0 renders the mesh beyond the image: a G-buffer or texture
+    from elsewhere holds nothing there (tests/gpu/test_guard_band.py::test_own_gbuffer_input_refuses_a_guard_band)."""
+    if settings.guard_band > 0 and not has_mesh:
+        raise ValueError(
+            f"settings.guard_band={settings.guard_band:g} needs the mesh (Renderer.render / submit): a G-buffer or "
+            "texture given to ao_from_gbuffer / encode_ao has no data beyond the image; use guard_band=0, or pass "
+            "a G-buffer larger by the margin you want on every side (its projection widened to match) and crop the AO"
+        )
 
 
 class PendingRender:
@@ -151,7 +168,13 @@ class PendingRender:
         arrays = {name: _read_array(r) for name, r in self._reads.items()}
         f = self._frame
         res = AOResult(arrays["ao"], arrays.get("raw_ao"), arrays.get("gbuffer"), passes=f.dispatches, draws=f.draws)
-        res.radius, res.gbuffer2 = f.settings.radius, arrays.get("gbuffer2")
+        res.radius, res.gbuffer2, res.guard_px = f.settings.radius, arrays.get("gbuffer2"), f.guard
+        if f.guard and "gbuffer" in arrays:  # intermediates are read whole and cropped here
+            res.padded = {k: arrays[k] for k in ("raw_ao", "gbuffer", "gbuffer2") if k in arrays}
+            k = guard_texels(f.guard, f.settings)
+            res.raw_ao, res.gbuffer = crop_guard(res.padded["raw_ao"], k), crop_guard(res.padded["gbuffer"], f.guard)
+            if res.gbuffer2 is not None:
+                res.gbuffer2 = crop_guard(res.gbuffer2, f.guard)
         if self._query is not None:
             q = _map(self._query, 16 * len(self._timed)).view(np.uint64).astype(np.float64)
             # wgpu-native reports timestamps in nanoseconds
@@ -308,11 +331,16 @@ class Renderer:
         if not isinstance(camera, Camera):
             raise TypeError(f"camera must be a hbao_wgpu.Camera, got {type(camera).__name__}")
         self.check_size(camera.width, camera.height)
-        proj = Projection.from_camera(camera)
         check_layers(settings, True)
         mesh = self.upload(scene)  # validates the mesh before any GPU work
         settings = settings.for_scene(float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0]) / 2))
-        return self._run(settings, proj, camera.width, camera.height, intermediates, t0, mesh=mesh, camera=camera)
+        # Settings.guard_band: every pass runs on the image widened by `guard` pixels per side
+        guard = guard_margin(settings, camera, mesh.bounds, self.max_side)
+        camera = padded_camera(camera, guard)
+        proj = Projection.from_camera(camera)
+        return self._run(
+            settings, proj, camera.width, camera.height, intermediates, t0, mesh=mesh, camera=camera, guard=guard
+        )
 
     def render_gbuffer_input(
         self,
@@ -348,13 +376,13 @@ class Renderer:
         return external.encode_ao(self, encoder, depth, projection, out, normals, settings, depth_kind, depth2)
 
     def _run(
-        self, settings, proj, w, h, intermediates, t0, mesh=None, camera=None, gbuffer=None, derive=False
+        self, settings, proj, w, h, intermediates, t0, mesh=None, camera=None, gbuffer=None, derive=False, guard=0
     ) -> PendingRender:
         """The tail both read-back entry points share: the pass list, encoding, read-back
         copies and submission, under the lock.  gbuffer: (layer 1, layer 2 or None)."""
         with self._lock:
             enc = self.device.create_command_encoder(label="hbao-wgpu")
-            frame = self._begin(enc, settings, proj, w, h, mesh=mesh, camera=camera, derive_normals=derive)
+            frame = self._begin(enc, settings, proj, w, h, mesh=mesh, camera=camera, derive_normals=derive, guard=guard)
             t = frame.targets
             g1, g2 = gbuffer if gbuffer is not None else (None, None)  # G-buffers from elsewhere
             for data, tex in ((g1, t.gbuffer), (g2, t.layer2.gbuffer if g2 is not None else None)):
@@ -365,10 +393,10 @@ class Renderer:
             if settings.layers == 2:  # layer 2 peeled from the mesh, or given: its view z
                 lead += self.layer2_passes[:1] if mesh is not None else self.layer2_passes[1:]
             passes = self._encode(enc, frame, lead, timed=True)
-            read = lambda tex, texel_bytes, channels: readback(
-                enc, self.resources, tex, texel_bytes, channels, self.max_readback_bytes
+            read = lambda tex, texel_bytes, channels, inset=0: readback(
+                enc, self.resources, tex, texel_bytes, channels, self.max_readback_bytes, inset
             )
-            reads = {"ao": read(frame.final, 4, 1)}
+            reads = {"ao": read(frame.final, 4, 1, guard)}  # the image only; intermediates come whole
             if intermediates:
                 reads["raw_ao"], reads["gbuffer"] = read(t.ao[0], 4, 1), read(t.gbuffer, 16, 4)
                 if settings.layers == 2:
@@ -382,6 +410,7 @@ class Renderer:
         constants are copied into place by `enc` itself, so each recording carries its own
         even when several wait in one encoder before a submit
         (tests/gpu/test_texture_api.py::test_two_calls_in_one_encoder_keep_their_own_constants)."""
+        check_guard(settings, frame_kw.get("mesh") is not None)  # before any GPU work (encode_ao too)
         f = resolution_factor(settings)
         t = self.resources.targets_for(w, h, f)
         frame = Frame(settings, t, proj=proj, **frame_kw)

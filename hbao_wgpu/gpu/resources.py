@@ -12,6 +12,7 @@ import numpy as np
 import wgpu
 
 from ..noise import noise_texture
+from ..params import shift_noise
 
 NOISE_SIZE = 64  # side of the tiled noise texture, texels
 
@@ -153,21 +154,26 @@ class Resources:
     def targets_for(self, width: int, height: int, factor: int = 1) -> Targets:
         return self.targets.get((width, height, factor), lambda: Targets(self.device, width, height, factor))
 
-    def noise_view(self, kind: str, seed: int):
+    def noise_view(self, kind: str, seed: int, shift: int = 0):
+        """The noise texture, rolled by `shift` texels on both axes (a guard band's margin in
+        AO texels, params.shift_noise), so the image's pixels keep their noise."""
+        shift %= NOISE_SIZE
+
         def make():
-            data = np.ascontiguousarray(noise_texture(kind, NOISE_SIZE, seed), dtype=np.float32)
+            data = shift_noise(noise_texture(kind, NOISE_SIZE, seed), shift)
+            data = np.ascontiguousarray(data, dtype=np.float32)
             tex = self.device.create_texture(
                 size=(NOISE_SIZE, NOISE_SIZE, 1),
                 format="rgba32float",
                 usage=TU.TEXTURE_BINDING | TU.COPY_DST,
-                label=f"noise {kind} {seed}",
+                label=f"noise {kind} {seed}" + (f" shifted {shift}" if shift else ""),
             )
             self.device.queue.write_texture(
                 {"texture": tex}, data, {"bytes_per_row": NOISE_SIZE * 16}, (NOISE_SIZE, NOISE_SIZE, 1)
             )
             return tex.create_view(label=tex.label)
 
-        return self.noise.get((kind, seed), make)
+        return self.noise.get((kind, seed, shift), make)
 
     def kernel_buffer(self, half_weights: np.ndarray):
         """The blur's `Kernel` uniform (64 f32 slots) holding these half-weights."""

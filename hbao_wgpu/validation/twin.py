@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..params import blur_plan, hbao_constants, resolution_factor
+from ..params import blur_plan, crop_guard, guard_texels, hbao_constants, resolution_factor, shift_noise
 from ..settings import Settings
 
 f32 = np.float32
@@ -519,3 +519,15 @@ def run(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings, gbuffer2=
     if resolution_factor(settings) > 1:
         out = upsample(out, gbuffer, p, settings)
     return raw, out
+
+
+def run_guarded(
+    gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings, guard: int, gbuffer2=None
+) -> tuple[np.ndarray, np.ndarray]:
+    """`run` under a guard band (Settings.guard_band), as Renderer.render does it: on the
+    G-buffer(s) padded by `guard` pixels per side (AOResult.padded, AOResult.guard_px)
+    with `p` of the padded frame (params.gpu_constants of camera.padded_camera's
+    projection and size), the noise rolled so the image keeps its own, then cropped
+    back to the image: (raw AO at the AO resolution, final AO), both of the image only."""
+    raw, out = run(gbuffer, shift_noise(noise, guard_texels(guard, settings)), p, settings, gbuffer2)
+    return crop_guard(raw, guard_texels(guard, settings)), crop_guard(out, guard)
