@@ -61,8 +61,9 @@ def _same_image(a, b, what):
         dict(resolution="half"),
         dict(resolution="quarter"),
         dict(layers=2, layer_separation=0.05),
+        dict(layers=2, layer_separation=0.05, resolution="half"),
     ],
-    ids=["full", "half", "quarter", "layers2"],
+    ids=["full", "half", "quarter", "layers2", "layers2-half"],
 )
 def test_band_changes_nothing_where_nothing_is_near_the_edges(renderer, extra):
     s = hb.Settings(noise="blue", blur="bilateral", **extra, radius=2.0)
@@ -117,7 +118,11 @@ def test_occluders_beyond_the_edge_count_and_are_not_culled(renderer):
     assert np.array_equal(a.ao[middle], b.ao[middle])  # beyond R of the wall nothing changes
 
 
-@pytest.mark.parametrize("extra", [dict(), dict(resolution="half"), dict(layers=2)], ids=["full", "half", "layers2"])
+@pytest.mark.parametrize(
+    "extra",
+    [dict(), dict(resolution="half"), dict(layers=2), dict(layers=2, resolution="half")],
+    ids=["full", "half", "layers2", "layers2-half"],
+)
 def test_gpu_matches_twin_under_a_guard_band(renderer, compare, extra):
     """twin.run_guarded on the padded G-buffer(s) with the padded frame's constants, cropped,
     is the GPU's AO of the image (TOL's reasons hold: the same arithmetic on the same input)."""
