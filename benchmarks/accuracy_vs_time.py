@@ -12,9 +12,13 @@ max_radius_px, Settings.resolution) is rendered once to warm up, then --reps
 times, through the normal renderer; the table keeps the median GPU time of each
 pass (timestamp queries) and the whole call's wall time, and the error of the
 final (full-resolution) AO against the truth over hit pixels: mean |e|, RMSE, p99.
-"AO pass" time = linearize_depth + downsample + hbao + upsample (the passes
-that turn the G-buffer into AO at full resolution), blur apart, GPU time = every
-pass, G-buffer included.
+"AO pass" time = every pass between the G-buffer render passes and the blur
+(those that turn the G-buffer into AO at full resolution: linearize, downsample,
+HBAO, upsample, and any later one), GPU time = every pass, G-buffer included;
+"layer 2" time = the peel and the passes on the second layer.  Variant rows
+("preset NAME +L2", "+Lauto", "+gb1") render each preset with a second depth
+layer, the automatic layer choice or a guard band; the Variants table gives
+their error and time ratios per scene.
 
 Truth: trace_ao with --truth-samples (default 1024) hemisphere rays per pixel;
 its mean per-pixel standard error is reported (``truth_stderr``; the i.i.d.
@@ -62,16 +66,23 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS_DIR = ROOT / "benchmarks" / "results"
 PLOT = ROOT / "docs" / "img" / "pareto.png"
 NAMES = ("accuracy_vs_time.json", "accuracy_vs_time.csv", "accuracy_vs_time.md")
-SCHEMA = 2  # rows with `resolution` and per-pass times (v1 emulated low resolution)
+SCHEMA = 3  # v3: per-pass times as a dict, layer-2 time apart, variant rows (v2: fixed pass columns)
 
 ESTIMATORS = {"hbao": ("uniform", True), "gtao": ("cosine", False)}
 RT_SAMPLES = (1, 2, 4, 16, 64, 256)
 FULL_RUN = dict(size=512, reps=3, truth_samples=1024)
 QUICK_RUN = dict(size=128, reps=1, truth_samples=256)
 TAG = {"gaussian": "gauss", "gaussian_wide": "wide", "bilateral": "bilat", "none": "none"}
-# The passes whose time is the "AO pass": G-buffer in, full-resolution AO out (blur apart).
-AO_PASSES = ("linearize_depth", "downsample", "hbao", "upsample")
-PASS_COLUMNS = ("gbuffer", "linearize_depth", "downsample", "hbao", "blur", "upsample")
+# How the passes' times are grouped, by pass name (AOResult.times_ms keys): the G-buffer
+# render passes, the blur, and the "AO pass" = every other pass (G-buffer in,
+# full-resolution AO out), so a pass added later is counted without naming it here.
+# The layer-2 share (the peel and every pass working on layer 2) is also given apart.
+GBUFFER_PASSES = ("gbuffer", "gbuffer_peel")
+BLUR_PASSES = ("blur",)
+TIME_COLUMNS = ("gbuffer_ms", "ao_ms", "blur_ms", "layer2_ms", "gpu_ms")
+#: Variants scored on every preset at its own resolution: (label suffix, Settings
+#: overrides).  A variant whose setting this version of Settings lacks is skipped.
+VARIANTS = (("L2", dict(layers=2)), ("Lauto", dict(layers="auto")), ("gb1", dict(guard_band=1.0)))
 
 
 def label(d, s, blur="gaussian", k=2, maxr=None, resolution="full") -> str:
@@ -126,17 +137,32 @@ def resolution_grid() -> list[tuple[str, dict]]:
 
 
 def preset_rows(names) -> list[tuple[str, dict]]:
-    """'preset NAME' at the preset's own resolution, 'preset NAME @RES' at each other one."""
+    """'preset NAME' at the preset's own resolution, 'preset NAME @RES' at each other one,
+    and 'preset NAME +VARIANT' (VARIANTS) at its own resolution."""
     rows = []
     for name in (n for n in names if n != "custom"):
         own = PRESETS[name].get("resolution", "full")
         rows.append((f"preset {name}", dict(PRESETS[name])))
         rows += [(f"preset {name} @{res}", {**PRESETS[name], "resolution": res}) for res in RESOLUTIONS if res != own]
+        rows += [(f"preset {name} +{tag}", {**PRESETS[name], **over}) for tag, over in available_variants()]
     return rows
 
 
+def available_variants() -> list[tuple[str, dict]]:
+    """The VARIANTS this version of Settings can render (their fields exist and accept the value)."""
+    out = []
+    for tag, over in VARIANTS:
+        try:
+            Settings(**over)
+        except (TypeError, ValueError):
+            continue
+        out.append((tag, over))
+    return out
+
+
 def family(lbl: str) -> str:
-    """The label without its resolution: rows of one family differ in resolution only."""
+    """The label without its resolution: rows of one family differ in resolution only
+    (a variant row, '+TAG', is a family of its own)."""
     words = lbl.split()
     if words and (words[-1] in RESOLUTIONS or words[-1].lstrip("@") in RESOLUTIONS):
         words = words[:-1]
@@ -266,8 +292,8 @@ def main(argv=None):
         reps=plan["reps"],
         loadavg_start=list(os.getloadavg()),
         python=sys.version.split()[0],
-        time_note="GPU time = every pass's timestamp median summed; AO pass = linearize_depth + downsample + hbao "
-        "+ upsample; raytrace rows: wall time",
+        time_note="GPU time = every pass's timestamp median summed; AO pass = every pass but the G-buffer ones "
+        "(gbuffer, gbuffer_peel) and the blur; raytrace rows: wall time",
     )
     t_start = time.perf_counter()
     rows = measure(r, args, plan)
@@ -357,30 +383,35 @@ def raytrace_row(base, n, rt, truth) -> dict:
         steps=None,
         blur=None,
         blur_passes=None,
-        **{f"{p}_ms": None for p in PASS_COLUMNS},
-        ao_ms=None,
-        gpu_ms=None,
+        pass_ms=None,
+        **dict.fromkeys(TIME_COLUMNS),
         wall_ms=rt["time_s"] * 1e3,
         samples=n,
         **errors(rt["ao"], truth["ao"], truth["hit"]),
     )
 
 
+def is_layer2_pass(name: str) -> bool:
+    """The peel and the passes that work on layer 2 only (named '..._2')."""
+    return name == "gbuffer_peel" or name.endswith("_2")
+
+
 def pass_medians(times: list[dict]) -> dict:
-    """Per pass, the median over the timed renders (ms; 0 for a pass that did not run,
-    NaN for all when the adapter has no timestamps), the AO-pass and GPU sums."""
+    """Per pass, the median over the timed renders (ms) in ``pass_ms``, and the group
+    sums of TIME_COLUMNS (NaN for all when the adapter has no timestamps)."""
     if not times or any(not t for t in times):
-        nan = float("nan")
-        return {**{f"{p}_ms": nan for p in PASS_COLUMNS}, "ao_ms": nan, "gpu_ms": nan}
-    ran = dict.fromkeys(k for t in times for k in t)
-    med = {k: float(np.median([t[k] for t in times])) for k in ran}
-    unknown = set(med) - set(PASS_COLUMNS)
-    if unknown:  # a new pass must be named here, and counted in the AO pass or not
-        raise ValueError(f"times_ms has pass(es) {sorted(unknown)} this benchmark does not know: {PASS_COLUMNS}")
-    out = {f"{p}_ms": med.get(p, 0.0) for p in PASS_COLUMNS}
-    out["ao_ms"] = sum(med.get(p, 0.0) for p in AO_PASSES)
-    out["gpu_ms"] = sum(med.values())
-    return out
+        return dict(pass_ms=None, **dict.fromkeys(TIME_COLUMNS, float("nan")))
+    names = dict.fromkeys(k for t in times for k in t)
+    med = {k: float(np.median([t.get(k, 0.0) for t in times])) for k in names}
+    group = lambda pick: float(sum(v for k, v in med.items() if pick(k)))
+    return dict(
+        pass_ms=med,
+        gbuffer_ms=group(lambda k: k in GBUFFER_PASSES),
+        ao_ms=group(lambda k: k not in GBUFFER_PASSES and k not in BLUR_PASSES),
+        blur_ms=group(lambda k: k in BLUR_PASSES),
+        layer2_ms=group(is_layer2_pass),
+        gpu_ms=group(lambda k: True),
+    )
 
 
 def gpu_row(base, r, mesh, cam, lbl, over, reps, truth) -> dict:
@@ -404,6 +435,8 @@ def gpu_row(base, r, mesh, cam, lbl, over, reps, truth) -> dict:
         steps=s.steps,
         blur=s.blur,
         blur_passes=s.blur_passes,
+        layers=s.layers,
+        layers_used=getattr(res, "layers", s.layers),  # what layers='auto' chose (AOResult.layers)
         **pass_medians(times),
         wall_ms=float(np.median(walls)),
         samples=None,
@@ -443,7 +476,7 @@ def summary(rows):
                 overrides=rs[0]["overrides"],
                 scenes=len(rs),
                 time_ms=mean(rs, "gpu_ms" if method == "gpu" else "wall_ms"),
-                **{k: mean(rs, k) for k in ("wall_ms", "gbuffer_ms", "ao_ms", "blur_ms", "mae", "rmse", "p99")},
+                **{k: mean(rs, k) for k in ("wall_ms", *TIME_COLUMNS[:-1], "mae", "rmse", "p99")},
             )
         )
     return out
@@ -508,7 +541,9 @@ def write_outputs(rows, meta, out: Path, plot: Path):
     mark_pareto(summ)
     presets = preset_table(summ)
     texts = {
-        "accuracy_vs_time.json": json.dumps(dict(meta=meta, rows=rows, summary=summ, presets=presets), indent=1),
+        "accuracy_vs_time.json": json.dumps(
+            dict(meta=meta, rows=rows, summary=summ, presets=presets, variants=variant_summary(rows)), indent=1
+        ),
         "accuracy_vs_time.csv": csv_text(rows, meta),
         "accuracy_vs_time.md": markdown(rows, summ, presets, meta),
     }
@@ -555,6 +590,7 @@ def markdown(rows, summ, presets, meta) -> str:
     lines += resolution_table(summ)
     if presets:
         lines += preset_tables(rows, presets)
+    lines += variant_tables(rows)
     return "\n".join(lines)
 
 
@@ -573,8 +609,9 @@ def markdown_intro(rows, meta) -> list[str]:
         )
         + ".",
         "Time: GPU timestamps, median of the timed renders, summed over every pass (G-buffer, AO pass, blur) for "
-        "HBAO/GTAO rows; wall time for ray-tracing rows.  AO pass = linearize_depth + downsample + hbao + upsample "
-        "(the last two only below full resolution).  Error: final full-resolution AO minus truth over hit pixels.  "
+        "HBAO/GTAO rows; wall time for ray-tracing rows.  AO pass = every pass between the G-buffer render "
+        "pass(es) and the blur (linearize, downsample, HBAO, upsample).  "
+        "Error: final full-resolution AO minus truth over hit pixels.  "
         "* = on the Pareto front (time, mean |e|) of its estimator; + = on the front of the GPU settings alone, "
         "every resolution (what a Settings preset can pick).",
         "",
@@ -658,6 +695,91 @@ def preset_tables(rows, presets) -> list[str]:
             ]
             cells.append(f"{m[0]['mae']:.4f} ({_ms(m[0]['gpu_ms'])} ms)" if m else "")
         lines.append(f"| {p['preset']} | {p['estimator']} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
+def variant_pairs(rows) -> list[tuple[dict, dict]]:
+    """(preset row, the same preset's +VARIANT row) of each scene and estimator."""
+    plain = {(r["scene"], r["estimator"], r["setting"]): r for r in rows if r["method"] == "gpu"}
+    pairs = []
+    for r in rows:
+        words = r["setting"].split()
+        if r["method"] == "gpu" and len(words) == 3 and words[0] == "preset" and words[2].startswith("+"):
+            base = plain.get((r["scene"], r["estimator"], f"preset {words[1]}"))
+            if base is not None:
+                pairs.append((base, r))
+    return pairs
+
+
+def variant_summary(rows) -> list[dict]:
+    """Per (estimator, preset, variant): mean |e| and GPU time of the preset and of the
+    variant, mean over the scenes, their ratios, and the same per scene."""
+    groups: dict = {}
+    for base, var in variant_pairs(rows):
+        key = (base["estimator"], base["setting"].split()[1], var["setting"].split()[2][1:])
+        groups.setdefault(key, []).append((base, var))
+    out = []
+    for (est, preset, tag), pairs in groups.items():
+        m = lambda which, k, pairs=pairs: float(np.mean([p[which][k] for p in pairs]))
+        per_scene = {
+            b["scene"]: dict(
+                mae=b["mae"],
+                mae_variant=v["mae"],
+                mae_ratio=v["mae"] / b["mae"] if b["mae"] > 0 else None,
+                time_ratio=v["gpu_ms"] / b["gpu_ms"] if b["gpu_ms"] and b["gpu_ms"] > 0 else None,
+                layers_used=v.get("layers_used"),
+            )
+            for b, v in pairs
+        }
+        mae0, mae1, t0, t1 = m(0, "mae"), m(1, "mae"), m(0, "gpu_ms"), m(1, "gpu_ms")
+        out.append(
+            dict(
+                estimator=est,
+                preset=preset,
+                variant=tag,
+                mae=mae0,
+                mae_variant=mae1,
+                mae_ratio=mae1 / mae0 if mae0 > 0 else None,
+                time_ms=t0,
+                time_ms_variant=t1,
+                time_ratio=t1 / t0 if t0 > 0 else None,
+                per_scene=per_scene,
+            )
+        )
+    return out
+
+
+def _ratio(v) -> str:
+    return "" if v is None or not math.isfinite(v) else f"{v:.2f}"
+
+
+def variant_tables(rows) -> list[str]:
+    """What each variant (a second depth layer, the automatic choice, a guard band) gains
+    and costs on each preset: mean over the scenes, then the error ratio per scene."""
+    summ = variant_summary(rows)
+    if not summ:
+        return []
+    scenes = sorted({r["scene"] for r in rows})
+    lines = [
+        "**Variants** (each preset at its own resolution with one setting changed: +L2 = layers 2, +Lauto = "
+        "layers 'auto', +gb1 = guard_band 1; mean over the scenes; ratio = variant / preset)",
+        "",
+        "| preset | variant | estimator | mean abs | variant mean abs | error ratio | ms | variant ms | time ratio | "
+        + " | ".join(f"{sc} error ratio" for sc in scenes)
+        + " |",
+        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |" + " ---: |" * len(scenes),
+    ]
+    for v in summ:
+        cells = []
+        for sc in scenes:
+            x = v["per_scene"].get(sc)
+            picked = f" (L{x['layers_used']})" if x and v["variant"] == "Lauto" else ""
+            cells.append(_ratio(x["mae_ratio"]) + picked if x else "")
+        lines.append(
+            f"| {v['preset']} | +{v['variant']} | {v['estimator']} | {v['mae']:.4f} | {v['mae_variant']:.4f} | "
+            f"{_ratio(v['mae_ratio'])} | {_ms(v['time_ms'])} | {_ms(v['time_ms_variant'])} | "
+            f"{_ratio(v['time_ratio'])} | " + " | ".join(cells) + " |"
+        )
     return lines + [""]
 
 

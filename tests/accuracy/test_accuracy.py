@@ -516,9 +516,14 @@ def test_benchmark_quick_smoke(renderer, tmp_path):
     if renderer.has_timestamps:
         for x in gpu:
             low = x["resolution"] != "full"
-            assert x["hbao_ms"] > 0 and (x["downsample_ms"] > 0) == low and (x["upsample_ms"] > 0) == low, x
-            ao = x["linearize_depth_ms"] + x["downsample_ms"] + x["hbao_ms"] + x["upsample_ms"]
-            assert x["ao_ms"] == pytest.approx(ao) and x["gpu_ms"] == pytest.approx(ao + x["gbuffer_ms"] + x["blur_ms"])
+            t = x["pass_ms"]
+            assert t["hbao"] > 0 and ("downsample" in t) == low and ("upsample" in t) == low, x
+            # every pass is in exactly one group: G-buffer, AO pass or blur
+            assert x["gpu_ms"] == pytest.approx(sum(t.values()))
+            assert x["gpu_ms"] == pytest.approx(x["gbuffer_ms"] + x["ao_ms"] + x["blur_ms"])
+            assert x["ao_ms"] >= t["hbao"] and x["gbuffer_ms"] >= t["gbuffer"]
+            two = x["layers_used"] == 2
+            assert (x["layer2_ms"] > 0) == two and ("gbuffer_peel" in t) == two, x
     assert data["presets"]
     csv_lines = (out / "accuracy_vs_time.csv").read_text().splitlines()
     assert len(csv_lines) == len(rows) + 1 and csv_lines[0].startswith("command,adapter,")
