@@ -16,7 +16,7 @@ final (full-resolution) AO against the truth over hit pixels: mean |e|, RMSE, p9
 (those that turn the G-buffer into AO at full resolution: linearize, downsample,
 HBAO, upsample, and any later one), GPU time = every pass, G-buffer included;
 "layer 2" time = the peel and the passes on the second layer.  Variant rows
-("preset NAME +L2", "+Lauto", "+gb1") render each preset with a second depth
+("preset NAME +L2", "+Lauto", "+gb0.25") render each preset with a second depth
 layer, the automatic layer choice or a guard band; the Variants table gives
 their error and time ratios per scene.
 
@@ -82,7 +82,7 @@ BLUR_PASSES = ("blur",)
 TIME_COLUMNS = ("gbuffer_ms", "ao_ms", "blur_ms", "layer2_ms", "gpu_ms")
 #: Variants scored on every preset at its own resolution: (label suffix, Settings
 #: overrides).  A variant whose setting this version of Settings lacks is skipped.
-VARIANTS = (("L2", dict(layers=2)), ("Lauto", dict(layers="auto")), ("gb1", dict(guard_band=1.0)))
+VARIANTS = (("L2", dict(layers=2)), ("Lauto", dict(layers="auto")), ("gb0.25", dict(guard_band=0.25)))
 
 
 def label(d, s, blur="gaussian", k=2, maxr=None, resolution="full") -> str:
@@ -762,7 +762,7 @@ def variant_tables(rows) -> list[str]:
     scenes = sorted({r["scene"] for r in rows})
     lines = [
         "**Variants** (each preset at its own resolution with one setting changed: +L2 = layers 2, +Lauto = "
-        "layers 'auto', +gb1 = guard_band 1; mean over the scenes; ratio = variant / preset)",
+        "layers 'auto', +gb0.25 = guard_band 0.25; mean over the scenes; ratio = variant / preset)",
         "",
         "| preset | variant | estimator | mean abs | variant mean abs | error ratio | ms | variant ms | time ratio | "
         + " | ".join(f"{sc} error ratio" for sc in scenes)

@@ -509,9 +509,12 @@ def test_benchmark_quick_smoke(renderer, tmp_path):
     gpu = [x for x in rows if x["method"] == "gpu"]
     assert {x["resolution"] for x in gpu} == {"full", "half", "quarter"}
     low = {x["setting"]: x["resolution"] for x in gpu if x["setting"].split()[:2] == ["preset", "low"]}
+    own = Settings.preset("low").resolution
+    at = {lbl: res for lbl, res in low.items() if "+" not in lbl}  # the variant rows stay at the preset's own
+    assert all(res == own for lbl, res in low.items() if "+" in lbl) and "preset low +L2" in low
     assert (
-        sorted(low.values()) == sorted(["full", "half", "quarter"])
-        and low["preset low"] == Settings.preset("low").resolution
+        sorted(at.values()) == sorted(["full", "half", "quarter"])
+        and at["preset low"] == own
     )
     if renderer.has_timestamps:
         for x in gpu:
