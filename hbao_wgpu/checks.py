@@ -48,6 +48,20 @@ def choice(what: str, v, allowed) -> str:
     return v
 
 
+def count_or_choice(what: str, v, lo: int, hi: int, words) -> int | str:
+    """`v` as an int in [lo, hi] or one of the strings `words` (e.g. Settings.layers: 1, 2 or 'auto')."""
+    allowed = f"an integer in [{lo}, {hi}] or one of {list(words)}"
+    if isinstance(v, str):
+        if v not in words:
+            raise ValueError(f"{what} must be {allowed}, got {v!r}")
+        return v
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
+        raise TypeError(f"{what} must be {allowed}, got {v!r} ({type(v).__name__})")
+    if not lo <= int(v) <= hi:
+        raise ValueError(f"{what} must be {allowed}, got {int(v)}")
+    return int(v)
+
+
 def _range(lo, hi, unit: str = "") -> str:
     u = f" {unit}" if unit else ""
     f = lambda v: f"{v:g}" if isinstance(v, float) else str(v)

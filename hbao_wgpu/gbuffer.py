@@ -189,14 +189,17 @@ def visible_radius(g: np.ndarray, proj: Projection, depth_encoding: str) -> floa
 def check_layers(settings: Settings, has_mesh: bool, has_layer2: bool = False) -> None:
     """Settings.layers = 2 peels the mesh again (at full resolution; below it the
     downsample pass takes layer 2 through the same texel as layer 1), or takes the
-    second layer given with a G-buffer or depth from elsewhere (`has_layer2`)."""
+    second layer given with a G-buffer or depth from elsewhere (`has_layer2`); 'auto'
+    probes either, and with neither marches one layer."""
     if settings.layers == 1:
         if has_layer2:
-            raise ValueError("a second depth layer (depth2) was given but settings.layers=1: set layers=2 to use it")
+            raise ValueError(
+                "a second depth layer (depth2) was given but settings.layers=1: set layers=2 or 'auto' to use it"
+            )
         return
     if has_mesh and has_layer2:
         raise ValueError("depth2 is for a G-buffer or depth from elsewhere: with a mesh layer 2 is peeled from it")
-    if not has_mesh and not has_layer2:
+    if settings.layers == 2 and not has_mesh and not has_layer2:
         raise ValueError(
             "settings.layers=2 needs a second depth layer: pass depth2=... (the depth of the nearest surface at "
             "least layer_separation x R behind the visible one; hbao_wgpu/gbuffer.py has the rules), render the "

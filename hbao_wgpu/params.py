@@ -132,6 +132,26 @@ def hbao_constants(settings: Settings, noise_size: int) -> dict:
     }
 
 
+#: Settings.layers = 'auto' (the layer probe, wgsl/layer_probe.wgsl): a surface texel at
+#: the AO resolution counts as changed by layer 2 where the probe march (4 directions x
+#: 4 steps, no noise, the frame's radius and bias) with two layers is darker than with
+#: one by more than LAYER_PROBE_DELTA; two layers are marched where the changed share
+#: reaches LAYER_PROBE_SHARE.  Measured (lavapipe, 64 x 64, radius as the accuracy
+#: benchmark's, HBAO 16 x 16 scored against trace_ao): shares city 0.18, sphere on the
+#: floor seen from above 0.048, demo 0.032, the benchmark's sphere on floor 0.011,
+#: corner, plane and a lone sphere 0; the 2-layer mean |error| falls 0.061 -> 0.045
+#: (city), 0.0033 -> 0.0011 (sphere from above), 0.0133 -> 0.0123 (demo), 0.0042 ->
+#: 0.0033 (sphere on floor) and stays where the share is 0 (where layer 2 changes no
+#: horizon it cannot change the error).  0.02 sits between 0.011 and 0.032.
+LAYER_PROBE_DELTA = 0.02
+LAYER_PROBE_SHARE = 0.02
+
+
+def probe_settings(settings: Settings) -> Settings:
+    """The probe march's settings: the frame's, at 4 directions x 4 steps, no noise, two layers."""
+    return settings.replace(directions=4, steps=4, rotate=False, jitter=False, estimator="hbao", layers=2)
+
+
 def layer_separation(settings: Settings) -> float:
     """The second layer's minimum distance behind the first, view units (Settings.layer_separation x R)."""
     return settings.layer_separation * settings.radius

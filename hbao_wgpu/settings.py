@@ -17,6 +17,7 @@ BLUR_KINDS = ("none", "gaussian", "gaussian_wide", "bilateral")
 DEPTH_ENCODINGS = ("ogl", "linear")
 RADIUS_UNITS = ("view", "scene")
 RESOLUTIONS = ("full", "half", "quarter")
+LAYER_CHOICES = ("auto",)  # Settings.layers besides the counts 1 and 2
 
 
 def _f(default, unit, lo, hi, doc, kind="num"):
@@ -143,7 +144,7 @@ class Settings:
         "choice",
     )
     # ---- depth layers ------------------------------------------------------
-    layers: int = _f(
+    layers: int | str = _f(
         1,
         "count",
         1,
@@ -151,9 +152,11 @@ class Settings:
         "Depth layers the march sees: 1, the visible surface only; 2 adds a second, depth-peeled "
         "layer (the nearest surface at least layer_separation behind the first, as in Mara et al., "
         "'Fast Global Illumination Approximations on Deep G-Buffers', HPG 2016), so occluders hidden "
-        "behind the visible surface count too. Needs a mesh (Renderer.render). Below full resolution "
-        "layer 2 is downsampled through the same texel as layer 1.",
-        "int",
+        "behind the visible surface count too. Needs a mesh (Renderer.render) or depth2 (ao_from_gbuffer). "
+        "Below full resolution layer 2 is downsampled through the same texel as layer 1. 'auto': peel, "
+        "measure the share of AO texels that layer 2 darkens (a 4 x 4-sample probe march) and march 2 "
+        "layers only where it reaches params.LAYER_PROBE_SHARE; AOResult.layers records the choice.",
+        "layers",
     )
     layer_separation: float = _f(
         0.5,
@@ -227,6 +230,8 @@ class Settings:
                 v = checks.boolean(what, v)
             elif kind == "choice":
                 v = checks.choice(what, v, m["lo"])
+            elif kind == "layers":
+                v = checks.count_or_choice(what, v, m["lo"], m["hi"], LAYER_CHOICES)
             elif kind in ("int", "int4"):
                 v = checks.integer(what, v, m["lo"], m["hi"])
                 if kind == "int4" and v % 4:
@@ -295,6 +300,8 @@ class Settings:
                 if m["kind"] == "choice"
                 else ("on/off" if m["kind"] == "bool" else f"{m['lo']} .. {m['hi']}")
             )
+            if m["kind"] == "layers":
+                rng += ", " + ", ".join(LAYER_CHOICES)
             rows.append(f"| `{f.name}` | `{f.default!r}` | {m['unit']} | {rng} | {m['doc']} |")
         return "\n".join(rows)
 
@@ -333,12 +340,17 @@ PRESETS: dict[str, dict] = {
 }
 
 
+def _count_or_word(text: str) -> int | str:
+    """A command-line value of Settings.layers: an integer, or a word ('auto') as given."""
+    return int(text) if text.strip().lstrip("-").isdigit() else text
+
+
 def fields_for_cli():
     """(name, python type, help) of every setting, for argparse."""
     out = []
     for f in fields(Settings):
         m = f.metadata
-        typ = {"bool": bool, "int": int, "int4": int, "choice": str}.get(m["kind"], float)
+        typ = {"bool": bool, "int": int, "int4": int, "choice": str, "layers": _count_or_word}.get(m["kind"], float)
         rng = "|".join(m["lo"]) if m["kind"] == "choice" else ("" if typ is bool else f"{m['lo']}..{m['hi']}")
         out.append((f.name, typ, f"{m['doc']} [{m['unit']}; {rng}; default {f.default!r}]"))
     return out

@@ -176,6 +176,11 @@ def encode_ao(
     """Renderer.encode_ao (see there and the module docstring); returns the dispatch names."""
     settings = Settings.coerce(settings)
     check_layers(settings, False, depth2 is not None)
+    if settings.layers == "auto":
+        raise ValueError(
+            "encode_ao records without reading back, so it cannot run the layer probe of layers='auto': "
+            "use layers=1 or layers=2 (with depth2)"
+        )
     kind = checks.choice("depth_kind", depth_kind, tuple(DEPTH_FORMATS))
     if settings.radius_unit != "view":
         raise ValueError(

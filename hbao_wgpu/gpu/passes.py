@@ -19,12 +19,14 @@ import wgpu
 from ..camera import Camera, Projection, aabb_in_frustum, camera_block
 from ..params import (
     DEPTH_CODE,
+    LAYER_PROBE_DELTA,
     PARAMS_DTYPE,
     WORKGROUP_SIZE,
     blur_plan,
     guard_texels,
     hbao_constants,
     layer_separation,
+    probe_settings,
     projection_constants,
     resolution_constants,
 )
@@ -37,6 +39,7 @@ UNFILTERABLE = {"sample_type": "unfilterable-float", "view_dimension": "2d"}
 STORE_R32 = {"access": "write-only", "format": "r32float", "view_dimension": "2d"}
 STORE_RGBA32 = {"access": "write-only", "format": "rgba32float", "view_dimension": "2d"}
 UNIFORM = {"type": "uniform"}
+STORAGE = {"type": "storage"}
 
 
 @dataclass
@@ -69,6 +72,8 @@ class Frame:
     dispatches: list = field(default_factory=list)  # names, in order, as encoded
     draws: int = 0
     final: object = None  # the texture holding the finished AO
+    probe: object = None  # Settings.layers = 'auto': the staging buffer of the probe's counts
+    layer_share: float | None = None  # and the share it measured (AOResult.layer_share)
 
     @property
     def groups(self) -> tuple[int, int, int]:
@@ -136,11 +141,11 @@ class Pass:
     def constants(self, settings: Settings) -> dict:
         return {}
 
-    def pipeline(self, pipes: Pipelines, frame: Frame):
-        """This pass's pipeline for the frame: its constants from the settings, and
-        ORTHO from the projection where the shader takes it."""
+    def pipeline(self, pipes: Pipelines, frame: Frame, settings: Settings | None = None):
+        """This pass's pipeline for the frame: its constants from the settings (the frame's,
+        or `settings`), and ORTHO from the projection where the shader takes it."""
         extra = projection_constants(frame.proj) if self.projected and frame.proj is not None else {}
-        return pipes.get(self, {**self.constants(frame.settings), **extra})
+        return pipes.get(self, {**self.constants(settings or frame.settings), **extra})
 
     def build(self, device, module, layout, constants):
         return device.create_compute_pipeline(
@@ -479,8 +484,9 @@ class HbaoPass(Pass):
     def constants(self, settings):
         return hbao_constants(settings, NOISE_SIZE)
 
-    def encode(self, enc, frame, pipes, res, ts):
-        t, s = frame.targets, frame.settings
+    def group(self, frame: Frame, res: Resources, s: Settings, out: int):
+        """Group 1 for settings `s`, writing AO buffer t.ao[out] (cached per frame size)."""
+        t = frame.targets
         shift = guard_texels(frame.guard, s)  # the image's pixels keep their noise under a guard band
         noise = res.noise_view(s.noise, s.noise_seed, shift)
         # with one layer the shader never reads binding 3 (LAYERS = 1 compiles the read
@@ -488,19 +494,54 @@ class HbaoPass(Pass):
         z2 = t.layer2.view_z_low if s.layers == 2 else t.view_z_low
 
         def make():
-            return self.own_group(
-                [
-                    {"binding": 0, "resource": t.view(t.gbuffer)},
-                    {"binding": 1, "resource": noise},
-                    {"binding": 2, "resource": t.view(t.ao[0])},
-                    {"binding": 3, "resource": t.view(z2)},
-                ],
-                self.name,
-            )
+            views = (t.view(t.gbuffer), noise, t.view(t.ao[out]), t.view(z2))
+            return self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], self.name)
 
-        group = t.bind_groups.get((self.name, s.noise, s.noise_seed, s.layers, shift), make)
+        return t.bind_groups.get((self.name, s.noise, s.noise_seed, s.layers, shift, out), make)
+
+    def encode(self, enc, frame, pipes, res, ts):
+        t = frame.targets
+        group = self.group(frame, res, frame.settings, 0)
         self._dispatch(enc, frame, ts, [(self.name, self.pipeline(pipes, frame), group)])
         frame.final = t.ao[0]
+
+
+class LayerProbePass(Pass):
+    """Settings.layers = 'auto': the probe march (params.probe_settings) with one and with
+    two layers into the blur buffers t.ao[1], t.ao[2] (free until the blur), then a count
+    of the surface texels and of those layer 2 darkens (wgsl/layer_probe.wgsl) copied
+    into `frame.probe`, a staging buffer the renderer reads before the HBAO pass."""
+
+    name = shader = "layer_probe"
+
+    def __init__(self, device, shared_layouts: dict, hbao: HbaoPass):
+        super().__init__(device, shared_layouts)
+        self.hbao = hbao
+        usage = wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_SRC | wgpu.BufferUsage.COPY_DST
+        self.counts = device.create_buffer(size=8, usage=usage, label="layer probe counts")
+
+    def make_layouts(self, device, shared):
+        tex = (S.COMPUTE, {"texture": UNFILTERABLE})
+        own = _layout(device, "layer_probe: ao one, ao two, counts", [tex, tex, (S.COMPUTE, {"buffer": STORAGE})])
+        return [shared["compute"], own]
+
+    def encode(self, enc, frame, pipes, res, ts):
+        t, probe = frame.targets, probe_settings(frame.settings)
+        enc.clear_buffer(self.counts)
+        steps = []
+        for layers in (1, 2):
+            s = probe.replace(layers=layers)
+            group = self.hbao.group(frame, res, s, layers)
+            steps.append((f"{self.name}_hbao_{layers}", self.hbao.pipeline(pipes, frame, s), group))
+
+        def make():
+            views = (t.view(t.ao[1]), t.view(t.ao[2]), {"buffer": self.counts})
+            return self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], self.name)
+
+        steps.append((self.name, pipes.get(self, {"DELTA": LAYER_PROBE_DELTA}), t.bind_groups.get(self.name, make)))
+        self._dispatch(enc, frame, ts, steps)
+        frame.probe = res.staging(8)
+        enc.copy_buffer_to_buffer(self.counts, 0, frame.probe, 0, 8)
 
 
 class BlurPass(Pass):

@@ -20,7 +20,15 @@ import wgpu
 
 from ..camera import Camera, Projection, padded_camera
 from ..gbuffer import check_layers, prepare_gbuffer, prepare_layer2, visible_radius
-from ..params import crop_guard, gpu_constants, guard_margin, guard_texels, layer_separation, resolution_factor
+from ..params import (
+    LAYER_PROBE_SHARE,
+    crop_guard,
+    gpu_constants,
+    guard_margin,
+    guard_texels,
+    layer_separation,
+    resolution_factor,
+)
 from ..scene import to_soup
 from ..settings import Settings
 from . import external
@@ -32,6 +40,7 @@ from .passes import (
     GBufferPass,
     GpuMesh,
     HbaoPass,
+    LayerProbePass,
     LinearizeDepthPass,
     NormalsPass,
     Pass,
@@ -44,9 +53,9 @@ from .passes import (
 )
 from .resources import Resources
 
-# timestamp pairs, a bound on the passes one call encodes: gbuffer or linearize_depth,
-# gbuffer_peel or normals, downsample, hbao, blur, upsample
-MAX_PASSES = 9
+# timestamp pairs: gbuffer, linearize_depth, gbuffer_peel, linearize_depth_2, normals, downsample,
+# layer_probe, hbao, blur, upsample (at most, all together)
+MAX_PASSES = 10
 
 
 @dataclass
@@ -69,6 +78,9 @@ class AOResult:
       side; ao, raw_ao, gbuffer and gbuffer2 are cropped to the image all the same.
     padded: with a guard band and intermediates, the uncropped raw_ao, gbuffer (and
       gbuffer2): what the passes saw, for the twin (validation/twin.py run_guarded).
+    layers: the depth layers the HBAO pass marched (Settings.layers = 'auto' resolved).
+    layer_share: with 'auto', the share of surface AO texels the probe found layer 2
+      darkens (the choice is 2 where it reaches params.LAYER_PROBE_SHARE); else None.
     """
 
     ao: np.ndarray
@@ -82,6 +94,8 @@ class AOResult:
     gbuffer2: np.ndarray | None = None
     guard_px: int = 0
     padded: dict | None = None
+    layers: int = 1
+    layer_share: float | None = None
 
 
 @dataclass
@@ -175,6 +189,7 @@ class PendingRender:
             res.raw_ao, res.gbuffer = crop_guard(res.padded["raw_ao"], k), crop_guard(res.padded["gbuffer"], f.guard)
             if res.gbuffer2 is not None:
                 res.gbuffer2 = crop_guard(res.gbuffer2, f.guard)
+        res.layers, res.layer_share = int(f.settings.layers), f.layer_share  # resolved: 1 or 2
         if self._query is not None:
             q = _map(self._query, 16 * len(self._timed)).view(np.uint64).astype(np.float64)
             # wgpu-native reports timestamps in nanoseconds
@@ -259,13 +274,15 @@ class Renderer:
         self.linearize_pass = LinearizeDepthPass(d, shared)  # encode_ao puts its import pass here
         # Settings.layers = 2: the peeled G-buffer and its view z, after layer 1's
         self.layer2_passes = [PeelPass(d, shared), LinearizeDepthPass(d, shared, 2, self.linearize_pass)]
+        hbao = HbaoPass(d, shared)
         self.ao_passes = [
             NormalsPass(d, shared),
             DownsamplePass(d, shared),
-            HbaoPass(d, shared),
+            hbao,
             BlurPass(d, shared),
             UpsamplePass(d, shared),
         ]
+        self.probe_pass = LayerProbePass(d, shared, hbao)  # Settings.layers = 'auto'
         # constants at the AO resolution (HBAO, blur, upsample) and at full resolution
         # (depth linearisation); the same record when the AO runs at full resolution
         self._shared_layouts, self._params, self._params_full = shared, params_buffer(d), params_buffer(d)
@@ -362,6 +379,8 @@ class Renderer:
         g2 = None
         if depth2 is not None:
             g2 = prepare_layer2(depth2, g, proj, settings.depth_encoding, layer_separation(settings))
+        elif settings.layers == "auto":
+            settings = settings.replace(layers=1)  # no second layer to probe
         h, w = g.shape[:2]
         self.check_size(w, h)
         return self._run(settings, proj, w, h, intermediates, t0, gbuffer=(g, g2), derive=normals is None).result()
@@ -380,9 +399,11 @@ class Renderer:
     ) -> PendingRender:
         """The tail both read-back entry points share: the pass list, encoding, read-back
         copies and submission, under the lock.  gbuffer: (layer 1, layer 2 or None)."""
+        auto = settings.layers == "auto"
         with self._lock:
             enc = self.device.create_command_encoder(label="hbao-wgpu")
-            frame = self._begin(enc, settings, proj, w, h, mesh=mesh, camera=camera, derive_normals=derive, guard=guard)
+            marched = settings.replace(layers=2) if auto else settings  # 'auto' peels, then probes
+            frame = self._begin(enc, marched, proj, w, h, mesh=mesh, camera=camera, derive_normals=derive, guard=guard)
             t = frame.targets
             g1, g2 = gbuffer if gbuffer is not None else (None, None)  # G-buffers from elsewhere
             for data, tex in ((g1, t.gbuffer), (g2, t.layer2.gbuffer if g2 is not None else None)):
@@ -390,16 +411,25 @@ class Renderer:
                     self.device.queue.write_texture({"texture": tex}, data, {"bytes_per_row": w * 16}, (w, h, 1))
             # the G-buffer passes write view z themselves; G-buffers from elsewhere are linearised
             lead: list[Pass] = [self.gbuffer_pass] if mesh is not None else [self.linearize_pass]
-            if settings.layers == 2:  # layer 2 peeled from the mesh, or given: its view z
+            if marched.layers == 2:  # layer 2 peeled from the mesh, or given: its view z
                 lead += self.layer2_passes[:1] if mesh is not None else self.layer2_passes[1:]
-            passes = self._encode(enc, frame, lead, timed=True)
+            if auto:
+                passes = self._encode(enc, frame, lead, timed=True, part="before")
+                passes.append(self.probe_pass)
+                self.probe_pass.encode(enc, frame, self.pipelines, self.resources, self._slot(len(passes) - 1))
+                self.device.queue.submit([enc.finish()])
+                enc = self.device.create_command_encoder(label="hbao-wgpu after the layer probe")
+                frame.settings = settings.replace(layers=self._probe_choice(frame))
+                passes += self._encode(enc, frame, [], timed=True, part="after", first=len(passes))
+            else:
+                passes = self._encode(enc, frame, lead, timed=True)
             read = lambda tex, texel_bytes, channels, inset=0: readback(
                 enc, self.resources, tex, texel_bytes, channels, self.max_readback_bytes, inset
             )
             reads = {"ao": read(frame.final, 4, 1, guard)}  # the image only; intermediates come whole
             if intermediates:
                 reads["raw_ao"], reads["gbuffer"] = read(t.ao[0], 4, 1), read(t.gbuffer, 16, 4)
-                if settings.layers == 2:
+                if frame.settings.layers == 2:
                     reads["gbuffer2"] = read(t.layer2.gbuffer, 16, 4)
             query = self._times.resolve(enc, len(passes)) if self._times else None
             self.device.queue.submit([enc.finish()])
@@ -423,18 +453,35 @@ class Renderer:
             enc.copy_buffer_to_buffer(src, 0, buf, 0, len(data))
         return frame
 
-    def _encode(self, enc, frame: Frame, lead: list, timed: bool) -> list:
+    def _encode(self, enc, frame: Frame, lead: list, timed: bool, part: str = "all", first: int = 0) -> list:
         """Encode `lead` (the passes that fill the G-buffer and view z), then the AO passes
-        the frame's settings ask for; returns the passes, in order (timestamp slot i each)."""
+        the frame's settings ask for (`part`: all, those 'before' the HBAO pass, or the HBAO
+        pass and those 'after' it); returns the passes, in order (timestamp slot first + i each)."""
         s = frame.settings
         skip = {"blur"} if not s.blur_enabled else set()
         if not frame.derive_normals:
             skip.add("normals")
         if frame.targets.factor == 1:
             skip |= {"downsample", "upsample"}
-        passes = lead + [p for p in self.ao_passes if p.name not in skip]
+        ao = [p for p in self.ao_passes if p.name not in skip]
+        k = next(i for i, p in enumerate(ao) if p.name == "hbao")
+        passes = lead + {"all": ao, "before": ao[:k], "after": ao[k:]}[part]
         for i, p in enumerate(passes):
-            p.encode(
-                enc, frame, self.pipelines, self.resources, self._times.writes(i) if timed and self._times else None
-            )
+            p.encode(enc, frame, self.pipelines, self.resources, self._slot(first + i) if timed else None)
         return passes
+
+    def _slot(self, i: int):
+        """The timestamp writes of slot i, or None without timestamps."""
+        return self._times.writes(i) if self._times else None
+
+    def _probe_choice(self, frame: Frame) -> int:
+        """Settings.layers = 'auto': the layers to march from the probe's counts (read back
+        here, after the submission that made them): 2 where the share of surface texels
+        that layer 2 darkens reaches params.LAYER_PROBE_SHARE, else 1."""
+        buf, frame.probe = frame.probe, None
+        try:
+            surface, changed = (int(c) for c in _map(buf, 8).view(np.uint32))
+        finally:
+            self.resources.release(buf)
+        frame.layer_share = changed / surface if surface else 0.0
+        return 2 if frame.layer_share >= LAYER_PROBE_SHARE else 1

@@ -18,7 +18,16 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..params import blur_plan, crop_guard, guard_texels, hbao_constants, resolution_factor, shift_noise
+from ..params import (
+    LAYER_PROBE_DELTA,
+    blur_plan,
+    crop_guard,
+    guard_texels,
+    hbao_constants,
+    probe_settings,
+    resolution_factor,
+    shift_noise,
+)
 from ..settings import Settings
 
 f32 = np.float32
@@ -372,6 +381,8 @@ def hbao(
     (params.gpu_constants with the resolution factor), as wgsl/hbao.wgsl computes it.
     Settings.layers = 2 takes the GPU's full-resolution layer-2 G-buffer `gbuffer2` too
     (the twin does not rasterise; check it with peel_violations)."""
+    if settings.layers == "auto":
+        raise ValueError("the twin marches a resolved layer count: settings.replace(layers=AOResult.layers)")
     if (settings.layers == 2) != (gbuffer2 is not None):
         raise ValueError(f"settings.layers={settings.layers} needs gbuffer2 exactly when layers is 2")
     gbuffer = at_ao_resolution(gbuffer, settings)
@@ -409,6 +420,18 @@ def hbao(
     out = np.ones(gbuffer.shape[:2], f32)
     out[px.iy, px.ix] = np.clip(ao, 0, 1)
     return out
+
+
+# ----------------------------------------------------------------- layer_probe.wgsl
+def layer_share(gbuffer: np.ndarray, gbuffer2: np.ndarray, noise: np.ndarray, p, settings: Settings) -> float:
+    """Settings.layers = 'auto': the share of surface AO texels that the probe march
+    (params.probe_settings) with two layers makes darker than with one by more than
+    params.LAYER_PROBE_DELTA (LayerProbePass, wgsl/layer_probe.wgsl)."""
+    probe = probe_settings(settings)
+    one = hbao(gbuffer, noise, p, probe.replace(layers=1))
+    two = hbao(gbuffer, noise, p, probe, gbuffer2)
+    surface = linearize_depth(at_ao_resolution(gbuffer, settings), p, settings.depth_encoding) != 0
+    return float(np.mean((one - two)[surface] > f32(LAYER_PROBE_DELTA))) if surface.any() else 0.0
 
 
 # ----------------------------------------------------------------- blur.wgsl

@@ -512,10 +512,7 @@ def test_benchmark_quick_smoke(renderer, tmp_path):
     own = Settings.preset("low").resolution
     at = {lbl: res for lbl, res in low.items() if "+" not in lbl}  # the variant rows stay at the preset's own
     assert all(res == own for lbl, res in low.items() if "+" in lbl) and "preset low +L2" in low
-    assert (
-        sorted(at.values()) == sorted(["full", "half", "quarter"])
-        and at["preset low"] == own
-    )
+    assert sorted(at.values()) == sorted(["full", "half", "quarter"]) and at["preset low"] == own
     if renderer.has_timestamps:
         for x in gpu:
             low = x["resolution"] != "full"

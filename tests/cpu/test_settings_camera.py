@@ -139,3 +139,20 @@ def test_bad_projection_matrix():
         Projection.from_matrix(np.full((4, 4), np.nan))
     with pytest.raises(ValueError, match="shape"):
         Projection.from_matrix(np.eye(3))
+
+
+def test_layers_takes_a_count_or_auto():
+    """Settings.layers: 1, 2 (NumPy integers too) or 'auto'; anything else is a clear error."""
+    assert hb.Settings(layers="auto").layers == "auto" and hb.Settings(layers=np.int64(2)).layers == 2
+    for bad, err in (
+        (3, ValueError),
+        (0, ValueError),
+        ("Auto", ValueError),
+        ("2", ValueError),
+        (True, TypeError),
+        (2.0, TypeError),
+    ):
+        with pytest.raises(err, match=r"settings.layers must be an integer in \[1, 2\] or one of \['auto'\]"):
+            hb.Settings(layers=bad)
+    typ = {name: t for name, t, _ in hb.settings.fields_for_cli()}["layers"]
+    assert typ("2") == 2 and typ("auto") == "auto"

@@ -6,13 +6,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import trimesh
 import wgpu
 
 import hbao_wgpu as hb
 from hbao_wgpu.camera import Projection
 from hbao_wgpu.noise import noise_texture
-from hbao_wgpu.params import gpu_constants, layer_separation
-from hbao_wgpu.validation import twin
+from hbao_wgpu.params import LAYER_PROBE_SHARE, gpu_constants, layer_separation
+from hbao_wgpu.validation import closed_form as cf
+from hbao_wgpu.validation import scenes, twin
 
 from helpers import TOL, demo, read_texture, sphere_on_floor, twin_inputs, upload_texture
 
@@ -116,11 +118,12 @@ def test_two_layers_need_a_second_layer(renderer):
         hb.Settings(layers=3)
 
 
-def _peeled(renderer, enc: str, resolution: str = "full"):
-    """The sphere on the floor rendered with two layers: (result, camera, settings, depth2)
-    with depth2 layer 2's depth as ao_from_gbuffer takes it (background: the clear value)."""
-    mesh, cam = sphere_on_floor()
-    s = hb.Settings(layers=2, radius=0.8, depth_encoding=enc, resolution=resolution)
+def _peeled(renderer, enc: str, resolution: str = "full", scene=None, radius: float = 0.8):
+    """The sphere on the floor (or `scene`, (mesh, camera)) rendered with two layers:
+    (result, camera, settings, depth2) with depth2 layer 2's depth as ao_from_gbuffer
+    takes it (background: the clear value)."""
+    mesh, cam = scene or sphere_on_floor()
+    s = hb.Settings(layers=2, radius=radius, depth_encoding=enc, resolution=resolution)
     res = renderer.render(mesh, cam, s, intermediates=True)
     bg2 = np.sum(res.gbuffer2[..., :3] ** 2, -1) < 0.25
     depth2 = np.where(bg2, np.float32(1.0 if enc == "ogl" else 0.0), res.gbuffer2[..., 3])
@@ -190,3 +193,62 @@ def test_texture_second_layer_is_the_array_input_bit_for_bit(renderer, resolutio
     one = renderer.render_gbuffer_input(g[..., :3], g[..., 3], cam, s.replace(layers=1)).ao
     assert np.abs(one - ao).max() > 0.05  # layer 2 matters here
     np.testing.assert_array_equal(encode(g[..., 3])[1], one)
+
+
+def _auto_scenes(size: int = 64) -> dict:
+    """name -> (mesh, camera, radius, the layers 'auto' must pick): where two layers pay
+    (the measured errors against trace_ao are in params.py beside LAYER_PROBE_SHARE) and
+    where layer 2 changes no horizon."""
+    out = {
+        k: v + ({"city": 2, "corner": 1}[k],)
+        for k, v in scenes.accuracy_scenes(size).items()
+        if k in ("city", "corner")
+    }
+    sc = cf.sphere_on_floor(size=size)
+    out["sphere_above"] = (sc.mesh, hb.Camera.orbit((0.0, 0.6, 0.0), 6.0, 30.0, 80.0, width=size, height=size), 1.0, 2)
+    plane_cam = hb.Camera.orbit((0, 0, 0), 6.0, 30.0, 40.0, width=size, height=size)
+    out["plane"] = (trimesh.creation.box((8, 0.1, 8)), plane_cam, 1.0, 1)
+    sphere_cam = hb.Camera.orbit((0, 0, 0), 4.0, 30.0, 30.0, width=size, height=size)
+    out["convex"] = (trimesh.creation.icosphere(3, 1.0), sphere_cam, 1.0, 1)
+    return out
+
+
+AUTO = _auto_scenes()
+
+
+@pytest.mark.parametrize("resolution", ["full", "half"])
+@pytest.mark.parametrize("name", list(AUTO))
+def test_auto_picks_two_layers_where_they_pay_and_one_where_not(renderer, name, resolution):
+    """layers='auto' peels, probes and marches what it chose: the AO is that layer count's
+    bit for bit (with 1: no second texture reaches the HBAO pass, so it is layers=1's AO),
+    the choice is recorded, and the GPU's share is the twin's (wgsl/layer_probe.wgsl)."""
+    mesh, cam, radius, want = AUTO[name]
+    s = hb.Settings(radius=radius, resolution=resolution)
+    got = renderer.render(mesh, cam, s.replace(layers="auto"), intermediates=True)
+    forced = renderer.render(mesh, cam, s.replace(layers=want), intermediates=True)
+    assert got.layers == want, (name, got.layer_share)
+    assert "layer_probe" in got.passes and (got.gbuffer2 is None) == (want == 1)
+    np.testing.assert_array_equal(got.ao, forced.ao)
+    two = forced if want == 2 else renderer.render(mesh, cam, s.replace(layers=2), intermediates=True)
+    p, noise = twin_inputs(cam, s)
+    # counts of texels: GPU and twin agree to the bit here; one texel's horizon test flipping
+    # on a last-bit difference would move the share by one texel
+    n = (twin.linearize_depth(twin.at_ao_resolution(two.gbuffer, s), p, s.depth_encoding) != 0).sum()
+    assert abs(got.layer_share - twin.layer_share(two.gbuffer, two.gbuffer2, noise, p, s)) <= 1.0 / n
+    assert (got.layer_share >= LAYER_PROBE_SHARE) == (want == 2)
+
+
+def test_auto_without_a_second_layer_and_on_textures(renderer):
+    """ao_from_gbuffer: 'auto' with depth2 probes it, without marches one layer (nothing to
+    probe); encode_ao cannot read back mid-recording and refuses 'auto'."""
+    res, cam, s, depth2 = _peeled(renderer, "linear", scene=AUTO["city"][:2], radius=AUTO["city"][2])
+    g, auto = res.gbuffer, s.replace(layers="auto")
+    with_two = renderer.render_gbuffer_input(g[..., :3], g[..., 3], cam, auto, depth2=depth2)
+    assert with_two.layers == 2 and with_two.layer_share >= LAYER_PROBE_SHARE
+    np.testing.assert_array_equal(with_two.ao, res.ao)
+    alone = renderer.render_gbuffer_input(g[..., :3], g[..., 3], cam, auto)
+    assert alone.layers == 1 and alone.layer_share is None and "layer_probe" not in alone.passes
+    depth = upload_texture(renderer.device, g[..., 3], "r32float")
+    out = renderer.device.create_texture(size=(cam.width, cam.height, 1), format="r32float", usage=STORE)
+    with pytest.raises(ValueError, match="cannot run the layer probe"):
+        renderer.encode_ao(None, depth, cam, out, settings=auto, depth_kind="linear")

@@ -1,0 +1,28 @@
+// Settings.layers = 'auto': the probe's count over the AO texels (hbao_wgpu/gpu/passes.py,
+// LayerProbePass).  ao_one and ao_two are the probe march (4 directions x 4 steps, no
+// noise) with one and with two layers; counts[0] gets every surface texel (view z != 0),
+// counts[1] those that layer 2 darkens by more than DELTA.  The renderer reads the two
+// counts back and marches two layers where counts[1] / counts[0] reaches
+// params.LAYER_PROBE_SHARE (tests/gpu/test_layers.py, the test_auto_* tests).
+#include "common.wgsl"
+
+override DELTA: f32 = 0.02;  // params.LAYER_PROBE_DELTA
+
+@group(1) @binding(0) var ao_one: texture_2d<f32>;
+@group(1) @binding(1) var ao_two: texture_2d<f32>;
+@group(1) @binding(2) var<storage, read_write> counts: array<atomic<u32>, 2>;
+
+@compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let ip = vec2<i32>(gid.xy);
+    if f32(ip.x) >= P.width || f32(ip.y) >= P.height {
+        return;
+    }
+    if textureLoad(zbuf, ip, 0).x == 0.0 {
+        return;  // background: no AO to change
+    }
+    atomicAdd(&counts[0], 1u);
+    if textureLoad(ao_one, ip, 0).x - textureLoad(ao_two, ip, 0).x > DELTA {
+        atomicAdd(&counts[1], 1u);
+    }
+}
