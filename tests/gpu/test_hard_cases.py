@@ -49,7 +49,7 @@ def check_case(renderer, save, scene, cam, s, what=""):
     p = gpu_constants(s, Projection.from_camera(cam), cam.width, cam.height)
     noise = noise_texture(s.noise, 64, s.noise_seed)
     problems = []
-    for name in ("gbuffer", "raw_ao", "ao"):
+    for name in ("gbuffer", "raw_ao", "ao") + (("gbuffer2",) if s.layers == 2 else ()):
         a, b = getattr(r1, name), getattr(r2, name)
         if not np.all(np.isfinite(a)):
             problems.append(f"{name} has {int((~np.isfinite(a)).sum())} non-finite values")
@@ -66,7 +66,7 @@ def check_case(renderer, save, scene, cam, s, what=""):
         problems.append("foreground normals not unit length")
     if not np.all((g[~fg] == [0, 0, 0, 1]).all(-1)):
         problems.append("background texels are not the clear value (0, 0, 0, 1)")
-    raw = twin.hbao(g, noise, p, s)
+    raw = twin.hbao(g, noise, p, s, r1.gbuffer2 if s.layers == 2 else None)
     blurred = twin.blur(r1.raw_ao, g, p, s)
     if problems:
         where = save(gpu=r1.ao, gpu_raw=r1.raw_ao, twin=raw, diff=r1.raw_ao - raw)
@@ -666,3 +666,51 @@ def test_property_scale_invariance(renderer, save_failure_images, k, az, el):
     if not (d.mean() < 3 * SCALE_MEAN_TOL and d.max() <= SCALE_MAX_TOL):
         save_failure_images(gpu=res.raw_ao, twin=a, diff=d)
     assert d.mean() < 3 * SCALE_MEAN_TOL and d.max() <= SCALE_MAX_TOL, (k, d.mean(), d.max())
+
+
+# ---------------------------------------------------------------- two layers (Settings.layers = 2)
+
+
+def _empty_layer_two_cases():
+    """name -> (mesh parts, camera) whose peel keeps nothing: a tilted floor alone and
+    twice (z-fighting), and a wall with another 0.2 behind it (< layer_separation x R =
+    0.25 here; a wall facing the camera, so the view-z gap is 0.2 on every ray)."""
+    floor = plane_mesh((0, 1, 0), (0, 0, 0), 3.0)
+    tilted = hb.Camera(eye=(0.5, 1.5, 2.5), target=(0, 0, 0), near=0.5, far=20, width=40, height=32)
+    facing = hb.Camera(eye=(0.3, 0.2, 3.0), target=(0.3, 0.2, 0), near=0.5, far=20, width=40, height=32)
+    return {
+        "plane": ([floor], tilted),
+        "coincident": ([floor, floor.copy()], tilted),
+        "closer_than_separation": ([quad(0.0, 5.0), quad(-0.2, 5.0)], facing),
+    }
+
+
+@pytest.mark.parametrize("case", ["plane", "coincident", "closer_than_separation"])
+def test_two_layers_with_an_empty_second_layer_are_one_layer(renderer, save_failure_images, case):
+    """The peel keeps nothing, layer 2 is background everywhere, and the AO is the
+    one-layer AO bit for bit (LAYERS = 2 with z2 = 0 takes no layer-2 candidate), at
+    full resolution (finite in [0, 1], the twin's: check_case) and at half."""
+    parts, cam = _empty_layer_two_cases()[case]
+    s = hb.Settings(radius=0.5, layers=2)
+    res, _, _ = check_case(renderer, save_failure_images, parts, cam, s, f"{case}, two layers")
+    assert not fg_mask(res.gbuffer2).any(), "layer 2 holds a surface"
+    np.testing.assert_array_equal(res.ao, renderer.render(parts, cam, s.replace(layers=1)).ao)
+    half = s.replace(resolution="half")
+    np.testing.assert_array_equal(
+        renderer.render(parts, cam, half).ao, renderer.render(parts, cam, half.replace(layers=1)).ao
+    )
+
+
+@pytest.mark.parametrize("encoding", ["ogl", "linear"])
+@pytest.mark.parametrize("k", [SCALES[0], SCALES[-1]], ids=lambda k: f"scale_{k:g}")
+def test_two_layers_are_scale_invariant_at_the_ends_of_the_range(renderer, save_failure_images, k, encoding):
+    """The demo (its layer 2 holds the floor under the objects) scaled by the smallest and
+    largest accepted factor, with two layers: finite, in [0, 1], the twin's, and the
+    picture at scale 1 (_same_picture)."""
+    scene, cam = demo48(40, 40)
+    s = hb.Settings(depth_encoding=encoding, radius=0.6, layers=2)
+    ref = renderer.render(scene, cam, s, intermediates=True)
+    assert fg_mask(ref.gbuffer2).mean() > 0.05  # layer 2 is not empty: the test reaches its march
+    scene_k, cam_k = scaled_view(scene, cam, k)
+    res, _, _ = check_case(renderer, save_failure_images, scene_k, cam_k, s.replace(radius=0.6 * k), f"scale {k:g}")
+    _same_picture(save_failure_images, ref, res, f"two layers, scale {k:g}")
