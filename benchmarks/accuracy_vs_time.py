@@ -392,8 +392,8 @@ def raytrace_row(base, n, rt, truth) -> dict:
 
 
 def is_layer2_pass(name: str) -> bool:
-    """The peel and the passes that work on layer 2 only (named '..._2')."""
-    return name == "gbuffer_peel" or name.endswith("_2")
+    """The peel, the automatic choice's probe and the passes that work on layer 2 only ('..._2')."""
+    return name in ("gbuffer_peel", "layer_probe") or name.endswith("_2")
 
 
 def pass_medians(times: list[dict]) -> dict:
