@@ -6,10 +6,24 @@
 // (max(n_p . n_q, 0)^8), so AO from across a depth edge or a crease does not
 // bleed in.  Where every weight vanishes (a pixel no source texel shares a
 // surface with) it takes the texel nearest its plane.
+//
+// Every pixel of one RES_FACTOR x RES_FACTOR block has the same four corners, so
+// one invocation per AO texel (block) loads the corners once (view z from the
+// AO-resolution view z, which holds the source texels' view z, normal and AO) and
+// then weighs them for each pixel of its block: per pixel only its own view z and
+// normal are read.
+//
+// Flat blocks: where all four corners are surface and their AO lies within
+// UPSAMPLE_FLAT of each other, any convex combination of them is within
+// UPSAMPLE_FLAT of the weighted one (which is a convex combination too), so those
+// pixels take the plain bilinear blend and skip their normal, position and
+// weights (about two thirds of the surface blocks of the demo scene).  Guarded by
+// tests/gpu/test_resolution.py::test_flat_blocks_are_within_the_bound_of_the_weighted_upsample.
 // Twin: hbao_wgpu/validation/twin.py, upsample().
 #include "common.wgsl"
 
 const UPSAMPLE_PLANE: f32 = 0.05;  // plane-distance width, in AO radii
+const UPSAMPLE_FLAT: f32 = 1.0 / 255.0;  // AO spread of a flat block: one step of an 8-bit image
 
 @group(1) @binding(0) var gbuf: texture_2d<f32>;      // full resolution: normals
 @group(1) @binding(1) var z_full: texture_2d<f32>;    // full resolution: view z
@@ -23,25 +37,38 @@ fn full_pos(q: vec2<i32>, z: f32, size: vec2<f32>) -> vec3<f32> {
     return view_pos(P, ndc.x, ndc.y, z);
 }
 
-@compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let size_u = textureDimensions(z_full);
-    if gid.x >= size_u.x || gid.y >= size_u.y {
-        return;
+// One corner of a block: a source texel with its AO (z = 0: background, no AO to give).
+struct Corner {
+    pos: vec3<f32>,
+    n: vec3<f32>,
+    ao: f32,
+    z: f32,
+};
+
+fn corner(i0: vec2<i32>, o: vec2<i32>, low: vec2<i32>, size: vec2<f32>) -> Corner {
+    let q = min(i0 + o, low - 1);
+    let src = q * i32(RES_FACTOR);
+    var c: Corner;
+    c.z = textureLoad(zbuf, q, 0).x;  // = z_full at src (the downsample's one fixed texel)
+    if c.z != 0.0 {
+        c.pos = full_pos(src, c.z, size);
+        c.n = textureLoad(gbuf, src, 0).xyz;
+        c.ao = textureLoad(ao_low, q, 0).x;
     }
-    let px = vec2<i32>(gid.xy);
-    let zp = textureLoad(z_full, px, 0).x;
-    if zp == 0.0 {
-        textureStore(ao_out, px, vec4<f32>(1.0));
-        return;
-    }
-    let size = vec2<f32>(size_u);
-    let low = vec2<i32>(textureDimensions(ao_low));
-    let f = i32(RES_FACTOR);
+    return c;
+}
+
+// Bilinear weight of corner o = (k & 1, k >> 1) at the fraction frac of its block.
+fn bilinear(o: vec2<i32>, frac: vec2<f32>) -> f32 {
+    let bx = select(1.0 - frac.x, frac.x, o.x == 1);
+    let by = select(1.0 - frac.y, frac.y, o.y == 1);
+    return bx * by;
+}
+
+// The upsampled AO of pixel px (view z zp != 0) from its block's corners.
+fn upsample_pixel(px: vec2<i32>, zp: f32, frac: vec2<f32>, corners: array<Corner, 4>, size: vec2<f32>) -> f32 {
     let pp = full_pos(px, zp, size);
     let np = textureLoad(gbuf, px, 0).xyz;
-    let i0 = px / f;
-    let frac = vec2<f32>(px - i0 * f) / f32(f);
     let inv_width = 1.0 / (UPSAMPLE_PLANE * P.radius);
     var sum = 0.0;
     var wsum = 0.0;
@@ -49,32 +76,70 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var best_ao = 1.0;
     for (var k = 0; k < 4; k++) {
         let o = vec2<i32>(k & 1, k >> 1u);
-        let q = min(i0 + o, low - 1);
-        let src = q * f;
-        let zq = textureLoad(z_full, src, 0).x;
-        if zq == 0.0 {
+        let c = corners[k];
+        if c.z == 0.0 {
             continue;  // a background texel has no AO to give
         }
-        let aq = textureLoad(ao_low, q, 0).x;
-        let dplane = abs(dot(np, full_pos(src, zq, size) - pp));
+        let dplane = abs(dot(np, c.pos - pp));
         if dplane < best_d {
             best_d = dplane;
-            best_ao = aq;
+            best_ao = c.ao;
         }
-        let bx = select(1.0 - frac.x, frac.x, o.x == 1);
-        let by = select(1.0 - frac.y, frac.y, o.y == 1);
         let t = dplane * inv_width;
-        let nq = textureLoad(gbuf, src, 0).xyz;
-        let c = max(dot(np, nq), 0.0);
-        let c2 = c * c;
-        let c4 = c2 * c2;
-        let w = bx * by * exp(-t * t) * c4 * c4;
-        sum += w * aq;
+        let a = max(dot(np, c.n), 0.0);
+        let a2 = a * a;
+        let a4 = a2 * a2;
+        let w = bilinear(o, frac) * exp(-t * t) * a4 * a4;
+        sum += w * c.ao;
         wsum += w;
     }
-    var ao = best_ao;
     if wsum > 1e-6 {
-        ao = sum / wsum;
+        return sum / wsum;
     }
-    textureStore(ao_out, px, vec4<f32>(ao));
+    return best_ao;
+}
+
+@compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let low = vec2<i32>(textureDimensions(ao_low));
+    let i0 = vec2<i32>(gid.xy);
+    if i0.x >= low.x || i0.y >= low.y {
+        return;
+    }
+    let size_i = vec2<i32>(textureDimensions(z_full));
+    let size = vec2<f32>(size_i);
+    let corners = array<Corner, 4>(
+        corner(i0, vec2<i32>(0, 0), low, size),
+        corner(i0, vec2<i32>(1, 0), low, size),
+        corner(i0, vec2<i32>(0, 1), low, size),
+        corner(i0, vec2<i32>(1, 1), low, size),
+    );
+    var lo = 1.0e30;
+    var hi = -1.0e30;
+    var surface = true;
+    for (var k = 0; k < 4; k++) {
+        surface = surface && corners[k].z != 0.0;
+        lo = min(lo, corners[k].ao);
+        hi = max(hi, corners[k].ao);
+    }
+    let flat = surface && hi - lo <= UPSAMPLE_FLAT;
+    let f = i32(RES_FACTOR);
+    for (var j = 0; j < f * f; j++) {
+        let px = i0 * f + vec2<i32>(j % f, j / f);
+        if px.x >= size_i.x || px.y >= size_i.y {
+            continue;  // the last block row or column past the image's edge
+        }
+        let zp = textureLoad(z_full, px, 0).x;
+        let frac = vec2<f32>(px - i0 * f) / f32(f);
+        var ao = 1.0;
+        if zp != 0.0 && flat {
+            ao = 0.0;
+            for (var k = 0; k < 4; k++) {
+                ao += bilinear(vec2<i32>(k & 1, k >> 1u), frac) * corners[k].ao;
+            }
+        } else if zp != 0.0 {
+            ao = upsample_pixel(px, zp, frac, corners, size);
+        }
+        textureStore(ao_out, px, vec4<f32>(ao));
+    }
 }

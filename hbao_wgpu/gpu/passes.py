@@ -590,7 +590,8 @@ class BlurPass(Pass):
 
 
 class UpsamplePass(Pass):
-    """AO from the AO resolution to the full one, depth- and normal-aware (wgsl/upsample.wgsl)."""
+    """AO from the AO resolution to the full one, depth- and normal-aware, one invocation
+    per block of full-resolution pixels (wgsl/upsample.wgsl)."""
 
     name = shader = "upsample"
     projected = True
@@ -616,7 +617,7 @@ class UpsamplePass(Pass):
 
         group = t.bind_groups.get((self.name, id(src)), make)
         steps = [(self.name, self.pipeline(pipes, frame), group)]
-        self._dispatch(enc, frame, ts, steps, groups=frame.full_groups)
+        self._dispatch(enc, frame, ts, steps)  # one invocation per AO texel: its block of full-resolution pixels
         frame.final = t.ao_full
 
 

@@ -485,6 +485,7 @@ def blur(ao: np.ndarray, gbuffer: np.ndarray, p, settings: Settings) -> np.ndarr
 
 # ----------------------------------------------------------------- upsample.wgsl
 UPSAMPLE_PLANE = f32(0.05)  # plane-distance width, in AO radii (upsample.wgsl)
+UPSAMPLE_FLAT = f32(1.0) / f32(255.0)  # AO spread of a flat block (upsample.wgsl)
 
 
 def _full_pos(p, iy, ix, z, h, w):
@@ -497,7 +498,8 @@ def upsample(ao_low: np.ndarray, gbuffer: np.ndarray, p, settings: Settings) -> 
     """Full-resolution AO from AO at the AO resolution (wgsl/upsample.wgsl): the four
     source texels around each pixel, weighted bilinearly, by a Gaussian in their
     distance to the pixel's tangent plane and by normal agreement; the texel nearest
-    the plane where every weight vanishes; background 1."""
+    the plane where every weight vanishes; background 1.  Pixels of a flat block (all
+    four corners surface, their AO within UPSAMPLE_FLAT) take the bilinear blend."""
     f = resolution_factor(settings)
     h, w = gbuffer.shape[:2]
     lh, lw = ao_low.shape
@@ -510,17 +512,22 @@ def upsample(ao_low: np.ndarray, gbuffer: np.ndarray, p, settings: Settings) -> 
     inv_width = f32(1) / (UPSAMPLE_PLANE * p["radius"])
     acc, wsum = np.zeros(len(iy), f32), np.zeros(len(iy), f32)
     best_d, best_ao = np.full(len(iy), np.inf, f32), np.ones(len(iy), f32)
+    lin, lo, hi = np.zeros(len(iy), f32), np.full(len(iy), np.inf, f32), np.full(len(iy), -np.inf, f32)
+    surface = np.ones(len(iy), bool)
     for oy, ox in ((0, 0), (0, 1), (1, 0), (1, 1)):  # k = 0..3: o = (k & 1, k >> 1)
         qy, qx = np.minimum(i0y + oy, lh - 1), np.minimum(i0x + ox, lw - 1)
         sy, sx = qy * f, qx * f
         zq = zf[sy, sx]
         ok = zq != 0
         aq = ao_low[qy, qx]
+        surface &= ok
+        lo, hi = np.minimum(lo, aq), np.maximum(hi, aq)
         dplane = np.abs(np.sum(n_p * (_full_pos(p, sy, sx, zq, h, w) - pp), -1, dtype=f32))
         closer = ok & (dplane < best_d)
         best_d, best_ao = np.where(closer, dplane, best_d), np.where(closer, aq, best_ao)
         bx = fx if ox == 1 else f32(1) - fx
         by = fy if oy == 1 else f32(1) - fy
+        lin += (bx * by) * aq
         t = (dplane * inv_width).astype(f32)
         c = np.maximum(np.sum(n_p * gbuffer[sy, sx, :3], -1, dtype=f32), f32(0))
         c4 = (c * c) * (c * c)
@@ -530,7 +537,8 @@ def upsample(ao_low: np.ndarray, gbuffer: np.ndarray, p, settings: Settings) -> 
         wsum += wt
     out = np.ones((h, w), f32)
     with np.errstate(invalid="ignore", divide="ignore"):
-        out[iy, ix] = np.where(wsum > f32(1e-6), acc / wsum, best_ao)
+        weighted = np.where(wsum > f32(1e-6), acc / wsum, best_ao)
+    out[iy, ix] = np.where(surface & (hi - lo <= UPSAMPLE_FLAT), lin, weighted)
     return out
 
 

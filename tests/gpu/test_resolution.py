@@ -121,3 +121,24 @@ def test_lower_resolution_stays_close_to_full(renderer, resolution):
     d = np.abs(low.ao - full.ao).mean()
     assert d < {"half": 0.03, "quarter": 0.045}[resolution], d
     assert np.all(np.isfinite(low.ao)) and low.ao.min() >= 0 and low.ao.max() <= 1
+
+
+@pytest.mark.parametrize("resolution", RES)
+def test_flat_blocks_are_within_the_bound_of_the_weighted_upsample(renderer, monkeypatch, resolution):
+    """upsample.wgsl's flat blocks (four surface corners whose AO spreads at most
+    UPSAMPLE_FLAT) take the bilinear blend: on the demo's blurred AO that differs from
+    the full depth- and normal-weighted upsample by at most UPSAMPLE_FLAT, and the flat
+    path is taken (it changes some pixels: most flat blocks are open surface, AO 1,
+    where both paths give 1 exactly)."""
+    mesh, cam = demo(96)
+    s = hb.Settings(resolution=resolution, blur="bilateral")
+    res = renderer.render(mesh, cam, s, intermediates=True)
+    p, _ = twin_inputs(cam, s)
+    lo = twin.blur(res.raw_ao, res.gbuffer, p, s)
+    fast = twin.upsample(lo, res.gbuffer, p, s)
+    monkeypatch.setattr(twin, "UPSAMPLE_FLAT", np.float32(-1.0))  # no block is flat
+    weighted = twin.upsample(lo, res.gbuffer, p, s)
+    d = np.abs(fast - weighted)
+    assert d.max() <= np.float32(1 / 255), d.max()
+    # measured at 96 px: 4.9 % (half) and 7.2 % (quarter) of the pixels differ at all
+    assert (d > 0).mean() > 0.02, (d > 0).mean()
