@@ -1,5 +1,5 @@
 // Gather ceiling of the HBAO pass: exactly the texture loads of wgsl/hbao.wgsl
-// (main, march_step, fetch_sample) and nothing else.  Per pixel: the G-buffer
+// (main, the march loop head and sample_at) and nothing else.  Per pixel: the G-buffer
 // texel (background early-out), the centre's view z, the noise texel, then for
 // every direction of the same set (same angles, rotation, jitter, r_px clamp,
 // n_steps and step_px) the same sample positions, the same floor() texel and
@@ -15,17 +15,15 @@
 @group(1) @binding(1) var noise_tex: texture_2d<f32>;
 @group(1) @binding(2) var ao_out: texture_storage_2d<r32float, write>;
 
-// hbao.wgsl march_step + fetch_sample, loads only: the sum of view z along one direction.
+// hbao.wgsl march_hbao / march_gtao loop head + sample_at, loads only: the sum of view z along one direction.
 fn march_loads(center: vec2<f32>, dir_px: vec2<f32>, step_px: f32, jit: f32, n_steps: u32) -> f32 {
     var sum = 0.0;
     for (var i = 0u; i < n_steps; i++) {
-        let q = center + dir_px * ((f32(i) + jit) * step_px);
-        let texel = vec2<i32>(floor(q));
-        let inside = texel.x >= 0 && texel.y >= 0 && f32(texel.x) < P.width && f32(texel.y) < P.height;
-        if !inside {
+        let fq = floor(march_point(center, dir_px, i, jit, step_px));
+        if !in_image(fq) {
             break;
         }
-        sum += textureLoad(zbuf, texel, 0).x;
+        sum += textureLoad(zbuf, vec2<i32>(fq), 0).x;
     }
     return sum;
 }

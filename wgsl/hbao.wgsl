@@ -49,7 +49,7 @@ struct Pixel {
 // In an orthographic view (ORTHO) the same map gives the ray's origin: x, y of the
 // result, with the direction (0, 0, -1) for every ray.
 fn ray_at(q: vec2<f32>) -> vec3<f32> {
-    return vec3<f32>(q.x * P.ray_kx + P.ray_cx, q.y * P.ray_ky + P.ray_cy, -1.0);
+    return vec3<f32>(fma(q.x, P.ray_kx, P.ray_cx), fma(q.y, P.ray_ky, P.ray_cy), -1.0);
 }
 
 // The point at view z on the ray `ray_at` gave: ray * -z, or (origin, z) orthographic.
@@ -58,6 +58,11 @@ fn point_on(ray: vec3<f32>, z: f32) -> vec3<f32> {
         return vec3<f32>(ray.xy, z);
     }
     return ray * -z;
+}
+
+// |v|^2 as fma(x, x, fma(y, y, z * z)); the twin's dot3 rounds alike.
+fn dot3(v: vec3<f32>) -> f32 {
+    return fma(v.x, v.x, fma(v.y, v.y, v.z * v.z));
 }
 
 // Elevation direction of the face plane seen along the view ray `ray`: the
@@ -71,65 +76,52 @@ fn plane_dir(px: Pixel, ray: vec3<f32>) -> vec3<f32> {
         let o = vec3<f32>(ray.xy, 0.0);
         let dir = vec3<f32>(0.0, 0.0, -1.0);
         let ko = -px.nrm.z;
-        if ko < 0.0 {
-            return (px.pos - o) * ko - dir * (px.npos - dot(px.nrm, o));
-        }
-        return dir;
+        return select(dir, (px.pos - o) * ko - dir * (px.npos - dot(px.nrm, o)), ko < 0.0);
     }
-    let k = dot(px.nrm, ray);
-    if k < 0.0 {
-        return px.pos * k - ray * px.npos;  // (hit - pos) * -k, same direction as hit - pos
-    }
-    return ray;
+    let k = fma(px.nrm.x, ray.x, fma(px.nrm.y, ray.y, -px.nrm.z));  // n . ray, ray z = -1
+    // (hit - pos) * -k, same direction as hit - pos
+    return select(ray, fma(px.pos, vec3<f32>(k), ray * -px.npos), k < 0.0);
 }
 
 // sin of the elevation of a direction t above the view plane.
 fn sin_elevation(t: vec3<f32>) -> f32 {
-    return t.z * inverseSqrt(max(dot(t, t), 1e-30));
+    return t.z * inverseSqrt(max(dot3(t), 1e-30));
 }
 
-// Step i of a march (the loop head both estimators share; twin: _steps).
-// stop: the sample left the image, which ends the march; use_it: inside and not
-// background; ray: the view ray through the (snapped) sample point; d: its offset
-// from the pixel's point, dist2 = |d|^2.
+// The sample of a march at q, texel fq = floor(q) inside the image (the loop head is
+// march.wgsl march_point / in_image; twin: _steps).  use_it: not background; ray:
+// the view ray through the (snapped) sample point; d: its offset from the pixel's
+// point, dist2 = |d|^2: a product and a difference, not an fma, so d is exactly 0 at
+// the pixel's own texel (same ray, same z as px.pos), which the estimators skip.
+// The marches are straight-line code around the one `break`: lavapipe runs both
+// sides of a branch for its SIMD lanes anyway, and select() in place of the
+// `continue` and `if` blocks cut the default pass by about 20%
+// (benchmarks/gather_ceiling.py measures the pass against its loads alone).
 struct Step {
     ray: vec3<f32>,
     d: vec3<f32>,
     dist2: f32,
-    stop: bool,
     use_it: bool,
     d2: vec3<f32>,  // LAYERS = 2: the layer-2 point's offset, |d2|^2, and whether there is one
     dist2_2: f32,
     use2: bool,
 };
 
-fn march_step(px: Pixel, dir_px: vec2<f32>, i: u32) -> Step {
+fn sample_at(px: Pixel, q: vec2<f32>, fq: vec2<f32>) -> Step {
     var st: Step;
-    let q = px.center + dir_px * ((f32(i) + px.jit) * px.step_px);
-    let texel = vec2<i32>(floor(q));
-    st.stop = !(texel.x >= 0 && texel.y >= 0 && f32(texel.x) < P.width && f32(texel.y) < P.height);
-    st.use_it = false;
-    st.use2 = false;
-    if st.stop {
-        return st;
-    }
-    let z = textureLoad(zbuf, texel, 0).x;
-    if z == 0.0 {
-        return st;  // background never occludes (and layer 2 is empty where layer 1 is)
-    }
-    var at = q;
+    let z = textureLoad(zbuf, vec2<i32>(fq), 0).x;
+    st.ray = ray_at(q);
     if SNAP {
-        at = vec2<f32>(texel) + 0.5;  // the depth read belongs to the texel centre
+        st.ray = ray_at(fq + 0.5);  // the depth read belongs to the texel centre
     }
-    st.ray = ray_at(at);
     st.d = point_on(st.ray, z) - px.pos;
-    st.dist2 = dot(st.d, st.d);
-    st.use_it = true;
+    st.dist2 = dot3(st.d);
+    st.use_it = z != 0.0;  // background never occludes (and layer 2 is empty where layer 1 is)
     if LAYERS == 2u {
-        let z2 = textureLoad(zbuf2, texel, 0).x;
-        st.use2 = z2 != 0.0;
+        let z2 = textureLoad(zbuf2, vec2<i32>(fq), 0).x;
+        st.use2 = st.use_it && z2 != 0.0;
         st.d2 = point_on(st.ray, z2) - px.pos;
-        st.dist2_2 = dot(st.d2, st.d2);
+        st.dist2_2 = dot3(st.d2);
     }
     return st;
 }
@@ -140,72 +132,67 @@ fn march_step(px: Pixel, dir_px: vec2<f32>, i: u32) -> Step {
 fn tangent_sines(px: Pixel, dir_px: vec2<f32>) -> vec2<f32> {
     let t = plane_dir(px, ray_at(px.center + dir_px));
     let len2 = dot(t, t);
-    var sin_t = 0.0;
-    var cos_t = 1.0;
-    if len2 > 0.0 {
-        let inv = inverseSqrt(len2);
-        sin_t = t.z * inv;
-        cos_t = length(t.xy) * inv;
-    }
-    var sin_h = sin_t * P.cos_bias + cos_t * P.sin_bias;
-    if cos_t * P.cos_bias - sin_t * P.sin_bias <= 0.0 {
-        sin_h = 1.0;  // t + bias reaches 90 degrees
-    }
+    let inv = inverseSqrt(len2);
+    let sin_t = select(0.0, t.z * inv, len2 > 0.0);
+    let cos_t = select(1.0, length(t.xy) * inv, len2 > 0.0);
+    // 1 where t + bias reaches 90 degrees
+    let sin_h = select(sin_t * P.cos_bias + cos_t * P.sin_bias, 1.0, cos_t * P.cos_bias - sin_t * P.sin_bias <= 0.0);
     return vec2<f32>(sin_h, sin_t);
+}
+
+// sin of the face plane's elevation seen along the sample's view ray (SNAP), else 0.
+fn plane_sine(px: Pixel, ray: vec3<f32>) -> f32 {
+    if !SNAP {
+        return 0.0;
+    }
+    return sin_elevation(plane_dir(px, ray));
 }
 
 // HBAO along one direction: sum of W(r) * (sin h_i - sin h_(i-1)) over the
 // samples that raise the horizon, starting at the biased tangent angle.
+// With SNAP a snapped sample sits off the march line, in another azimuth, where the
+// face plane's elevation differs from the tangent's: each sample's sine is taken
+// relative to the plane's along its own ray (plane_sine) and the horizon relative
+// to the tangent's, so samples on the plane itself never occlude
+// (tests/gpu/test_hard_cases.py, the flat-floor cases).
 fn march_hbao(px: Pixel, dir_px: vec2<f32>) -> f32 {
     let sines = tangent_sines(px, dir_px);
-    var sin_h = sines.x;
-    let sin_t = sines.y;
+    var h = sines.x;  // sin of the horizon so far (SNAP: minus sin of the tangent)
+    if SNAP {
+        h -= sines.y;
+    }
     var ao = 0.0;
     for (var i = 0u; i < px.n_steps; i++) {
-        let st = march_step(px, dir_px, i);
-        if st.stop {
+        let q = march_point(px.center, dir_px, i, px.jit, px.step_px);
+        let fq = floor(q);
+        if !in_image(fq) {
             break;
         }
-        let use1 = st.use_it && st.dist2 > 0.0 && st.dist2 * P.inv_r2 < 1.0;
-        // layer 2 only under a usable layer-1 texel other than the centre (as in march_gtao)
-        let use2 = LAYERS == 2u && st.use2 && st.dist2 > 0.0 && st.dist2_2 > 0.0 && st.dist2_2 * P.inv_r2 < 1.0;
-        if !use1 && !use2 {
-            continue;  // background, the centre texel itself, or beyond the radius
+        let st = sample_at(px, q, fq);
+        // background, the centre texel itself and points beyond the radius never occlude
+        var x = st.dist2 * P.inv_r2;  // (r / R)^2
+        var used = st.use_it && st.dist2 > 0.0 && x < 1.0;
+        let sin_p = plane_sine(px, st.ray);
+        var e = fma(st.d.z, inverseSqrt(st.dist2), -sin_p);
+        if LAYERS == 2u {
+            // the higher of the two candidates within R is the horizon sample (layer 2
+            // only under a usable layer-1 texel other than the centre, as in march_gtao)
+            let x2 = st.dist2_2 * P.inv_r2;
+            let use2 = st.use2 && st.dist2 > 0.0 && st.dist2_2 > 0.0 && x2 < 1.0;
+            e = select(-3.0, e, used);
+            let e2 = fma(st.d2.z, inverseSqrt(st.dist2_2), -sin_p);
+            let higher = use2 && e2 > e;
+            e = select(e, e2, higher);
+            x = select(x, x2, higher);
+            used = used || use2;
         }
-        var corr = 0.0;
-        if SNAP {
-            // a snapped sample sits off the march line, in another azimuth, where the
-            // plane's elevation differs from the tangent's: subtracting it (and adding
-            // the tangent's back) keeps samples on the plane itself from occluding
-            corr = sin_t - sin_elevation(plane_dir(px, st.ray));
+        let rise = used && e > h;
+        var w = 1.0;
+        if ATTENUATION {
+            w = 1.0 - x;
         }
-        var sin_s = -2.0;
-        var dist2 = st.dist2;
-        if use1 {
-            sin_s = st.d.z * inverseSqrt(st.dist2);
-            if SNAP {
-                sin_s += corr;
-            }
-        }
-        if use2 {
-            // the higher of the two candidates within R is the horizon sample
-            var s2 = st.d2.z * inverseSqrt(st.dist2_2);
-            if SNAP {
-                s2 += corr;
-            }
-            if s2 > sin_s {
-                sin_s = s2;
-                dist2 = st.dist2_2;
-            }
-        }
-        if sin_s > sin_h {
-            var w = 1.0;
-            if ATTENUATION {
-                w = 1.0 - dist2 * P.inv_r2;
-            }
-            ao += w * (sin_s - sin_h);
-            sin_h = sin_s;
-        }
+        ao = select(ao, fma(w, e - h, ao), rise);
+        h = select(h, e, rise);
     }
     return ao;
 }
@@ -219,17 +206,18 @@ fn march_hbao(px: Pixel, dir_px: vec2<f32>) -> f32 {
 fn march_gtao(px: Pixel, dir_px: vec2<f32>, low_cos: f32) -> f32 {
     var hc = low_cos;
     for (var i = 0u; i < px.n_steps; i++) {
-        let st = march_step(px, dir_px, i);
-        if st.stop {
+        let q = march_point(px.center, dir_px, i, px.jit, px.step_px);
+        let fq = floor(q);
+        if !in_image(fq) {
             break;
         }
-        if !st.use_it || st.dist2 <= 0.0 {
-            continue;
-        }
-        hc = max(hc, gtao_candidate(px, st.ray, st.d, st.dist2, low_cos));
-        if LAYERS == 2u && st.use2 && st.dist2_2 > 0.0 {
+        let st = sample_at(px, q, fq);
+        let used = st.use_it && st.dist2 > 0.0;  // not background, not the centre texel
+        hc = select(hc, max(hc, gtao_candidate(px, st.ray, st.d, st.dist2, low_cos)), used);
+        if LAYERS == 2u {
             // layer 2's candidate, blended by its own falloff: the horizon is the higher
-            hc = max(hc, gtao_candidate(px, st.ray, st.d2, st.dist2_2, low_cos));
+            let use2 = used && st.use2 && st.dist2_2 > 0.0;
+            hc = select(hc, max(hc, gtao_candidate(px, st.ray, st.d2, st.dist2_2, low_cos)), use2);
         }
     }
     return hc;

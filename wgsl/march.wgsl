@@ -40,6 +40,19 @@ fn rotation_jitter(gid: vec2<u32>, noise_tex: texture_2d<f32>) -> vec2<f32> {
     return rj;
 }
 
+// Sample i of a march (the loop head the HBAO pass and the ceiling share; twin:
+// _steps): q = center + dir_px * ((i + jit) * step_px) and its texel floor(q), kept
+// as a float (exact for every texel of the image).  The march ends at the first
+// sample whose texel lies outside the image (the image is convex and the march
+// starts inside, so the samples inside are a prefix of the march).
+fn march_point(center: vec2<f32>, dir_px: vec2<f32>, i: u32, jit: f32, step_px: f32) -> vec2<f32> {
+    return center + dir_px * ((f32(i) + jit) * step_px);
+}
+
+fn in_image(fq: vec2<f32>) -> bool {
+    return fq.x >= 0.0 && fq.y >= 0.0 && fq.x < P.width && fq.y < P.height;
+}
+
 // Slices: direction k and its opposite of each group of 4 orthogonal directions;
 // slice 2m at angle (m + rot) * 90deg / groups, slice 2m + 1 a quarter turn on.
 // The angles come from one rotation per group, not a cos/sin per slice: the state

@@ -126,10 +126,22 @@ def derive_normals(zbuf: np.ndarray, p) -> np.ndarray:
 
 
 # ----------------------------------------------------------------- hbao.wgsl
+def fma(a, b, c):
+    """WGSL fma(a, b, c) as lavapipe computes it: the product rounded to float32, then
+    the sum (tests/gpu/test_pipeline.py::test_fma_rounding_is_the_twins checks it).  A
+    GPU that fuses rounds once and differs in the last bit, well within TOL."""
+    return (np.asarray(a, f32) * np.asarray(b, f32)).astype(f32) + np.asarray(c, f32)
+
+
+def dot3(v):
+    """hbao.wgsl dot3: |v|^2 of (..., 3) vectors as fma(x, x, fma(y, y, z * z))."""
+    return fma(v[..., 0], v[..., 0], fma(v[..., 1], v[..., 1], (v[..., 2] * v[..., 2]).astype(f32)))
+
+
 def ray_at(p, qx, qy) -> np.ndarray:
     """hbao.wgsl ray_at: the view ray (z = -1) through AO-texel coordinates q (orthographic:
     x, y are the ray's origin)."""
-    return np.stack([qx * p["ray_kx"] + p["ray_cx"], qy * p["ray_ky"] + p["ray_cy"], -np.ones_like(qx)], -1).astype(f32)
+    return np.stack([fma(qx, p["ray_kx"], p["ray_cx"]), fma(qy, p["ray_ky"], p["ray_cy"]), -np.ones_like(qx)], -1)
 
 
 def point_on(p, ray, z) -> np.ndarray:
@@ -140,7 +152,7 @@ def point_on(p, ray, z) -> np.ndarray:
 
 
 def _fetch_sample(zbuf, p, qx, qy, snap):
-    """hbao.wgsl march_step's fetch: (ray through the (snapped) sample point, its view
+    """hbao.wgsl sample_at: (ray through the (snapped) sample point, its view
     z, inside, valid) at float pixel coords (qx, qy); z == 0 (background) is not valid."""
     h, w = zbuf.shape
     tx, ty = np.floor(qx), np.floor(qy)
@@ -158,12 +170,18 @@ def plane_dir(px, ray, ortho=False):
         k = -px.nrm[:, 2]
         off = px.npos - np.sum(px.nrm * o, -1, dtype=f32)
         return np.where((k < 0)[:, None], (px.pos - o) * k[:, None] - d * off[:, None], d).astype(f32)
-    k = np.sum(px.nrm * ray, axis=-1, dtype=f32)
-    return np.where((k < 0)[:, None], px.pos * k[:, None] - ray * px.npos[:, None], ray).astype(f32)
+    k = fma(px.nrm[:, 0], ray[:, 0], fma(px.nrm[:, 1], ray[:, 1], -px.nrm[:, 2]))  # n . ray, ray z = -1
+    t = fma(px.pos, k[:, None], (ray * -px.npos[:, None]).astype(f32))
+    return np.where((k < 0)[:, None], t, ray).astype(f32)
 
 
 def sin_elevation(t):
-    return (t[:, 2] / np.sqrt(np.maximum(np.sum(t * t, -1, dtype=f32), f32(1e-30)))).astype(f32)
+    return (t[:, 2] * (f32(1) / np.sqrt(np.maximum(dot3(t), f32(1e-30))))).astype(f32)
+
+
+def plane_sine(p, c, px, ray):
+    """hbao.wgsl plane_sine: sin of the face plane's elevation along `ray` (SNAP), else 0."""
+    return sin_elevation(plane_dir(px, ray, is_ortho(p))) if c["SNAP"] else np.zeros(len(ray), f32)
 
 
 def tangent_sines(p, px, dir_px):
@@ -202,11 +220,11 @@ class _Step(NamedTuple):
 def _offset(p, ray, z, pos):
     with np.errstate(invalid="ignore", over="ignore"):
         d = (point_on(p, ray, z) - pos).astype(f32)
-        return d, np.sum(d * d, axis=-1, dtype=f32)
+        return d, dot3(d)
 
 
 def _steps(ctx, px, dir_px):
-    """The march loop shared by both estimators (hbao.wgsl march_step): yields a _Step
+    """The march loop shared by both estimators (hbao.wgsl march.wgsl march_point / in_image, sample_at): yields a _Step
     per step, with the layer-2 point of the same texel when ctx.zbuf2 is given."""
     alive = np.ones(len(px.pos), bool)
     h, w = ctx.zbuf.shape
@@ -228,26 +246,31 @@ def _steps(ctx, px, dir_px):
 
 
 def march_hbao(ctx, px, dir_px):
-    """hbao.wgsl march_hbao: sum of W(r) (sin h_i - sin h_(i-1)) along one direction."""
+    """hbao.wgsl march_hbao: sum of W(r) (sin h_i - sin h_(i-1)) along one direction; with
+    SNAP each sample's sine relative to the face plane's along its ray, the horizon
+    relative to the tangent's."""
     p, c = ctx.p, ctx.c
     sin_h, sin_t = tangent_sines(p, px, dir_px)
+    h = (sin_h - sin_t).astype(f32) if c["SNAP"] else sin_h
     ao = np.zeros(len(px.pos), f32)
     for st in _steps(ctx, px, dir_px):
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-            dist2 = st.dist2
-            use = st.use & (dist2 > 0) & (dist2 * p["inv_r2"] < 1)  # not the centre texel, inside R
-            corr = (sin_t - sin_elevation(plane_dir(px, st.ray, is_ortho(p)))) if c["SNAP"] else f32(0)
-            sin_s = np.where(use, st.d[:, 2] / np.sqrt(dist2) + corr, f32(-2)).astype(f32)
+            x = (st.dist2 * p["inv_r2"]).astype(f32)  # (r / R)^2
+            used = st.use & (st.dist2 > 0) & (x < 1)  # not the centre texel, inside R
+            sin_p = plane_sine(p, c, px, st.ray)
+            e = fma(st.d[:, 2], f32(1) / np.sqrt(st.dist2), -sin_p)
             if st.use2 is not None:  # the higher candidate within R is the horizon sample
-                use2 = st.use2 & (st.dist2 > 0) & (st.dist2_2 > 0) & (st.dist2_2 * p["inv_r2"] < 1)
-                s2 = (st.d2[:, 2] / np.sqrt(st.dist2_2) + corr).astype(f32)
-                higher = use2 & (s2 > sin_s)
-                sin_s, dist2 = np.where(higher, s2, sin_s), np.where(higher, st.dist2_2, dist2)
-                use = use | use2
-            rise = use & (sin_s > sin_h)
-            w = (f32(1) - dist2 * p["inv_r2"]) if c["ATTENUATION"] else np.ones_like(dist2)
-            ao = np.where(rise, ao + w * (sin_s - sin_h), ao).astype(f32)
-            sin_h = np.where(rise, sin_s, sin_h).astype(f32)
+                x2 = (st.dist2_2 * p["inv_r2"]).astype(f32)
+                use2 = st.use2 & (st.dist2 > 0) & (st.dist2_2 > 0) & (x2 < 1)
+                e = np.where(used, e, f32(-3))
+                e2 = fma(st.d2[:, 2], f32(1) / np.sqrt(st.dist2_2), -sin_p)
+                higher = use2 & (e2 > e)
+                e, x = np.where(higher, e2, e), np.where(higher, x2, x)
+                used = used | use2
+            rise = used & (e > h)
+            w = (f32(1) - x) if c["ATTENUATION"] else np.ones_like(x)
+            ao = np.where(rise, fma(w, (e - h).astype(f32), ao), ao).astype(f32)
+            h = np.where(rise, e, h).astype(f32)
     return ao
 
 

@@ -230,6 +230,49 @@ def test_gpu_matches_twin(renderer, compare, tmp_path, scene, estimator):
     compare(res.ao, blurred, *TOL["blur"], what=f"{scene} blur")
 
 
+def test_fma_rounding_is_the_twins(renderer):
+    """hbao.wgsl's fma() rounds as twin.fma on this adapter (lavapipe: the product, then
+    the sum), or exactly once (a fusing GPU: within TOL of the twin, one rounding per
+    fma).  The inputs make the two differ: c is -round(a * b), so the unfused result
+    is 0 and the fused one the product's rounding error, nonzero for most pairs."""
+    import wgpu
+
+    rng = np.random.default_rng(3)
+    a, b = (rng.random(256) + 1).astype(np.float32), (rng.random(256) + 1).astype(np.float32)
+    c = -(a * b).astype(np.float32)
+    code = """
+    @group(0) @binding(0) var<storage, read> v: array<vec4<f32>>;
+    @group(0) @binding(1) var<storage, read_write> o: array<f32>;
+    @compute @workgroup_size(64)
+    fn main(@builtin(global_invocation_id) g: vec3<u32>) { o[g.x] = fma(v[g.x].x, v[g.x].y, v[g.x].z); }
+    """
+    dev = renderer.device
+    src = np.stack([a, b, c, np.zeros_like(a)], -1).astype(np.float32)
+    vb = dev.create_buffer_with_data(data=src.tobytes(), usage=wgpu.BufferUsage.STORAGE)
+    ob = dev.create_buffer(size=a.nbytes, usage=wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_SRC)
+    pipe = dev.create_compute_pipeline(
+        layout="auto", compute={"module": dev.create_shader_module(code=code), "entry_point": "main"}
+    )
+    bg = dev.create_bind_group(
+        layout=pipe.get_bind_group_layout(0),
+        entries=[{"binding": 0, "resource": {"buffer": vb}}, {"binding": 1, "resource": {"buffer": ob}}],
+    )
+    enc = dev.create_command_encoder()
+    cp = enc.begin_compute_pass()
+    cp.set_pipeline(pipe)
+    cp.set_bind_group(0, bg)
+    cp.dispatch_workgroups(4)
+    cp.end()
+    dev.queue.submit([enc.finish()])
+    gpu = np.frombuffer(dev.queue.read_buffer(ob), np.float32)
+    fused = (a.astype(np.float64) * b + c).astype(np.float32)  # exact: |a b + c| is one rounding error
+    assert np.count_nonzero(fused) > 128  # the inputs do tell the two apart
+    if "llvmpipe" in renderer.adapter_info.get("device", "").lower():
+        np.testing.assert_array_equal(gpu, twin.fma(a, b, c))
+    else:
+        assert np.array_equal(gpu, twin.fma(a, b, c)) or np.array_equal(gpu, fused)
+
+
 @pytest.mark.parametrize("blur", ["gaussian", "gaussian_wide", "bilateral"])
 def test_blur_passes_match_twin(renderer, compare, blur):
     mesh, cam = demo()
