@@ -68,7 +68,9 @@ class AOResult:
     gbuffer2: the same of the second depth layer (Settings.layers = 2, if requested).
     times_ms: GPU time in ms of each pass that ran, by pass name ('gbuffer',
       'hbao', 'blur'; 'linearize_depth' for a G-buffer from elsewhere; timestamp
-      queries), or None when the adapter has no timestamps.
+      queries: from the end of the pass before to the pass's own end, so they add up
+      to the frame's GPU time; on lavapipe a pass's work can be counted in its
+      neighbour's time), or None when the adapter has no timestamps.
     wall_ms: wall time of the whole call, ms.
     passes: the dispatches, in order (the G-buffer pass, then one name per compute
       dispatch, e.g. 'blur_x').
@@ -192,10 +194,24 @@ class PendingRender:
         res.layers, res.layer_share = int(f.settings.layers), f.layer_share  # resolved: 1 or 2
         if self._query is not None:
             q = _map(self._query, 16 * len(self._timed)).view(np.uint64).astype(np.float64)
-            # wgpu-native reports timestamps in nanoseconds
-            res.times_ms = {name: float(max(q[2 * i + 1] - q[2 * i], 0.0)) / 1e6 for i, name in enumerate(self._timed)}
+            res.times_ms = pass_times_ms(q, self._timed)
         res.wall_ms = (time.perf_counter() - self._t0) * 1e3
         return res
+
+
+def pass_times_ms(q: np.ndarray, names: list) -> dict:
+    """Each pass's time (ms) from its timestamp pair (queries 2i, 2i + 1, nanoseconds as
+    wgpu-native reports them): from the end of the pass before it (for the first pass:
+    its own beginning) to its own end.  A pass's beginning-of-pass timestamp cannot be
+    trusted on lavapipe: it is recorded lazily and can land after the pass's work (a
+    half-resolution two-layer HBAO pass read 0.1 ms of a 150 ms frame), whereas the
+    end-of-pass timestamps flush and keep the order.  The passes of one frame run one
+    after the other (each reads what the one before wrote), so end-to-end differences
+    are the time each pass added (tests/gpu/test_layers.py::
+    test_pass_times_add_up_with_two_layers)."""
+    ends = q[1::2][: len(names)]
+    starts = np.concatenate([q[:1], ends[:-1]])
+    return {name: float(max(e - b, 0.0)) / 1e6 for name, b, e in zip(names, starts, ends, strict=True)}
 
 
 class Timestamps:

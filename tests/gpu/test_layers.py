@@ -252,3 +252,27 @@ def test_auto_without_a_second_layer_and_on_textures(renderer):
     out = renderer.device.create_texture(size=(cam.width, cam.height, 1), format="r32float", usage=STORE)
     with pytest.raises(ValueError, match="cannot run the layer probe"):
         renderer.encode_ao(None, depth, cam, out, settings=auto, depth_kind="linear")
+
+
+def test_pass_times_add_up_with_two_layers(renderer):
+    """Pass times run from the end of the pass before to the pass's own end, so they add
+    up to the frame's GPU time.  With each pass's own begin/end pair, lavapipe's lazily
+    recorded beginning-of-pass timestamps hid the HBAO pass of a half-resolution
+    two-layer frame in the gap before it: the two-layer frame summed to 0.4x the
+    one-layer frame's time, though it does strictly more work (a second G-buffer pass,
+    twice the loads)."""
+    from hbao_wgpu.gpu.renderer import pass_times_ms
+
+    q = np.array([100, 150, 900, 1200, 1250, 4250], np.float64) * 1e6  # begin/end pairs, ns
+    assert pass_times_ms(q, ["a", "b", "c"]) == {"a": 50.0, "b": 1050.0, "c": 3050.0}
+    if not renderer.has_timestamps:
+        pytest.skip("adapter without timestamp queries")
+    mesh, cam, R = scenes.accuracy_scenes(192)["city"]
+    total = {1: [], 2: []}
+    for _ in range(5):  # interleaved, medians: the machine's load moves both alike
+        for layers in (1, 2):
+            t = renderer.render(mesh, cam, hb.Settings.preset("high", radius=R, layers=layers)).times_ms
+            total[layers].append(sum(t.values()))
+    assert set(t) == {"gbuffer", "gbuffer_peel", "downsample", "hbao", "blur", "upsample"}
+    # measured 1.3-1.6x; 0.9 leaves room for load noise and still fails the old 0.4x
+    assert np.median(total[2]) > 0.9 * np.median(total[1]), total
