@@ -173,9 +173,9 @@ class Settings:
         "choice",
         BLUR_KINDS,
         None,
-        "'gaussian': k separable passes of the HBAO report's 5-tap kernel; 'gaussian_wide': one "
-        "pass of the equivalent wider kernel (sigma = sqrt(k)); 'bilateral': depth-aware "
-        "cross-bilateral blur; 'none'.",
+        "'gaussian': k passes of the HBAO report's 5-tap kernel, taken as the one binomial kernel "
+        "of 4k + 1 taps they make (x, then y); 'gaussian_wide': the sampled Gaussian of the same "
+        "sigma = sqrt(k); 'bilateral': the sampled Gaussian with depth-aware cross-bilateral weights; 'none'.",
         "choice",
     )
     blur_passes: int = _f(
@@ -183,8 +183,9 @@ class Settings:
         "count",
         0,
         64,
-        "k: number of 5-tap Gaussian passes (sigma 1 each) or the sigma^2 of the wide and "
-        "bilateral kernels. 0 disables the blur.",
+        "k: the blur's variance in pixels^2 (sigma = sqrt(k)), what k passes of the 5-tap kernel "
+        "(variance 1 each) give; every kind runs as one kernel per axis (cut at 3 sigma from k = 4). "
+        "0 disables the blur.",
         "int",
     )
     blur_sharpness: float = _f(

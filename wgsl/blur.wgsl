@@ -1,41 +1,60 @@
-// Separable blur, one axis per dispatch: a Gaussian with weights from Python
-// (the 5-tap binomial kernel or one wide kernel), and with BILATERAL a
-// cross-bilateral blur whose weights also fall with the view-depth difference
-// to the centre: w = K(r) * exp(-(dz * sharpness)^2), sharpness already divided
-// by the AO radius.  Background texels are left at 1 and never enter a
+// Separable blur, one axis per dispatch, BLUR_BLOCK texels per invocation: each
+// invocation blurs a run of BLUR_BLOCK consecutive texels along the axis and loads
+// every texel of their joint window (BLUR_BLOCK + 2 RADIUS texels) once, so a texel
+// is loaded (BLUR_BLOCK + 2 RADIUS) / BLUR_BLOCK times per pass instead of
+// 2 RADIUS + 1 times.  Weights from Python (params.blur_plan): K(r), and with
+// BILATERAL a cross-bilateral blur whose weights also fall with the view-depth
+// difference to the centre: w = K(r) * exp(-(dz * sharpness)^2), sharpness already
+// divided by the AO radius.  Background texels are left at 1 and never enter a
 // surface's average; taps outside the image are dropped and the weights
-// renormalised.  Twin: hbao_wgpu/validation/twin.py, blur_axis().
+// renormalised.  The BLUR_BLOCK outputs are the lanes of vec4 sums (BLUR_BLOCK = 4).
+// Twin: hbao_wgpu/validation/twin.py, blur_axis() (tests/gpu/test_pipeline.py::
+// test_blur_passes_match_twin and test_blocked_blur_matches_the_twin_at_block_edges).
 #include "common.wgsl"
 
 override AXIS: u32 = 0u;          // 0: along x, 1: along y
-override RADIUS: i32 = 2;         // half-width; taps = 2 * RADIUS + 1 (at most 63)
+override RADIUS: i32 = 2;         // half-width; at most 63 - BLUR_BLOCK + 1 (the kernel's 64 slots)
 override BILATERAL: bool = false; // depth-aware weights
 
 struct Kernel {
-    w: array<vec4<f32>, 16>,  // w[i / 4][i % 4] = weight of offset +-i
+    w: array<vec4<f32>, 16>,  // w[i / 4][i % 4] = weight of offset +-i; 0 beyond RADIUS
 };
 
 @group(1) @binding(0) var<uniform> K: Kernel;
 @group(1) @binding(1) var src: texture_2d<f32>;
 @group(1) @binding(2) var dst: texture_storage_2d<r32float, write>;
 
+// K(|i|), 0 for |i| > RADIUS (the kernel buffer is zero there).
+fn k(i: i32) -> f32 {
+    let a = abs(i);
+    return K.w[a / 4][a % 4];
+}
+
 @compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let size = vec2<i32>(textureDimensions(src));
-    let px = vec2<i32>(gid.xy);
-    if px.x >= size.x || px.y >= size.y {
-        return;
-    }
-    let zc = textureLoad(zbuf, px, 0).x;
-    if zc == 0.0 {
-        textureStore(dst, px, vec4<f32>(1.0));
-        return;
-    }
     let step = select(vec2<i32>(0, 1), vec2<i32>(1, 0), AXIS == 0u);
-    var sum = 0.0;
-    var wsum = 0.0;
-    for (var i = -RADIUS; i <= RADIUS; i++) {
-        let q = px + step * i;
+    // the run's first texel: invocations step BLUR_BLOCK texels along the axis
+    let p0 = select(vec2<i32>(gid.xy) * vec2<i32>(1, BLUR_BLOCK), vec2<i32>(gid.xy) * vec2<i32>(BLUR_BLOCK, 1), AXIS == 0u);
+    if p0.x >= size.x || p0.y >= size.y {
+        return;
+    }
+    let n = min(BLUR_BLOCK, dot(size - p0, step));  // outputs inside the image
+    var zc = vec4<f32>(0.0);  // lane b: view z of output b (0: background or outside)
+    for (var b = 0; b < n; b++) {
+        zc[b] = textureLoad(zbuf, p0 + step * b, 0).x;
+    }
+    if all(zc == vec4<f32>(0.0)) {
+        for (var b = 0; b < n; b++) {
+            textureStore(dst, p0 + step * b, vec4<f32>(1.0));
+        }
+        return;
+    }
+    var sum = vec4<f32>(0.0);
+    var wsum = vec4<f32>(0.0);
+    let lanes = vec4<i32>(0, 1, 2, 3);
+    for (var j = -RADIUS; j < BLUR_BLOCK + RADIUS; j++) {
+        let q = p0 + step * j;
         if any(q < vec2<i32>(0)) || any(q >= size) {
             continue;
         }
@@ -43,8 +62,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if zq == 0.0 {
             continue;
         }
-        let a = abs(i);
-        var w = K.w[a / 4][a % 4];
+        // tap j is offset j - b from output b
+        let d = j - lanes;
+        var w = vec4<f32>(k(d.x), k(d.y), k(d.z), k(d.w));
         if BILATERAL {
             let dz = (zq - zc) * P.sharpness;
             w *= exp(-dz * dz);
@@ -52,5 +72,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         sum += w * textureLoad(src, q, 0).x;
         wsum += w;
     }
-    textureStore(dst, px, vec4<f32>(sum / wsum));
+    let ao = sum / wsum;
+    for (var b = 0; b < n; b++) {
+        textureStore(dst, p0 + step * b, vec4<f32>(select(1.0, ao[b], zc[b] != 0.0)));
+    }
 }

@@ -18,6 +18,7 @@ import wgpu
 
 from ..camera import Camera, Projection, aabb_in_frustum, camera_block
 from ..params import (
+    BLUR_BLOCK,
     DEPTH_CODE,
     LAYER_PROBE_DELTA,
     PARAMS_DTYPE,
@@ -159,15 +160,16 @@ class Pass:
         raise NotImplementedError
 
     def _dispatch(self, enc, frame: Frame, ts, steps, group0=None, groups=None) -> None:
-        """One compute pass running `steps` [(dispatch name, pipeline, group 1)] in order
-        over `groups` (default: the AO resolution); dispatches in one pass see each
-        other's writes (each is its own usage scope)."""
+        """One compute pass running `steps` [(dispatch name, pipeline, group 1[, its
+        workgroups])] in order over `groups` (default: the AO resolution) where a step
+        names none; dispatches in one pass see each other's writes (each is its own
+        usage scope)."""
         cp = enc.begin_compute_pass(timestamp_writes=ts, label=self.name)
         cp.set_bind_group(0, group0 or frame.shared_group)
-        for name, pipe, group in steps:
+        for name, pipe, group, *own in steps:
             cp.set_pipeline(pipe)
             cp.set_bind_group(1, group)
-            cp.dispatch_workgroups(*(groups or frame.groups))
+            cp.dispatch_workgroups(*(own[0] if own else groups or frame.groups))
             frame.dispatches.append(name)
         cp.end()
 
@@ -546,9 +548,12 @@ class LayerProbePass(Pass):
 
 class BlurPass(Pass):
     """The blur's dispatches (Settings.blur, blur_passes: params.blur_plan), one axis
-    each, ping-ponging between the two blur textures."""
+    each, ping-ponging between the two blur textures; an invocation blurs BLUR_BLOCK
+    texels along its axis (wgsl/blur.wgsl).  `plan` makes the list
+    (benchmarks/blur_ab.py swaps it to time another plan in the same process)."""
 
     name = shader = "blur"
+    plan = staticmethod(blur_plan)
 
     def make_layouts(self, device, shared):
         own = _layout(
@@ -563,12 +568,11 @@ class BlurPass(Pass):
         return [shared["compute"], own]
 
     def encode(self, enc, frame, pipes, res, ts):
-        t, s = frame.targets, frame.settings
+        t = frame.targets
         src, steps = 0, []
-        bilateral = s.blur == "bilateral"
-        for i, (_, axis, w) in enumerate(blur_plan(s)):
+        for i, step in enumerate(self.plan(frame.settings)):
             dst = 1 + i % 2
-            kernel = res.kernel_buffer(w)
+            kernel = res.kernel_buffer(step.weights)
 
             def make(kernel=kernel, src=src, dst=dst):
                 return self.own_group(
@@ -580,13 +584,17 @@ class BlurPass(Pass):
                     f"blur {src}->{dst}",
                 )
 
-            group = t.bind_groups.get((self.name, tuple(np.round(w, 12)), src, dst), make)
-            consts = {"AXIS": axis, "RADIUS": len(w) - 1, "BILATERAL": int(bilateral)}
-            name = f"{'bilateral_' if bilateral else ''}blur_{'xy'[axis]}"
-            steps.append((name, pipes.get(self, consts), group))
+            group = t.bind_groups.get((self.name, tuple(np.round(step.weights, 12)), src, dst), make)
+            consts = {"AXIS": step.axis, "RADIUS": len(step.weights) - 1, "BILATERAL": int(step.bilateral)}
+            steps.append((step.name, pipes.get(self, consts), group, self.groups(t, step.axis)))
             src = dst
         self._dispatch(enc, frame, ts, steps)
         frame.final = t.ao[src]
+
+    def groups(self, t: Targets, axis: int) -> tuple[int, int, int]:
+        """Workgroups covering the AO resolution, BLUR_BLOCK texels per invocation along `axis`."""
+        w, h = t.low_width, t.low_height
+        return _groups(-(-w // BLUR_BLOCK), h) if axis == 0 else _groups(w, -(-h // BLUR_BLOCK))
 
 
 class UpsamplePass(Pass):

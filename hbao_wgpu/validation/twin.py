@@ -501,8 +501,8 @@ def blur(ao: np.ndarray, gbuffer: np.ndarray, p, settings: Settings) -> np.ndarr
     """All blur dispatches of `settings` (params.blur_plan), in order, at the AO
     resolution, on the depth that :func:`linearize_depth` makes of `gbuffer`."""
     zbuf = linearize_depth(at_ao_resolution(gbuffer, settings), p, settings.depth_encoding)
-    for shader, axis, w in blur_plan(settings):
-        ao = blur_axis(ao, zbuf, w, axis, bilateral=shader != "blur", sharpness=p["sharpness"])
+    for step in blur_plan(settings):
+        ao = blur_axis(ao, zbuf, step.weights, step.axis, bilateral=step.bilateral, sharpness=p["sharpness"])
     return ao
 
 

@@ -39,7 +39,7 @@ PASS_LISTS = [
     (dict(blur="none"), []),
     (dict(blur="gaussian", blur_passes=0), []),  # k = 0 also means no blur dispatch
     (dict(blur="gaussian", blur_passes=1), ["blur_x", "blur_y"]),
-    (dict(blur="gaussian", blur_passes=3), ["blur_x", "blur_y"] * 3),
+    (dict(blur="gaussian", blur_passes=3), ["blur_x", "blur_y"]),  # k passes in one kernel per axis
     (dict(blur="gaussian_wide", blur_passes=3), ["blur_x", "blur_y"]),
     (dict(blur="bilateral", blur_passes=3), ["bilateral_blur_x", "bilateral_blur_y"]),
     (dict(blur="bilateral", blur_passes=0), []),
@@ -188,7 +188,7 @@ def test_effect_combination_matches_twin(renderer, compare, kw):
 # ------------------------------------------------------------- cross-bilateral blur keeps edges
 
 
-def edge_scene():
+def edge_scene(width: int = 64):
     """A box (front face at z = -1.5) covering the left half of the view, floating in
     front of a back wall (z = -4) and floor (y = -1) whose concave corner is a dark AO
     band running across the view; camera above the floor looking down at it."""
@@ -199,25 +199,28 @@ def edge_scene():
     box.apply_translation((-1.5, 0.0, -1.75))  # right face at x = 0: silhouette at the view's centre
     # looking down at the corner (a grazing floor would make the dark band one row thin);
     # the eye lies in the box's right face x = 0, so the silhouette is the centre column.
-    cam = hb.Camera(eye=(0, 1.5, 0), target=(0, -0.5, -4), fov_y_deg=60, near=0.1, far=20, width=64, height=48)
+    cam = hb.Camera(eye=(0, 1.5, 0), target=(0, -0.5, -4), fov_y_deg=60, near=0.1, far=20, width=width, height=48)
     return [quads, box], cam
 
 
-def test_bilateral_blur_keeps_the_depth_edge(renderer):
+# width 64: the edge at column 32 starts a 4-texel run of the blocked blur (wgsl/blur.wgsl);
+# 70: at column 35 it falls inside one, so one invocation's lanes lie on both sides.
+@pytest.mark.parametrize("width", [64, 70])
+def test_bilateral_blur_keeps_the_depth_edge(renderer, width):
     """Rows through the wall-floor corner, profile across the box's silhouette: the box
     side (x < edge) is open (raw AO 1), the far side starts dark (the corner).  The
     Gaussian averages across the edge: it darkens the box's last pixels and lightens
     the corner's first ones.  The bilateral weight exp(-(dz * sharpness / R)^2) with
     dz >= 2.5, sharpness 8, R = 0.5 is exp(-1600) = 0 across the edge, so each side
     keeps only its own values."""
-    mesh, cam = edge_scene()
+    mesh, cam = edge_scene(width)
     base = hb.Settings(radius=0.6, bias_deg=10.0, blur_passes=4)  # sigma 2 px, half-width 6 px
     g = renderer.render(mesh, cam, base.replace(blur="gaussian_wide"), intermediates=True)
     b = renderer.render(mesh, cam, base.replace(blur="bilateral"), intermediates=True)
     alone = renderer.render(mesh[1:], cam, base, intermediates=True).gbuffer  # the box by itself
     near = np.sum(alone[..., :3] ** 2, -1) > 0.25
-    assert np.all(near.sum(axis=1) == 32) and near[:, :32].all(), "the box must cover exactly the left half"
-    e = 32  # first far-side column
+    e = width // 2  # first far-side column
+    assert np.all(near.sum(axis=1) == e) and near[:, :e].all(), "the box must cover exactly the left half"
     dark = np.nonzero(g.raw_ao[:, e : e + 3].mean(1) < 0.9)[0]  # the corner's rows
     assert len(dark) >= 3, "the wall-floor corner must be dark next to the edge"
     raw = g.raw_ao[dark].mean(0)
