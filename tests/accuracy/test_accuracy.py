@@ -522,8 +522,9 @@ def test_benchmark_quick_smoke(renderer, tmp_path):
             assert x["gpu_ms"] == pytest.approx(sum(t.values()))
             assert x["gpu_ms"] == pytest.approx(x["gbuffer_ms"] + x["ao_ms"] + x["blur_ms"])
             assert x["ao_ms"] >= t["hbao"] and x["gbuffer_ms"] >= t["gbuffer"]
-            two = x["layers_used"] == 2
-            assert (x["layer2_ms"] > 0) == two and ("gbuffer_peel" in t) == two, x
+            # the peel runs for two layers and for the automatic choice, whatever it chooses
+            peeled = x["layers_used"] == 2 or x["layers"] == "auto"
+            assert (x["layer2_ms"] > 0) == peeled and ("gbuffer_peel" in t) == peeled, x
     assert data["presets"]
     csv_lines = (out / "accuracy_vs_time.csv").read_text().splitlines()
     assert len(csv_lines) == len(rows) + 1 and csv_lines[0].startswith("command,adapter,")
