@@ -135,28 +135,39 @@ def hbao_constants(settings: Settings, noise_size: int) -> dict:
         "NOISE_SIZE": noise_size,
         "DEPTH_ENCODING": DEPTH_CODE[settings.depth_encoding],
         **resolution_constants(settings),
-        **({"LAYERS": 2} if settings.layers == 2 else {}),  # absent with one layer: the default pipelines stay
+        # absent with one layer: the default pipelines stay.  THIN: the thickness of a
+        # layer-1 object before a front face, in R (hbao.wgsl march_sectors)
+        **({"LAYERS": 2, "THIN": min(THIN_LAYER, settings.layer_separation)} if settings.layers == 2 else {}),
     }
 
 
 #: Settings.layers = 'auto' (the layer probe, wgsl/layer_probe.wgsl): a surface texel at
 #: the AO resolution counts as changed by layer 2 where the probe march (4 directions x
-#: 4 steps, no noise, the frame's radius and bias) with two layers is darker than with
-#: one by more than LAYER_PROBE_DELTA; two layers are marched where the changed share
-#: reaches LAYER_PROBE_SHARE.  Measured (lavapipe, 64 x 64, radius as the accuracy
-#: benchmark's, HBAO 16 x 16 scored against trace_ao): shares city 0.18, sphere on the
-#: floor seen from above 0.048, demo 0.032, the benchmark's sphere on floor 0.011,
-#: corner, plane and a lone sphere 0; the 2-layer mean |error| falls 0.061 -> 0.045
-#: (city), 0.0033 -> 0.0011 (sphere from above), 0.0133 -> 0.0123 (demo), 0.0042 ->
-#: 0.0033 (sphere on floor) and stays where the share is 0 (where layer 2 changes no
-#: horizon it cannot change the error).  0.02 sits between 0.011 and 0.032.
+#: 4 steps, no noise, the frame's radius and bias; HBAO sectors, hbao.wgsl) with layer 2
+#: is darker than with layer 2 taken as empty by more than LAYER_PROBE_DELTA; two layers
+#: are marched where the changed share reaches LAYER_PROBE_SHARE.  Measured (lavapipe,
+#: 64 x 64, tests/gpu/test_layers.py's scenes, full / half resolution): shares city
+#: 0.087 / 0.066, sphere on the floor seen from above 0.019 / 0.014; corner, plane and a
+#: lone sphere 0.  With the horizon march the shares were city 0.18, sphere from above
+#: 0.048, demo 0.032, the benchmark's sphere on floor 0.011 (where two layers now pay:
+#: HBAO mean |error| 0.0023 -> 0.0006 at 128 px, "high" sampling); 0.005 sits between 0
+#: and 0.014.
 LAYER_PROBE_DELTA = 0.02
-LAYER_PROBE_SHARE = 0.02
+LAYER_PROBE_SHARE = 0.005
 
 
 def probe_settings(settings: Settings) -> Settings:
     """The probe march's settings: the frame's, at 4 directions x 4 steps, no noise, two layers."""
     return settings.replace(directions=4, steps=4, rotate=False, jitter=False, estimator="hbao", layers=2)
+
+
+#: Settings.layers = 2: the thickness, in AO radii, given to a layer-1 object whose
+#: next surface behind (layer 2) is a front face: the peel bounds it by
+#: layer_separation, and 0.1 R (or the separation, if smaller) is what measured best
+#: where thin objects stand before others (tests/accuracy/test_layers.py, the thin
+#: panel: halo error -0.036 with one layer, -0.005 with 0.1 R, -0.016 with 0.25 R and
+#: -0.04 with the separation 0.5 R) while the accuracy scenes hardly change with it.
+THIN_LAYER = 0.1
 
 
 def layer_separation(settings: Settings) -> float:

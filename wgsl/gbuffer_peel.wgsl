@@ -1,5 +1,5 @@
-// The G-buffer pass of the second depth layer: wgsl/gbuffer.wgsl with fs_peel
-// (the layer-2 G-buffer texel and its view z, as fs_main writes layer 1's).
+// The G-buffer pass of the second depth layer: wgsl/gbuffer.wgsl with vs_peel and
+// fs_peel (the layer-2 G-buffer texel and its view z, as fs_main writes layer 1's).
 #include "gbuffer.wgsl"
 
 // Layer 2 (Settings.layers = 2): depth peeling with a minimum separation (Mara,
@@ -16,11 +16,34 @@ struct Peel {
 @group(0) @binding(1) var layer1_z: texture_2d<f32>;  // layer 1's view z (0 = background)
 @group(0) @binding(2) var<uniform> peel: Peel;
 
+// Facing: the back face of a closed, consistently wound object (the far side of the
+// volume whose front layer 1 may show) gets its view z negated (> 0) and its normal
+// facing AWAY from the camera; every other fragment is stored as in layer 1.  The
+// per-vertex `orient` (hbao_wgpu/facing.py: +1 wound outward, -1 inward, 0 open or
+// inconsistent) says where the rasteriser's front_facing means that; with 0 the
+// fragment counts as a front face.  The twin reads the facing back from the normal
+// (twin.linearize_depth, layer 2).  Guarded by tests/gpu/test_layers.py, the facing tests.
+struct PeelOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) pos_view: vec3<f32>,
+    @location(1) @interpolate(flat) orient: f32,  // the triangle's first vertex's
+};
+
+@vertex
+fn vs_peel(@location(0) pos_world: vec3<f32>, @location(1) orient: f32) -> PeelOut {
+    let pv = cam.view * vec4<f32>(pos_world, 1.0);
+    return PeelOut(cam.proj_zo * pv, pv.xyz, orient);
+}
+
 @fragment
-fn fs_peel(in: VertexOut) -> GBufferOut {
+fn fs_peel(in: PeelOut, @builtin(front_facing) front: bool) -> GBufferOut {
     let z1 = textureLoad(layer1_z, vec2<i32>(floor(in.clip.xy)), 0).x;
     if z1 == 0.0 || in.pos_view.z > z1 - peel.min_separation {
         discard;  // nothing in front here, or closer than the separation behind layer 1
     }
-    return gbuffer_out(in);
+    let out = gbuffer_out(VertexOut(in.clip, in.pos_view));
+    if (in.orient > 0.5 && !front) || (in.orient < -0.5 && front) {
+        return GBufferOut(vec4<f32>(-out.texel.xyz, out.texel.w), -out.view_z);  // a back face
+    }
+    return out;
 }

@@ -11,25 +11,35 @@ override SNAP: bool = true;        // snap samples to texel centres
 override ATTENUATION: bool = true; // W(r) = 1 - r^2 / R^2
 override ESTIMATOR: u32 = 0u;      // 0: HBAO (uniform), 1: GTAO (cosine)
 override LAYERS: u32 = 1u;         // depth layers marched (Settings.layers)
+override LAYER2_EMPTY: bool = false; // LAYERS = 2 as if layer 2 held nothing (the layers='auto' probe)
+override THIN: f32 = 0.1;           // LAYERS = 2: params.THIN_LAYER, at most Settings.layer_separation
 
 @group(1) @binding(0) var gbuf: texture_2d<f32>;
 @group(1) @binding(1) var noise_tex: texture_2d<f32>;
 @group(1) @binding(2) var ao_out: texture_storage_2d<r32float, write>;
 @group(1) @binding(3) var zbuf2: texture_2d<f32>;  // layer 2's view z (LAYERS = 2; 0 = nothing behind)
 
-// Two layers (LAYERS = 2).  Each sample texel offers two occluder candidates: the
-// visible point (layer 1) and the nearest point at least layer_separation behind it
-// (layer 2, depth-peeled: wgsl/gbuffer_peel.wgsl).  The horizon takes the highest
-// candidate that lies within the radius: where layer 1 is beyond R (an object well in
-// front of the pixel) the surface behind it still occludes, and occluders the camera
-// cannot see (under an overhang, the lower half of a sphere) are found in layer 2.
-// What it estimates: horizon-based AO over the union of the two layers' points.  Where
-// it still differs from ray-traced truth: (1) surfaces less than layer_separation
-// behind layer 1 and third layers are never seen; (2) it is still a horizon: below the
-// highest candidate everything counts as occluded, so the gap between a thin object
-// and the surface behind it stays occluded (a slab test would need each layer-1
-// point's thickness, which the peel gives only as an upper bound z1 - z2);
-// (3) off-screen occluders are missing as with one layer (no guard band).
+// Two layers (LAYERS = 2).  Each sample texel offers the visible point (layer 1) and
+// the nearest point at least layer_separation behind it (layer 2, depth-peeled:
+// wgsl/gbuffer_peel.wgsl), with its facing in the sign of zbuf2 (> 0: the back face of
+// a closed, consistently wound object, hbao_wgpu/facing.py).  HBAO marches sectors
+// (march_sectors): the occluders under a texel are segments of its view ray, so a thin
+// object in front no longer hides everything behind it:
+//   layer 1's object from z1 to its back face z2 where layer 2 is one; else, before a
+//   front face, 0.1 R thick (params.THIN_LAYER, at most layer_separation: the peel
+//   found nothing nearer behind it); with nothing behind, R deep;
+//   layer 2's object (a front face) R deep.
+// Each covers the bins of sin h between its ends' elevations; a bin first covered by
+// a sample (the samples march outward) adds W(r) of that sample's nearest point.
+// What it estimates: HBAO's uniform AO with the falloff W over the union of those
+// segments.  Where it still differs from ray-traced truth: (1) unknown depths (R) are
+// guesses: too deep darkens what lies behind an object (the city's streets behind a
+// house), too shallow opens gaps; (2) surfaces less than layer_separation behind layer
+// 1 and third layers are never seen; (3) 32 bins quantise each direction's occlusion
+// to 1/32 of its span, and a segment's W is that of its nearest point, not of each
+// bin's own hit; (4) off-screen occluders are missing as with one layer.  GTAO keeps
+// the horizon: per sample texel the higher candidate within R (the cosine-weighted
+// bins would cost an acos per segment end); below it everything counts as occluded.
 // Twin: hbao_wgpu/validation/twin.py, the same names, layer 2 in _steps.
 
 // What every march of one pixel shares, computed once per pixel.
@@ -105,6 +115,8 @@ struct Step {
     d2: vec3<f32>,  // LAYERS = 2: the layer-2 point's offset, |d2|^2, and whether there is one
     dist2_2: f32,
     use2: bool,
+    z: f32,   // LAYERS = 2: layer 1's view z, and layer 2's as stored (the sign is its facing)
+    z2: f32,
 };
 
 fn sample_at(px: Pixel, q: vec2<f32>, fq: vec2<f32>) -> Step {
@@ -118,9 +130,13 @@ fn sample_at(px: Pixel, q: vec2<f32>, fq: vec2<f32>) -> Step {
     st.dist2 = dot3(st.d);
     st.use_it = z != 0.0;  // background never occludes (and layer 2 is empty where layer 1 is)
     if LAYERS == 2u {
-        let z2 = textureLoad(zbuf2, vec2<i32>(fq), 0).x;
-        st.use2 = st.use_it && z2 != 0.0;
-        st.d2 = point_on(st.ray, z2) - px.pos;
+        st.z = z;
+        st.z2 = 0.0;
+        if !LAYER2_EMPTY {
+            st.z2 = textureLoad(zbuf2, vec2<i32>(fq), 0).x;
+        }
+        st.use2 = st.use_it && st.z2 != 0.0;
+        st.d2 = point_on(st.ray, -abs(st.z2)) - px.pos;  // > 0 stored: a back face (gbuffer_peel.wgsl)
         st.dist2_2 = dot3(st.d2);
     }
     return st;
@@ -195,6 +211,112 @@ fn march_hbao(px: Pixel, dir_px: vec2<f32>) -> f32 {
         h = select(h, e, rise);
     }
     return ao;
+}
+
+// Sectors (LAYERS = 2, HBAO): the elevation range above the biased tangent, sin h from
+// sin_h0 to 1, in SECTORS bins uniform in sin h (uniform in the HBAO measure); a u32
+// holds which are occluded (the visibility bitmask of Therrien, Levesque and Gilet,
+// "Screen Space Indirect Lighting with Visibility Bitmasks", 2023).
+const SECTORS: u32 = 32u;
+
+// The bins [0, k) of a mask, k in [0, 32] (a shift by 32 is not defined).
+fn bins_below(k: u32) -> u32 {
+    return select((1u << k) - 1u, 0xffffffffu, k >= 32u);
+}
+
+// The part of the view ray's segment from offset d (the front point, relative to the
+// pixel's point) back by up to `depth` view-z units that lies within R: the bins it
+// covers, and W(r) at its point nearest the pixel's.  Moving back by t moves the point
+// by t * back (the view ray itself, or -z orthographic), so |d + t back|^2 < R^2 is a
+// quadratic in t, solved in R-sized numbers (no cancellation at any depth).  Both
+// ends' elevation sines (plus corr, the snap correction of march_hbao) are rounded to
+// the nearest bin edge, so a segment grazing the tangent plane occludes no bin (a flat
+// floor stays open: tests/gpu/test_hard_cases.py).
+struct Segment {
+    bits: u32,
+    w: f32,
+};
+
+fn segment_bins(ray: vec3<f32>, d: vec3<f32>, depth: f32, corr: f32, sin_h0: f32) -> Segment {
+    var back = ray;
+    if ORTHO {
+        back = vec3<f32>(0.0, 0.0, -1.0);
+    }
+    let a = dot(back, back);
+    let hb = dot(d, back);
+    let c = dot(d, d) - P.radius * P.radius;
+    let disc = hb * hb - a * c;
+    if disc <= 0.0 {
+        return Segment(0u, 0.0);  // the line misses the sphere of radius R
+    }
+    let root = sqrt(disc);
+    let t0 = max((-hb - root) / a, 0.0);
+    let t1 = min((-hb + root) / a, depth);
+    if !(t1 > t0) {
+        return Segment(0u, 0.0);  // the segment lies wholly outside R
+    }
+    let q0 = d + back * t0;
+    let q1 = d + back * t1;
+    let s0 = q0.z * inverseSqrt(max(dot(q0, q0), 1e-30)) + corr;
+    let s1 = q1.z * inverseSqrt(max(dot(q1, q1), 1e-30)) + corr;
+    let bw = (1.0 - sin_h0) / f32(SECTORS);  // a bin's width in sin h
+    let lo = clamp(round((min(s0, s1) - sin_h0) / bw), 0.0, f32(SECTORS));
+    let hi = clamp(round((max(s0, s1) - sin_h0) / bw), 0.0, f32(SECTORS));
+    var seg = Segment(bins_below(u32(hi)) & ~bins_below(u32(lo)), 1.0);
+    if ATTENUATION {
+        let qn = d + back * clamp(-hb / a, t0, t1);  // the nearest point
+        seg.w = 1.0 - dot(qn, qn) * P.inv_r2;
+    }
+    return seg;
+}
+
+// HBAO over two layers as sectors: each sample texel's occluders are segments of its
+// view ray (hbao.wgsl, "Two layers"); a bin first covered by a sample adds that
+// sample's W(r) times the bin's width, so the samples, marching outward, give each
+// bin the weight of its nearest occluder as march_hbao gives each horizon rise.
+fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
+    let sines = tangent_sines(px, dir_px);
+    let sin_h0 = sines.x;
+    if sin_h0 >= 1.0 {
+        return 0.0;  // the biased tangent is vertical: nothing left to occlude
+    }
+    var mask = 0u;
+    var ao = 0.0;
+    for (var i = 0u; i < px.n_steps; i++) {
+        let q = march_point(px.center, dir_px, i, px.jit, px.step_px);
+        let fq = floor(q);
+        if !in_image(fq) {
+            break;
+        }
+        let st = sample_at(px, q, fq);
+        if !st.use_it || st.dist2 <= 0.0 {
+            continue;  // background, or the centre texel itself
+        }
+        var corr = 0.0;
+        if SNAP {
+            corr = sines.y - plane_sine(px, st.ray);  // as in march_hbao
+        }
+        // layer 1's object: it ends at layer 2 where that is its back face; before a
+        // front face it is at most layer_separation thick (the peel found nothing
+        // nearer) and taken as THIN R; with nothing behind it, of unknown depth.
+        // A front face behind starts an object of unknown depth too.  Unknown depths are
+        // taken as R (hbao.wgsl, "Two layers").
+        var depth = P.radius;
+        if st.z2 > 0.0 {
+            depth = st.z + st.z2;  // z1 - (layer 2's view z, stored negated)
+        } else if st.z2 < 0.0 {
+            depth = THIN * P.radius;
+        }
+        let seg = segment_bins(st.ray, st.d, depth, corr, sin_h0);
+        ao += seg.w * f32(countOneBits(seg.bits & ~mask));
+        mask |= seg.bits;
+        if st.z2 < 0.0 {
+            let seg2 = segment_bins(st.ray, st.d2, P.radius, corr, sin_h0);
+            ao += seg2.w * f32(countOneBits(seg2.bits & ~mask));
+            mask |= seg2.bits;
+        }
+    }
+    return ao * (1.0 - sin_h0) / f32(SECTORS);
 }
 
 // GTAO along one direction: the largest cosine between the view vector and a
@@ -312,7 +434,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let sd = slice_direction(k, state);
         let dir_px = sd.xy;
         state = vec4<f32>(sd.zw, state.zw);
-        if ESTIMATOR == 0u {
+        if ESTIMATOR == 0u && LAYERS == 2u {
+            total += march_sectors(px, dir_px);
+            total += march_sectors(px, -dir_px);
+        } else if ESTIMATOR == 0u {
             total += march_hbao(px, dir_px);
             total += march_hbao(px, -dir_px);
         } else {

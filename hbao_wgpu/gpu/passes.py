@@ -17,6 +17,7 @@ import numpy as np
 import wgpu
 
 from ..camera import Camera, Projection, aabb_in_frustum, camera_block
+from ..facing import vertex_orientation
 from ..params import (
     BLUR_BLOCK,
     DEPTH_CODE,
@@ -31,6 +32,7 @@ from ..params import (
     projection_constants,
     resolution_constants,
 )
+from ..scene import TriangleSoup
 from ..settings import Settings
 from .resources import LRU, NOISE_SIZE, Resources, Targets
 from .shaders import shader_source
@@ -41,6 +43,11 @@ STORE_R32 = {"access": "write-only", "format": "r32float", "view_dimension": "2d
 STORE_RGBA32 = {"access": "write-only", "format": "rgba32float", "view_dimension": "2d"}
 UNIFORM = {"type": "uniform"}
 STORAGE = {"type": "storage"}
+VERTEX_POSITIONS = {
+    "array_stride": 12,
+    "step_mode": "vertex",
+    "attributes": [{"format": "float32x3", "offset": 0, "shader_location": 0}],
+}
 
 
 @dataclass
@@ -53,6 +60,8 @@ class GpuMesh:
     bounds: np.ndarray
     parts: tuple = ()  # ((first_face, face_count, bounds (2, 3)), ...) for frustum culling
     origin: np.ndarray | None = None  # float64 world point the vertices are relative to
+    soup: TriangleSoup | None = None  # what was uploaded (the peel's facing flags are made from it on first use)
+    orientation_buffer: object = None  # float32 per vertex (hbao_wgpu/facing.py), made by PeelPass
 
 
 @dataclass
@@ -207,7 +216,14 @@ class GBufferPass(Pass):
         self.group = self.camera_group()
         self.cull = True  # frustum-cull whole mesh parts
 
-    fragment_entry = "fs_main"
+    vertex_entry, fragment_entry = "vs_main", "fs_main"
+
+    def vertex_layouts(self) -> list:
+        """The vertex buffers the pipeline reads: float32x3 positions at location 0."""
+        return [VERTEX_POSITIONS]
+
+    def set_vertex_buffers(self, rp, mesh: GpuMesh) -> None:
+        rp.set_vertex_buffer(0, mesh.vertex_buffer)
 
     def make_layouts(self, device, shared):
         return [_layout(device, "gbuffer: camera", [(S.VERTEX | S.FRAGMENT, {"buffer": UNIFORM})])]
@@ -233,15 +249,9 @@ class GBufferPass(Pass):
             label=self.name,
             vertex={
                 "module": module,
-                "entry_point": "vs_main",
+                "entry_point": self.vertex_entry,
                 "constants": constants,
-                "buffers": [
-                    {
-                        "array_stride": 12,
-                        "step_mode": "vertex",
-                        "attributes": [{"format": "float32x3", "offset": 0, "shader_location": 0}],
-                    }
-                ],
+                "buffers": self.vertex_layouts(),
             },
             primitive={"topology": "triangle-list", "cull_mode": "none"},
             depth_stencil={"format": "depth32float", "depth_write_enabled": True, "depth_compare": "greater"},
@@ -274,7 +284,7 @@ class GBufferPass(Pass):
         )
         rp.set_pipeline(self.pipeline(pipes, frame))
         rp.set_bind_group(0, self.bind_group(frame))
-        rp.set_vertex_buffer(0, mesh.vertex_buffer)
+        self.set_vertex_buffers(rp, mesh)
         rp.set_index_buffer(mesh.index_buffer, "uint32")
         for first, count, bounds in mesh.parts or ((0, mesh.index_count // 3, mesh.bounds),):
             if self.cull and not aabb_in_frustum(bounds, camera):
@@ -293,7 +303,24 @@ class PeelPass(GBufferPass):
 
     name = "gbuffer_peel"
     shader = "gbuffer_peel"
-    fragment_entry = "fs_peel"
+    vertex_entry, fragment_entry = "vs_peel", "fs_peel"
+
+    def vertex_layouts(self) -> list:
+        """Positions, and at location 1 each vertex's facing flag (hbao_wgpu/facing.py)."""
+        orient = {"format": "float32", "offset": 0, "shader_location": 1}
+        return [VERTEX_POSITIONS, {"array_stride": 4, "step_mode": "vertex", "attributes": [orient]}]
+
+    def set_vertex_buffers(self, rp, mesh: GpuMesh) -> None:
+        super().set_vertex_buffers(rp, mesh)
+        if mesh.orientation_buffer is None:
+            if mesh.soup is not None:
+                flags = vertex_orientation(mesh.soup.vertices, mesh.soup.faces)
+            else:  # a mesh uploaded without its soup: no facing known, every fragment a front face
+                flags = np.zeros(int(mesh.vertex_buffer.size) // 12, np.float32)  # type: ignore[attr-defined]
+            mesh.orientation_buffer = self.device.create_buffer_with_data(
+                data=flags, usage=wgpu.BufferUsage.VERTEX, label="vertex orientation"
+            )
+        rp.set_vertex_buffer(1, mesh.orientation_buffer)
 
     def __init__(self, device, shared_layouts: dict):
         super().__init__(device, shared_layouts)
@@ -532,9 +559,13 @@ class LayerProbePass(Pass):
         enc.clear_buffer(self.counts)
         steps = []
         for layers in (1, 2):
-            s = probe.replace(layers=layers)
-            group = self.hbao.group(frame, res, s, layers)
-            steps.append((f"{self.name}_hbao_{layers}", self.hbao.pipeline(pipes, frame, s), group))
+            # both runs march sectors (hbao.wgsl, LAYERS = 2), the first as if layer 2
+            # were empty (LAYER2_EMPTY): the difference is what layer 2 adds, not what
+            # the sector march differs from the horizon by
+            group = self.hbao.group(frame, res, probe, layers)
+            empty = {"LAYER2_EMPTY": 1} if layers == 1 else {}
+            pipe = pipes.get(self.hbao, {**self.hbao.constants(probe), **projection_constants(frame.proj), **empty})
+            steps.append((f"{self.name}_hbao_{layers}", pipe, group))
 
         def make():
             views = (t.view(t.ao[1]), t.view(t.ao[2]), {"buffer": self.counts})

@@ -258,7 +258,7 @@ def upload_mesh(device, scene, max_buffer: int, lock) -> GpuMesh:
     with lock:
         vb = device.create_buffer_with_data(data=v, usage=wgpu.BufferUsage.VERTEX, label="vertices")
         ib = device.create_buffer_with_data(data=f, usage=wgpu.BufferUsage.INDEX, label="indices")
-    return GpuMesh(vb, ib, int(f.size), soup.bounds, tuple(soup.parts), origin)
+    return GpuMesh(vb, ib, int(f.size), soup.bounds, tuple(soup.parts), origin, soup)
 
 
 def shared_groups(device, layouts: dict, t, params, params_full) -> tuple:

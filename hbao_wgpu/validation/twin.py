@@ -68,10 +68,20 @@ def is_background(g: np.ndarray) -> np.ndarray:
 
 
 # ----------------------------------------------------------------- linearize_depth.wgsl
-def linearize_depth(gbuffer: np.ndarray, p, depth_encoding: str) -> np.ndarray:
-    """(H, W) float32 view z of every texel, 0 on background (valid z is <= -near < 0)."""
+def linearize_depth(gbuffer: np.ndarray, p, depth_encoding: str, layer: int = 1) -> np.ndarray:
+    """(H, W) float32 view z of every texel, 0 on background (valid z is <= -near < 0).
+    `layer` 2: where the peeled normal faces away from the camera (a back face,
+    wgsl/gbuffer_peel.wgsl, which writes that view z itself) the texel holds -z > 0."""
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         z = view_z(p, gbuffer[..., 3], depth_encoding)
+    if layer == 2:
+        h, w = gbuffer.shape[:2]
+        qx, qy = np.meshgrid(np.arange(w, dtype=f32) + f32(0.5), np.arange(h, dtype=f32) + f32(0.5))
+        s, t = pixel_to_ndc(p, qx, qy)
+        ray = view_pos(p, s, t, np.full((h, w), f32(-1)))
+        if is_ortho(p):
+            ray = np.broadcast_to(np.array([0, 0, -1], f32), ray.shape)
+        z = np.where(np.sum(gbuffer[..., :3] * ray, -1, dtype=f32) > 0, -z, z)
     return np.where(is_background(gbuffer), f32(0), z).astype(f32)
 
 
@@ -215,6 +225,8 @@ class _Step(NamedTuple):
     use2: np.ndarray | None = None  # LAYERS = 2: a layer-2 point under the texel
     d2: np.ndarray | None = None
     dist2_2: np.ndarray | None = None
+    z: np.ndarray | None = None  # LAYERS = 2: layer 1's view z, layer 2's as stored (sign: facing)
+    z2: np.ndarray | None = None
 
 
 def _offset(p, ray, z, pos):
@@ -241,8 +253,8 @@ def _steps(ctx, px, dir_px):
             continue
         ty, tx = np.clip(np.floor(qy), 0, h - 1).astype(np.int64), np.clip(np.floor(qx), 0, w - 1).astype(np.int64)
         z2 = ctx.zbuf2[ty, tx]
-        d2, dist2_2 = _offset(ctx.p, ray, z2, px.pos)
-        yield _Step(live & valid, ray, d, dist2, live & valid & (z2 != 0), d2, dist2_2)
+        d2, dist2_2 = _offset(ctx.p, ray, -np.abs(z2), px.pos)  # > 0 stored: a back face
+        yield _Step(live & valid, ray, d, dist2, live & valid & (z2 != 0), d2, dist2_2, z, z2)
 
 
 def march_hbao(ctx, px, dir_px):
@@ -272,6 +284,71 @@ def march_hbao(ctx, px, dir_px):
             ao = np.where(rise, fma(w, (e - h).astype(f32), ao), ao).astype(f32)
             h = np.where(rise, e, h).astype(f32)
     return ao
+
+
+SECTORS = 32  # hbao.wgsl SECTORS: bins of sin h above the biased tangent
+
+
+def _bins_below(k):
+    """hbao.wgsl bins_below: the mask of bins [0, k), k in [0, 32]."""
+    k = k.astype(np.uint64)
+    return ((np.uint64(1) << k) - np.uint64(1)).astype(np.uint32)
+
+
+def segment_bins(ctx, ray, d, depth, corr, sin_h0):
+    """hbao.wgsl segment_bins: (the bins covered by the view ray's segment from offset d
+    back by up to `depth` view-z units, within R; W(r) at its point nearest the pixel's)."""
+    p = ctx.p
+    back = np.broadcast_to(np.array([0, 0, -1], f32), ray.shape) if is_ortho(p) else ray
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        a = np.sum(back * back, -1, dtype=f32)
+        hb = np.sum(d * back, -1, dtype=f32)
+        c = (np.sum(d * d, -1, dtype=f32) - p["radius"] * p["radius"]).astype(f32)
+        disc = (hb * hb - a * c).astype(f32)
+        root = np.sqrt(np.maximum(disc, f32(0)))
+        t0 = np.maximum((-hb - root) / a, f32(0)).astype(f32)
+        t1 = np.minimum((-hb + root) / a, depth).astype(f32)
+        hit = (disc > 0) & (t1 > t0)
+
+        def sine(t):
+            q = (d + back * t[:, None]).astype(f32)
+            return (q[:, 2] / np.sqrt(np.maximum(np.sum(q * q, -1, dtype=f32), f32(1e-30))) + corr).astype(f32)
+
+        s0, s1 = sine(t0), sine(t1)
+        bw = ((f32(1) - sin_h0) / f32(SECTORS)).astype(f32)
+        lo = np.nan_to_num(np.clip(np.round((np.minimum(s0, s1) - sin_h0) / bw), 0, SECTORS)).astype(np.int64)
+        hi = np.nan_to_num(np.clip(np.round((np.maximum(s0, s1) - sin_h0) / bw), 0, SECTORS)).astype(np.int64)
+        bits = np.where(hit, _bins_below(hi) & ~_bins_below(lo), np.uint32(0)).astype(np.uint32)
+        w = np.ones_like(a)
+        if ctx.c["ATTENUATION"]:
+            qn = (d + back * np.clip(-hb / a, t0, t1)[:, None]).astype(f32)  # the nearest point
+            w = (f32(1) - np.sum(qn * qn, -1, dtype=f32) * p["inv_r2"]).astype(f32)
+    return bits, w
+
+
+def march_sectors(ctx, px, dir_px):
+    """hbao.wgsl march_sectors: HBAO over two layers as a mask of SECTORS bins of sin h,
+    each bin weighted by W(r) of the first sample to cover it."""
+    p = ctx.p
+    sin_h0, sin_t = tangent_sines(p, px, dir_px)
+    mask = np.zeros(len(px.pos), np.uint32)
+    ao = np.zeros(len(px.pos), f32)
+
+    def add(use, seg):
+        nonlocal mask, ao
+        bits, w = seg
+        ao = np.where(use, ao + w * np.bitwise_count(bits & ~mask).astype(f32), ao).astype(f32)
+        mask = np.where(use, mask | bits, mask).astype(np.uint32)
+
+    for st in _steps(ctx, px, dir_px):
+        use = st.use & (st.dist2 > 0) & (sin_h0 < 1)
+        corr = (sin_t - sin_elevation(plane_dir(px, st.ray, is_ortho(p)))) if ctx.c["SNAP"] else f32(0)
+        # hbao.wgsl: layer 1's extent (to its back face, THIN R before a front face, else R)
+        thin = f32(ctx.c["THIN"]) * p["radius"]
+        depth = np.where(st.z2 > 0, st.z + st.z2, np.where(st.z2 < 0, thin, p["radius"])).astype(f32)
+        add(use, segment_bins(ctx, st.ray, st.d, depth, corr, sin_h0))
+        add(use & (st.z2 < 0), segment_bins(ctx, st.ray, st.d2, p["radius"], corr, sin_h0))
+    return np.where(sin_h0 < 1, ao * (f32(1) - sin_h0) / f32(SECTORS), f32(0)).astype(f32)
 
 
 def march_gtao(ctx, px, dir_px, low_cos):
@@ -414,7 +491,7 @@ def hbao(
     px = _marching_pixels(gbuffer, zbuf, noise, p, c)
     # layer 2 through the same texel of each block as layer 1 (downsample.wgsl, DownsamplePass)
     g2 = None if gbuffer2 is None else at_ao_resolution(gbuffer2, settings)
-    zbuf2 = None if g2 is None else linearize_depth(g2, p, settings.depth_encoding)
+    zbuf2 = None if g2 is None else linearize_depth(g2, p, settings.depth_encoding, layer=2)
     ctx = _Ctx(zbuf, p, c, zbuf2)
     dirs = c["DIRECTIONS"]
     groups = f32(dirs // 4)
@@ -430,8 +507,9 @@ def hbao(
         if k % 2 == 1:
             dx, dy = (dx * tc - dy * ts).astype(f32), (dx * ts + dy * tc).astype(f32)
         if c["ESTIMATOR"] == 0:
-            total += march_hbao(ctx, px, dir_px)
-            total += march_hbao(ctx, px, -dir_px)
+            march = march_sectors if zbuf2 is not None else march_hbao
+            total += march(ctx, px, dir_px)
+            total += march(ctx, px, -dir_px)
         else:
             arc, jac = gtao_slice(ctx, px, dir_px)
             total += arc
@@ -451,7 +529,7 @@ def layer_share(gbuffer: np.ndarray, gbuffer2: np.ndarray, noise: np.ndarray, p,
     (params.probe_settings) with two layers makes darker than with one by more than
     params.LAYER_PROBE_DELTA (LayerProbePass, wgsl/layer_probe.wgsl)."""
     probe = probe_settings(settings)
-    one = hbao(gbuffer, noise, p, probe.replace(layers=1))
+    one = hbao(gbuffer, noise, p, probe, np.zeros_like(gbuffer2))  # LAYER2_EMPTY: sectors, no layer 2
     two = hbao(gbuffer, noise, p, probe, gbuffer2)
     surface = linearize_depth(at_ao_resolution(gbuffer, settings), p, settings.depth_encoding) != 0
     return float(np.mean((one - two)[surface] > f32(LAYER_PROBE_DELTA))) if surface.any() else 0.0

@@ -6,9 +6,9 @@
   over the upper half only and misses most of that occlusion; the peeled layer holds
   the lower half.
 * A thin panel in front of a wall, within the radius (ray-traced truth: trace_ao):
-  the halo on the wall.  The two-layer estimator is still a horizon (wgsl/hbao.wgsl,
-  "Two layers"): below the panel's elevation the gap to the wall counts as occluded,
-  so two layers leave this error as it is; the bounds record it.
+  the halo on the wall.  One layer's horizon counts the gap under the panel as
+  occluded; with two layers HBAO marches sectors (wgsl/hbao.wgsl, "Two layers"), the
+  panel a thin segment before the wall (layer 2, a front face), so the gap stays open.
 
 The same accurate settings as tests/accuracy/test_accuracy.py (no randomisation, no
 bias, no blur, many directions and steps), at 96 x 96.  Run with -s to see the numbers.
@@ -42,8 +42,9 @@ def _errors(renderer, mesh, cam, truth, keep, settings):
 
 # Floor points at 1 < d < 1.5 from the sphere's axis, camera 80 degrees above the
 # floor.  Measured (lavapipe, 400 pixels): mean error / mean |error|
-#   HBAO: 1 layer +0.069 / 0.069, 2 layers -0.015 / 0.019
-#   GTAO: 1 layer +0.190 / 0.190, 2 layers -0.009 / 0.025
+#   HBAO: 1 layer +0.069 / 0.069, 2 layers -0.005 / 0.005 (sectors; the horizon march
+#         of two layers gave -0.015 / 0.019)
+#   GTAO: 1 layer +0.190 / 0.190, 2 layers -0.009 / 0.025 (horizon)
 # (at 35 degrees: HBAO +0.030 -> +0.001, GTAO +0.049 -> -0.016; at 1.5 < d < 2 both
 # layers agree within 0.01: there the visible upper half is the horizon already).
 # Bounds: one layer must miss occlusion (mean > ONE_MIN: else the scene does not
@@ -81,13 +82,14 @@ def _quad(corners):
 # Wall points within 1.5 of the panel's centre (x, y), panel 1 x 1 at 0.6 in front
 # of the wall (more than layer_separation = 0.5 R, so the wall behind the panel is in
 # layer 2; at a gap of 0.3 it is skipped and layer 2 is empty there).  Measured
-# (lavapipe, 2650 pixels, 256 rays: standard error 0.002): mean error -0.036, mean
-# |error| 0.036, p95 0.173 with 1 layer AND with 2 layers (to 1e-3): the halo is too dark because a horizon takes the
-# gap under the panel as occluded, which a second layer does not change (hbao.wgsl,
-# "Two layers", point 2).  Bounds: the two-layer error stays that of one layer
-# (within 0.005, twice the largest change seen) and within [-0.06, -0.02] (the
-# measurement +- 0.02): a thickness rule that closed the gap would leave that range
-# and should update these bounds.
+# (lavapipe, 2650 pixels, 256 rays: standard error 0.002), mean error / mean |error|:
+# 1 layer -0.036 / 0.036 (the horizon takes the gap under the panel as occluded);
+# 2 layers -0.005 / 0.005 (the panel 0.1 R thick, params.THIN_LAYER; the horizon
+# march of two layers gave -0.036 too).  Bounds: one layer too dark by more than
+# 0.025 (else the scene does not test thickness), two layers within 0.015 of the
+# truth in the mean and in mean |error| (the measurement plus 0.01: the quadrature of
+# 32 bins and 32 steps over the panel's edge, the truth's 0.002 standard error) and
+# at most half the one-layer mean |error|.
 @pytest.mark.parametrize("est", ["hbao"])
 def test_thin_panel_halo_against_ray_tracing(renderer, est):
     big = 50.0
@@ -105,5 +107,6 @@ def test_thin_panel_halo_against_ray_tracing(renderer, est):
     on_panel = tr["hit"] & (np.abs(p[..., 2] - 0.6) < 1e-3)
     assert (np.sum(g2[..., :3] ** 2, -1)[on_panel] > 0.25).mean() > 0.9, "the wall behind the panel is in layer 2"
     print(f"\nthin panel halo, {est}: 1 layer {err[1]}, 2 layers {err[2]} (mean error, mean |error|)")
-    assert abs(err[2][1] - err[1][1]) <= 0.005, err
-    assert -0.06 <= err[2][0] <= -0.02, err
+    assert err[1][0] < -0.025, err
+    assert abs(err[2][0]) <= 0.015 and err[2][1] <= 0.015, err
+    assert err[2][1] <= 0.5 * err[1][1], err

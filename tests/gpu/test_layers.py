@@ -130,11 +130,22 @@ def _peeled(renderer, enc: str, resolution: str = "full", scene=None, radius: fl
     return res, cam, s, depth2
 
 
+def _unknown_facing(scene):
+    """The scene with every other triangle wound the other way: the same pictures, but no
+    facing the peel can trust (hbao_wgpu/facing.py gives every vertex 0)."""
+    mesh, cam = scene
+    f = mesh.faces.copy()
+    f[::2] = f[::2, ::-1]
+    return trimesh.Trimesh(mesh.vertices, f, process=False), cam
+
+
 @pytest.mark.parametrize("enc, resolution", [("ogl", "full"), ("linear", "full"), ("linear", "half")])
 def test_given_second_layer_goes_through_bit_for_bit(renderer, enc, resolution):
     """ao_from_gbuffer with the peel's own two layers is the mesh render's AO bit for bit:
-    the same view z of both layers reach the same passes (layer-2 normals are not read)."""
-    res, cam, s, depth2 = _peeled(renderer, enc, resolution)
+    the same view z of both layers reach the same passes (layer-2 normals are not read).
+    A given layer 2 carries no facing, so the mesh's must be unknown too (with it the
+    sector march ends the sphere at its back face: test_peel_marks_the_back_of_a_closed_box)."""
+    res, cam, s, depth2 = _peeled(renderer, enc, resolution, _unknown_facing(sphere_on_floor()))
     g = res.gbuffer
     got = renderer.render_gbuffer_input(g[..., :3], g[..., 3], cam, s, intermediates=True, depth2=depth2)
     assert got.passes[:2] == ["linearize_depth", "linearize_depth_2"]
@@ -176,8 +187,8 @@ def test_texture_second_layer_is_the_array_input_bit_for_bit(renderer, resolutio
     """encode_ao with depth2: 'linear' r32float textures decode as the NumPy upload does
     (z = -d), so the AO is ao_from_gbuffer's (and the mesh render's) bit for bit.  A
     depth2 equal to depth lies 0 behind layer 1, less than the separation: the import
-    drops every texel (import_depth.wgsl LAYER2) and the AO is the one-layer AO."""
-    res, cam, s, depth2 = _peeled(renderer, "linear", resolution)
+    drops every texel (import_depth.wgsl LAYER2) and the AO is that of an empty layer 2."""
+    res, cam, s, depth2 = _peeled(renderer, "linear", resolution, _unknown_facing(sphere_on_floor()))
     d, g = renderer.device, res.gbuffer
     rgba = np.concatenate([g[..., :3], np.zeros(g.shape[:2] + (1,), np.float32)], -1)
     normals, depth = upload_texture(d, rgba, "rgba32float"), upload_texture(d, g[..., 3], "r32float")
@@ -192,7 +203,7 @@ def test_texture_second_layer_is_the_array_input_bit_for_bit(renderer, resolutio
     np.testing.assert_array_equal(ao, res.ao)
     one = renderer.render_gbuffer_input(g[..., :3], g[..., 3], cam, s.replace(layers=1)).ao
     assert np.abs(one - ao).max() > 0.05  # layer 2 matters here
-    np.testing.assert_array_equal(encode(g[..., 3])[1], one)
+    np.testing.assert_array_equal(encode(g[..., 3])[1], encode(np.zeros_like(depth2))[1])
 
 
 def _auto_scenes(size: int = 64) -> dict:
@@ -241,7 +252,7 @@ def test_auto_picks_two_layers_where_they_pay_and_one_where_not(renderer, name, 
 def test_auto_without_a_second_layer_and_on_textures(renderer):
     """ao_from_gbuffer: 'auto' with depth2 probes it, without marches one layer (nothing to
     probe); encode_ao cannot read back mid-recording and refuses 'auto'."""
-    res, cam, s, depth2 = _peeled(renderer, "linear", scene=AUTO["city"][:2], radius=AUTO["city"][2])
+    res, cam, s, depth2 = _peeled(renderer, "linear", scene=_unknown_facing(AUTO["city"][:2]), radius=AUTO["city"][2])
     g, auto = res.gbuffer, s.replace(layers="auto")
     with_two = renderer.render_gbuffer_input(g[..., :3], g[..., 3], cam, auto, depth2=depth2)
     assert with_two.layers == 2 and with_two.layer_share >= LAYER_PROBE_SHARE
@@ -276,3 +287,67 @@ def test_pass_times_add_up_with_two_layers(renderer):
     assert set(t) == {"gbuffer", "gbuffer_peel", "downsample", "hbao", "blur", "upsample"}
     # measured 1.3-1.6x; 0.9 leaves room for load noise and still fails the old 0.4x
     assert np.median(total[2]) > 0.9 * np.median(total[1]), total
+
+
+def _quad(z, flip=False):
+    f = [[0, 1, 2], [0, 2, 3]] if not flip else [[0, 2, 1], [0, 3, 2]]
+    return trimesh.Trimesh([[-2, -2, z], [2, -2, z], [2, 2, z], [-2, 2, z]], f, process=False)
+
+
+def _box(flip_one=False, inward=False):
+    b = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
+    if inward:
+        b.invert()
+    if flip_one:
+        f = b.faces.copy()
+        f[0] = f[0][::-1]
+        b = trimesh.Trimesh(b.vertices, f, process=False)
+    return b
+
+
+FACING_CAM = hb.Camera(eye=(1.2, 1.0, 3.0), target=(0.0, 0.0, 0.0), near=0.5, far=20, width=48, height=48)
+
+
+def _layer2_z(renderer, mesh):
+    """Layer 2's view z as the march reads it (twin.linearize_depth, LAYER = 2: > 0 a
+    back face, < 0 a front face, 0 nothing), after checking the GPU's own layer-2 z."""
+    s = hb.Settings(layers=2, radius=1.0)  # separation 0.5: the unit box's back faces are kept
+    res = renderer.render(mesh, FACING_CAM, s, intermediates=True)
+    p, _ = _inputs(FACING_CAM, s)
+    z2 = twin.linearize_depth(res.gbuffer2, p, s.depth_encoding, layer=2)
+    assert (z2 != 0).sum() > 100, "the view must hold layer-2 texels to test"
+    return z2
+
+
+@pytest.mark.parametrize("inward", [False, True])
+def test_peel_marks_the_back_of_a_closed_box(renderer, inward):
+    # outward or consistently inward winding: either way the far side is its back face
+    # (hbao_wgpu/facing.py gives -1 to the inward box, which reverses front_facing)
+    z2 = _layer2_z(renderer, _box(inward=inward))
+    assert (z2[z2 != 0] > 0).all(), f"{(z2 < 0).sum()} layer-2 texels of the box taken as front faces"
+
+
+@pytest.mark.parametrize("flip", [False, True])
+def test_peel_marks_separate_planes_front_facing(renderer, flip):
+    # two open planes, the far one wound either way: it is the next object, never a back face
+    z2 = _layer2_z(renderer, trimesh.util.concatenate([_quad(0.0), _quad(-1.0, flip)]))
+    assert (z2[z2 != 0] < 0).all(), f"{(z2 > 0).sum()} texels of an open plane taken as back faces"
+
+
+def test_inconsistent_winding_falls_back_to_front_faces(renderer):
+    # one flipped triangle: the winding means nothing, so layer 2 counts as the next
+    # object and layer 1 gets the bounded thickness, as for open surfaces
+    z2 = _layer2_z(renderer, _box(flip_one=True))
+    assert (z2[z2 != 0] < 0).all(), f"{(z2 > 0).sum()} texels taken as back faces despite the bad winding"
+
+
+def test_sector_march_matches_twin_on_the_thin_panel_and_the_box(renderer, compare):
+    # every kind of layer-2 texel the sector march tells apart: back faces (the box),
+    # front faces behind a thin object (the panel before the wall) and none
+    mesh = trimesh.util.concatenate([_quad(-1.5), _quad(-0.9), _box().apply_translation((1.5, 0.5, -0.2))])
+    s = hb.Settings(radius=1.0, layers=2, directions=8, steps=8)
+    res = renderer.render(mesh, FACING_CAM, s, intermediates=True)
+    p, noise = _inputs(FACING_CAM, s)
+    z2 = twin.linearize_depth(res.gbuffer2, p, s.depth_encoding, layer=2)
+    assert (z2 > 0).sum() > 20 and (z2 < 0).sum() > 20, "both kinds of layer 2 must be in view"
+    compare(res.raw_ao, twin.hbao(res.gbuffer, noise, p, s, res.gbuffer2), *TOL["hbao"], what="sectors")

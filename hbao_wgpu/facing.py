@@ -1,0 +1,68 @@
+"""Where the second depth layer may trust a fragment's facing (Settings.layers = 2).
+
+The peel pass (wgsl/gbuffer_peel.wgsl) marks a layer-2 fragment as the back face of
+a closed object from the rasteriser's front_facing.  That means something only on a
+closed surface whose triangles are wound consistently: there the outward side is
+known, and a fragment seen from inside is the far side of the object's volume.  On
+an open surface (a plane, a panel) or one with inconsistent winding it means
+nothing, and the peel treats every fragment as a front face.
+
+`vertex_orientation` gives each vertex +1 (a closed, consistently wound component
+wound outward: counter-clockwise seen from outside, the rasteriser's front face),
+-1 (the same, wound inward: front_facing is reversed there) or 0 (unknown).  The
+peel reads the flag of a triangle's first vertex (flat interpolation), so a vertex
+shared by components of different kinds gets 0.  Guarded by tests/gpu/test_layers.py
+(the closed box, the two planes and the box with one flipped triangle).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .framing import _components
+
+
+def _edges(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(ok, pairs): ok (M,) is True where each of the face's three directed edges
+    occurs once and its reverse occurs once (a watertight, consistently wound
+    neighbourhood: trimesh's is_watertight and is_winding_consistent, per face);
+    pairs (K, 2) are the faces joined by such an edge and its reverse."""
+    n = int(f.max()) + 1
+    a, b = f.reshape(-1), f[:, [1, 2, 0]].reshape(-1)
+    key = a * n + b
+    order = np.argsort(key, kind="stable")
+    sk = key[order]
+    once = np.ones(len(sk), bool)
+    same = sk[1:] == sk[:-1]
+    once[1:] &= ~same
+    once[:-1] &= ~same
+    i = np.clip(np.searchsorted(sk, b * n + a), 0, len(sk) - 1)
+    match = (sk[i] == b * n + a) & once[i] & (a != b)
+    ok = np.zeros(len(key), bool)
+    ok[order] = once
+    ok &= match
+    face = np.arange(len(key)) // 3
+    pairs = np.stack([face[ok], face[order[i[ok]]]], axis=1)
+    return np.asarray(ok.reshape(-1, 3).all(axis=1)), pairs
+
+
+def vertex_orientation(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(N,) float32 per vertex: +1 / -1 on closed, consistently wound components
+    wound outward / inward, 0 elsewhere (module docstring).  Vertices at equal
+    positions count as one, so a mesh whose corners are not shared still closes."""
+    v = np.asarray(vertices, np.float64)
+    faces = np.asarray(faces, np.int64)
+    rows = np.ascontiguousarray(v).view(np.dtype((np.void, 24))).reshape(-1)  # one sortable key per position
+    _, merged = np.unique(rows, return_inverse=True)
+    f = merged.reshape(-1)[faces]
+    ok, pairs = _edges(f)
+    label = _components(pairs[:, 0], pairs[:, 1], len(f)) if len(pairs) else np.arange(len(f))
+    bad = np.bincount(label, weights=~ok, minlength=len(f)) > 0
+    c = v[faces] - v.mean(axis=0)
+    vol = np.bincount(label, weights=np.einsum("ij,ij->i", c[:, 0], np.cross(c[:, 1], c[:, 2])), minlength=len(f))
+    face_flag = np.where(bad[label], 0.0, np.sign(vol[label]))
+    lo = np.full(len(v), np.inf)
+    hi = np.full(len(v), -np.inf)
+    np.minimum.at(lo, faces.reshape(-1), np.repeat(face_flag, 3))
+    np.maximum.at(hi, faces.reshape(-1), np.repeat(face_flag, 3))
+    return np.where(lo == hi, lo, 0.0).astype(np.float32)
