@@ -1,7 +1,7 @@
 """How close the HBAO pass is to its gather ceiling: HBAO pass time / the time of a
 kernel that makes only its texture loads.
 
-    python benchmarks/gather_ceiling.py            # 512x512 and 1920x1080, ~4 min on lavapipe (2 cores)
+    python benchmarks/gather_ceiling.py            # 512x512 and 1920x1080, ~5 min on lavapipe (2 cores)
     python benchmarks/gather_ceiling.py --quick    # 64x64, 2 runs, writes to a temporary folder
 
 The ceiling kernel (benchmarks/gather_ceiling.wgsl) reads, per pixel, exactly what
@@ -11,14 +11,29 @@ n_steps, step_px, rotation, jitter, floor() texel, `break` at the image edge) fr
 the same r32float view-z texture, with the HBAO pass's own bind-group layouts and
 workgroup size; it sums the loaded values and writes the sum.  It is bound to the
 renderer's own textures, which a normal render of the demo scene fills just
-before each ceiling dispatch.
+before each measurement.
+
+How both are timed (the same way, so their ratio is fair): each kernel, the
+renderer's own HBAO pass re-encoded alone over the textures the render just filled
+and the ceiling over the same textures, runs in a command buffer of its own, right
+after an empty marker compute pass; its time is from the marker's end-of-pass
+timestamp to its own end-of-pass timestamp.  Not a begin/end pair: on lavapipe a
+pass's beginning timestamp is recorded lazily and can land after the pass's work
+(hbao_wgpu/gpu/renderer.py pass_times_ms), whereas end-of-pass timestamps flush the
+work before them and keep the order, and the marker pass has no work of its own.
+Chosen over end-to-end differences inside a frame because the ceiling is no pass of
+the frame: a command buffer of its own gives both kernels the same position (after
+the same constants upload, the same marker, nothing after them), whatever passes a
+setting's frame has before its HBAO pass.  As a check, each kernel's process CPU
+time around its submit and wait (time.process_time: lavapipe's threads are this
+process's) is recorded too (ratio_cpu), and the HBAO pass's time within the full
+frame (AOResult.times_ms['hbao'], frame_hbao_ms): the three agree within noise.
 
 For each setting (the defaults and hbao_wgpu.settings.PRESETS, blur off) and size,
-every run renders once (AOResult.times_ms['hbao'], timestamp queries) and then
-times the ceiling kernel (timestamp queries), settings interleaved within a run:
-HBAO and ceiling are measured alternately in the same process.  Reported: medians
-and minima of both and the ratio hbao / ceiling (median of the per-run ratios),
-i.e. how many times the full pass costs over its loads alone.
+every run renders once, then times the HBAO pass alone and the ceiling (in turn
+first), settings interleaved within a run.  Reported: medians and minima of both and
+the ratio hbao / ceiling (median of the per-run ratios), i.e. how many times the
+full pass costs over its loads alone.
 """
 
 from __future__ import annotations
@@ -26,6 +41,7 @@ from __future__ import annotations
 import argparse
 import re
 import statistics
+import time
 from pathlib import Path
 
 import _bench  # benchmarks/_bench.py: benchmarks/ is on sys.path when this runs as a script
@@ -35,10 +51,10 @@ import wgpu
 import hbao_wgpu as hb
 from hbao_wgpu.camera import Projection
 from hbao_wgpu.gpu import Renderer
-from hbao_wgpu.gpu.passes import params_buffer
+from hbao_wgpu.gpu.passes import Frame
 from hbao_wgpu.gpu.resources import NOISE_SIZE
 from hbao_wgpu.gpu.shaders import shader_source
-from hbao_wgpu.params import WORKGROUP_SIZE, gpu_constants, hbao_constants, resolution_factor
+from hbao_wgpu.params import hbao_constants
 from hbao_wgpu.settings import PRESETS
 
 KERNEL = Path(__file__).with_suffix(".wgsl")
@@ -54,25 +70,54 @@ def compared_settings() -> dict:
     return {"default": hb.Settings(blur="none"), **{n: hb.Settings.preset(n, blur="none") for n in names}}
 
 
+class PassTimer:
+    """Times one compute pass in a command buffer of its own: from the end-of-pass
+    timestamp of an empty marker pass just before it to its own end-of-pass timestamp
+    (the module docstring says why), with the process CPU time of its submit and wait."""
+
+    def __init__(self, device):
+        self.device = device
+        self.query_set = device.create_query_set(type="timestamp", count=2, label="pass timer")
+        self.query_buf = device.create_buffer(size=16, usage=wgpu.BufferUsage.QUERY_RESOLVE | wgpu.BufferUsage.COPY_SRC)
+        self.read_buf = device.create_buffer(size=16, usage=wgpu.BufferUsage.MAP_READ | wgpu.BufferUsage.COPY_DST)
+
+    def time_ms(self, enc, encode) -> tuple[float, float]:
+        """(GPU ms, process CPU ms) of the pass `encode(enc, timestamp_writes)` records
+        into `enc` (a fresh encoder, holding at most copies so far), submitted here."""
+        marker = enc.begin_compute_pass(
+            timestamp_writes={"query_set": self.query_set, "end_of_pass_write_index": 0}, label="start marker"
+        )
+        marker.end()
+        encode(enc, {"query_set": self.query_set, "end_of_pass_write_index": 1})
+        enc.resolve_query_set(self.query_set, 0, 2, self.query_buf, 0)
+        enc.copy_buffer_to_buffer(self.query_buf, 0, self.read_buf, 0, 16)
+        c0 = time.process_time()
+        self.device.queue.submit([enc.finish()])
+        self.read_buf.map_sync(wgpu.MapMode.READ)
+        cpu_ms = (time.process_time() - c0) * 1e3
+        try:
+            t0, t1 = np.frombuffer(self.read_buf.read_mapped(0, 16, copy=True), np.uint64).astype(np.float64)
+        finally:
+            self.read_buf.unmap()
+        return max(t1 - t0, 0.0) / 1e6, cpu_ms  # timestamps in nanoseconds in wgpu-native
+
+
 class Ceiling:
     """The gather-ceiling kernel on a renderer's device, with the HBAO pass's
-    bind-group layouts, its own constants buffer, output texture and query set."""
+    bind-group layouts and its own output texture; frames (constants, textures,
+    group 0) come from the renderer, as its HBAO pass gets them."""
 
     def __init__(self, renderer: Renderer):
         self.r = renderer
         d = self.device = renderer.device
-        hbao = next(p for p in renderer.ao_passes if p.name == "hbao")
-        self.layouts = hbao.layouts
+        self.hbao = next(p for p in renderer.ao_passes if p.name == "hbao")
+        self.layouts = self.hbao.layouts
         code = _INCLUDE.sub(lambda m: shader_source(m.group(1)), KERNEL.read_text())
         self.module = d.create_shader_module(code=code, label="gather ceiling")
         self.pipeline_layout = d.create_pipeline_layout(bind_group_layouts=self.layouts, label="gather ceiling")
-        self.params = params_buffer(d)
         self._pipes: dict = {}
         self._out: dict = {}
-        if renderer.has_timestamps:
-            self.query_set = d.create_query_set(type="timestamp", count=2, label="ceiling time")
-            self.query_buf = d.create_buffer(size=16, usage=wgpu.BufferUsage.QUERY_RESOLVE | wgpu.BufferUsage.COPY_SRC)
-            self.read_buf = d.create_buffer(size=16, usage=wgpu.BufferUsage.MAP_READ | wgpu.BufferUsage.COPY_DST)
+        self.timer = PassTimer(d) if renderer.has_timestamps else None
 
     def pipeline(self, settings: hb.Settings):
         c = hbao_constants(settings, NOISE_SIZE)
@@ -97,60 +142,51 @@ class Ceiling:
             self._out[(w, h)] = tex
         return self._out[(w, h)]
 
-    def encode(self, camera: hb.Camera, settings: hb.Settings, timed: bool):
-        """A command encoder holding the ceiling dispatch over the renderer's
-        textures of this size (filled by the last render at this size), at the AO
-        resolution, with the constants the HBAO pass gets."""
-        f, d, proj = resolution_factor(settings), self.device, Projection.from_camera(camera)
-        t = self.r.resources.targets_for(camera.width, camera.height, f)
-        d.queue.write_buffer(self.params, 0, gpu_constants(settings, proj, camera.width, camera.height, f).tobytes())
+    def frame(self, enc, camera: hb.Camera, settings: hb.Settings) -> Frame:
+        """The renderer's frame for this size and settings (its textures, filled by the
+        last render at this size), its constants copied into place by `enc`."""
+        proj = Projection.from_camera(camera)
+        return self.r._begin(enc, settings, proj, camera.width, camera.height, camera=camera)
+
+    def encode(self, enc, frame: Frame, ts=None) -> None:
+        """The ceiling dispatch over the frame's textures, at the AO resolution, with the
+        constants the HBAO pass gets (group 0 is the HBAO pass's own)."""
+        t, s = frame.targets, frame.settings
         w, h = t.low_width, t.low_height
-        g0 = d.create_bind_group(
-            layout=self.layouts[0],
-            entries=[
-                {"binding": 0, "resource": {"buffer": self.params}},
-                {"binding": 1, "resource": t.view(t.view_z_low)},
-            ],
-        )
-        g1 = d.create_bind_group(
+        g1 = self.device.create_bind_group(
             layout=self.layouts[1],
             entries=[
                 {"binding": 0, "resource": t.view(t.gbuffer)},
-                {"binding": 1, "resource": self.r.resources.noise_view(settings.noise, settings.noise_seed)},
+                {"binding": 1, "resource": self.r.resources.noise_view(s.noise, s.noise_seed)},
                 {"binding": 2, "resource": self.output(w, h).create_view()},
                 # the HBAO layout's layer-2 view z: one layer here, so layer 1's, never read
                 {"binding": 3, "resource": t.view(t.view_z_low)},
             ],
         )
-        enc = d.create_command_encoder(label="gather ceiling")
-        ts = {"query_set": self.query_set, "beginning_of_pass_write_index": 0, "end_of_pass_write_index": 1}
-        cp = enc.begin_compute_pass(timestamp_writes=ts if timed else None, label="gather ceiling")
-        cp.set_pipeline(self.pipeline(settings))
-        cp.set_bind_group(0, g0)
+        cp = enc.begin_compute_pass(timestamp_writes=ts, label="gather ceiling")
+        cp.set_pipeline(self.pipeline(s))
+        cp.set_bind_group(0, frame.shared_group)
         cp.set_bind_group(1, g1)
-        cp.dispatch_workgroups(-(-w // WORKGROUP_SIZE), -(-h // WORKGROUP_SIZE), 1)
+        cp.dispatch_workgroups(*frame.groups)
         cp.end()
-        return enc
 
-    def time_ms(self, camera: hb.Camera, settings: hb.Settings) -> float:
-        """GPU time of one ceiling dispatch, ms (timestamp queries, nanoseconds in wgpu-native)."""
-        enc = self.encode(camera, settings, timed=True)
-        enc.resolve_query_set(self.query_set, 0, 2, self.query_buf, 0)
-        enc.copy_buffer_to_buffer(self.query_buf, 0, self.read_buf, 0, 16)
-        self.device.queue.submit([enc.finish()])
-        self.read_buf.map_sync(wgpu.MapMode.READ)
-        try:
-            t0, t1 = np.frombuffer(self.read_buf.read_mapped(0, 16, copy=True), np.uint64).astype(np.float64)
-        finally:
-            self.read_buf.unmap()
-        return max(t1 - t0, 0.0) / 1e6
+    def time_ms(self, camera: hb.Camera, settings: hb.Settings, kernel: str) -> tuple[float, float]:
+        """(GPU ms, process CPU ms) of one dispatch of `kernel` ('ceiling', or 'hbao': the
+        renderer's HBAO pass alone) over the textures of the last render at this size."""
+        enc = self.device.create_command_encoder(label=f"timed {kernel}")
+        frame = self.frame(enc, camera, settings)
+        if kernel == "hbao":
+            pipes, res = self.r.pipelines, self.r.resources
+            return self.timer.time_ms(enc, lambda e, ts: self.hbao.encode(e, frame, pipes, res, ts))
+        return self.timer.time_ms(enc, lambda e, ts: self.encode(e, frame, ts))
 
     def sums(self, camera: hb.Camera, settings: hb.Settings) -> np.ndarray:
         """(H, W) float32 at the AO resolution: what the kernel wrote (the per-pixel sum
         of the loaded view z; 1 where the HBAO pass writes 1 without marching)."""
-        enc = self.encode(camera, settings, timed=False)
-        t = self.r.resources.targets_for(camera.width, camera.height, resolution_factor(settings))
-        w, h = t.low_width, t.low_height
+        enc = self.device.create_command_encoder(label="gather ceiling")
+        frame = self.frame(enc, camera, settings)
+        self.encode(enc, frame)
+        w, h = frame.targets.low_width, frame.targets.low_height
         bpr = -(-w * 4 // 256) * 256
         buf = self.device.create_buffer(size=bpr * h, usage=wgpu.BufferUsage.MAP_READ | wgpu.BufferUsage.COPY_DST)
         enc.copy_texture_to_buffer(
@@ -165,34 +201,47 @@ class Ceiling:
         return raw.reshape(h, bpr)[:, : w * 4].copy().view(np.float32)
 
 
+KERNELS = ("hbao", "ceiling")
+
+
 def measure(renderer: Renderer, ceiling: Ceiling, mesh, size, settings: dict, runs: int) -> list[dict]:
-    """Per setting: HBAO and ceiling times over `runs` rounds after one warm-up round
-    (shader compilation); each round renders every setting, then its ceiling."""
+    """Per setting: HBAO-pass and ceiling times over `runs` rounds after one warm-up
+    round (shader compilation); each round renders every setting (filling the textures
+    both read), then times the HBAO pass alone and the ceiling, in turn first."""
     w, h = size
     cam = hb.demo_camera(w, h)
-    times = {name: ([], []) for name in settings}
+    times: dict = {name: {k: [] for k in ("frame", *KERNELS, "hbao_cpu", "ceiling_cpu")} for name in settings}
     for i in range(runs + 1):
         for name, s in settings.items():
-            hbao_ms = renderer.render(mesh, cam, s).times_ms["hbao"]  # also refills the textures the ceiling reads
-            ceil_ms = ceiling.time_ms(cam, s)
+            frame_ms = renderer.render(mesh, cam, s).times_ms["hbao"]
+            t = {k: ceiling.time_ms(cam, s, k) for k in (KERNELS if i % 2 else KERNELS[::-1])}
             if i:
-                times[name][0].append(hbao_ms)
-                times[name][1].append(ceil_ms)
-    rows = []
-    for name, (hb_t, c_t) in times.items():
-        s = settings[name]
-        row = {"size": f"{w}x{h}", "setting": name, "resolution": s.resolution, "directions": s.directions}
-        row["steps"] = s.steps
-        row.update(max_radius_px=s.max_radius_px, hbao_ms=_bench.stats(hb_t), ceiling_ms=_bench.stats(c_t))
-        row["ratio_median"] = statistics.median(a / b for a, b in zip(hb_t, c_t, strict=True))
-        row["ratio_of_minima"] = min(hb_t) / min(c_t)
-        rows.append(row)
-        print(
-            f"{w}x{h} {name:8s} d{s.directions:<2d} s{s.steps:<2d} {s.resolution:7s}: "
-            f"hbao {row['hbao_ms']['median']:9.2f} ms, "
-            f"ceiling {row['ceiling_ms']['median']:9.2f} ms, ratio {row['ratio_median']:.2f} (median of {runs})"
-        )
-    return rows
+                got = times[name]
+                got["frame"].append(frame_ms)
+                for k in KERNELS:
+                    got[k].append(t[k][0])
+                    got[f"{k}_cpu"].append(t[k][1])
+    return [_row(w, h, name, settings[name], times[name], runs) for name in settings]
+
+
+def _row(w: int, h: int, name: str, s: hb.Settings, t: dict, runs: int) -> dict:
+    def ratio(a, b):
+        return statistics.median(x / y for x, y in zip(t[a], t[b], strict=True))
+
+    row = {"size": f"{w}x{h}", "setting": name, "resolution": s.resolution, "directions": s.directions}
+    row.update(steps=s.steps, max_radius_px=s.max_radius_px)
+    row.update(hbao_ms=_bench.stats(t["hbao"]), ceiling_ms=_bench.stats(t["ceiling"]))
+    row.update(ratio_median=ratio("hbao", "ceiling"), ratio_of_minima=min(t["hbao"]) / min(t["ceiling"]))
+    row.update(frame_hbao_ms=_bench.stats(t["frame"]), frame_over_alone=ratio("frame", "hbao"))
+    row.update(hbao_cpu_ms=_bench.stats(t["hbao_cpu"]), ceiling_cpu_ms=_bench.stats(t["ceiling_cpu"]))
+    row["ratio_cpu"] = ratio("hbao_cpu", "ceiling_cpu")
+    print(
+        f"{w}x{h} {name:8s} d{s.directions:<2d} s{s.steps:<2d} {s.resolution:7s}: "
+        f"hbao {row['hbao_ms']['median']:9.2f} ms, ceiling {row['ceiling_ms']['median']:9.2f} ms, "
+        f"ratio {row['ratio_median']:.2f} (cpu {row['ratio_cpu']:.2f}; in frame / alone "
+        f"{row['frame_over_alone']:.2f}; median of {runs})"
+    )
+    return row
 
 
 def parse_args(argv):
@@ -232,7 +281,10 @@ def main(argv=None) -> int:
         rows += measure(renderer, ceiling, mesh, (w, h), chosen, runs)
     doc.update(
         scene="demo_scene / demo_camera, radius 0.5, blur off",
-        ratio="hbao_ms / ceiling_ms: median of the per-run ratios (both timed alternately in the same run)",
+        ratio="hbao_ms / ceiling_ms: median of the per-run ratios (each kernel alone in its own command buffer, "
+        "from an empty marker pass's end-of-pass timestamp to its own; both timed in turn in the same run)",
+        ratio_cpu="the same ratio from the process CPU time of each kernel's submit and wait",
+        frame_over_alone="the HBAO pass's time in the full frame (AOResult.times_ms) / its time alone",
         skipped=skipped,
         results=rows,
     )
