@@ -321,6 +321,15 @@ fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
 
 // GTAO along one direction: the largest cosine between the view vector and a
 // sample, each sample blended towards low_cos by its falloff weight.
+// What it estimates: without attenuation, cosine AO with a hard radius R; with it,
+// cosine AO along curved rays (the ray tracer's 'cosine_curved'): a direction with
+// cosine u to the view vector counts as occluded iff a sample at distance r has
+// low + W(r) (cos - low) > u, i.e. lies between the eye's ray and the curve
+// cos(theta(r)) = low + (u - low) / W(r), which leaves along the direction and bends
+// towards the eye.  Neither cosine AO with W (each ray weighted by its own hit's W)
+// nor the hard radius: the blend shrinks the occluded arc towards the tangent plane,
+// more open than cosine AO with W (docs/validation.md, "What GTAO with attenuation
+// estimates"; tests/accuracy/test_gtao_estimand.py).
 // As in march_hbao, a snapped sample sits off the slice, where the face plane
 // itself lies above the slice's horizon low_cos: its cosine is corrected by the
 // plane's, so a flat floor is open at any view angle
@@ -346,7 +355,8 @@ fn march_gtao(px: Pixel, dir_px: vec2<f32>, low_cos: f32) -> f32 {
 }
 
 // march_gtao's horizon cosine of one sample point at offset d (|d|^2 = dist2) on the
-// view ray `ray`, blended towards low_cos by its falloff weight.
+// view ray `ray`, blended towards low_cos by its falloff weight: a blend in cosine
+// space, not a weight on the occlusion (march_gtao says what that estimates).
 fn gtao_candidate(px: Pixel, ray: vec3<f32>, d: vec3<f32>, dist2: f32, low_cos: f32) -> f32 {
     var w: f32;
     if ATTENUATION {

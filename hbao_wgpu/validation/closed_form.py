@@ -25,6 +25,8 @@ explains them in words):
   ``1 - (acos c - c sqrt(1-c^2))/pi``, cosine attenuated
   ``1 - (acos(c)(1 + 2c^2) - 3c sqrt(1-c^2))/pi``, uniform (hard)
   ``(1 + c)/2``, uniform attenuated ``1 - (1 - c)^2/2``;
+* the same floor point for ``'cosine_curved'`` (GTAO's estimand with its falloff),
+  seen along its normal: a 1-D integral over azimuth of a closed-form horizon;
 * two perpendicular walls (a corner), any R: a 1-D integral over azimuth of a
   closed-form integrand (exact up to the quadrature, error < 1e-4);
 * extruded 2-D profile with open angles [a1, a2] from the normal (R = inf):
@@ -70,6 +72,7 @@ __all__ = [
     "sphere_floor_ao",
     "sphere_surface_ao",
     "wall_ao",
+    "wall_curved_ao",
     "two_walls_ao",
     "profile_ao",
     "hemisphere_quadrature",
@@ -292,6 +295,37 @@ def wall_ao(c, estimand: str = "uniform", attenuation: bool | None = None):
         occ = (np.arccos(c) * (1.0 + 2.0 * c * c) - 3.0 * c * s) if attenuation else (np.arccos(c) - c * s)
         return 1.0 - occ / math.pi
     return 1.0 - ((1.0 - c) ** 2 / 2.0 if attenuation else (1.0 - c) / 2.0)
+
+
+def wall_curved_ao(c, n_phi: int = 4096):
+    """Estimand ``'cosine_curved'`` (:mod:`hbao_wgpu.validation.raytrace`: what GTAO with
+    its falloff estimates) at a floor point a distance ``a`` from a wall, ``c = a / R``
+    (array, >= 0), seen along its normal (the unit vector v to the eye is the normal, as
+    for an orthographic camera looking straight down).
+
+    With v = n the tangent plane's cosine to v is 0 in every slice, and a direction at
+    angle theta to n is occluded iff some point at distance r and elevation e in its slice
+    has ``W(r) sin(e) > cos(theta)``.  In the slice at azimuth phi the wall stands at
+    horizontal distance ``beta R``, ``beta = c / cos(phi)``; a wall point at elevation e
+    lies at ``r = beta R / cos(e)``, so with x = sin(e) the horizon is the maximum of
+    ``x (1 - beta^2 / (1 - x^2))``: zero derivative at ``y = 1 - x^2`` with
+    ``y^2 + beta^2 y - 2 beta^2 = 0``, ``y = (sqrt(beta^4 + 8 beta^2) - beta^2) / 2``,
+    giving ``H = sqrt(1 - y) (1 - beta^2 / y)`` (0 for beta >= 1).  Points nearer than the
+    wall's in the same direction have larger W, so hidden wall points never set it.  The
+    directions with cos(theta) < H carry cosine weight ``H^2 / 2`` of the slice, so
+    ``AO = 1 - (1/2pi) int H(beta(phi))^2 dphi`` over the azimuths facing the wall, done by
+    the midpoint rule on n_phi azimuths (error < 1e-5 at 4096).  The hard-radius horizon
+    ``H = sqrt(1 - beta^2)`` in the same integral gives :func:`wall_ao`'s cosine form.
+    """
+    c = np.clip(np.asarray(c, dtype=np.float64), 0.0, None)
+    phi = ((np.arange(n_phi) + 0.5) / n_phi - 0.5) * math.pi  # the half facing the wall
+    beta = c.reshape(-1, 1) / np.cos(phi)
+    b2 = beta * beta
+    y = (np.sqrt(b2 * b2 + 8.0 * b2) - b2) / 2.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        h = np.where(beta < 1.0, np.sqrt(np.clip(1.0 - y, 0.0, 1.0)) * (1.0 - b2 / y), 0.0)
+    h = np.where(beta > 0.0, np.maximum(h, 0.0), 1.0)
+    return (1.0 - 0.5 * (h * h).mean(axis=1)).reshape(c.shape)
 
 
 def two_walls_ao(a, b, radius: float, estimand: str = "uniform", attenuation: bool | None = None, n_phi: int = 4096):

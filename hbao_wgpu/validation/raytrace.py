@@ -5,7 +5,7 @@ This module is the project's reference: it traces the same pinhole camera as
 like the rasterizer) and estimates ambient occlusion at each primary hit by
 Monte Carlo over the hemisphere about the geometric face normal.
 
-Two estimands (docs/validation.md, "What the ground truth estimates"):
+Three estimands (docs/validation.md, "What the ground truth estimates"):
 
 ``'uniform'``
     Directions uniform in solid angle over the hemisphere,
@@ -17,6 +17,21 @@ Two estimands (docs/validation.md, "What the ground truth estimates"):
     disk lifted to the hemisphere), ``AO = 1 - P(first hit within R)``: the
     visibility a ray tracer gives for a white diffuse surface (hard radius
     by default; ``attenuation=True`` applies W here too).
+``'cosine_curved'``
+    What GTAO with its falloff estimates: cosine-weighted directions as for
+    ``'cosine'``, each scored 0/1 by whether a *curved* ray is blocked.  The
+    ray from p in direction w, with ``u = w . v`` (v: unit vector to the eye)
+    and ``low`` the cosine to v of the tangent plane in the plane of v and w,
+    runs through the points at distance r from p whose angle theta to v has
+    ``cos(theta) = low + (u - low) / W(r)``: it leaves p along w and bends
+    towards the eye as W falls, meeting the eye's ray at
+    ``r = R sqrt((1 - u) / (1 - low))``.  GTAO blends each sample's horizon
+    cosine c towards low by its W, so it counts w occluded iff some point at r
+    has ``low + W(r) (c - low) > u``, i.e. lies between this curve and the
+    eye's ray.  View-dependent (through v); ``attenuation=False`` (the default
+    is True) or R = inf make the curve the straight ray of length R, and the
+    result is ``'cosine'``'s bit for bit.  Traced as :data:`CURVE_SEGMENTS`
+    straight segments.
 
 AO is 1 for an unoccluded point and 1 on background pixels.
 
@@ -55,7 +70,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from ..camera import Camera
-from ..checks import integer, number
+from ..checks import boolean, choice, integer, number
 from .sampling import (
     ESTIMANDS,
     OFFSET_REL,
@@ -71,6 +86,9 @@ from .sampling import (
 
 __all__ = [
     "ESTIMANDS",
+    "CURVED",
+    "TRACE_ESTIMANDS",
+    "CURVE_SEGMENTS",
     "RayScene",
     "trace_gbuffer",
     "trace_ao",
@@ -85,6 +103,15 @@ _INSTALL_HINT = "ground-truth ray tracing needs the optional dependency embreex:
 
 #: Default AO samples per pixel: stderr_bound(256) = 0.03125.
 DEFAULT_SAMPLES = 256
+
+#: The estimand GTAO with its falloff estimates (docs/validation.md, "What GTAO with
+#: attenuation estimates"): cosine-weighted visibility along curved rays.
+CURVED = "cosine_curved"
+#: What :func:`trace_ao` estimates: the two :data:`ESTIMANDS` and :data:`CURVED`.
+TRACE_ESTIMANDS = (*ESTIMANDS, CURVED)
+#: Straight segments a curved ray is traced as: against 128 the mean AO moves by < 1e-4
+#: and a pixel by at most one ray in 128 (test_gtao_estimand.py::test_curve_segments_converge).
+CURVE_SEGMENTS = 16
 
 # embreex reports a miss as the initial tfar, 1e37 when none is given.
 _MISS_T = 1e36
@@ -326,6 +353,7 @@ def trace_ao(
     attenuation: bool | None = None,
     offset: float | None = None,
     offset_rel: float = OFFSET_REL,
+    curve_segments: int = CURVE_SEGMENTS,
 ) -> dict:
     """Ground-truth AO per pixel by Monte Carlo ray tracing.
 
@@ -334,16 +362,19 @@ def trace_ao(
     camera: the :class:`~hbao_wgpu.camera.Camera` (its width x height is the image size).
     radius: R, the maximum occluder distance in world units (> 0; ``inf``: every hit counts with W = 1).
     samples: hemisphere rays per pixel (>= 2 for a standard error; :func:`stderr_bound`).
-    estimand: ``'uniform'`` (solid angle, HBAO's) or ``'cosine'`` (a diffuse ray tracer's).
+    estimand: ``'uniform'`` (solid angle, HBAO's), ``'cosine'`` (a diffuse ray tracer's) or
+    ``'cosine_curved'`` (GTAO's with attenuation: cosine-weighted, curved rays; module docstring).
     seed: seed of the per-pixel random rotations (same seed, same result).
     chunk_rays: AO rays traced per batch; temporary memory is about ``70 * chunk_rays``
-    bytes on top of the per-pixel images, whatever the image size and sample count.
+    bytes (``250 * chunk_rays`` for curved rays) on top of the per-pixel images, whatever
+    the image size and sample count.
     progress: show a tqdm bar over batches.
     attenuation: weight hits by ``W(t) = 1 - t^2/R^2`` (True) or count every hit
-    within R (False).  Default: True for 'uniform', False for 'cosine'.
+    within R (False).  Default: True for 'uniform' and 'cosine_curved', False for 'cosine'.
     offset: ray origins are moved this far (world units) along the normal off the
     surface; None: ``offset_rel * max(|p|_inf, |p - eye|)`` per pixel
     (:func:`hbao_wgpu.validation.sampling.offset_origins`, ~6e-4 for the closed-form scenes).
+    curve_segments: straight segments per curved ray ('cosine_curved' only, >= 1).
 
     Returns a dict:
     ``ao``      (H, W) float32 AO in [0, 1], 1 = unoccluded, 1 on background;
@@ -359,11 +390,12 @@ def trace_ao(
     t_start = time.perf_counter()
     radius, samples, attenuation = _check_ao_args(radius, samples, estimand, attenuation, offset, offset_rel)
     chunk_rays = integer("chunk_rays", chunk_rays, lo=1)
+    curve_segments = integer("curve_segments", curve_segments, lo=1)
     scene = _as_scene(mesh)
     gb = trace_gbuffer(scene, camera, chunk_rays=chunk_rays)
     idx = np.flatnonzero(gb["hit"].reshape(-1))
     origins, normals = _ao_origins(gb, idx, camera.eye, offset, offset_rel)
-    job = _AoJob(scene, origins, normals, samples, estimand, radius, attenuation, seed)
+    job = _make_job(scene, camera, idx, origins, normals, samples, estimand, radius, attenuation, seed, curve_segments)
     t_ao = time.perf_counter()
     sum_w, sum_w2 = _accumulate(job, _blocks(len(idx), samples, chunk_rays, scene.threads), progress)
     t_ao = time.perf_counter() - t_ao
@@ -379,7 +411,11 @@ def _check_ao_args(radius, samples, estimand, attenuation, offset, offset_rel) -
     """trace_ao's argument checks: (radius, samples, attenuation) normalised."""
     radius = check_radius(radius)
     samples = integer("samples", samples, lo=1)
-    attenuation = resolve_attenuation(estimand, attenuation)
+    choice("estimand", estimand, TRACE_ESTIMANDS)
+    if estimand == CURVED:
+        attenuation = True if attenuation is None else boolean("attenuation", attenuation)
+    else:
+        attenuation = resolve_attenuation(estimand, attenuation)
     if offset is not None:
         number("offset", offset, lo=0.0, unit="world units")
     number("offset_rel", offset_rel, lo=0.0)
@@ -455,6 +491,93 @@ class _AoJob:
         else:
             w = inside.astype(np.float32)
         return w.sum(axis=1, dtype=np.float64), (w * w).sum(axis=1, dtype=np.float64)
+
+
+class _CurvedJob(_AoJob):
+    """The curved rays of estimand 'cosine_curved' (module docstring): the directions of
+    'cosine', each traced as `segments` straight segments of its curve, 0/1 each.
+
+    The curve's vertices sit at r_k = (s r_max + r_theta(s)) / 2 for s = k / segments:
+    the mean of a step even in r and one even in the angle to v (r_theta), so that both
+    the long nearly straight part of a grazing ray and its swing towards the eye near
+    r = R are resolved (test_gtao_estimand.py::test_curve_segments_converge)."""
+
+    def __init__(self, scene, origins, normals, views, samples, radius, seed, segments):
+        super().__init__(scene, origins, normals, samples, "cosine", radius, True, seed)
+        self.views, self.segments, self.radius = views, segments, np.float32(radius)
+
+    def sums(self, p0, p1, s0, s1) -> tuple[np.ndarray, np.ndarray]:
+        m = s1 - s0
+        d = self.directions(p0, p1, s0, s1)
+        v = np.repeat(self.views[p0:p1], m, axis=0)
+        origin = np.repeat(self.origins[p0:p1], m, axis=0)
+        side, *scalars = self.curve(d, v, np.repeat(self.normals[p0:p1], m, axis=0))
+        # The rays not yet blocked, one column each: origin, v, side (rows 0-8), low,
+        # rise, r_max, theta_u (9-12), so that dropping blocked rays is one gather.
+        cols = np.concatenate([origin.T, v.T, side.T, np.stack(scalars)])
+        ids = np.arange(len(d))
+        start = origin
+        blocked = np.zeros(len(d), bool)
+        for k in range(1, self.segments + 1):
+            end = self.vertex(k, cols)
+            seg = end - start
+            length = np.sqrt(np.einsum("ij,ij->i", seg, seg))
+            seg /= np.maximum(length, np.float32(1e-30))[:, None]
+            # a curve of length 0 (a ray along v) is never blocked
+            hit = self.scene.occluded(start, seg, length) & (length > 0)
+            blocked[ids[hit]] = True
+            start = end
+            if 4 * np.count_nonzero(hit) > len(hit):  # else the blocked rays ride along
+                ids, cols, start = ids[~hit], cols[:, ~hit], end[~hit]
+        k = blocked.reshape(p1 - p0, m).sum(axis=1).astype(np.float64)
+        return k, k
+
+    def curve(self, d, v, n) -> tuple[np.ndarray, ...]:
+        """Per direction d (unit vectors v to the eye, normals n; (M, 3) each): the unit
+        vector `side` in the plane of v and d, normal to v on d's side, ``low`` (the
+        tangent plane's cosine to v there), ``rise = u - low``, the end ``r_max`` and
+        d's angle ``theta_u`` to v; (M,) float32 each but side."""
+        u = np.einsum("ij,ij->i", d, v)
+        side = d - u[:, None] * v
+        side /= np.maximum(np.sqrt(np.einsum("ij,ij->i", side, side)), np.float32(1e-20))[:, None]
+        on, vn = np.einsum("ij,ij->i", side, n), np.einsum("ij,ij->i", v, n)
+        low = -on / np.maximum(np.sqrt(on * on + vn * vn), np.float32(1e-20))
+        rise = np.maximum(u - low, np.float32(0.0))  # u >= low on the hemisphere, up to rounding
+        span = np.maximum(np.float32(1.0) - low, np.float32(1e-20))
+        r_max = self.radius * np.sqrt(np.clip((np.float32(1.0) - u) / span, 0.0, 1.0))
+        return side, low, rise, r_max, np.arccos(np.clip(u, -1.0, 1.0))
+
+    def vertex(self, k, cols) -> np.ndarray:
+        """Vertex k (1..segments) of the curves whose columns `cols` :meth:`sums` holds,
+        (M, 3) float32."""
+        o, v, side = cols[0:3], cols[3:6], cols[6:9]
+        low, rise, r_max, theta_u = cols[9:13]
+        one = np.float32(1.0)
+        s = np.float32(k / self.segments)
+        gap = np.maximum(np.cos(theta_u * (one - s)) - low, np.float32(1e-20))
+        r_theta = self.radius * np.sqrt(np.clip(one - rise / gap, 0.0, 1.0))
+        r = np.minimum(np.float32(0.5) * (s * r_max + r_theta), r_max)
+        if k == self.segments:
+            c = np.ones_like(r)  # the curve ends on the eye's ray
+        else:
+            w = np.maximum(one - (r / self.radius) ** 2, np.float32(1e-20))
+            c = np.minimum(low + rise / w, one)
+        sn = np.sqrt(np.maximum(one - c * c, np.float32(0.0)))
+        return np.ascontiguousarray((o + r * (c * v + sn * side)).T, dtype=np.float32)
+
+
+def _make_job(scene, camera, idx, origins, normals, samples, estimand, radius, attenuation, seed, segments) -> _AoJob:
+    """trace_ao's job: curved rays for 'cosine_curved' with a falloff, which needs the
+    unit vector from each hit pixel's point to the eye (minus its primary ray's
+    direction); without one (no attenuation, R = inf) the curve is the straight ray
+    and 'cosine' with a hard radius is the same job."""
+    if estimand != CURVED:
+        return _AoJob(scene, origins, normals, samples, estimand, radius, attenuation, seed)
+    if not attenuation or not math.isfinite(radius):
+        return _AoJob(scene, origins, normals, samples, "cosine", radius, False, seed)
+    _, dirs = camera.pixel_rays()
+    views = np.ascontiguousarray(-dirs.reshape(-1, 3)[idx], dtype=np.float32)
+    return _CurvedJob(scene, origins, normals, views, samples, radius, seed, segments)
 
 
 def _blocks(n_pix, samples, chunk_rays, threads) -> list[tuple[int, int, int, int]]:

@@ -352,7 +352,13 @@ def march_sectors(ctx, px, dir_px):
 
 
 def march_gtao(ctx, px, dir_px, low_cos):
-    """hbao.wgsl march_gtao: the largest (falloff-blended) horizon cosine along one direction."""
+    """hbao.wgsl march_gtao: the largest (falloff-blended) horizon cosine along one direction.
+
+    What it estimates (docs/validation.md, "What GTAO with attenuation estimates"):
+    cosine AO with a hard radius without attenuation; with it, the ray tracer's
+    'cosine_curved', cosine AO along rays that bend towards the eye as W falls
+    (a direction with cosine u to the view is occluded iff some sample has
+    ``low + W(r) (cos - low) > u``), more open than cosine AO with W."""
     hc = low_cos.copy()
     for st in _steps(ctx, px, dir_px):
         use = st.use & (st.dist2 > 0)
@@ -365,7 +371,8 @@ def march_gtao(ctx, px, dir_px, low_cos):
 
 
 def _gtao_candidate(ctx, px, ray, d, dist2, low_cos):
-    """march_gtao's horizon cosine of one sample point, blended towards low_cos by its falloff."""
+    """march_gtao's horizon cosine of one sample point, blended towards low_cos by its
+    falloff: a blend in cosine space, not a weight on the occlusion."""
     p, c, view_dir = ctx.p, ctx.c, px.view_dir
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         if c["ATTENUATION"]:
