@@ -327,9 +327,9 @@ fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
 // low + W(r) (cos - low) > u, i.e. lies between the eye's ray and the curve
 // cos(theta(r)) = low + (u - low) / W(r), which leaves along the direction and bends
 // towards the eye.  Neither cosine AO with W (each ray weighted by its own hit's W)
-// nor the hard radius: the blend shrinks the occluded arc towards the tangent plane,
-// more open than cosine AO with W (docs/validation.md, "What GTAO with attenuation
-// estimates"; tests/accuracy/test_gtao_estimand.py).
+// nor the hard radius: the blend shrinks the occluded arc towards the tangent plane
+// (more open than cosine AO with W on every scene measured; docs/validation.md, "What
+// GTAO with attenuation estimates"; tests/accuracy/test_gtao_estimand.py).
 // As in march_hbao, a snapped sample sits off the slice, where the face plane
 // itself lies above the slice's horizon low_cos: its cosine is corrected by the
 // plane's, so a flat floor is open at any view angle

@@ -358,7 +358,8 @@ def march_gtao(ctx, px, dir_px, low_cos):
     cosine AO with a hard radius without attenuation; with it, the ray tracer's
     'cosine_curved', cosine AO along rays that bend towards the eye as W falls
     (a direction with cosine u to the view is occluded iff some sample has
-    ``low + W(r) (cos - low) > u``), more open than cosine AO with W."""
+    ``low + W(r) (cos - low) > u``); on every scene measured more open than cosine AO
+    with W."""
     hc = low_cos.copy()
     for st in _steps(ctx, px, dir_px):
         use = st.use & (st.dist2 > 0)
