@@ -2,13 +2,19 @@
 
     python benchmarks/shader_ab.py --base HEAD~1            # working tree against HEAD~1
     python benchmarks/shader_ab.py --base 5898d76 --size 1920x1080 --runs 9
+    python benchmarks/shader_ab.py --base HEAD --set estimator=gtao,steps=2 --only defaults,high
 
 Each version gets its own Renderer whose shader modules are compiled from that
 version's wgsl/ folder (the base is read with `git show`); then the HBAO pass of
-every setting (the defaults and each preset, blur off) is timed A, B, A, B, ...
-(timestamp queries), so load from other processes hits both alike.  Reports the
-median and minimum per setting and the ratio new / base of the medians; writes JSON
+every setting (the defaults and each preset, blur off) is timed A, B, A, B, ...,
+so load from other processes hits both alike: each run renders, then times the
+HBAO pass alone as benchmarks/gather_ceiling.py does (after an empty marker pass;
+GPU time and the process CPU time of its submit and wait, the steadier of the two
+on a loaded machine: lavapipe's threads are this process's).  Reports the median and
+minimum per setting and the median of the per-run ratios new / base; writes JSON
 to --out (default: a temporary file, so a quick look never overwrites results).
+--set gives every setting those values (Settings fields) in place of its own; --only
+keeps the named settings.
 """
 
 from __future__ import annotations
@@ -30,7 +36,10 @@ if (REPO / "hbao_wgpu").is_dir():
 
 import hbao_wgpu as hb  # noqa: E402
 from hbao_wgpu.gpu import Renderer, request_device, shaders  # noqa: E402
-from hbao_wgpu.settings import PRESETS  # noqa: E402
+from hbao_wgpu.settings import PRESETS, fields_for_cli  # noqa: E402
+
+sys.path.insert(0, str(REPO / "benchmarks"))
+from gather_ceiling import Ceiling  # noqa: E402  (its HBAO-pass-alone timing)
 
 
 def _base_dir(rev: str) -> Path:
@@ -61,40 +70,79 @@ def _renderer(device, folder, settings, mesh, cam):
     return r
 
 
+def _overrides(ap, text: str | None) -> dict:
+    """--set NAME=VALUE,...: Settings fields with their command-line types."""
+    types = {name: typ for name, typ, _ in fields_for_cli()}
+    out: dict = {}
+    for item in filter(None, (text or "").split(",")):
+        name, _, value = item.partition("=")
+        if name not in types or not value:
+            ap.error(f"--set: {item!r} is not NAME=VALUE with NAME a Settings field ({', '.join(types)})")
+        typ = types[name]
+        out[name] = value.lower() in ("1", "true", "yes") if typ is bool else typ(value)
+    return out
+
+
+def _settings(ap, args) -> dict:
+    own = {"blur": "none"} | _overrides(ap, args.set)
+    settings = {"defaults": hb.Settings(**own)}
+    settings |= {name: hb.Settings.preset(name, **own) for name in PRESETS if name != "custom"}
+    if args.only:
+        names = args.only.split(",")
+        if unknown := set(names) - set(settings):
+            ap.error(f"--only: unknown settings {sorted(unknown)}; choose from {sorted(settings)}")
+        settings = {n: settings[n] for n in names}
+    return settings
+
+
+def _compare(renderers: dict, gm, cam, s, runs: int) -> dict:
+    """One setting: each run renders with each version (filling the textures), then
+    times that version's HBAO pass alone (GPU ms and process CPU ms); ratios are the
+    medians of the per-run new / base ratios."""
+    t: dict = {f"{k}_{m}": [] for k in renderers for m in ("gpu", "cpu")}
+    for _ in range(runs):
+        for key, (r, timer) in renderers.items():
+            r.render(gm, cam, s)
+            gpu, cpu = timer.time_ms(cam, s, "hbao")
+            t[f"{key}_gpu"].append(gpu)
+            t[f"{key}_cpu"].append(cpu)
+    row = {f"{k}_median_ms": float(np.median(v)) for k, v in t.items()}
+    row |= {f"{k}_min_ms": float(np.min(v)) for k, v in t.items()}
+    for m in ("gpu", "cpu"):
+        row[f"ratio_{m}"] = float(np.median(np.divide(t[f"new_{m}"], t[f"base_{m}"])))
+    return row
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--base", default="HEAD", help="git revision of the base shaders (default HEAD)")
     ap.add_argument("--size", default="512x512")
     ap.add_argument("--runs", type=int, default=7)
     ap.add_argument("--out", default=None, help="JSON output (default: a temporary file)")
+    ap.add_argument("--set", default=None, help="NAME=VALUE,... Settings fields given to every setting")
+    ap.add_argument("--only", default=None, help="comma-separated settings to time (default: all)")
     args = ap.parse_args(argv)
     os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
     w, h = (int(v) for v in args.size.lower().split("x"))
-    settings = {"defaults": hb.Settings(blur="none")}
-    settings |= {name: hb.Settings.preset(name, blur="none") for name in PRESETS if name != "custom"}
+    settings = _settings(ap, args)
     device = request_device()
     mesh, cam = hb.demo_scene(), hb.demo_camera(w, h)
     base = _renderer(device, _base_dir(args.base), settings.values(), mesh, cam)
     new = _renderer(device, REPO / "wgsl", settings.values(), mesh, cam)
+    renderers = {"base": (base, Ceiling(base)), "new": (new, Ceiling(new))}
     gm = new.upload(mesh)
     rows = {}
     for name, s in settings.items():
-        t = {"base": [], "new": []}
-        for _ in range(args.runs):
-            for key, r in (("base", base), ("new", new)):
-                t[key].append(r.render(gm, cam, s).times_ms["hbao"])
-        med = {k: float(np.median(v)) for k, v in t.items()}
-        rows[name] = {
-            **{f"{k}_median_ms": v for k, v in med.items()},
-            **{f"{k}_min_ms": float(np.min(v)) for k, v in t.items()},
-            "ratio_new_over_base": med["new"] / med["base"],
-        }
-        ratio = rows[name]["ratio_new_over_base"]
-        print(f"{name:9s} base {med['base']:8.2f} ms  new {med['new']:8.2f} ms  new/base {ratio:.3f}")
+        row = rows[name] = _compare(renderers, gm, cam, s, args.runs)
+        print(
+            f"{name:9s} base {row['base_gpu_median_ms']:8.2f} ms  new {row['new_gpu_median_ms']:8.2f} ms  "
+            f"new/base {row['ratio_gpu']:.3f} (process CPU time: {row['ratio_cpu']:.3f})"
+        )
     info = new.adapter_info
     doc = {
         "command": " ".join([sys.executable, *sys.argv]),
         "base": args.base,
+        "set": args.set,
         "size": args.size,
         "runs": args.runs,
         "adapter": f"{info.get('device')} ({info.get('backend_type')})",
