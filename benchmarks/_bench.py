@@ -73,3 +73,25 @@ def write_json(path: Path, doc: dict) -> None:
 def require_timestamps(renderer) -> None:
     if not renderer.has_timestamps:
         raise SystemExit("this adapter has no timestamp queries ('timestamp-query'): GPU pass times cannot be measured")
+
+
+def sized_args(doc: str, argv, runs: int, extra=None):
+    """The A/B benchmarks' command line (blur_ab.py, depth_mips_ab.py): --size (default
+    1920x1080), --runs, --quick (256 x 256, 2 runs, to a temporary folder), --out, plus
+    what `extra(parser)` adds.  Returns (args, width, height, runs, full), full: the
+    default run that may write the committed results."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    ap.add_argument("--size", default="1920x1080")
+    ap.add_argument("--runs", type=int, default=runs)
+    ap.add_argument("--quick", action="store_true", help="256 x 256, 2 runs, to a temporary folder")
+    ap.add_argument("--out", default=None)
+    if extra is not None:
+        extra(ap)
+    args = ap.parse_args(argv)
+    os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
+    size, n = ("256x256", 2) if args.quick else (args.size, args.runs)
+    w, h = (int(v) for v in size.lower().split("x"))
+    full = not args.quick and (args.size, args.runs) == ("1920x1080", runs)
+    return args, w, h, n, full

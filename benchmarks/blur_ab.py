@@ -18,7 +18,6 @@ compared), plus the blur pass's timestamp time from a whole render.  Writes JSON
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import statistics
@@ -121,17 +120,12 @@ def measure(renderers: dict, mesh, cam, s: hb.Settings, runs: int, batch: int) -
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--size", default="1920x1080")
-    ap.add_argument("--runs", type=int, default=7)
-    ap.add_argument("--batch", type=int, default=3, help="blurs per timed submission")
-    ap.add_argument("--base", default=BASE, help="the git revision whose wgsl/blur.wgsl is 'legacy'")
-    ap.add_argument("--quick", action="store_true", help="256 x 256, 2 runs, to a temporary folder")
-    ap.add_argument("--out", default=None)
-    args = ap.parse_args(argv)
-    os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
-    size, runs = ("256x256", 2) if args.quick else (args.size, args.runs)
-    w, h = (int(v) for v in size.lower().split("x"))
+    def extra(ap):
+        ap.add_argument("--batch", type=int, default=3, help="blurs per timed submission")
+        ap.add_argument("--base", default=BASE, help="the git revision whose wgsl/blur.wgsl is 'legacy'")
+
+    args, w, h, runs, full = _bench.sized_args(__doc__, argv, 7, extra)
+    full = full and args.batch == 3
     device = request_device()
     renderers = {"legacy": legacy_renderer(device, args.base), "new": Renderer(device)}
     _bench.require_timestamps(renderers["new"])
@@ -153,7 +147,6 @@ def main(argv=None) -> int:
             + f"  load {os.getloadavg()[0]:.1f}",
             flush=True,
         )
-    full = not args.quick and (args.size, args.runs, args.batch) == ("1920x1080", 7, 3)
     _bench.write_json(_bench.out_path(args.out, not full, "blur_ab.json"), doc)
     return 0
 

@@ -161,6 +161,7 @@ class Ceiling:
                 {"binding": 2, "resource": self.output(w, h).create_view()},
                 # the HBAO layout's layer-2 view z: one layer here, so layer 1's, never read
                 {"binding": 3, "resource": t.view(t.view_z_low)},
+                {"binding": 4, "resource": t.view(t.view_z_low)},  # the view-z mips: DEPTH_MIPS off, never read
             ],
         )
         cp = enc.begin_compute_pass(timestamp_writes=ts, label="gather ceiling")

@@ -167,6 +167,19 @@ class Settings:
         "0.5 R skips the back faces of objects thinner than R/2, whose inside a layer-1 horizon already "
         "counts as occluded, while surfaces farther back, which can hold an occluder within R, are kept.",
     )
+    depth_mips: bool = _f(
+        False,
+        "switch",
+        None,
+        None,
+        "Cache-aware sampling (as XeGTAO does): march samples 2^(l+3) AO texels or more from the "
+        "pixel read view z from level l of a MIP chain (one fixed texel of each 2x2 block, so every "
+        "value is a real surface point, and the sample sits at that texel), up to level 4. On lavapipe "
+        "at 1920x1080 it measured 0.64-1.17x the HBAO pass time by preset (faster at full and half, "
+        "slower at quarter; load 7) and mean |e| +0.0001-0.0003, so it stays off by default until a "
+        "quieter run decides; on a GPU the coarser levels keep far taps in cache.",
+        "bool",
+    )
     # ---- blur ------------------------------------------------------------
     blur: str = _f(
         "gaussian",

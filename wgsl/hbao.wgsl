@@ -6,6 +6,7 @@
 // constants, so the compiler removes their code.
 // Twin: hbao_wgpu/validation/twin.py, hbao() and the functions named as here.
 #include "march.wgsl"
+#include "depth_mips_read.wgsl"
 
 override SNAP: bool = true;        // snap samples to texel centres
 override ATTENUATION: bool = true; // W(r) = 1 - r^2 / R^2
@@ -119,9 +120,11 @@ struct Step {
     z2: f32,
 };
 
-fn sample_at(px: Pixel, q: vec2<f32>, fq: vec2<f32>) -> Step {
+fn sample_at(px: Pixel, q: vec2<f32>, fq_image: vec2<f32>) -> Step {
     var st: Step;
-    let z = textureLoad(zbuf, vec2<i32>(fq), 0).x;
+    let at = sample_texel(q - px.center, fq_image);  // DEPTH_MIPS: the level's texel (depth_mips_read.wgsl)
+    let fq = at.xy;
+    let z = load_depth(fq, u32(at.z));
     st.ray = ray_at(q);
     if SNAP {
         st.ray = ray_at(fq + 0.5);  // the depth read belongs to the texel centre

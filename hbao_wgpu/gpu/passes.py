@@ -21,6 +21,7 @@ from ..facing import vertex_orientation
 from ..params import (
     BLUR_BLOCK,
     DEPTH_CODE,
+    DEPTH_MIP_LEVELS,
     LAYER_PROBE_DELTA,
     PARAMS_DTYPE,
     WORKGROUP_SIZE,
@@ -491,6 +492,34 @@ class DownsamplePass(Pass):
         self._dispatch(enc, frame, ts, steps, group0=frame.params_group)
 
 
+class DepthMipsPass(Pass):
+    """Settings.depth_mips: the view-z MIP chain at the AO resolution (resources.DepthMips):
+    level 0 copied from the AO resolution's view z, then one dispatch per coarser level,
+    each taking texel 2i of the level before (wgsl/depth_mips.wgsl)."""
+
+    name = shader = "depth_mips"
+
+    def make_layouts(self, device, shared):
+        tex_in, tex_out = (S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, {"storage_texture": STORE_R32})
+        return [shared["params"], _layout(device, "depth_mips: level l-1, level l out", [tex_in, tex_out])]
+
+    def encode(self, enc, frame, pipes, res, ts):
+        t = frame.targets
+        m = t.depth_mips
+        src = {"texture": t.view_z_low}
+        enc.copy_texture_to_texture(src, {"texture": m.texture, "mip_level": 0}, (t.low_width, t.low_height, 1))
+        pipe, steps = pipes.get(self, {}), []
+        for lvl in range(1, DEPTH_MIP_LEVELS + 1):
+
+            def make(lvl=lvl):
+                entries = [{"binding": 0, "resource": m.levels[lvl - 1]}, {"binding": 1, "resource": m.levels[lvl]}]
+                return self.own_group(entries, f"{self.name} {lvl}")
+
+            size = (m.size[0] >> lvl, m.size[1] >> lvl)
+            steps.append((f"{self.name}_{lvl}", pipe, t.bind_groups.get((self.name, lvl), make), _groups(*size)))
+        self._dispatch(enc, frame, ts, steps, group0=frame.params_group)
+
+
 class HbaoPass(Pass):
     """March the horizons per pixel (HBAO or GTAO) into the raw AO texture."""
 
@@ -500,11 +529,12 @@ class HbaoPass(Pass):
     def make_layouts(self, device, shared):
         own = _layout(
             device,
-            "hbao: gbuffer, noise, ao out, layer-2 view z",
+            "hbao: gbuffer, noise, ao out, layer-2 view z, view-z mips",
             [
                 (S.COMPUTE, {"texture": UNFILTERABLE}),
                 (S.COMPUTE, {"texture": UNFILTERABLE}),
                 (S.COMPUTE, {"storage_texture": STORE_R32}),
+                (S.COMPUTE, {"texture": UNFILTERABLE}),
                 (S.COMPUTE, {"texture": UNFILTERABLE}),
             ],
         )
@@ -522,11 +552,14 @@ class HbaoPass(Pass):
         # out) and no layer-2 texture exists: layer 1's view z stands in for it
         z2 = t.layer2.view_z_low if s.layers == 2 else t.view_z_low
 
+        # without depth_mips binding 4 is never read (DEPTH_MIPS = 0) and no chain exists
+        mips = t.depth_mips.all if s.depth_mips else t.view(t.view_z_low)
+
         def make():
-            views = (t.view(t.gbuffer), noise, t.view(t.ao[out]), t.view(z2))
+            views = (t.view(t.gbuffer), noise, t.view(t.ao[out]), t.view(z2), mips)
             return self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], self.name)
 
-        return t.bind_groups.get((self.name, s.noise, s.noise_seed, s.layers, shift, out), make)
+        return t.bind_groups.get((self.name, s.noise, s.noise_seed, s.layers, shift, out, s.depth_mips), make)
 
     def encode(self, enc, frame, pipes, res, ts):
         t = frame.targets

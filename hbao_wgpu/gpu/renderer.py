@@ -35,6 +35,7 @@ from . import external
 from .device import request_device
 from .passes import (
     BlurPass,
+    DepthMipsPass,
     DownsamplePass,
     Frame,
     GBufferPass,
@@ -54,8 +55,8 @@ from .passes import (
 from .resources import Resources
 
 # timestamp pairs: gbuffer, linearize_depth, gbuffer_peel, linearize_depth_2, normals, downsample,
-# layer_probe, hbao, blur, upsample (at most, all together)
-MAX_PASSES = 10
+# depth_mips, layer_probe, hbao, blur, upsample (at most, all together)
+MAX_PASSES = 11
 
 
 @dataclass
@@ -294,6 +295,7 @@ class Renderer:
         self.ao_passes = [
             NormalsPass(d, shared),
             DownsamplePass(d, shared),
+            DepthMipsPass(d, shared),
             hbao,
             BlurPass(d, shared),
             UpsamplePass(d, shared),
@@ -479,6 +481,8 @@ class Renderer:
             skip.add("normals")
         if frame.targets.factor == 1:
             skip |= {"downsample", "upsample"}
+        if not s.depth_mips:
+            skip.add("depth_mips")
         ao = [p for p in self.ao_passes if p.name not in skip]
         k = next(i for i, p in enumerate(ao) if p.name == "hbao")
         passes = lead + {"all": ao, "before": ao[:k], "after": ao[k:]}[part]

@@ -12,7 +12,7 @@ import numpy as np
 import wgpu
 
 from ..noise import noise_texture
-from ..params import shift_noise
+from ..params import DEPTH_MIP_LEVELS, shift_noise
 
 NOISE_SIZE = 64  # side of the tiled noise texture, texels
 
@@ -82,6 +82,7 @@ class Targets:
         self.bind_groups = LRU(32)
         self._device = device
         self._layer2: Layer2 | None = None
+        self._depth_mips: DepthMips | None = None
 
     @property
     def layer2(self) -> Layer2:
@@ -92,6 +93,13 @@ class Targets:
         return self._layer2
 
     @property
+    def depth_mips(self) -> DepthMips:
+        """The view-z MIP chain at the AO resolution (Settings.depth_mips), made on first use."""
+        if self._depth_mips is None:
+            self._depth_mips = DepthMips(self._device, self.low_width, self.low_height)
+        return self._depth_mips
+
+    @property
     def has_layer2(self) -> bool:
         return self._layer2 is not None
 
@@ -100,6 +108,31 @@ class Targets:
         if key not in self._views:
             self._views[key] = tex.create_view(label=tex.label)
         return self._views[key]
+
+
+class DepthMips:
+    """The AO resolution's view z (level 0, a copy) and DEPTH_MIP_LEVELS coarser levels in
+    one r32float texture, level 0 padded with zeros to a multiple of 2^DEPTH_MIP_LEVELS so
+    every level is exactly half the one before (texel i of level l covers AO texels
+    i * 2^l ...; a sample inside the image always finds its texel).  `levels[l]` views
+    one level (the reduction writes it), `all` every level (the HBAO pass reads it)."""
+
+    def __init__(self, device, width: int, height: int):
+        n = 2**DEPTH_MIP_LEVELS
+        self.size = (-(-width // n) * n, -(-height // n) * n)
+        label = f"view_z mips {self.size[0]}x{self.size[1]}"
+        self.texture = device.create_texture(
+            size=(*self.size, 1),
+            format="r32float",
+            mip_level_count=DEPTH_MIP_LEVELS + 1,
+            usage=TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_DST,
+            label=label,
+        )
+        self.all = self.texture.create_view(label=label)
+        self.levels = [
+            self.texture.create_view(base_mip_level=i, mip_level_count=1, label=f"{label} level {i}")
+            for i in range(DEPTH_MIP_LEVELS + 1)
+        ]
 
 
 class Layer2:

@@ -19,6 +19,8 @@ from typing import NamedTuple
 import numpy as np
 
 from ..params import (
+    DEPTH_MIP_LEVELS,
+    DEPTH_MIP_OFFSET,
     LAYER_PROBE_DELTA,
     blur_plan,
     crop_guard,
@@ -161,15 +163,54 @@ def point_on(p, ray, z) -> np.ndarray:
     return (ray * -np.asarray(z, f32)[..., None]).astype(f32)
 
 
-def _fetch_sample(zbuf, p, qx, qy, snap):
+def _fetch_sample(zbuf, p, qx, qy, snap, mips=None, center=None):
     """hbao.wgsl sample_at: (ray through the (snapped) sample point, its view
-    z, inside, valid) at float pixel coords (qx, qy); z == 0 (background) is not valid."""
+    z, inside, valid) at float pixel coords (qx, qy); z == 0 (background) is not valid.
+    With the view-z MIP chain `mips` (Settings.depth_mips) the depth and the snapped
+    point are the level's texel (sample_texel) for a pixel centred at `center`."""
     h, w = zbuf.shape
     tx, ty = np.floor(qx), np.floor(qy)
     inside = (tx >= 0) & (ty >= 0) & (tx < p["width"]) & (ty < p["height"])
-    z = zbuf[np.clip(ty, 0, h - 1).astype(np.int64), np.clip(tx, 0, w - 1).astype(np.int64)]
+    if mips is None:
+        z = zbuf[np.clip(ty, 0, h - 1).astype(np.int64), np.clip(tx, 0, w - 1).astype(np.int64)]
+    else:
+        iy, ix, lvl = sample_texel(qx - center[:, 0], qy - center[:, 1], tx, ty, h, w)
+        z = np.zeros(len(ix), f32)
+        for m in range(DEPTH_MIP_LEVELS + 1):
+            at = lvl == m
+            z[at] = mips[m][iy[at] >> m, ix[at] >> m]
+        tx, ty = ix.astype(f32), iy.astype(f32)
     ax, ay = (tx + f32(0.5), ty + f32(0.5)) if snap else (qx, qy)
     return ray_at(p, ax.astype(f32), ay.astype(f32)), z, inside, inside & (z != 0)
+
+
+# ----------------------------------------------------------------- depth_mips.wgsl
+def depth_mips(zbuf: np.ndarray) -> list[np.ndarray]:
+    """The view-z MIP chain (wgsl/depth_mips.wgsl, resources.DepthMips): level 0 the
+    AO-resolution view z padded with zeros to a multiple of 2^DEPTH_MIP_LEVELS, level l
+    texel i = level l - 1 texel 2i (so = level 0 texel i * 2^l)."""
+    n = 2**DEPTH_MIP_LEVELS
+    h, w = zbuf.shape
+    level = np.zeros((-(-h // n) * n, -(-w // n) * n), f32)
+    level[:h, :w] = zbuf
+    out = [level]
+    for _ in range(DEPTH_MIP_LEVELS):
+        out.append(np.ascontiguousarray(out[-1][::2, ::2]))
+    return out
+
+
+def sample_texel(offx, offy, tx, ty, h: int, w: int):
+    """wgsl/depth_mips_read.wgsl sample_texel: (row, column) of the level-0 texel the
+    sample's depth stands for, and its level, from the sample's offset (offx, offy) to
+    the pixel centre: l = floor(log2(max |offset|)) - DEPTH_MIP_OFFSET clamped to
+    [0, DEPTH_MIP_LEVELS] (the exponent bits, as the shader reads them), texel
+    (t >> l) << l.  Texels outside the image are clamped first (never used)."""
+    a = np.maximum(np.abs(offx), np.abs(offy)).astype(f32)
+    e = ((a.view(np.uint32) >> 23) & 0xFF).astype(np.int64) - 127
+    lvl = np.clip(e - DEPTH_MIP_OFFSET, 0, DEPTH_MIP_LEVELS)
+    iy = (np.clip(ty, 0, h - 1).astype(np.int64) >> lvl) << lvl
+    ix = (np.clip(tx, 0, w - 1).astype(np.int64) >> lvl) << lvl
+    return iy, ix, lvl
 
 
 def plane_dir(px, ray, ortho=False):
@@ -209,10 +250,10 @@ def tangent_sines(p, px, dir_px):
 
 class _Ctx:
     """What every march reads (the shader's bindings and override constants); zbuf2 is
-    layer 2's view z (LAYERS = 2) or None."""
+    layer 2's view z (LAYERS = 2) or None; mips the view-z MIP chain (DEPTH_MIPS) or None."""
 
-    def __init__(self, zbuf, p, c, zbuf2=None):
-        self.zbuf, self.p, self.c, self.zbuf2 = zbuf, p, c, zbuf2
+    def __init__(self, zbuf, p, c, zbuf2=None, mips=None):
+        self.zbuf, self.p, self.c, self.zbuf2, self.mips = zbuf, p, c, zbuf2, mips
 
 
 class _Step(NamedTuple):
@@ -245,13 +286,15 @@ def _steps(ctx, px, dir_px):
         tpx = (f32(i) + px.jit) * px.step_px
         qx = px.center[:, 0] + dir_px[:, 0] * tpx
         qy = px.center[:, 1] + dir_px[:, 1] * tpx
-        ray, z, inside, valid = _fetch_sample(ctx.zbuf, ctx.p, qx, qy, ctx.c["SNAP"])
+        ray, z, inside, valid = _fetch_sample(ctx.zbuf, ctx.p, qx, qy, ctx.c["SNAP"], ctx.mips, px.center)
         alive &= ~(live & ~inside)  # leaving the image ends the march
         d, dist2 = _offset(ctx.p, ray, z, px.pos)
         if ctx.zbuf2 is None:
             yield _Step(live & valid, ray, d, dist2)
             continue
         ty, tx = np.clip(np.floor(qy), 0, h - 1).astype(np.int64), np.clip(np.floor(qx), 0, w - 1).astype(np.int64)
+        if ctx.mips is not None:  # layer 2 under the level's texel, where layer 1's depth was read
+            ty, tx, _ = sample_texel(qx - px.center[:, 0], qy - px.center[:, 1], np.floor(qx), np.floor(qy), h, w)
         z2 = ctx.zbuf2[ty, tx]
         d2, dist2_2 = _offset(ctx.p, ray, -np.abs(z2), px.pos)  # > 0 stored: a back face
         yield _Step(live & valid, ray, d, dist2, live & valid & (z2 != 0), d2, dist2_2, z, z2)
@@ -500,7 +543,7 @@ def hbao(
     # layer 2 through the same texel of each block as layer 1 (downsample.wgsl, DownsamplePass)
     g2 = None if gbuffer2 is None else at_ao_resolution(gbuffer2, settings)
     zbuf2 = None if g2 is None else linearize_depth(g2, p, settings.depth_encoding, layer=2)
-    ctx = _Ctx(zbuf, p, c, zbuf2)
+    ctx = _Ctx(zbuf, p, c, zbuf2, depth_mips(zbuf) if c.get("DEPTH_MIPS") else None)
     dirs = c["DIRECTIONS"]
     groups = f32(dirs // 4)
     total = np.zeros(len(px.iy), f32)
