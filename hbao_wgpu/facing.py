@@ -13,6 +13,14 @@ wound outward: counter-clockwise seen from outside, the rasteriser's front face)
 peel reads the flag of a triangle's first vertex (flat interpolation), so a vertex
 shared by components of different kinds gets 0.  Guarded by tests/gpu/test_layers.py
 (the closed box, the two planes and the box with one flipped triangle).
+
+Why not trimesh (merge_vertices, graph.connected_components over face_adjacency, then
+is_watertight, is_winding_consistent and the volume's sign per component, which gives
+the same answers on tests/cpu/test_facing.py): its components need scipy or networkx,
+neither a run-time dependency, and the per-component checks build one submesh each, so
+the cost grows with the number of components: 1e6 triangles as 49 spheres take 2.75 s
+against 2.57 s here, 96 000 triangles as 8 000 closed boxes 7.8 s against 0.13 s
+(process CPU time, load 4-6).
 """
 
 from __future__ import annotations

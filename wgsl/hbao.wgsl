@@ -222,53 +222,65 @@ fn march_hbao(px: Pixel, dir_px: vec2<f32>) -> f32 {
 // "Screen Space Indirect Lighting with Visibility Bitmasks", 2023).
 const SECTORS: u32 = 32u;
 
-// The bins [0, k) of a mask, k in [0, 32] (a shift by 32 is not defined).
-fn bins_below(k: u32) -> u32 {
-    return select((1u << k) - 1u, 0xffffffffu, k >= 32u);
+// One sample texel's view ray as a line through the occluders behind it: the point
+// at t (view-z units behind layer 1) is d + t back (back: the view ray itself, or -z
+// orthographic), at squared distance n2(t) = a t^2 + 2 hb t + |d|^2 from the pixel's
+// point; R's sphere cuts it at tn -+ half (tn: its point nearest the pixel's point).
+// Both layers' segments lie on this one line, so they share it.  Twin: _Line.
+struct Line {
+    dz: f32,    // d.z: the point's z at t is dz - t
+    a: f32,     // |back|^2
+    hb2: f32,   // 2 hb
+    dist2: f32, // |d|^2
+    tn: f32,
+    half: f32,  // 0 where the line misses the sphere (then no segment has a length)
+    off: f32,   // the bin of sine s is floor(s * k + off): see march_sectors
+};
+
+fn line_of(st: Step, r2: f32, off: f32) -> Line {
+    var back = st.ray;
+    if ORTHO {
+        back = vec3<f32>(0.0, 0.0, -1.0);
+    }
+    let a = dot3(back);
+    let hb = dot(st.d, back);
+    let inv_a = 1.0 / a;
+    let disc = fma(hb, hb, -a * (st.dist2 - r2));
+    return Line(st.d.z, a, hb + hb, st.dist2, -hb * inv_a, sqrt(max(disc, 0.0)) * inv_a, off);
 }
 
-// The part of the view ray's segment from offset d (the front point, relative to the
-// pixel's point) back by up to `depth` view-z units that lies within R: the bins it
-// covers, and W(r) at its point nearest the pixel's.  Moving back by t moves the point
-// by t * back (the view ray itself, or -z orthographic), so |d + t back|^2 < R^2 is a
-// quadratic in t, solved in R-sized numbers (no cancellation at any depth).  Both
-// ends' elevation sines (plus corr, the snap correction of march_hbao) are rounded to
-// the nearest bin edge, so a segment grazing the tangent plane occludes no bin (a flat
-// floor stays open: tests/gpu/test_hard_cases.py).
+// n2(t) of the line: two fused multiply-adds.
+fn line_n2(ln: Line, t: f32) -> f32 {
+    return fma(t, fma(ln.a, t, ln.hb2), ln.dist2);
+}
+
+// The bin edge nearest the elevation sine of the line's point at t, clamped to [0, 32].
+fn line_bin(ln: Line, t: f32, k: f32) -> u32 {
+    let s = (ln.dz - t) * inverseSqrt(max(line_n2(ln, t), 1e-30));
+    return u32(clamp(floor(fma(s, k, ln.off)), 0.0, f32(SECTORS)));
+}
+
+// The part of the line from t = start to t = end that lies within R: the bins it
+// covers (between its ends' bin edges; a segment grazing the tangent plane covers
+// none, so a flat floor stays open: tests/gpu/test_hard_cases.py) and W(r) at its
+// point nearest the pixel's.  Bins [lo, hi) as two shifts: hi > lo keeps both shift
+// amounts below 32 (a shift by 32 is not defined).
 struct Segment {
     bits: u32,
     w: f32,
 };
 
-fn segment_bins(ray: vec3<f32>, d: vec3<f32>, depth: f32, corr: f32, sin_h0: f32) -> Segment {
-    var back = ray;
-    if ORTHO {
-        back = vec3<f32>(0.0, 0.0, -1.0);
-    }
-    let a = dot(back, back);
-    let hb = dot(d, back);
-    let c = dot(d, d) - P.radius * P.radius;
-    let disc = hb * hb - a * c;
-    if disc <= 0.0 {
-        return Segment(0u, 0.0);  // the line misses the sphere of radius R
-    }
-    let root = sqrt(disc);
-    let t0 = max((-hb - root) / a, 0.0);
-    let t1 = min((-hb + root) / a, depth);
-    if !(t1 > t0) {
-        return Segment(0u, 0.0);  // the segment lies wholly outside R
-    }
-    let q0 = d + back * t0;
-    let q1 = d + back * t1;
-    let s0 = q0.z * inverseSqrt(max(dot(q0, q0), 1e-30)) + corr;
-    let s1 = q1.z * inverseSqrt(max(dot(q1, q1), 1e-30)) + corr;
-    let bw = (1.0 - sin_h0) / f32(SECTORS);  // a bin's width in sin h
-    let lo = clamp(round((min(s0, s1) - sin_h0) / bw), 0.0, f32(SECTORS));
-    let hi = clamp(round((max(s0, s1) - sin_h0) / bw), 0.0, f32(SECTORS));
-    var seg = Segment(bins_below(u32(hi)) & ~bins_below(u32(lo)), 1.0);
+fn segment_bins(ln: Line, start: f32, end: f32, k: f32, use_it: bool) -> Segment {
+    let t0 = max(ln.tn - ln.half, start);
+    let t1 = min(ln.tn + ln.half, end);
+    let b0 = line_bin(ln, t0, k);
+    let b1 = line_bin(ln, t1, k);
+    let lo = min(b0, b1);
+    let hi = max(b0, b1);
+    let bits = (0xffffffffu >> (SECTORS - hi)) & (0xffffffffu << lo);
+    var seg = Segment(select(0u, bits, use_it && t1 > t0 && hi > lo), 1.0);
     if ATTENUATION {
-        let qn = d + back * clamp(-hb / a, t0, t1);  // the nearest point
-        seg.w = 1.0 - dot(qn, qn) * P.inv_r2;
+        seg.w = 1.0 - line_n2(ln, clamp(ln.tn, t0, t1)) * P.inv_r2;
     }
     return seg;
 }
@@ -277,12 +289,21 @@ fn segment_bins(ray: vec3<f32>, d: vec3<f32>, depth: f32, corr: f32, sin_h0: f32
 // view ray (hbao.wgsl, "Two layers"); a bin first covered by a sample adds that
 // sample's W(r) times the bin's width, so the samples, marching outward, give each
 // bin the weight of its nearest occluder as march_hbao gives each horizon rise.
+// Straight-line code per sample (select, no branch; see struct Step).  The bin of an
+// elevation sine s (plus the snap correction of march_hbao, sines.y - plane_sine) is
+// round((s + corr - sin_h0) k), k = SECTORS / (1 - sin_h0) bins per unit of sin h:
+// floor(s k + off) with off = (sines.y - sin_h0) k + 0.5 per direction, minus
+// plane_sine k per sample.
 fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
     let sines = tangent_sines(px, dir_px);
     let sin_h0 = sines.x;
-    if sin_h0 >= 1.0 {
-        return 0.0;  // the biased tangent is vertical: nothing left to occlude
+    let open = sin_h0 < 1.0;  // else the biased tangent is vertical: nothing to occlude
+    let k = f32(SECTORS) / select(1.0, 1.0 - sin_h0, open);
+    var off0 = fma(-sin_h0, k, 0.5);
+    if SNAP {
+        off0 = fma(sines.y, k, off0);
     }
+    let r2 = P.radius * P.radius;
     var mask = 0u;
     var ao = 0.0;
     for (var i = 0u; i < px.n_steps; i++) {
@@ -292,34 +313,24 @@ fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
             break;
         }
         let st = sample_at(px, q, fq);
-        if !st.use_it || st.dist2 <= 0.0 {
-            continue;  // background, or the centre texel itself
-        }
-        var corr = 0.0;
-        if SNAP {
-            corr = sines.y - plane_sine(px, st.ray);  // as in march_hbao
-        }
+        let use_it = st.use_it && st.dist2 > 0.0;  // not background, not the centre texel
+        let ln = line_of(st, r2, fma(-plane_sine(px, st.ray), k, off0));
         // layer 1's object: it ends at layer 2 where that is its back face; before a
         // front face it is at most layer_separation thick (the peel found nothing
         // nearer) and taken as THIN R; with nothing behind it, of unknown depth.
         // A front face behind starts an object of unknown depth too.  Unknown depths are
         // taken as R (hbao.wgsl, "Two layers").
-        var depth = P.radius;
-        if st.z2 > 0.0 {
-            depth = st.z + st.z2;  // z1 - (layer 2's view z, stored negated)
-        } else if st.z2 < 0.0 {
-            depth = THIN * P.radius;
-        }
-        let seg = segment_bins(st.ray, st.d, depth, corr, sin_h0);
-        ao += seg.w * f32(countOneBits(seg.bits & ~mask));
+        let front2 = st.z2 < 0.0;
+        let t2 = st.z + abs(st.z2);  // layer 2's t: z1 - (its view z, stored negated or not)
+        let depth = select(select(P.radius, THIN * P.radius, front2), t2, st.z2 > 0.0);
+        let seg = segment_bins(ln, 0.0, depth, k, use_it);
+        ao = fma(seg.w, f32(countOneBits(seg.bits & ~mask)), ao);
         mask |= seg.bits;
-        if st.z2 < 0.0 {
-            let seg2 = segment_bins(st.ray, st.d2, P.radius, corr, sin_h0);
-            ao += seg2.w * f32(countOneBits(seg2.bits & ~mask));
-            mask |= seg2.bits;
-        }
+        let seg2 = segment_bins(ln, t2, t2 + P.radius, k, use_it && front2);
+        ao = fma(seg2.w, f32(countOneBits(seg2.bits & ~mask)), ao);
+        mask |= seg2.bits;
     }
-    return ao * (1.0 - sin_h0) / f32(SECTORS);
+    return select(0.0, ao * (1.0 - sin_h0) / f32(SECTORS), open);
 }
 
 // GTAO along one direction: the largest cosine between the view vector and a
