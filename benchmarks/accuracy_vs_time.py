@@ -82,7 +82,12 @@ BLUR_PASSES = ("blur",)
 TIME_COLUMNS = ("gbuffer_ms", "ao_ms", "blur_ms", "layer2_ms", "gpu_ms")
 #: Variants scored on every preset at its own resolution: (label suffix, Settings
 #: overrides).  A variant whose setting this version of Settings lacks is skipped.
-VARIANTS = (("L2", dict(layers=2)), ("Lauto", dict(layers="auto")), ("gb0.25", dict(guard_band=0.25)))
+VARIANTS = (
+    ("L2", dict(layers=2)),
+    ("Lauto", dict(layers="auto")),
+    ("gb0.25", dict(guard_band=0.25)),
+    ("mips", dict(depth_mips=True)),
+)
 
 
 def label(d, s, blur="gaussian", k=2, maxr=None, resolution="full") -> str:

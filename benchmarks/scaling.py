@@ -62,7 +62,7 @@ QUICK = dict(
 )
 WARM_SIZE = (16, 16)  # where each sweep's pipelines are compiled before timing
 # The G-buffer sweep keeps the compute passes as cheap as the settings allow.
-TRI_SETTINGS = hb.Settings(directions=4, steps=1, blur="none")
+TRI_SETTINGS = hb.Settings(directions=4, steps=1, blur="none", resolution="full")
 
 
 def _line(x, y) -> tuple[float, float]:
@@ -95,7 +95,7 @@ def rounds(points: list, runs: int, measure, warm) -> list[list]:
 
 def gbuffer(renderer: Renderer, mesh, camera: Camera) -> np.ndarray:
     """The (H, W, 4) G-buffer of the default depth encoding (the only one swept)."""
-    return renderer.render(mesh, camera, hb.Settings(blur="none"), intermediates=True).gbuffer
+    return renderer.render(mesh, camera, hb.Settings(blur="none", resolution="full"), intermediates=True).gbuffer
 
 
 def issued_taps(g: np.ndarray, camera: Camera, settings: hb.Settings) -> dict:
@@ -122,7 +122,7 @@ def _times(rows: list[dict], key: str) -> list[float]:
 
 def sweep_pixels(renderer: Renderer, mesh, sizes, runs: int) -> dict:
     """Every pass against pixel count, default settings."""
-    s = hb.Settings()
+    s = hb.Settings(resolution="full")  # per-pixel costs: every pass at the image size
     renderer.resources.targets.size = max(renderer.resources.targets.size, len(sizes))  # keep every size's textures
     cams = {size: hb.demo_camera(*size) for size in sizes}
     warm = hb.demo_camera(*WARM_SIZE)
@@ -151,7 +151,7 @@ def sweep_taps(renderer: Renderer, mesh, size, directions, steps, runs: int) -> 
     """The HBAO pass against directions x steps at one size, blur off."""
     cam = hb.demo_camera(*size)
     grid = [(d, n) for d in directions for n in steps]
-    settings = {pt: hb.Settings(directions=pt[0], steps=pt[1], blur="none") for pt in grid}
+    settings = {pt: hb.Settings(directions=pt[0], steps=pt[1], blur="none", resolution="full") for pt in grid}
     warm = hb.demo_camera(*WARM_SIZE)
     per = rounds(
         grid,

@@ -187,6 +187,12 @@ def layer_separation(settings: Settings) -> float:
 
 
 def resolution_factor(settings: Settings) -> int:
+    """Full-resolution texels per AO texel along each axis (1, 2, 4) of a resolved resolution."""
+    if settings.resolution == "auto":
+        raise ValueError(
+            "settings.resolution='auto' depends on the image size: resolve it first with "
+            "settings.for_size(width, height)"
+        )
     return RESOLUTION_FACTOR[settings.resolution]
 
 
@@ -265,7 +271,7 @@ def guard_margin(settings: Settings, camera: Camera, bounds, max_side: int) -> i
     `settings` has its radius in view units (Settings.for_scene)."""
     if settings.guard_band == 0:
         return 0
-    w, h, f = camera.width, camera.height, resolution_factor(settings)
+    w, h, f = camera.width, camera.height, resolution_factor(settings.for_size(camera.width, camera.height))
     scale = float(gpu_constants(settings, Projection.from_camera(camera), w, h)["proj_scale"])
     if camera.ortho is not None:
         r_px = settings.radius * scale

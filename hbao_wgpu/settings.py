@@ -17,6 +17,9 @@ BLUR_KINDS = ("none", "gaussian", "gaussian_wide", "bilateral")
 DEPTH_ENCODINGS = ("ogl", "linear")
 RADIUS_UNITS = ("view", "scene")
 RESOLUTIONS = ("full", "half", "quarter")
+#: Settings.resolution = 'auto' marches at half resolution from this shorter image side
+#: up (full below): tests/cpu/test_settings_camera.py::test_auto_resolution_follows_the_image_size.
+AUTO_HALF_MIN_SIDE = 256
 LAYER_CHOICES = ("auto",)  # Settings.layers besides the counts 1 and 2
 
 
@@ -73,13 +76,17 @@ class Settings:
         "pixels near the camera (later HBAO versions clamp at about 50 px).",
     )
     resolution: str = _f(
-        "full",
+        "auto",
         "choice",
-        RESOLUTIONS,
+        RESOLUTIONS + ("auto",),
         None,
         "Resolution the AO is marched at: 'half' and 'quarter' march one texel of every 2x2 or 4x4 "
         "block (a downsampled view z: 4x and 16x fewer pixels), blur there, and upsample to full "
-        "resolution with depth- and normal-aware weights, so edges do not bleed.",
+        "resolution with depth- and normal-aware weights, so edges do not bleed. 'auto' (the "
+        f"default): 'half' for images at least {AUTO_HALF_MIN_SIDE} px on their shorter side, "
+        "'full' below, where half resolution starts to lose the AO's detail (measured on the "
+        "accuracy scenes at the defaults: +0.0008 mean abs error at 256 px, +0.004 at 128, +0.010 at "
+        "64, for a third of the time; README, Accuracy and cost). AOResult.resolution says which ran.",
         "choice",
     )
     bias_deg: float = _f(
@@ -267,6 +274,14 @@ class Settings:
                 f"view units, outside [{lo:g}, {hi:g}]"
             )
         return replace(self, radius=r, radius_unit="view")
+
+    def for_size(self, width: int, height: int) -> Settings:
+        """These settings with resolution 'auto' resolved for a width x height image (the
+        image itself, without a guard band): 'half' from AUTO_HALF_MIN_SIDE on the shorter
+        side, else 'full'.  A set resolution stays as it is."""
+        if self.resolution != "auto":
+            return self
+        return replace(self, resolution="half" if min(width, height) >= AUTO_HALF_MIN_SIDE else "full")
 
     @staticmethod
     def coerce(settings) -> Settings:

@@ -108,6 +108,7 @@ def twin_inputs(camera, settings):
     from hbao_wgpu.noise import noise_texture
     from hbao_wgpu.params import gpu_constants, resolution_factor
 
+    settings = settings.for_size(camera.width, camera.height)  # resolution 'auto', as the renderer
     f = resolution_factor(settings)
     p = gpu_constants(settings, Projection.from_camera(camera), camera.width, camera.height, f)
     return p, noise_texture(settings.noise, 64, settings.noise_seed)

@@ -193,6 +193,7 @@ def encode_ao(
     d = r.device
     depth_view, size = _texture(d, "depth", depth, DEPTH_FORMATS[kind], TU.TEXTURE_BINDING)
     r.check_size(*size)
+    settings = settings.for_size(*size)  # resolution 'auto'
     normals_view = (
         None if normals is None else _texture(d, "normals", normals, NORMAL_FORMATS, TU.TEXTURE_BINDING, size)[0]
     )

@@ -82,6 +82,7 @@ class AOResult:
     padded: with a guard band and intermediates, the uncropped raw_ao, gbuffer (and
       gbuffer2): what the passes saw, for the twin (validation/twin.py run_guarded).
     layers: the depth layers the HBAO pass marched (Settings.layers = 'auto' resolved).
+    resolution: the AO resolution that ran (Settings.resolution = 'auto' resolved).
     layer_share: with 'auto', the share of surface AO texels the probe found layer 2
       darkens (the choice is 2 where it reaches params.LAYER_PROBE_SHARE); else None.
     """
@@ -99,6 +100,7 @@ class AOResult:
     padded: dict | None = None
     layers: int = 1
     layer_share: float | None = None
+    resolution: str = "full"
 
 
 @dataclass
@@ -193,6 +195,7 @@ class PendingRender:
             if res.gbuffer2 is not None:
                 res.gbuffer2 = crop_guard(res.gbuffer2, f.guard)
         res.layers, res.layer_share = int(f.settings.layers), f.layer_share  # resolved: 1 or 2
+        res.resolution = f.settings.resolution
         if self._query is not None:
             q = _map(self._query, 16 * len(self._timed)).view(np.uint64).astype(np.float64)
             res.times_ms = pass_times_ms(q, self._timed)
@@ -367,6 +370,7 @@ class Renderer:
             raise TypeError(f"camera must be a hbao_wgpu.Camera, got {type(camera).__name__}")
         self.check_size(camera.width, camera.height)
         check_layers(settings, True)
+        settings = settings.for_size(camera.width, camera.height)  # resolution 'auto', before the guard band
         mesh = self.upload(scene)  # validates the mesh before any GPU work
         settings = settings.for_scene(float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0]) / 2))
         # Settings.guard_band: every pass runs on the image widened by `guard` pixels per side
@@ -401,6 +405,7 @@ class Renderer:
             settings = settings.replace(layers=1)  # no second layer to probe
         h, w = g.shape[:2]
         self.check_size(w, h)
+        settings = settings.for_size(w, h)  # resolution 'auto'
         return self._run(settings, proj, w, h, intermediates, t0, gbuffer=(g, g2), derive=normals is None).result()
 
     def encode_ao(
@@ -459,6 +464,7 @@ class Renderer:
         even when several wait in one encoder before a submit
         (tests/gpu/test_texture_api.py::test_two_calls_in_one_encoder_keep_their_own_constants)."""
         check_guard(settings, frame_kw.get("mesh") is not None)  # before any GPU work (encode_ao too)
+        settings = settings.for_size(w, h)  # the entry points resolved 'auto' already; direct callers here
         f = resolution_factor(settings)
         t = self.resources.targets_for(w, h, f)
         frame = Frame(settings, t, proj=proj, **frame_kw)

@@ -527,10 +527,16 @@ def gtao_slice(ctx, px: _Pixels, dir_px):
     return jac * proj_len * (gtao_arc(h0, n, cos_n) + gtao_arc(h1, n, cos_n)), jac
 
 
+def for_image(settings: Settings, gbuffer: np.ndarray) -> Settings:
+    """`settings` with resolution 'auto' resolved for the full-resolution G-buffer's
+    image size, as the renderer resolves it (Settings.for_size)."""
+    return settings.for_size(gbuffer.shape[1], gbuffer.shape[0])
+
+
 def at_ao_resolution(gbuffer: np.ndarray, settings: Settings) -> np.ndarray:
     """The G-buffer texels the AO is marched on (downsample.wgsl, and hbao.wgsl's
     normal read): texel f*i of every f x f block, f the resolution factor."""
-    f = resolution_factor(settings)
+    f = resolution_factor(for_image(settings, gbuffer))
     return gbuffer if f == 1 else gbuffer[::f, ::f]
 
 
@@ -554,6 +560,7 @@ def hbao(
     (the twin does not rasterise; check it with peel_violations)."""
     if settings.layers == "auto":
         raise ValueError("the twin marches a resolved layer count: settings.replace(layers=AOResult.layers)")
+    settings = for_image(settings, gbuffer)
     if (settings.layers == 2) != (gbuffer2 is not None):
         raise ValueError(f"settings.layers={settings.layers} needs gbuffer2 exactly when layers is 2")
     gbuffer = at_ao_resolution(gbuffer, settings)
@@ -672,7 +679,7 @@ def upsample(ao_low: np.ndarray, gbuffer: np.ndarray, p, settings: Settings) -> 
     distance to the pixel's tangent plane and by normal agreement; the texel nearest
     the plane where every weight vanishes; background 1.  Pixels of a flat block (all
     four corners surface, their AO within UPSAMPLE_FLAT) take the bilinear blend."""
-    f = resolution_factor(settings)
+    f = resolution_factor(for_image(settings, gbuffer))
     h, w = gbuffer.shape[:2]
     lh, lw = ao_low.shape
     zf = linearize_depth(gbuffer, p, settings.depth_encoding)
@@ -717,6 +724,7 @@ def upsample(ao_low: np.ndarray, gbuffer: np.ndarray, p, settings: Settings) -> 
 def run(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings, gbuffer2=None) -> tuple[np.ndarray, np.ndarray]:
     """(raw AO at the AO resolution, final full-resolution AO) from a G-buffer (and the
     layer-2 one with Settings.layers = 2), as the GPU passes compute them."""
+    settings = for_image(settings, gbuffer)
     raw = hbao(gbuffer, noise, p, settings, gbuffer2)
     out = blur(raw, gbuffer, p, settings)
     if resolution_factor(settings) > 1:

@@ -156,3 +156,20 @@ def test_layers_takes_a_count_or_auto():
             hb.Settings(layers=bad)
     typ = {name: t for name, t, _ in hb.settings.fields_for_cli()}["layers"]
     assert typ("2") == 2 and typ("auto") == "auto"
+
+
+def test_auto_resolution_follows_the_image_size():
+    """Settings.resolution 'auto' (the default) is half from AUTO_HALF_MIN_SIDE on the
+    shorter side and full below it; a set resolution is kept; an unresolved 'auto'
+    cannot give a resolution factor."""
+    from hbao_wgpu.params import resolution_factor
+    from hbao_wgpu.settings import AUTO_HALF_MIN_SIDE as N
+
+    s = hb.Settings()
+    assert s.resolution == "auto"
+    assert s.for_size(N, N).resolution == "half" and s.for_size(4 * N, N).resolution == "half"
+    assert s.for_size(N - 1, 4 * N).resolution == "full" and s.for_size(8, 8).resolution == "full"
+    for res in ("full", "half", "quarter"):
+        assert hb.Settings(resolution=res).for_size(8 * N, 8 * N).resolution == res
+    with pytest.raises(ValueError, match="for_size"):
+        resolution_factor(s)

@@ -67,8 +67,8 @@ def test_off_builds_and_binds_nothing_of_it(renderer):
     res = r.render(hb.demo_scene(), cam, hb.Settings())
     assert not any(n.startswith("depth_mips") for n in res.passes)
     assert all(t._depth_mips is None for _, t in r.resources.targets.items())
-    assert "DEPTH_MIPS" not in hbao_constants(hb.Settings(), 64)
-    assert hbao_constants(hb.Settings(depth_mips=True), 64)["DEPTH_MIPS"] == 1
+    assert "DEPTH_MIPS" not in hbao_constants(hb.Settings(resolution="full"), 64)
+    assert hbao_constants(hb.Settings(resolution="full", depth_mips=True), 64)["DEPTH_MIPS"] == 1
 
 
 @pytest.mark.parametrize("estimator", ["hbao", "gtao"])

@@ -94,7 +94,7 @@ def test_each_setting_compiles_its_own_specialisation(renderer):
     keys = []
     for s in SPECIALISATIONS:
         renderer.render(mesh, cam, s.replace(blur="none"))
-        want = hbao_constants(s, NOISE_SIZE)
+        want = hbao_constants(s.for_size(cam.width, cam.height), NOISE_SIZE)  # resolution 'auto' resolved
         key = ("hbao", tuple(sorted(want.items())))
         assert key in renderer.compiled  # this setting's pipeline was built, with these constants
         keys.append(key)

@@ -71,7 +71,7 @@ def test_band_changes_nothing_where_nothing_is_near_the_edges(renderer, extra):
     b = renderer.render(CENTRE_BOX, ORTHO, s.replace(guard_band=1.0), intermediates=True)
     assert b.guard_px == 32 and a.guard_px == 0 and a.padded is None
     assert b.padded["gbuffer"].shape == (128, 128, 4) and b.gbuffer.shape == (64, 64, 4)
-    f = resolution_factor(s)
+    f = resolution_factor(s.for_size(64, 64))  # resolution "auto" resolved by the 64 x 64 image
     assert b.padded["raw_ao"].shape == (128 // f, 128 // f) and b.raw_ao.shape == a.raw_ao.shape
     _same_image(a, b, str(extra))
     if s.layers == 2:
@@ -131,6 +131,7 @@ def test_gpu_matches_twin_under_a_guard_band(renderer, compare, extra):
     res = renderer.render(mesh, cam, s, intermediates=True)
     g = res.guard_px
     assert g > 0 and res.padded["gbuffer"].shape[:2] == (48 + 2 * g, 64 + 2 * g)
+    s = s.for_size(cam.width, cam.height)  # resolution 'auto' as the renderer resolves it: by the image
     pad = padded_camera(cam, g)
     p = gpu_constants(s, Projection.from_camera(pad), pad.width, pad.height, resolution_factor(s))
     noise = noise_texture(s.noise, 64, s.noise_seed)

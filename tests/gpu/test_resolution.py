@@ -142,3 +142,14 @@ def test_flat_blocks_are_within_the_bound_of_the_weighted_upsample(renderer, mon
     assert d.max() <= np.float32(1 / 255), d.max()
     # measured at 96 px: 4.9 % (half) and 7.2 % (quarter) of the pixels differ at all
     assert (d > 0).mean() > 0.02, (d > 0).mean()
+
+
+def test_default_resolution_is_half_for_large_images_only(renderer):
+    """The defaults march at half resolution from 256 px on the shorter side (a
+    downsample and an upsample run; AOResult.resolution says so) and at full below."""
+    mesh, _ = demo()
+    small = renderer.render(mesh, hb.demo_camera(255, 300))
+    large = renderer.render(mesh, hb.demo_camera(256, 300), intermediates=True)
+    assert small.resolution == "full" and "downsample" not in small.passes
+    assert large.resolution == "half" and {"downsample", "upsample"} <= set(large.passes)
+    assert large.raw_ao.shape == (150, 128) and large.ao.shape == (300, 256)

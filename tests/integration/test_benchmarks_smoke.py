@@ -91,6 +91,7 @@ def _reference_sums(gbuffer, settings, proj, w, h):
     tests/gpu/test_pipeline.py::test_gpu_matches_twin), with hbao.wgsl main's directions; 1 where the pass
     writes 1 without marching.  At the AO resolution of the settings, as the pass runs."""
     f32 = np.float32
+    settings = settings.for_size(w, h)  # resolution 'auto', as the renderer resolves it
     p = gpu_constants(settings, proj, w, h, resolution_factor(settings))
     c = hbao_constants(settings, NOISE_SIZE)
     gbuffer = twin.at_ao_resolution(gbuffer, settings)
