@@ -146,8 +146,13 @@ def hbao_constants(settings: Settings, noise_size: int) -> dict:
         "DEPTH_ENCODING": DEPTH_CODE[settings.depth_encoding],
         **resolution_constants(settings),
         # absent with one layer: the default pipelines stay.  THIN: the thickness of a
-        # layer-1 object before a front face, in R (hbao.wgsl march_sectors)
-        **({"LAYERS": 2, "THIN": min(THIN_LAYER, settings.layer_separation)} if settings.layers == 2 else {}),
+        # layer-1 object before a front face, in R; DEEP: the depth of one whose back is
+        # unknown (hbao.wgsl march_sectors)
+        **(
+            {"LAYERS": 2, "THIN": min(THIN_LAYER, settings.layer_separation), "DEEP": UNKNOWN_DEPTH}
+            if settings.layers == 2
+            else {}
+        ),
         **({"DEPTH_MIPS": 1} if settings.depth_mips else {}),  # absent when off, likewise
     }
 
@@ -179,6 +184,15 @@ def probe_settings(settings: Settings) -> Settings:
 #: panel: halo error -0.036 with one layer, -0.005 with 0.1 R, -0.016 with 0.25 R and
 #: -0.04 with the separation 0.5 R) while the accuracy scenes hardly change with it.
 THIN_LAYER = 0.1
+
+#: Settings.layers = 2, HBAO sectors: the depth, in AO radii, given to an object whose
+#: back is not known: layer 1's where nothing lies behind it (an open surface, or a
+#: closed object thinner than layer_separation), and layer 2's where it is a front
+#: face.  Measured (128 px, 512 rays, "high" sampling at full resolution, mean |error|
+#: over the accuracy scenes / the city; one layer 0.0202 / 0.0540): R deep 0.0154 /
+#: 0.0416, R / 2 0.0141 / 0.0364, layer 2 R / 4 0.0155 / 0.0418, layer 2 to the edge
+#: of R's sphere 0.0185 / 0.0538; the demo, sphere on floor and corner hardly move.
+UNKNOWN_DEPTH = 0.5
 
 
 def layer_separation(settings: Settings) -> float:

@@ -14,6 +14,7 @@ override ESTIMATOR: u32 = 0u;      // 0: HBAO (uniform), 1: GTAO (cosine)
 override LAYERS: u32 = 1u;         // depth layers marched (Settings.layers)
 override LAYER2_EMPTY: bool = false; // LAYERS = 2 as if layer 2 held nothing (the layers='auto' probe)
 override THIN: f32 = 0.1;           // LAYERS = 2: params.THIN_LAYER, at most Settings.layer_separation
+override DEEP: f32 = 0.5;           // LAYERS = 2: params.UNKNOWN_DEPTH
 
 @group(1) @binding(0) var gbuf: texture_2d<f32>;
 @group(1) @binding(1) var noise_tex: texture_2d<f32>;
@@ -28,12 +29,12 @@ override THIN: f32 = 0.1;           // LAYERS = 2: params.THIN_LAYER, at most Se
 // object in front no longer hides everything behind it:
 //   layer 1's object from z1 to its back face z2 where layer 2 is one; else, before a
 //   front face, 0.1 R thick (params.THIN_LAYER, at most layer_separation: the peel
-//   found nothing nearer behind it); with nothing behind, R deep;
-//   layer 2's object (a front face) R deep.
+//   found nothing nearer behind it); with nothing behind, R / 2 deep (params.UNKNOWN_DEPTH);
+//   layer 2's object (a front face) R / 2 deep.
 // Each covers the bins of sin h between its ends' elevations; a bin first covered by
 // a sample (the samples march outward) adds W(r) of that sample's nearest point.
 // What it estimates: HBAO's uniform AO with the falloff W over the union of those
-// segments.  Where it still differs from ray-traced truth: (1) unknown depths (R) are
+// segments.  Where it still differs from ray-traced truth: (1) unknown depths (R / 2) are
 // guesses: too deep darkens what lies behind an object (the city's streets behind a
 // house), too shallow opens gaps; (2) surfaces less than layer_separation behind layer
 // 1 and third layers are never seen; (3) 32 bins quantise each direction's occlusion
@@ -319,14 +320,14 @@ fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
         // front face it is at most layer_separation thick (the peel found nothing
         // nearer) and taken as THIN R; with nothing behind it, of unknown depth.
         // A front face behind starts an object of unknown depth too.  Unknown depths are
-        // taken as R (hbao.wgsl, "Two layers").
+        // taken as DEEP R (params.UNKNOWN_DEPTH; hbao.wgsl, "Two layers").
         let front2 = st.z2 < 0.0;
         let t2 = st.z + abs(st.z2);  // layer 2's t: z1 - (its view z, stored negated or not)
-        let depth = select(select(P.radius, THIN * P.radius, front2), t2, st.z2 > 0.0);
+        let depth = select(select(DEEP * P.radius, THIN * P.radius, front2), t2, st.z2 > 0.0);
         let seg = segment_bins(ln, 0.0, depth, k, use_it);
         ao = fma(seg.w, f32(countOneBits(seg.bits & ~mask)), ao);
         mask |= seg.bits;
-        let seg2 = segment_bins(ln, t2, t2 + P.radius, k, use_it && front2);
+        let seg2 = segment_bins(ln, t2, fma(DEEP, P.radius, t2), k, use_it && front2);
         ao = fma(seg2.w, f32(countOneBits(seg2.bits & ~mask)), ao);
         mask |= seg2.bits;
     }

@@ -351,3 +351,23 @@ def test_sector_march_matches_twin_on_the_thin_panel_and_the_box(renderer, compa
     z2 = twin.linearize_depth(res.gbuffer2, p, s.depth_encoding, layer=2)
     assert (z2 > 0).sum() > 20 and (z2 < 0).sum() > 20, "both kinds of layer 2 must be in view"
     compare(res.raw_ao, twin.hbao(res.gbuffer, noise, p, s, res.gbuffer2), *TOL["hbao"], what="sectors")
+
+
+def test_sector_bins_reach_both_ends_of_the_mask():
+    # the shader builds bins [lo, hi) from two shifts that are defined only for hi > lo
+    # (hbao.wgsl segment_bins): the twin, which the GPU matches (the tests above), must
+    # give all 32 bins for a segment from the zenith down to the tangent plane, none for
+    # an empty one or one inside a single bin, and the bins between for the rest
+    f32 = np.float32
+    n = 4
+    ctx = twin._Ctx(None, {"inv_r2": f32(1e-4)}, {"ATTENUATION": True})
+    # the point (0.01, 0, 10 - t), t behind: sine ~1 at t = 0, 0 at t = 10; R = 100
+    ln = twin._Line(
+        dz=np.full(n, 10, f32), a=np.ones(n, f32), hb2=np.full(n, -20, f32), dist2=np.full(n, 100.0001, f32),
+        tn=np.full(n, 10, f32), half=np.full(n, 100, f32), off=np.full(n, 0.5, f32),
+    )  # fmt: skip
+    start = np.array([0, 0, 0, 10 - 0.01 / np.sqrt(3)], f32)  # the last: sine 0.5 (bin edge 16)
+    end = np.array([10, 0, 1e-4, 10], f32)
+    bits, w = twin.segment_bins(ctx, ln, start, end, f32(32), np.ones(n, bool))
+    assert [hex(b) for b in bits] == ["0xffffffff", "0x0", "0x0", "0xffff"]
+    assert np.allclose(w[[0, 3]], 1)  # the segment's nearest point is the pixel's neighbour
