@@ -229,6 +229,7 @@ def _row(w: int, h: int, name: str, s: hb.Settings, t: dict, runs: int) -> dict:
     def ratio(a, b):
         return statistics.median(x / y for x, y in zip(t[a], t[b], strict=True))
 
+    s = s.for_size(w, h)  # resolution 'auto' (the default) as the renderer resolves it for this size
     row = {"size": f"{w}x{h}", "setting": name, "resolution": s.resolution, "directions": s.directions}
     row.update(steps=s.steps, max_radius_px=s.max_radius_px)
     row.update(hbao_ms=_bench.stats(t["hbao"]), ceiling_ms=_bench.stats(t["ceiling"]))
