@@ -35,15 +35,28 @@ fn vs_peel(@location(0) pos_world: vec3<f32>, @location(1) orient: f32) -> PeelO
     return PeelOut(cam.proj_zo * pv, pv.xyz, orient);
 }
 
+// Ties: where a back face and a front face coincide (an object resting on the floor:
+// its bottom lies in the floor's top), the back face wins: it closes the object's
+// volume, and the front face behind it would make the object a thin slab with a gap.
+// Its depth is moved nearer by 2^-20 of itself (reversed Z: larger is nearer), far more
+// than the rounding that decides such ties and far less than any real gap; without it
+// the winner flipped with the scene's scale
+// (tests/gpu/test_hard_cases.py::test_two_layers_are_scale_invariant_at_the_ends_of_the_range).
+struct PeelFragOut {
+    @location(0) texel: vec4<f32>,
+    @location(1) view_z: f32,
+    @builtin(frag_depth) depth: f32,
+};
+
 @fragment
-fn fs_peel(in: PeelOut, @builtin(front_facing) front: bool) -> GBufferOut {
+fn fs_peel(in: PeelOut, @builtin(front_facing) front: bool) -> PeelFragOut {
     let z1 = textureLoad(layer1_z, vec2<i32>(floor(in.clip.xy)), 0).x;
     if z1 == 0.0 || in.pos_view.z > z1 - peel.min_separation {
         discard;  // nothing in front here, or closer than the separation behind layer 1
     }
     let out = gbuffer_out(VertexOut(in.clip, in.pos_view));
-    if (in.orient > 0.5 && !front) || (in.orient < -0.5 && front) {
-        return GBufferOut(vec4<f32>(-out.texel.xyz, out.texel.w), -out.view_z);  // a back face
+    if (in.orient > 0.5 && !front) || (in.orient < -0.5 && front) {  // a back face
+        return PeelFragOut(vec4<f32>(-out.texel.xyz, out.texel.w), -out.view_z, min(in.clip.z * (1.0 + 0x1p-20f), 1.0));
     }
-    return out;
+    return PeelFragOut(out.texel, out.view_z, in.clip.z);
 }
