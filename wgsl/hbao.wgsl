@@ -190,22 +190,11 @@ fn march_hbao(px: Pixel, dir_px: vec2<f32>) -> f32 {
         }
         let st = sample_at(px, q, fq);
         // background, the centre texel itself and points beyond the radius never occlude
-        var x = st.dist2 * P.inv_r2;  // (r / R)^2
-        var used = st.use_it && st.dist2 > 0.0 && x < 1.0;
+        // one layer only: two-layer HBAO marches sectors (march_sectors)
+        let x = st.dist2 * P.inv_r2;  // (r / R)^2
+        let used = st.use_it && st.dist2 > 0.0 && x < 1.0;
         let sin_p = plane_sine(px, st.ray);
-        var e = fma(st.d.z, inverseSqrt(st.dist2), -sin_p);
-        if LAYERS == 2u {
-            // the higher of the two candidates within R is the horizon sample (layer 2
-            // only under a usable layer-1 texel other than the centre, as in march_gtao)
-            let x2 = st.dist2_2 * P.inv_r2;
-            let use2 = st.use2 && st.dist2 > 0.0 && st.dist2_2 > 0.0 && x2 < 1.0;
-            e = select(-3.0, e, used);
-            let e2 = fma(st.d2.z, inverseSqrt(st.dist2_2), -sin_p);
-            let higher = use2 && e2 > e;
-            e = select(e, e2, higher);
-            x = select(x, x2, higher);
-            used = used || use2;
-        }
+        let e = fma(st.d.z, inverseSqrt(st.dist2), -sin_p);
         let rise = used && e > h;
         var w = 1.0;
         if ATTENUATION {

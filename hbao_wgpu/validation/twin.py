@@ -313,15 +313,7 @@ def march_hbao(ctx, px, dir_px):
             x = (st.dist2 * p["inv_r2"]).astype(f32)  # (r / R)^2
             used = st.use & (st.dist2 > 0) & (x < 1)  # not the centre texel, inside R
             sin_p = plane_sine(p, c, px, st.ray)
-            e = fma(st.d[:, 2], f32(1) / np.sqrt(st.dist2), -sin_p)
-            if st.use2 is not None:  # the higher candidate within R is the horizon sample
-                x2 = (st.dist2_2 * p["inv_r2"]).astype(f32)
-                use2 = st.use2 & (st.dist2 > 0) & (st.dist2_2 > 0) & (x2 < 1)
-                e = np.where(used, e, f32(-3))
-                e2 = fma(st.d2[:, 2], f32(1) / np.sqrt(st.dist2_2), -sin_p)
-                higher = use2 & (e2 > e)
-                e, x = np.where(higher, e2, e), np.where(higher, x2, x)
-                used = used | use2
+            e = fma(st.d[:, 2], f32(1) / np.sqrt(st.dist2), -sin_p)  # one layer: two march sectors
             rise = used & (e > h)
             w = (f32(1) - x) if c["ATTENUATION"] else np.ones_like(x)
             ao = np.where(rise, fma(w, (e - h).astype(f32), ao), ao).astype(f32)
