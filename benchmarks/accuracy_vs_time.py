@@ -83,6 +83,7 @@ TIME_COLUMNS = ("gbuffer_ms", "ao_ms", "blur_ms", "layer2_ms", "gpu_ms")
 #: Variants scored on every preset at its own resolution: (label suffix, Settings
 #: overrides).  A variant whose setting this version of Settings lacks is skipped.
 VARIANTS = (
+    ("L1", dict(layers=1)),
     ("L2", dict(layers=2)),
     ("Lauto", dict(layers="auto")),
     ("gb0.25", dict(guard_band=0.25)),
@@ -149,7 +150,11 @@ def preset_rows(names) -> list[tuple[str, dict]]:
         own = PRESETS[name].get("resolution", "full")
         rows.append((f"preset {name}", dict(PRESETS[name])))
         rows += [(f"preset {name} @{res}", {**PRESETS[name], "resolution": res}) for res in RESOLUTIONS if res != own]
-        rows += [(f"preset {name} +{tag}", {**PRESETS[name], **over}) for tag, over in available_variants()]
+        rows += [
+            (f"preset {name} +{tag}", {**PRESETS[name], **over})
+            for tag, over in available_variants()
+            if any(PRESETS[name].get(k, getattr(Settings(), k)) != v for k, v in over.items())  # not the preset itself
+        ]
     return rows
 
 
@@ -510,7 +515,7 @@ def preset_table(summ):
     ray-tracer ms for that mae), in PRESETS order, own resolution first."""
     out = []
     for s in summ:
-        if s["method"] == "gpu" and s["setting"].startswith("preset "):
+        if s["method"] == "gpu" and s["setting"].startswith("preset ") and "+" not in s["setting"]:
             out.append(
                 dict(
                     preset=s["setting"].split()[1],
@@ -596,6 +601,7 @@ def markdown(rows, summ, presets, meta) -> str:
     if presets:
         lines += preset_tables(rows, presets)
     lines += variant_tables(rows)
+    lines += layer_tables(rows)
     return "\n".join(lines)
 
 
@@ -766,8 +772,9 @@ def variant_tables(rows) -> list[str]:
         return []
     scenes = sorted({r["scene"] for r in rows})
     lines = [
-        "**Variants** (each preset at its own resolution with one setting changed: +L2 = layers 2, +Lauto = "
-        "layers 'auto', +gb0.25 = guard_band 0.25; mean over the scenes; ratio = variant / preset)",
+        "**Variants** (each preset at its own resolution with one setting changed: +L1 / +L2 = layers 1 / 2, "
+        "+Lauto = layers 'auto', +gb0.25 = guard_band 0.25, +mips = depth_mips; mean over the scenes; "
+        "ratio = variant / preset)",
         "",
         "| preset | variant | estimator | mean abs | variant mean abs | error ratio | ms | variant ms | time ratio | "
         + " | ".join(f"{sc} error ratio" for sc in scenes)
@@ -784,6 +791,51 @@ def variant_tables(rows) -> list[str]:
             f"| {v['preset']} | +{v['variant']} | {v['estimator']} | {v['mae']:.4f} | {v['mae_variant']:.4f} | "
             f"{_ratio(v['mae_ratio'])} | {_ms(v['time_ms'])} | {_ms(v['time_ms_variant'])} | "
             f"{_ratio(v['time_ratio'])} | " + " | ".join(cells) + " |"
+        )
+    return lines + [""]
+
+
+def layer_pairs(rows) -> dict:
+    """Per (estimator, preset): per scene, the preset's one-layer and two-layer rows (the
+    preset itself where it has that many layers, else its +L1 / +L2 variant)."""
+    gpu = [r for r in rows if r["method"] == "gpu" and r["setting"].startswith("preset ") and "@" not in r["setting"]]
+    out: dict = {}
+    for r in gpu:
+        words = r["setting"].split()
+        layers = {"+L1": 1, "+L2": 2}.get(words[2]) if len(words) == 3 else PRESETS[words[1]].get("layers", 1)
+        if layers in (1, 2):
+            out.setdefault((r["estimator"], words[1]), {}).setdefault(r["scene"], {})[layers] = r
+    return {k: v for k, v in out.items() if all(len(x) == 2 for x in v.values())}
+
+
+def layer_tables(rows) -> list[str]:
+    """Two layers against one, per preset (its own resolution and sampling): mean |e| and
+    GPU time, their ratios, and the error ratio per scene (the second layer's targets)."""
+    pairs = layer_pairs(rows)
+    if not pairs:
+        return []
+    scenes = sorted({r["scene"] for r in rows})
+    lines = [
+        "**Two layers against one** (each preset with layers=1 and layers=2; mean over the scenes)",
+        "",
+        "| preset | estimator | 1 layer mean abs | 2 layers | error ratio | 1 layer ms | 2 layers ms | time ratio | "
+        + " | ".join(f"{sc} 1 -> 2 (ratio)" for sc in scenes)
+        + " |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |" + " ---: |" * len(scenes),
+    ]
+    for (est, preset), per in pairs.items():
+        m = lambda n, k, per=per: float(np.mean([x[n][k] for x in per.values()]))
+        cells = [
+            f"{per[sc][1]['mae']:.4f} -> {per[sc][2]['mae']:.4f} ({per[sc][2]['mae'] / per[sc][1]['mae']:.2f})"
+            if sc in per
+            else ""
+            for sc in scenes
+        ]
+        lines.append(
+            f"| {preset} | {est} | {m(1, 'mae'):.4f} | {m(2, 'mae'):.4f} | {m(2, 'mae') / m(1, 'mae'):.2f} | "
+            f"{_ms(m(1, 'gpu_ms'))} | {_ms(m(2, 'gpu_ms'))} | {m(2, 'gpu_ms') / m(1, 'gpu_ms'):.2f} | "
+            + " | ".join(cells)
+            + " |"
         )
     return lines + [""]
 

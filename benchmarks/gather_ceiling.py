@@ -65,9 +65,10 @@ _INCLUDE = re.compile(r'^#include "([A-Za-z0-9_]+)\.wgsl"\s*$', re.MULTILINE)
 
 def compared_settings() -> dict:
     """The settings compared: the defaults and every preset, all with the blur off
-    (it is no part of the HBAO pass)."""
+    (it is no part of the HBAO pass) and one depth layer (the ceiling kernel makes the
+    one-layer march's loads; a preset's layers='auto' may march two)."""
     names = [n for n in PRESETS if n != "custom"]
-    return {"default": hb.Settings(blur="none"), **{n: hb.Settings.preset(n, blur="none") for n in names}}
+    return {"default": hb.Settings(blur="none"), **{n: hb.Settings.preset(n, blur="none", layers=1) for n in names}}
 
 
 class PassTimer:
