@@ -182,9 +182,9 @@ class Settings:
         "Cache-aware sampling (as XeGTAO does): march samples 2^(l+3) AO texels or more from the "
         "pixel read view z from level l of a MIP chain (one fixed texel of each 2x2 block, so every "
         "value is a real surface point, and the sample sits at that texel), up to level 4. On lavapipe "
-        "at 1920x1080 it measured 0.64-1.17x the HBAO pass time by preset (faster at full and half, "
-        "slower at quarter; load 7) and mean |e| +0.0001-0.0003, so it stays off by default until a "
-        "quieter run decides; on a GPU the coarser levels keep far taps in cache.",
+        "at 1920x1080 (quiet machine) HBAO + chain took 1.12-1.29x the time without it, for every "
+        "preset, and mean |e| changed by 0-3 %, so it is off by default; on a GPU the coarser levels "
+        "keep far taps in cache (not measured yet).",
         "bool",
     )
     # ---- blur ------------------------------------------------------------
