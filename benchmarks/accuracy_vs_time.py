@@ -883,7 +883,17 @@ def plot_panel(ax, sel, est, size):
         if s["time_ms"] >= 1.25 * last:
             ax.annotate(s["setting"], (s["time_ms"], s["mae"]), fontsize=6, xytext=(3, 4), textcoords="offset points")
             last = s["time_ms"]
-    pre = [s for s in sel if s["setting"].startswith("preset") and "@" not in s["setting"]]
+    var = [s for s in sel if s["setting"].startswith("preset") and "+" in s["setting"]]
+    ax.scatter(
+        [s["time_ms"] for s in var],
+        [s["mae"] for s in var],
+        marker="D",
+        s=22,
+        facecolors="none",
+        edgecolors="darkgreen",
+        label="presets with one setting changed (+L1, +L2, +Lauto, +gb0.25, +mips)",
+    )
+    pre = [s for s in sel if s["setting"].startswith("preset") and "@" not in s["setting"] and "+" not in s["setting"]]
     ax.scatter(
         [s["time_ms"] for s in pre],
         [s["mae"] for s in pre],
