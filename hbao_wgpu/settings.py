@@ -183,7 +183,7 @@ class Settings:
         "pixel read view z from level l of a MIP chain (one fixed texel of each 2x2 block, so every "
         "value is a real surface point, and the sample sits at that texel), up to level 4. On lavapipe "
         "at 1920x1080 (quiet machine) HBAO + chain took 1.12-1.29x the time without it, for every "
-        "preset, and mean |e| changed by 0-3 %, so it is off by default; on a GPU the coarser levels "
+        "preset, and mean |e| changed by 0-3 percent, so it is off by default; on a GPU the coarser levels "
         "keep far taps in cache (not measured yet).",
         "bool",
     )

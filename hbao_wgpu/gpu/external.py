@@ -176,11 +176,13 @@ def encode_ao(
     """Renderer.encode_ao (see there and the module docstring); returns the dispatch names."""
     settings = Settings.coerce(settings)
     check_layers(settings, False, depth2 is not None)
-    if settings.layers == "auto":
+    if settings.layers == "auto" and depth2 is not None:
         raise ValueError(
-            "encode_ao records without reading back, so it cannot run the layer probe of layers='auto': "
-            "use layers=1 or layers=2 (with depth2)"
+            "encode_ao records without reading back, so it cannot run the layer probe of layers='auto' on "
+            "depth2: use layers=2 (or layers=1 without depth2)"
         )
+    if settings.layers == "auto":
+        settings = settings.replace(layers=1)  # one layer given: nothing to probe (as ao_from_gbuffer)
     kind = checks.choice("depth_kind", depth_kind, tuple(DEPTH_FORMATS))
     if settings.radius_unit != "view":
         raise ValueError(

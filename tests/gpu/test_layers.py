@@ -251,7 +251,8 @@ def test_auto_picks_two_layers_where_they_pay_and_one_where_not(renderer, name, 
 
 def test_auto_without_a_second_layer_and_on_textures(renderer):
     """ao_from_gbuffer: 'auto' with depth2 probes it, without marches one layer (nothing to
-    probe); encode_ao cannot read back mid-recording and refuses 'auto'."""
+    probe); encode_ao marches one layer without depth2 (so a preset's 'auto' works there),
+    and cannot read back mid-recording to probe a given depth2."""
     res, cam, s, depth2 = _peeled(renderer, "linear", scene=_unknown_facing(AUTO["city"][:2]), radius=AUTO["city"][2])
     g, auto = res.gbuffer, s.replace(layers="auto")
     with_two = renderer.render_gbuffer_input(g[..., :3], g[..., 3], cam, auto, depth2=depth2)
@@ -261,8 +262,13 @@ def test_auto_without_a_second_layer_and_on_textures(renderer):
     assert alone.layers == 1 and alone.layer_share is None and "layer_probe" not in alone.passes
     depth = upload_texture(renderer.device, g[..., 3], "r32float")
     out = renderer.device.create_texture(size=(cam.width, cam.height, 1), format="r32float", usage=STORE)
+    one = renderer.device.create_texture(size=(cam.width, cam.height, 1), format="r32float", usage=STORE)
+    renderer.encode_ao(None, depth, cam, one, settings=s.replace(layers=1), depth_kind="linear")
+    assert renderer.encode_ao(None, depth, cam, out, settings=auto, depth_kind="linear")  # one layer
+    np.testing.assert_array_equal(read_texture(renderer.device, out), read_texture(renderer.device, one))
+    d2 = upload_texture(renderer.device, depth2, "r32float")
     with pytest.raises(ValueError, match="cannot run the layer probe"):
-        renderer.encode_ao(None, depth, cam, out, settings=auto, depth_kind="linear")
+        renderer.encode_ao(None, depth, cam, out, settings=auto, depth_kind="linear", depth2=d2)
 
 
 def test_pass_times_add_up_with_two_layers(renderer):
