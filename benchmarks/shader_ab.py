@@ -84,7 +84,9 @@ def _overrides(ap, text: str | None) -> dict:
 
 
 def _settings(ap, args) -> dict:
-    own = {"blur": "none"} | _overrides(ap, args.set)
+    # one layer unless --set says otherwise: the HBAO pass alone is timed, and a preset's
+    # layers='auto' would probe in mid-frame
+    own = {"blur": "none", "layers": 1} | _overrides(ap, args.set)
     settings = {"defaults": hb.Settings(**own)}
     settings |= {name: hb.Settings.preset(name, **own) for name in PRESETS if name != "custom"}
     if args.only:

@@ -119,22 +119,7 @@ struct Step {
     use2: bool,
     z: f32,   // LAYERS = 2: layer 1's view z, and layer 2's as stored (the sign is its facing)
     z2: f32,
-    stop: bool,  // the sample left the image: the march ends (nothing else is set)
 };
-
-// Step i of a march along dir_px, the loop head every march shares: the sample
-// point (march.wgsl march_point, as the gather ceiling makes it), and its texel's
-// depths unless it left the image.  Twin: _steps.
-fn march_sample(px: Pixel, dir_px: vec2<f32>, i: u32) -> Step {
-    let q = march_point(px.center, dir_px, i, px.jit, px.step_px);
-    let fq = floor(q);
-    if !in_image(fq) {
-        var out: Step;
-        out.stop = true;
-        return out;
-    }
-    return sample_at(px, q, fq);
-}
 
 fn sample_at(px: Pixel, q: vec2<f32>, fq_image: vec2<f32>) -> Step {
     var st: Step;
@@ -198,10 +183,12 @@ fn march_hbao(px: Pixel, dir_px: vec2<f32>) -> f32 {
     }
     var ao = 0.0;
     for (var i = 0u; i < px.n_steps; i++) {
-        let st = march_sample(px, dir_px, i);
-        if st.stop {
+        let q = march_point(px.center, dir_px, i, px.jit, px.step_px);
+        let fq = floor(q);
+        if !in_image(fq) {
             break;
         }
+        let st = sample_at(px, q, fq);
         // background, the centre texel itself and points beyond the radius never occlude
         // one layer only: two-layer HBAO marches sectors (march_sectors)
         let x = st.dist2 * P.inv_r2;  // (r / R)^2
@@ -310,10 +297,12 @@ fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
     var mask = 0u;
     var ao = 0.0;
     for (var i = 0u; i < px.n_steps; i++) {
-        let st = march_sample(px, dir_px, i);
-        if st.stop {
+        let q = march_point(px.center, dir_px, i, px.jit, px.step_px);
+        let fq = floor(q);
+        if !in_image(fq) {
             break;
         }
+        let st = sample_at(px, q, fq);
         let use_it = st.use_it && st.dist2 > 0.0;  // not background, not the centre texel
         let ln = line_of(st, r2, fma(-plane_sine(px, st.ray), k, off0));
         // layer 1's object: it ends at layer 2 where that is its back face; before a
@@ -352,10 +341,12 @@ fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
 fn march_gtao(px: Pixel, dir_px: vec2<f32>, low_cos: f32) -> f32 {
     var hc = low_cos;
     for (var i = 0u; i < px.n_steps; i++) {
-        let st = march_sample(px, dir_px, i);
-        if st.stop {
+        let q = march_point(px.center, dir_px, i, px.jit, px.step_px);
+        let fq = floor(q);
+        if !in_image(fq) {
             break;
         }
+        let st = sample_at(px, q, fq);
         let used = st.use_it && st.dist2 > 0.0;  // not background, not the centre texel
         hc = select(hc, max(hc, gtao_candidate(px, st.ray, st.d, st.dist2, low_cos)), used);
         if LAYERS == 2u {
