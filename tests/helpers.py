@@ -5,6 +5,7 @@ Scenes, tolerances and comparisons that several test files use live here once.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
 
@@ -65,16 +66,8 @@ def scaled_view(mesh, camera, k: float):
     """The mesh and camera (eye, target, near, far) scaled by k: the same picture."""
     m = mesh.copy()
     m.apply_scale(k)
-    c = hb.Camera(
-        eye=tuple(np.multiply(camera.eye, k)),
-        target=tuple(np.multiply(camera.target, k)),
-        fov_y_deg=camera.fov_y_deg,
-        near=camera.near * k,
-        far=camera.far * k,
-        width=camera.width,
-        height=camera.height,
-    )
-    return m, c
+    scaled = dict(eye=tuple(np.multiply(camera.eye, k)), target=tuple(np.multiply(camera.target, k)))
+    return m, dataclasses.replace(camera, **scaled, near=camera.near * k, far=camera.far * k)
 
 
 def quad(z_world: float, half: float = 1000.0) -> trimesh.Trimesh:

@@ -61,8 +61,7 @@ class HBAOPass(EffectPass):
         super().__init__()
         if not isinstance(camera, pygfx.Camera):
             raise TypeError(f"camera must be a pygfx Camera, got {type(camera).__name__}")
-        # a preset's layers='auto' needs a mesh to peel: pygfx hands over one depth layer
-        base = Settings.preset(settings, layers=1) if isinstance(settings, str) else Settings.coerce(settings)
+        base = Settings.preset(settings) if isinstance(settings, str) else Settings.coerce(settings)
         self.camera, self.settings = camera, replace(base, **fields) if fields else base
         if self.settings.radius_unit != "view":
             raise ValueError("HBAOPass needs radius_unit='view': the radius in world units")

@@ -10,6 +10,7 @@ run to run.  Failures write gpu / twin / diff images to test-artifacts/<test>/.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -231,15 +232,7 @@ def test_ao_is_invariant_to_a_world_offset(renderer, save_failure_images, offset
     o = np.array([1.0, 0.5, -1.0]) * offset
     moved = scene.copy()
     moved.apply_translation(o)
-    cam_o = hb.Camera(
-        eye=tuple(np.add(cam.eye, o)),
-        target=tuple(np.add(cam.target, o)),
-        fov_y_deg=cam.fov_y_deg,
-        near=cam.near,
-        far=cam.far,
-        width=40,
-        height=40,
-    )
+    cam_o = dataclasses.replace(cam, eye=tuple(np.add(cam.eye, o)), target=tuple(np.add(cam.target, o)))
     res, _, _ = check_case(renderer, save_failure_images, moved, cam_o, s, f"offset {offset:g}")
     _same_picture(save_failure_images, ref, res, f"offset {offset:g}")
 
