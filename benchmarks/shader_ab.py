@@ -52,6 +52,9 @@ def _base_dir(rev: str) -> Path:
             ["git", "show", f"{rev}:wgsl/{name}"], cwd=REPO, check=True, capture_output=True, text=True
         ).stdout
         (out / name).write_text(text)
+    for path in (REPO / "wgsl").glob("*.wgsl"):  # a pass newer than the base: its shader as it is now
+        if not (out / path.name).exists():
+            (out / path.name).write_text(path.read_text())
     return out
 
 

@@ -19,11 +19,17 @@ override DEEP: f32 = 0.5;           // LAYERS = 2: params.UNKNOWN_DEPTH
 @group(1) @binding(0) var gbuf: texture_2d<f32>;
 @group(1) @binding(1) var noise_tex: texture_2d<f32>;
 @group(1) @binding(2) var ao_out: texture_storage_2d<r32float, write>;
-@group(1) @binding(3) var zbuf2: texture_2d<f32>;  // layer 2's view z (LAYERS = 2; 0 = nothing behind)
+// LAYERS = 2: both layers' view z in one texel (x: layer 1, y: layer 2; 0 = nothing
+// behind), wgsl/layer_pair.wgsl; never read with one layer
+@group(1) @binding(3) var zpair: texture_2d<f32>;
+
+// The march reads both view z with one load from zpair, except where layer 2 is taken
+// as empty (the probe's LAYER2_EMPTY run, bound to layer 1 alone) and with DEPTH_MIPS
+// (layer 1 from the level's texel of the chain, layer 2 from zpair at that texel).
 
 // Two layers (LAYERS = 2).  Each sample texel offers the visible point (layer 1) and
 // the nearest point at least layer_separation behind it (layer 2, depth-peeled:
-// wgsl/gbuffer_peel.wgsl), with its facing in the sign of zbuf2 (> 0: the back face of
+// wgsl/gbuffer_peel.wgsl), with its facing in the sign of layer 2's view z (> 0: the back face of
 // a closed, consistently wound object, hbao_wgpu/facing.py).  HBAO marches sectors
 // (march_sectors): the occluders under a texel are segments of its view ray, so a thin
 // object in front no longer hides everything behind it:
@@ -125,7 +131,18 @@ fn sample_at(px: Pixel, q: vec2<f32>, fq_image: vec2<f32>) -> Step {
     var st: Step;
     let at = sample_texel(q - px.center, fq_image);  // DEPTH_MIPS: the level's texel (depth_mips_read.wgsl)
     let fq = at.xy;
-    let z = load_depth(fq, u32(at.z));
+    var z: f32;
+    var z2 = 0.0;
+    if LAYERS == 2u && !LAYER2_EMPTY && !DEPTH_MIPS {  // one load for both layers
+        let zz = textureLoad(zpair, vec2<i32>(fq), 0).xy;
+        z = zz.x;
+        z2 = zz.y;
+    } else {
+        z = load_depth(fq, u32(at.z));
+        if LAYERS == 2u && !LAYER2_EMPTY {
+            z2 = textureLoad(zpair, vec2<i32>(fq), 0).y;
+        }
+    }
     st.ray = ray_at(q);
     if SNAP {
         st.ray = ray_at(fq + 0.5);  // the depth read belongs to the texel centre
@@ -135,10 +152,7 @@ fn sample_at(px: Pixel, q: vec2<f32>, fq_image: vec2<f32>) -> Step {
     st.use_it = z != 0.0;  // background never occludes (and layer 2 is empty where layer 1 is)
     if LAYERS == 2u {
         st.z = z;
-        st.z2 = 0.0;
-        if !LAYER2_EMPTY {
-            st.z2 = textureLoad(zbuf2, vec2<i32>(fq), 0).x;
-        }
+        st.z2 = z2;
         st.use2 = st.use_it && st.z2 != 0.0;
         st.d2 = point_on(st.ray, -abs(st.z2)) - px.pos;  // > 0 stored: a back face (gbuffer_peel.wgsl)
         st.dist2_2 = dot3(st.d2);
@@ -247,7 +261,7 @@ fn line_n2(ln: Line, t: f32) -> f32 {
 // The bin edge nearest the elevation sine of the line's point at t, clamped to [0, 32].
 fn line_bin(ln: Line, t: f32, k: f32) -> u32 {
     let s = (ln.dz - t) * inverseSqrt(max(line_n2(ln, t), 1e-30));
-    return u32(clamp(floor(fma(s, k, ln.off)), 0.0, f32(SECTORS)));
+    return u32(i32(clamp(floor(fma(s, k, ln.off)), 0.0, f32(SECTORS))));
 }
 
 // The part of the line from t = start to t = end that lies within R: the bins it
@@ -314,10 +328,10 @@ fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
         let t2 = st.z + abs(st.z2);  // layer 2's t: z1 - (its view z, stored negated or not)
         let depth = select(select(DEEP * P.radius, THIN * P.radius, front2), t2, st.z2 > 0.0);
         let seg = segment_bins(ln, 0.0, depth, k, use_it);
-        ao = fma(seg.w, f32(countOneBits(seg.bits & ~mask)), ao);
+        ao = fma(seg.w, f32(i32(countOneBits(seg.bits & ~mask))), ao);
         mask |= seg.bits;
         let seg2 = segment_bins(ln, t2, fma(DEEP, P.radius, t2), k, use_it && front2);
-        ao = fma(seg2.w, f32(countOneBits(seg2.bits & ~mask)), ao);
+        ao = fma(seg2.w, f32(i32(countOneBits(seg2.bits & ~mask))), ao);
         mask |= seg2.bits;
     }
     return select(0.0, ao * (1.0 - sin_h0) / f32(SECTORS), open);

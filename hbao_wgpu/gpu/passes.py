@@ -520,6 +520,28 @@ class DepthMipsPass(Pass):
         self._dispatch(enc, frame, ts, steps, group0=frame.params_group)
 
 
+class LayerPairPass(Pass):
+    """Settings.layers = 2 (and 'auto', before its probe): both layers' view z at the AO
+    resolution copied into one rg32float texture (resources.Layer2.pair,
+    wgsl/layer_pair.wgsl), which the two-layer march reads with one load per sample."""
+
+    name = shader = "layer_pair"
+
+    def make_layouts(self, device, shared):
+        store = {"access": "write-only", "format": "rg32float", "view_dimension": "2d"}
+        entries = [(S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, {"storage_texture": store})]
+        return [shared["compute"], _layout(device, "layer_pair: layer-2 view z low, pair out", entries)]
+
+    def encode(self, enc, frame, pipes, res, ts):
+        t = frame.targets
+
+        def make():
+            views = (t.view(t.layer2.view_z_low), t.view(t.layer2.pair))
+            return self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], self.name)
+
+        self._dispatch(enc, frame, ts, [(self.name, pipes.get(self, {}), t.bind_groups.get(self.name, make))])
+
+
 class HbaoPass(Pass):
     """March the horizons per pixel (HBAO or GTAO) into the raw AO texture."""
 
@@ -548,9 +570,10 @@ class HbaoPass(Pass):
         t = frame.targets
         shift = guard_texels(frame.guard, s)  # the image's pixels keep their noise under a guard band
         noise = res.noise_view(s.noise, s.noise_seed, shift)
-        # with one layer the shader never reads binding 3 (LAYERS = 1 compiles the read
-        # out) and no layer-2 texture exists: layer 1's view z stands in for it
-        z2 = t.layer2.view_z_low if s.layers == 2 else t.view_z_low
+        # two layers: both view z in one texel (LayerPairPass); with one layer the shader
+        # never reads binding 3 (LAYERS = 1 compiles the read out) and no layer-2 texture
+        # exists: layer 1's view z stands in for it
+        z2 = t.layer2.pair if s.layers == 2 else t.view_z_low
 
         # without depth_mips binding 4 is never read (DEPTH_MIPS = 0) and no chain exists
         mips = t.depth_mips.all if s.depth_mips else t.view(t.view_z_low)

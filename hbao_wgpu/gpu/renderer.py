@@ -41,6 +41,7 @@ from .passes import (
     GBufferPass,
     GpuMesh,
     HbaoPass,
+    LayerPairPass,
     LayerProbePass,
     LinearizeDepthPass,
     NormalsPass,
@@ -299,6 +300,7 @@ class Renderer:
             NormalsPass(d, shared),
             DownsamplePass(d, shared),
             DepthMipsPass(d, shared),
+            LayerPairPass(d, shared),
             hbao,
             BlurPass(d, shared),
             UpsamplePass(d, shared),
@@ -489,6 +491,8 @@ class Renderer:
             skip |= {"downsample", "upsample"}
         if not s.depth_mips:
             skip.add("depth_mips")
+        if s.layers == 1:
+            skip.add("layer_pair")
         ao = [p for p in self.ao_passes if p.name not in skip]
         k = next(i for i, p in enumerate(ao) if p.name == "hbao")
         passes = lead + {"all": ao, "before": ao[:k], "after": ao[k:]}[part]

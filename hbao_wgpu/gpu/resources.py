@@ -138,7 +138,8 @@ class DepthMips:
 class Layer2:
     """The second layer's full-size G-buffer (same texel layout as layer 1's), its view z
     and, below full resolution (factor f > 1), that view z at the AO resolution
-    (view_z_low: the same texel of each block as layer 1's, DownsamplePass)."""
+    (view_z_low: the same texel of each block as layer 1's, DownsamplePass), and both
+    layers' view z at the AO resolution as one rg32float texture (pair: LayerPairPass)."""
 
     def __init__(self, device, width: int, height: int, factor: int = 1):
         self.gbuffer = device.create_texture(
@@ -164,6 +165,14 @@ class Layer2:
                 usage=TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_SRC,
                 label=f"view_z layer 2 1/{factor} {lw}x{lh}",
             )
+        )
+        # both layers' view z in one texel at the AO resolution (LayerPairPass): the
+        # two-layer march loads one rg32float texel per sample instead of two r32float
+        self.pair = device.create_texture(
+            size=(lw, lh, 1),
+            format="rg32float",
+            usage=TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_SRC,
+            label=f"view_z pair 1/{factor} {lw}x{lh}",
         )
 
 

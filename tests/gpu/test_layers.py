@@ -290,7 +290,7 @@ def test_pass_times_add_up_with_two_layers(renderer):
         for layers in (1, 2):
             t = renderer.render(mesh, cam, hb.Settings.preset("high", radius=R, layers=layers)).times_ms
             total[layers].append(sum(t.values()))
-    assert set(t) == {"gbuffer", "gbuffer_peel", "downsample", "hbao", "blur", "upsample"}
+    assert set(t) == {"gbuffer", "gbuffer_peel", "downsample", "layer_pair", "hbao", "blur", "upsample"}
     # measured 1.3-1.6x; 0.9 leaves room for load noise and still fails the old 0.4x
     assert np.median(total[2]) > 0.9 * np.median(total[1]), total
 
