@@ -170,6 +170,13 @@ def hbao_constants(settings: Settings, noise_size: int) -> dict:
 #: and 0.014.
 LAYER_PROBE_DELTA = 0.02
 LAYER_PROBE_SHARE = 0.005
+#: The probe marches every LAYER_PROBE_STRIDE-th AO texel along each axis (a share needs
+#: no march of every texel): a quarter of its texels.  Measured on the accuracy scenes
+#: (512 px, presets high and medium: the shares AOResult.layer_share gives with
+#: stride 1 and 2): demo 0.0325 / 0.0336, sphere on floor 0.0328 / 0.0332, corner 0 / 0,
+#: city 0.160 / 0.161 at 'high' (medium alike, within 0.002), the same choices, and the
+#: probe pass 55-90 ms -> 10-14 ms at 'high' (lavapipe under load 4-5, interleaved).
+LAYER_PROBE_STRIDE = 2
 
 
 def probe_settings(settings: Settings) -> Settings:

@@ -423,15 +423,20 @@ fn gtao_slice(px: Pixel, dir_px: vec2<f32>) -> vec2<f32> {
     return vec2<f32>(jac * proj_len * (gtao_arc(h0, n, cos_n) + gtao_arc(h1, n, cos_n)), jac);
 }
 
+// The layer probe (LayerProbePass) marches every STRIDE-th AO texel along each axis
+// and writes texel STRIDE * i at i (params.LAYER_PROBE_STRIDE); the AO pass has 1.
+override STRIDE: u32 = 1u;
+
 @compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let ip = vec2<i32>(gid.xy);
+    let ip = vec2<i32>(gid.xy * STRIDE);
+    let op = vec2<i32>(gid.xy);  // where its AO goes: ip itself but in the probe
     if f32(ip.x) >= P.width || f32(ip.y) >= P.height {
         return;
     }
     let g = textureLoad(gbuf, ip * i32(RES_FACTOR), 0);  // the AO texel's source texel
     if is_background(g) {
-        textureStore(ao_out, ip, vec4<f32>(1.0));
+        textureStore(ao_out, op, vec4<f32>(1.0));
         return;
     }
     var px: Pixel;
@@ -442,13 +447,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
 
     let r_px = projected_radius(px.pos.z);
     if !(r_px >= 1.0) {
-        textureStore(ao_out, ip, vec4<f32>(1.0));
+        textureStore(ao_out, op, vec4<f32>(1.0));
         return;
     }
     px.n_steps = min(STEPS, u32(r_px));
     px.step_px = r_px / f32(px.n_steps);
 
-    let rj = rotation_jitter(gid.xy, noise_tex);
+    let rj = rotation_jitter(vec2<u32>(ip), noise_tex);
     px.jit = rj.y;
     px.view_dir = normalize(-px.pos);
     if ORTHO {
@@ -480,5 +485,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     } else {
         ao = 1.0 - P.strength * (1.0 - total / wsum);
     }
-    textureStore(ao_out, ip, vec4<f32>(clamp(ao, 0.0, 1.0)));
+    textureStore(ao_out, op, vec4<f32>(clamp(ao, 0.0, 1.0)));
 }

@@ -23,6 +23,7 @@ from ..params import (
     DEPTH_CODE,
     DEPTH_MIP_LEVELS,
     LAYER_PROBE_DELTA,
+    LAYER_PROBE_STRIDE,
     PARAMS_DTYPE,
     WORKGROUP_SIZE,
     blur_plan,
@@ -612,6 +613,8 @@ class LayerProbePass(Pass):
 
     def encode(self, enc, frame, pipes, res, ts):
         t, probe = frame.targets, probe_settings(frame.settings)
+        # every LAYER_PROBE_STRIDE-th AO texel per axis, written compactly
+        groups = _groups(-(-t.low_width // LAYER_PROBE_STRIDE), -(-t.low_height // LAYER_PROBE_STRIDE))
         enc.clear_buffer(self.counts)
         steps = []
         for layers in (1, 2):
@@ -620,14 +623,16 @@ class LayerProbePass(Pass):
             # the sector march differs from the horizon by
             group = self.hbao.group(frame, res, probe, layers)
             empty = {"LAYER2_EMPTY": 1} if layers == 1 else {}
-            pipe = pipes.get(self.hbao, {**self.hbao.constants(probe), **projection_constants(frame.proj), **empty})
-            steps.append((f"{self.name}_hbao_{layers}", pipe, group))
+            constants = {**self.hbao.constants(probe), **projection_constants(frame.proj), **empty}
+            pipe = pipes.get(self.hbao, {**constants, "STRIDE": LAYER_PROBE_STRIDE})
+            steps.append((f"{self.name}_hbao_{layers}", pipe, group, groups))
 
         def make():
             views = (t.view(t.ao[1]), t.view(t.ao[2]), {"buffer": self.counts})
             return self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], self.name)
 
-        steps.append((self.name, pipes.get(self, {"DELTA": LAYER_PROBE_DELTA}), t.bind_groups.get(self.name, make)))
+        count = pipes.get(self, {"DELTA": LAYER_PROBE_DELTA, "STRIDE": LAYER_PROBE_STRIDE})
+        steps.append((self.name, count, t.bind_groups.get(self.name, make), groups))
         self._dispatch(enc, frame, ts, steps)
         frame.probe = res.staging(8)
         enc.copy_buffer_to_buffer(self.counts, 0, frame.probe, 0, 8)

@@ -22,6 +22,7 @@ from ..params import (
     DEPTH_MIP_LEVELS,
     DEPTH_MIP_OFFSET,
     LAYER_PROBE_DELTA,
+    LAYER_PROBE_STRIDE,
     blur_plan,
     crop_guard,
     guard_texels,
@@ -598,12 +599,16 @@ def hbao(
 def layer_share(gbuffer: np.ndarray, gbuffer2: np.ndarray, noise: np.ndarray, p, settings: Settings) -> float:
     """Settings.layers = 'auto': the share of surface AO texels that the probe march
     (params.probe_settings) with two layers makes darker than with one by more than
-    params.LAYER_PROBE_DELTA (LayerProbePass, wgsl/layer_probe.wgsl)."""
+    params.LAYER_PROBE_DELTA (LayerProbePass, wgsl/layer_probe.wgsl), over every
+    params.LAYER_PROBE_STRIDE-th AO texel along each axis (the probe march has no noise,
+    so those texels' AO is that of a march over every texel)."""
     probe = probe_settings(settings)
     one = hbao(gbuffer, noise, p, probe, np.zeros_like(gbuffer2))  # LAYER2_EMPTY: sectors, no layer 2
     two = hbao(gbuffer, noise, p, probe, gbuffer2)
     surface = linearize_depth(at_ao_resolution(gbuffer, settings), p, settings.depth_encoding) != 0
-    return float(np.mean((one - two)[surface] > f32(LAYER_PROBE_DELTA))) if surface.any() else 0.0
+    k = LAYER_PROBE_STRIDE
+    surface, changed = surface[::k, ::k], (one - two)[::k, ::k] > f32(LAYER_PROBE_DELTA)
+    return float(np.mean(changed[surface])) if surface.any() else 0.0
 
 
 # ----------------------------------------------------------------- blur.wgsl

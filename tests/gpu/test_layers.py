@@ -12,7 +12,7 @@ import wgpu
 import hbao_wgpu as hb
 from hbao_wgpu.camera import Projection
 from hbao_wgpu.noise import noise_texture
-from hbao_wgpu.params import LAYER_PROBE_SHARE, gpu_constants, layer_separation
+from hbao_wgpu.params import LAYER_PROBE_SHARE, LAYER_PROBE_STRIDE, gpu_constants, layer_separation
 from hbao_wgpu.validation import closed_form as cf
 from hbao_wgpu.validation import scenes, twin
 
@@ -244,7 +244,8 @@ def test_auto_picks_two_layers_where_they_pay_and_one_where_not(renderer, name, 
     p, noise = twin_inputs(cam, s)
     # counts of texels: GPU and twin agree to the bit here; one texel's horizon test flipping
     # on a last-bit difference would move the share by one texel
-    n = (twin.linearize_depth(twin.at_ao_resolution(two.gbuffer, s), p, s.depth_encoding) != 0).sum()
+    z = twin.linearize_depth(twin.at_ao_resolution(two.gbuffer, s), p, s.depth_encoding)
+    n = (z[::LAYER_PROBE_STRIDE, ::LAYER_PROBE_STRIDE] != 0).sum()  # the texels probed
     assert abs(got.layer_share - twin.layer_share(two.gbuffer, two.gbuffer2, noise, p, s)) <= 1.0 / n
     assert (got.layer_share >= LAYER_PROBE_SHARE) == (want == 2)
 
