@@ -274,7 +274,7 @@ struct Segment {
     w: f32,
 };
 
-fn segment_bins(ln: Line, start: f32, end: f32, k: f32, use_it: bool) -> Segment {
+fn segment_bins(ln: Line, start: f32, end: f32, k: f32, use_it: bool, inv_r2: f32) -> Segment {
     let t0 = max(ln.tn - ln.half, start);
     let t1 = min(ln.tn + ln.half, end);
     let b0 = line_bin(ln, t0, k);
@@ -284,7 +284,7 @@ fn segment_bins(ln: Line, start: f32, end: f32, k: f32, use_it: bool) -> Segment
     let bits = (0xffffffffu >> (SECTORS - hi)) & (0xffffffffu << lo);
     var seg = Segment(select(0u, bits, use_it && t1 > t0 && hi > lo), 1.0);
     if ATTENUATION {
-        seg.w = 1.0 - line_n2(ln, clamp(ln.tn, t0, t1)) * P.inv_r2;
+        seg.w = 1.0 - line_n2(ln, clamp(ln.tn, t0, t1)) * inv_r2;
     }
     return seg;
 }
@@ -307,7 +307,11 @@ fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
     if SNAP {
         off0 = fma(sines.y, k, off0);
     }
-    let r2 = P.radius * P.radius;
+    // the constants the loop uses, read once: a uniform read in the loop is made per
+    // lane and per sample on lavapipe (it cannot move it past the texel fetch)
+    let radius = P.radius;
+    let r2 = radius * radius;
+    let inv_r2 = P.inv_r2;
     var mask = 0u;
     var ao = 0.0;
     for (var i = 0u; i < px.n_steps; i++) {
@@ -326,11 +330,11 @@ fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
         // taken as DEEP R (params.UNKNOWN_DEPTH; hbao.wgsl, "Two layers").
         let front2 = st.z2 < 0.0;
         let t2 = st.z + abs(st.z2);  // layer 2's t: z1 - (its view z, stored negated or not)
-        let depth = select(select(DEEP * P.radius, THIN * P.radius, front2), t2, st.z2 > 0.0);
-        let seg = segment_bins(ln, 0.0, depth, k, use_it);
+        let depth = select(select(DEEP * radius, THIN * radius, front2), t2, st.z2 > 0.0);
+        let seg = segment_bins(ln, 0.0, depth, k, use_it, inv_r2);
         ao = fma(seg.w, f32(i32(countOneBits(seg.bits & ~mask))), ao);
         mask |= seg.bits;
-        let seg2 = segment_bins(ln, t2, fma(DEEP, P.radius, t2), k, use_it && front2);
+        let seg2 = segment_bins(ln, t2, fma(DEEP, radius, t2), k, use_it && front2, inv_r2);
         ao = fma(seg2.w, f32(i32(countOneBits(seg2.bits & ~mask))), ao);
         mask |= seg2.bits;
     }
