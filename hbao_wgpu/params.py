@@ -145,11 +145,17 @@ def hbao_constants(settings: Settings, noise_size: int) -> dict:
         "NOISE_SIZE": noise_size,
         "DEPTH_ENCODING": DEPTH_CODE[settings.depth_encoding],
         **resolution_constants(settings),
-        # absent with one layer: the default pipelines stay.  THIN: the thickness of a
-        # layer-1 object before a front face, in R; DEEP: the depth of one whose back is
-        # unknown (hbao.wgsl march_sectors)
+        # absent with one layer: the default pipelines stay.  THIN, LONE: the thickness
+        # of a layer-1 object before a front face and with nothing behind, in R, at most
+        # the separation; DEEP: the depth of layer 2's front-face object (hbao.wgsl
+        # march_sectors)
         **(
-            {"LAYERS": 2, "THIN": min(THIN_LAYER, settings.layer_separation), "DEEP": UNKNOWN_DEPTH}
+            {
+                "LAYERS": 2,
+                "THIN": min(THIN_LAYER, settings.layer_separation),
+                "LONE": min(LONE_LAYER, settings.layer_separation),
+                "DEEP": UNKNOWN_DEPTH,
+            }
             if settings.layers == 2
             else {}
         ),
@@ -184,21 +190,35 @@ def probe_settings(settings: Settings) -> Settings:
     return settings.replace(directions=4, steps=4, rotate=False, jitter=False, estimator="hbao", layers=2)
 
 
-#: Settings.layers = 2: the thickness, in AO radii, given to a layer-1 object whose
-#: next surface behind (layer 2) is a front face: the peel bounds it by
-#: layer_separation, and 0.1 R (or the separation, if smaller) is what measured best
-#: where thin objects stand before others (tests/accuracy/test_layers.py, the thin
-#: panel: halo error -0.036 with one layer, -0.005 with 0.1 R, -0.016 with 0.25 R and
-#: -0.04 with the separation 0.5 R) while the accuracy scenes hardly change with it.
-THIN_LAYER = 0.1
+#: Settings.layers = 2, HBAO sectors: the thickness, in AO radii, given to a layer-1
+#: object whose back face is not in layer 2, at most layer_separation (a closed object
+#: thicker than that would have its back face there): THIN_LAYER where layer 2 is a
+#: front face, LONE_LAYER where nothing lies behind.  Measured (512 px, 1024 rays,
+#: the "high" preset with layers=2, mean |error| on demo / sphere on floor / corner /
+#: city; one layer 0.0088 / 0.0027 / 0.0151 / 0.0503; benchmarks/accuracy_vs_time.py's
+#: scenes and truth): THIN 0.1, LONE 0.5 (before) 0.0048 / 0.0005 / 0.0144 / 0.0325;
+#: with LONE 0.3, THIN 0.1 / 0.15 / 0.2 / 0.25: city 0.0317 / 0.0306 / 0.0301 / 0.0302,
+#: the others within 0.0001 of before; with THIN 0.2, LONE 0.2 / 0.25 / 0.3 / 0.35 /
+#: 0.4 / 0.5: city 0.0301 / 0.0300 / 0.0301 / 0.0302 / 0.0304 / 0.0310, demo 0.0050 /
+#: 0.0049 / 0.0048 / 0.0048 / 0.0048 / 0.0048 (THIN = LONE = 0.1: demo 0.0074, corner 0.0170).
+#: At 256 px the city goes 0.0369 (before) -> 0.0346, presets medium / ultra at 512 px
+#: 0.0374 -> 0.0351 / 0.0303 -> 0.0290.  The city's boxes (0.2 to 0.7 across) are
+#: often thinner than the separation (0.4 there), so their back faces are skipped and
+#: the wall a house hides was missed at 0.1 R.  What THIN costs: tests/accuracy/
+#: test_layers.py's thin panel (zero thickness, open) halo error is -0.005 at 0.1 R,
+#: -0.010 at 0.15 R, -0.0145 at 0.2 R, -0.020 at 0.25 R (one layer -0.036).
+THIN_LAYER = 0.2
+LONE_LAYER = 0.3
 
-#: Settings.layers = 2, HBAO sectors: the depth, in AO radii, given to an object whose
-#: back is not known: layer 1's where nothing lies behind it (an open surface, or a
-#: closed object thinner than layer_separation), and layer 2's where it is a front
-#: face.  Measured (128 px, 512 rays, "high" sampling at full resolution, mean |error|
-#: over the accuracy scenes / the city; one layer 0.0202 / 0.0540): R deep 0.0154 /
-#: 0.0416, R / 2 0.0141 / 0.0364, layer 2 R / 4 0.0155 / 0.0418, layer 2 to the edge
-#: of R's sphere 0.0185 / 0.0538; the demo, sphere on floor and corner hardly move.
+#: Settings.layers = 2, HBAO sectors: the depth, in AO radii, given to layer 2's
+#: object where layer 2 is a front face (its back is not known).  Measured (128 px,
+#: 512 rays, "high" sampling at full resolution, mean |error| over the accuracy scenes
+#: / the city; one layer 0.0202 / 0.0540), with layer 1's unknown depth the same: R
+#: deep 0.0154 / 0.0416, R / 2 0.0141 / 0.0364, layer 2 R / 4 0.0155 / 0.0418, layer 2
+#: to the edge of R's sphere 0.0185 / 0.0538; the demo, sphere on floor and corner
+#: hardly move.  At 512 px with THIN 0.1 (city, "high" preset): layer 2 0.25 / 0.5 /
+#: 1 / 2 R 0.0369 / 0.0325 / 0.0368 / 0.0446; with THIN 0.2, LONE 0.3: 0.4 / 0.5 /
+#: 0.6 / 0.75 R 0.0310 / 0.0301 / 0.0301 / 0.0320, the other scenes unchanged.
 UNKNOWN_DEPTH = 0.5
 
 

@@ -13,7 +13,8 @@ override ATTENUATION: bool = true; // W(r) = 1 - r^2 / R^2
 override ESTIMATOR: u32 = 0u;      // 0: HBAO (uniform), 1: GTAO (cosine)
 override LAYERS: u32 = 1u;         // depth layers marched (Settings.layers)
 override LAYER2_EMPTY: bool = false; // LAYERS = 2 as if layer 2 held nothing (the layers='auto' probe)
-override THIN: f32 = 0.1;           // LAYERS = 2: params.THIN_LAYER, at most Settings.layer_separation
+override THIN: f32 = 0.2;           // LAYERS = 2: params.THIN_LAYER, at most Settings.layer_separation
+override LONE: f32 = 0.3;           // LAYERS = 2: params.LONE_LAYER, at most Settings.layer_separation
 override DEEP: f32 = 0.5;           // LAYERS = 2: params.UNKNOWN_DEPTH
 
 @group(1) @binding(0) var gbuf: texture_2d<f32>;
@@ -34,13 +35,14 @@ override DEEP: f32 = 0.5;           // LAYERS = 2: params.UNKNOWN_DEPTH
 // (march_sectors): the occluders under a texel are segments of its view ray, so a thin
 // object in front no longer hides everything behind it:
 //   layer 1's object from z1 to its back face z2 where layer 2 is one; else, before a
-//   front face, 0.1 R thick (params.THIN_LAYER, at most layer_separation: the peel
-//   found nothing nearer behind it); with nothing behind, R / 2 deep (params.UNKNOWN_DEPTH);
-//   layer 2's object (a front face) R / 2 deep.
+//   front face, 0.2 R thick (params.THIN_LAYER), with nothing behind 0.3 R
+//   (params.LONE_LAYER), each at most layer_separation: a closed object thicker than
+//   that would have its back face in layer 2;
+//   layer 2's object (a front face) R / 2 deep (params.UNKNOWN_DEPTH).
 // Each covers the bins of sin h between its ends' elevations; a bin first covered by
 // a sample (the samples march outward) adds W(r) of that sample's nearest point.
 // What it estimates: HBAO's uniform AO with the falloff W over the union of those
-// segments.  Where it still differs from ray-traced truth: (1) unknown depths (R / 2) are
+// segments.  Where it still differs from ray-traced truth: (1) unknown depths are
 // guesses: too deep darkens what lies behind an object (the city's streets behind a
 // house), too shallow opens gaps; (2) surfaces less than layer_separation behind layer
 // 1 and third layers are never seen; (3) 32 bins quantise each direction's occlusion
@@ -323,14 +325,14 @@ fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
         let st = sample_at(px, q, fq);
         let use_it = st.use_it && st.dist2 > 0.0;  // not background, not the centre texel
         let ln = line_of(st, r2, fma(-plane_sine(px, st.ray), k, off0));
-        // layer 1's object: it ends at layer 2 where that is its back face; before a
-        // front face it is at most layer_separation thick (the peel found nothing
-        // nearer) and taken as THIN R; with nothing behind it, of unknown depth.
-        // A front face behind starts an object of unknown depth too.  Unknown depths are
-        // taken as DEEP R (params.UNKNOWN_DEPTH; hbao.wgsl, "Two layers").
+        // layer 1's object: it ends at layer 2 where that is its back face; else it is
+        // at most layer_separation thick (a closed object's back face would be in
+        // layer 2), taken as THIN R before a front face and LONE R with nothing behind.
+        // A front face behind starts an object of unknown depth, taken as DEEP R
+        // (params.THIN_LAYER, LONE_LAYER, UNKNOWN_DEPTH; hbao.wgsl, "Two layers").
         let front2 = st.z2 < 0.0;
         let t2 = st.z + abs(st.z2);  // layer 2's t: z1 - (its view z, stored negated or not)
-        let depth = select(select(DEEP * radius, THIN * radius, front2), t2, st.z2 > 0.0);
+        let depth = select(select(LONE * radius, THIN * radius, front2), t2, st.z2 > 0.0);
         let seg = segment_bins(ln, 0.0, depth, k, use_it, inv_r2);
         ao = fma(seg.w, f32(i32(countOneBits(seg.bits & ~mask))), ao);
         mask |= seg.bits;

@@ -393,12 +393,12 @@ def march_sectors(ctx, px, dir_px):
     for st in _steps(ctx, px, dir_px):
         use = st.use & (st.dist2 > 0)
         ln = _line_of(p, st, r2, fma(-plane_sine(p, c, px, st.ray), k, off0))
-        # hbao.wgsl: layer 1's extent (to its back face, THIN R before a front face, else DEEP R)
+        # hbao.wgsl: layer 1's extent (to its back face, THIN R before a front face, else LONE R)
         front2 = st.z2 < 0
         t2 = (st.z + np.abs(st.z2)).astype(f32)
         thin = (f32(c["THIN"]) * radius).astype(f32)
-        deep = (f32(c["DEEP"]) * radius).astype(f32)
-        depth = np.where(st.z2 > 0, t2, np.where(front2, thin, deep)).astype(f32)
+        lone = (f32(c["LONE"]) * radius).astype(f32)
+        depth = np.where(st.z2 > 0, t2, np.where(front2, thin, lone)).astype(f32)
         for bits, w in (
             segment_bins(ctx, ln, f32(0), depth, k, use),
             segment_bins(ctx, ln, t2, fma(f32(c["DEEP"]), radius, t2), k, use & front2),

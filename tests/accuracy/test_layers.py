@@ -84,12 +84,13 @@ def _quad(corners):
 # layer 2; at a gap of 0.3 it is skipped and layer 2 is empty there).  Measured
 # (lavapipe, 2650 pixels, 256 rays: standard error 0.002), mean error / mean |error|:
 # 1 layer -0.036 / 0.036 (the horizon takes the gap under the panel as occluded);
-# 2 layers -0.005 / 0.005 (the panel 0.1 R thick, params.THIN_LAYER; the horizon
-# march of two layers gave -0.036 too).  Bounds: one layer too dark by more than
-# 0.025 (else the scene does not test thickness), two layers within 0.015 of the
-# truth in the mean and in mean |error| (the measurement plus 0.01: the quadrature of
-# 32 bins and 32 steps over the panel's edge, the truth's 0.002 standard error) and
-# at most half the one-layer mean |error|.
+# 2 layers -0.0145 / 0.0145 (the panel, of zero thickness, taken 0.2 R thick:
+# params.THIN_LAYER, which the accuracy scenes' thin closed boxes measured best at;
+# 0.1 R gave -0.005 here; the horizon march of two layers gave -0.036 too).  Bounds:
+# one layer too dark by more than 0.025 (else the scene does not test thickness), two
+# layers within 0.02 of the truth in the mean and in mean |error| (the measurement
+# plus 0.005: the quadrature of 32 bins and 32 steps over the panel's edge, the
+# truth's 0.002 standard error) and at most half the one-layer mean |error|.
 @pytest.mark.parametrize("est", ["hbao"])
 def test_thin_panel_halo_against_ray_tracing(renderer, est):
     big = 50.0
@@ -108,5 +109,5 @@ def test_thin_panel_halo_against_ray_tracing(renderer, est):
     assert (np.sum(g2[..., :3] ** 2, -1)[on_panel] > 0.25).mean() > 0.9, "the wall behind the panel is in layer 2"
     print(f"\nthin panel halo, {est}: 1 layer {err[1]}, 2 layers {err[2]} (mean error, mean |error|)")
     assert err[1][0] < -0.025, err
-    assert abs(err[2][0]) <= 0.015 and err[2][1] <= 0.015, err
+    assert abs(err[2][0]) <= 0.02 and err[2][1] <= 0.02, err
     assert err[2][1] <= 0.5 * err[1][1], err
