@@ -544,17 +544,42 @@ def proj_reversed_z(camera: Camera):
     return glm.perspectiveZO(camera.fov_y, camera.aspect, camera.far, camera.near)
 
 
-def camera_block(camera: Camera, origin=None) -> bytes:
+def ao_resolution_clip(width: int, height: int, factor: int) -> tuple[float, float, float, float]:
+    """(sx, sy, ox, oy): the clip-space map x' = sx x + ox w, y' = sy y + oy w that takes
+    the rasteriser from a width x height image to its AO resolution ceil(size / factor)
+    so that AO texel i's centre (i + 1/2) sees the ray of full-resolution texel factor i's
+    centre (factor i + 1/2), the texel downsample.wgsl takes: x_ao = (x_full - 1/2) /
+    factor + 1/2 in pixels, with NDC y up and pixel rows down (hence oy's sign).  Where
+    factor does not divide the size the AO image reaches past the full one; every AO
+    texel's sample point still lies inside it.  (1, 1, 0, 0) at factor 1.  The layer-2
+    peel renders with it (PeelPass; tests/cpu/test_settings_camera.py::
+    test_ao_resolution_clip_puts_each_ao_texel_on_its_source_texel checks the map,
+    tests/gpu/test_layers.py::test_low_resolution_peel_samples_layer_one_texels the
+    rasterised result)."""
+    f = int(factor)
+    lw, lh = -(-width // f), -(-height // f)
+    sx, sy = width / (f * lw), height / (f * lh)
+    return sx, sy, (width + f - 1) / (f * lw) - 1.0, 1.0 - (height + f - 1) / (f * lh)
+
+
+def camera_block(camera: Camera, origin=None, factor: int = 1) -> bytes:
     """The `Camera` uniform of wgsl/gbuffer.wgsl: view, proj_zo (reversed Z), proj_gl.
     `origin` (float64, world) is the point the uploaded vertices are relative to: it
     is folded into the view matrix in float64, so only camera-relative coordinates
-    reach float32."""
+    reach float32.  `factor` > 1: proj_zo rasterises at the AO resolution instead
+    (ao_resolution_clip, folded in in float64; its z and w rows, so the depths, stay)."""
     view = camera.view_matrix()
     if origin is not None:
         o = np.asarray(origin, np.float64)
         # pyglm's stubs type dmat4 * dmat4 as a mat4x2: the product is a dmat4
         view = view * glm.translate(glm.dvec3(float(o[0]), float(o[1]), float(o[2])))  # type: ignore[assignment]
-    return b"".join(mat4_bytes(m) for m in (view, proj_reversed_z(camera), camera.proj_gl()))
+    proj = proj_reversed_z(camera)
+    if factor > 1:
+        sx, sy, ox, oy = ao_resolution_clip(camera.width, camera.height, factor)
+        m = np.array(proj, np.float64)  # maths layout: rows x, y, z, w of clip space
+        m[0], m[1] = sx * m[0] + ox * m[3], sy * m[1] + oy * m[3]
+        proj = _glm(m)
+    return b"".join(mat4_bytes(m) for m in (view, proj, camera.proj_gl()))
 
 
 def aabb_in_frustum(bounds, camera: Camera) -> bool:

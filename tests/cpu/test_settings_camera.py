@@ -173,3 +173,36 @@ def test_auto_resolution_follows_the_image_size():
         assert hb.Settings(resolution=res).for_size(8 * N, 8 * N).resolution == res
     with pytest.raises(ValueError, match="for_size"):
         resolution_factor(s)
+
+
+@pytest.mark.parametrize("factor", [1, 2, 4])
+@pytest.mark.parametrize("size", [1, 2, 3, 5, 7, 8, 94, 95, 97])
+def test_ao_resolution_clip_puts_each_ao_texel_on_its_source_texel(size, factor):
+    """camera.ao_resolution_clip (the low-resolution peel's projection, PeelPass): the ray
+    through AO texel i's centre is the ray through full-resolution texel factor*i's centre,
+    along x and along y (NDC y up, rows down), on sides factor does and does not divide."""
+    from hbao_wgpu.camera import ao_resolution_clip
+
+    low = -(-size // factor)
+    sx, sy, ox, oy = ao_resolution_clip(size, size, factor)
+    i = np.arange(low, dtype=np.float64)
+    full = factor * i + 0.5  # downsample.wgsl's texel of each block, its centre
+    assert (full < size).all()  # every sample point lies inside the image
+    ndc_x, ndc_y = 2 * full / size - 1, 1 - 2 * full / size
+    np.testing.assert_allclose((sx * ndc_x + ox + 1) / 2 * low, i + 0.5, rtol=0, atol=1e-9)
+    np.testing.assert_allclose((1 - (sy * ndc_y + oy)) / 2 * low, i + 0.5, rtol=0, atol=1e-9)
+    if factor == 1:
+        assert (sx, sy, ox, oy) == (1.0, 1.0, 0.0, 0.0)
+
+
+def test_camera_block_moves_only_the_rasteriser_rows():
+    """camera_block with a factor changes proj_zo's x and y rows alone: the view, proj_zo's
+    z and w rows (the depth the peel stores and tests) and proj_gl are the factor-1 block's."""
+    from hbao_wgpu.camera import camera_block
+
+    cam = hb.Camera(eye=(1, 2, 3), target=(0, 0, 0), width=95, height=78)
+    one, two = (np.frombuffer(camera_block(cam, None, f), np.float32).reshape(3, 4, 4) for f in (1, 2))
+    np.testing.assert_array_equal(one[[0, 2]], two[[0, 2]])
+    # column-major bytes: [col][row]; rows 2 and 3 (z, w) equal, rows 0 and 1 (x, y) moved
+    np.testing.assert_array_equal(one[1][:, 2:], two[1][:, 2:])
+    assert not np.array_equal(one[1][:, :2], two[1][:, :2])
