@@ -187,10 +187,11 @@ def visible_radius(g: np.ndarray, proj: Projection, depth_encoding: str) -> floa
 
 
 def check_layers(settings: Settings, has_mesh: bool, has_layer2: bool = False) -> None:
-    """Settings.layers = 2 peels the mesh again (at full resolution; below it the
-    downsample pass takes layer 2 through the same texel as layer 1), or takes the
-    second layer given with a G-buffer or depth from elsewhere (`has_layer2`); 'auto'
-    probes either, and with neither marches one layer."""
+    """Settings.layers = 2 peels the mesh again (at the AO resolution, at the pixels
+    layer 1's AO texels are taken from), or takes the second layer given with a G-buffer
+    or depth from elsewhere (`has_layer2`; below full resolution the downsample pass takes
+    it through the same texel as layer 1); 'auto' probes either, and with neither marches
+    one layer."""
     if settings.layers == 1:
         if has_layer2:
             raise ValueError(

@@ -160,7 +160,8 @@ class Settings:
         "layer (the nearest surface at least layer_separation behind the first, as in Mara et al., "
         "'Fast Global Illumination Approximations on Deep G-Buffers', HPG 2016), so occluders hidden "
         "behind the visible surface count too. Needs a mesh (Renderer.render) or depth2 (ao_from_gbuffer). "
-        "Below full resolution layer 2 is downsampled through the same texel as layer 1. 'auto': peel, "
+        "Below full resolution the peel runs at the AO resolution, at the pixels layer 1 is taken from "
+        "(a given depth2 is downsampled through the same texel as layer 1). 'auto': peel, "
         "measure the share of AO texels that layer 2 darkens (a 4 x 4-sample probe march over a quarter "
         "of them) and march 2 layers only where it reaches params.LAYER_PROBE_SHARE; AOResult.layers "
         "records the choice.",

@@ -239,8 +239,13 @@ class GBufferPass(Pass):
         )
 
     def targets(self, t: Targets) -> tuple:
-        """The colour attachments this pass writes: the G-buffer and its view z."""
-        return t.gbuffer, t.view_z
+        """The attachments this pass writes: the G-buffer, its view z and the depth buffer."""
+        return t.gbuffer, t.view_z, t.depth
+
+    def camera_bytes(self, frame: Frame, factor: int = 1) -> bytes:
+        """The camera uniform of the frame (at full resolution; `factor` > 1: the AO resolution's)."""
+        assert frame.camera is not None and frame.mesh is not None  # a mesh render's pass
+        return camera_block(frame.camera, frame.mesh.origin, factor)
 
     def bind_group(self, frame: Frame):
         return self.group
@@ -267,8 +272,8 @@ class GBufferPass(Pass):
 
     def encode(self, enc, frame, pipes, res, ts):
         mesh, camera, t = frame.mesh, frame.camera, frame.targets
-        self.device.queue.write_buffer(self.camera_buffer, 0, camera_block(camera, mesh.origin))
-        gbuffer, view_z = self.targets(t)
+        self.device.queue.write_buffer(self.camera_buffer, 0, self.camera_bytes(frame))
+        gbuffer, view_z, depth = self.targets(t)
         clear = {"load_op": "clear", "store_op": "store"}
         rp = enc.begin_render_pass(
             color_attachments=[
@@ -276,7 +281,7 @@ class GBufferPass(Pass):
                 {"view": t.view(view_z), "clear_value": (0, 0, 0, 0), **clear},  # 0: background
             ],
             depth_stencil_attachment={
-                "view": t.view(t.depth),
+                "view": t.view(depth),
                 "depth_clear_value": 0.0,  # reversed Z: 0 is far
                 "depth_load_op": "clear",
                 "depth_store_op": "store",
@@ -301,7 +306,13 @@ class PeelPass(GBufferPass):
     """Settings.layers = 2: the second depth layer, rasterised again with a fragment
     shader that keeps only surfaces at least params.layer_separation behind layer 1's
     view z at their pixel (wgsl/gbuffer_peel.wgsl), into the layer-2 G-buffer and its
-    view z."""
+    view z.  It rasterises at the AO resolution directly, the projection moved so that
+    texel i samples the centre of full-resolution texel f*i (camera.ao_resolution_clip),
+    and compares with layer 1's view z there (the downsample's texel f*i): the same
+    surfaces the full-resolution peel finds at those pixels, but f^2 fewer fragments and
+    no layer-2 downsample (tests/gpu/test_layers.py::
+    test_low_resolution_peel_samples_layer_one_texels).  Nothing reads layer 2 at full
+    resolution: the march reads its view z at the AO resolution, the upsample layer 1's."""
 
     name = "gbuffer_peel"
     shader = "gbuffer_peel"
@@ -342,7 +353,11 @@ class PeelPass(GBufferPass):
         return None  # per frame: it holds the frame's layer-1 view z (bind_group)
 
     def targets(self, t: Targets) -> tuple:
-        return t.layer2.gbuffer, t.layer2.view_z
+        return t.layer2.gbuffer_low, t.layer2.view_z_low, t.layer2.depth_low
+
+    def camera_bytes(self, frame: Frame, factor: int = 1) -> bytes:
+        # at the AO resolution: texel i samples the centre of full-resolution texel f*i
+        return super().camera_bytes(frame, frame.targets.factor)
 
     def bind_group(self, frame: Frame):
         t = frame.targets
@@ -350,7 +365,9 @@ class PeelPass(GBufferPass):
         self.device.queue.write_buffer(self.peel_buffer, 0, sep)
 
         def make():
-            views = ({"buffer": self.camera_buffer}, t.view(t.view_z), {"buffer": self.peel_buffer})
+            # layer 1's view z at the AO resolution (DownsamplePass, before this pass): texel i is
+            # full-resolution texel f*i, the one whose centre this pass's texel i samples
+            views = ({"buffer": self.camera_buffer}, t.view(t.view_z_low), {"buffer": self.peel_buffer})
             return self.device.create_bind_group(
                 layout=self.layouts[0],
                 entries=[{"binding": i, "resource": v} for i, v in enumerate(views)],
@@ -458,7 +475,8 @@ def _gbuffer_scratch(device, cache: LRU, t: Targets, label: str):
 
 
 class DownsamplePass(Pass):
-    """View z at the AO resolution: one fixed source texel of each block (wgsl/downsample.wgsl)."""
+    """View z at the AO resolution: one fixed source texel of each block (wgsl/downsample.wgsl),
+    layer 1's and a given layer 2's."""
 
     name = shader = "downsample"
 
@@ -477,10 +495,11 @@ class DownsamplePass(Pass):
         t = frame.targets
         pipe = pipes.get(self, self.constants(frame.settings))
         pairs = [(self.name, t.view_z, t.view_z_low)]
-        if frame.settings.layers == 2:
-            # layer 2 through the same texel of each block: an AO texel's two view z are
-            # the two layers of one source pixel (tests/gpu/test_layers.py::
-            # test_two_layer_march_matches_twin_below_full_resolution)
+        if frame.settings.layers == 2 and frame.mesh is None:
+            # a given layer 2 through the same texel of each block: an AO texel's two view z
+            # are the two layers of one source pixel (tests/gpu/test_layers.py::
+            # test_given_second_layer_goes_through_bit_for_bit); a mesh's is peeled at the
+            # AO resolution at those pixels' centres (PeelPass), nothing to downsample
             pairs.append((f"{self.name}_2", t.layer2.view_z, t.layer2.view_z_low))
         steps = []
         for name, src, dst in pairs:

@@ -55,7 +55,7 @@ from .passes import (
 )
 from .resources import Resources
 
-# timestamp pairs: gbuffer, linearize_depth, gbuffer_peel, linearize_depth_2, normals, downsample,
+# timestamp pairs: gbuffer, linearize_depth, linearize_depth_2, normals, downsample, gbuffer_peel,
 # depth_mips, layer_probe, hbao, blur, upsample (at most, all together)
 MAX_PASSES = 11
 
@@ -67,7 +67,10 @@ class AOResult:
     ao: (H, W) float32 in [0, 1], 1 = unoccluded (after the blur).
     raw_ao: (H, W) float32, the HBAO pass output before the blur (if requested).
     gbuffer: (H, W, 4) float32, view normal xyz + encoded depth (if requested).
-    gbuffer2: the same of the second depth layer (Settings.layers = 2, if requested).
+    gbuffer2: the same of the second depth layer (Settings.layers = 2, if requested): the
+      peel's at the AO resolution (ceil(size / f), like raw_ao; texel i holds the surface
+      at the centre of full-resolution pixel f*i, the pixel layer 1's AO texel i is taken
+      from), a layer 2 given to ao_from_gbuffer at full resolution.
     times_ms: GPU time in ms of each pass that ran, by pass name ('gbuffer',
       'hbao', 'blur'; 'linearize_depth' for a G-buffer from elsewhere; timestamp
       queries: from the end of the pass before to the pass's own end, so they add up
@@ -81,7 +84,7 @@ class AOResult:
     guard_px: the guard band's margin (Settings.guard_band), full-resolution pixels per
       side; ao, raw_ao, gbuffer and gbuffer2 are cropped to the image all the same.
     padded: with a guard band and intermediates, the uncropped raw_ao, gbuffer (and
-      gbuffer2): what the passes saw, for the twin (validation/twin.py run_guarded).
+      gbuffer2; it and raw_ao at the AO resolution): what the passes saw, for the twin (validation/twin.py run_guarded).
     layers: the depth layers the HBAO pass marched (Settings.layers = 'auto' resolved).
     resolution: the AO resolution that ran (Settings.resolution = 'auto' resolved).
     layer_share: with 'auto', the share of surface AO texels the probe found layer 2
@@ -193,8 +196,8 @@ class PendingRender:
             res.padded = {k: arrays[k] for k in ("raw_ao", "gbuffer", "gbuffer2") if k in arrays}
             k = guard_texels(f.guard, f.settings)
             res.raw_ao, res.gbuffer = crop_guard(res.padded["raw_ao"], k), crop_guard(res.padded["gbuffer"], f.guard)
-            if res.gbuffer2 is not None:
-                res.gbuffer2 = crop_guard(res.gbuffer2, f.guard)
+            if res.gbuffer2 is not None:  # the peel's (a guard band needs the mesh): at the AO resolution
+                res.gbuffer2 = crop_guard(res.gbuffer2, k)
         res.layers, res.layer_share = int(f.settings.layers), f.layer_share  # resolved: 1 or 2
         res.resolution = f.settings.resolution
         if self._query is not None:
@@ -293,12 +296,15 @@ class Renderer:
         shared = shared_layouts(d)
         self.gbuffer_pass = GBufferPass(d, shared)
         self.linearize_pass = LinearizeDepthPass(d, shared)  # encode_ao puts its import pass here
-        # Settings.layers = 2: the peeled G-buffer and its view z, after layer 1's
-        self.layer2_passes = [PeelPass(d, shared), LinearizeDepthPass(d, shared, 2, self.linearize_pass)]
+        # Settings.layers = 2 with a G-buffer from elsewhere: its layer-2 view z, after layer 1's
+        self.linearize2_pass = LinearizeDepthPass(d, shared, 2, self.linearize_pass)
         hbao = HbaoPass(d, shared)
         self.ao_passes = [
             NormalsPass(d, shared),
             DownsamplePass(d, shared),
+            # Settings.layers = 2 with a mesh: peeled at the AO resolution, so after the
+            # downsample (it reads layer 1's view z there)
+            PeelPass(d, shared),
             DepthMipsPass(d, shared),
             LayerPairPass(d, shared),
             hbao,
@@ -436,8 +442,8 @@ class Renderer:
                     self.device.queue.write_texture({"texture": tex}, data, {"bytes_per_row": w * 16}, (w, h, 1))
             # the G-buffer passes write view z themselves; G-buffers from elsewhere are linearised
             lead: list[Pass] = [self.gbuffer_pass] if mesh is not None else [self.linearize_pass]
-            if marched.layers == 2:  # layer 2 peeled from the mesh, or given: its view z
-                lead += self.layer2_passes[:1] if mesh is not None else self.layer2_passes[1:]
+            if marched.layers == 2 and mesh is None:  # layer 2 given: its view z (a mesh's is peeled later)
+                lead.append(self.linearize2_pass)
             if auto:
                 passes = self._encode(enc, frame, lead, timed=True, part="before")
                 passes.append(self.probe_pass)
@@ -454,8 +460,8 @@ class Renderer:
             reads = {"ao": read(frame.final, 4, 1, guard)}  # the image only; intermediates come whole
             if intermediates:
                 reads["raw_ao"], reads["gbuffer"] = read(t.ao[0], 4, 1), read(t.gbuffer, 16, 4)
-                if frame.settings.layers == 2:
-                    reads["gbuffer2"] = read(t.layer2.gbuffer, 16, 4)
+                if frame.settings.layers == 2:  # the peel's at the AO resolution, a given one at full
+                    reads["gbuffer2"] = read(t.layer2.gbuffer_low if mesh is not None else t.layer2.gbuffer, 16, 4)
             query = self._times.resolve(enc, len(passes)) if self._times else None
             self.device.queue.submit([enc.finish()])
             return PendingRender(self, frame, reads, query, [p.name for p in passes], t0)
@@ -493,6 +499,8 @@ class Renderer:
             skip.add("depth_mips")
         if s.layers == 1:
             skip.add("layer_pair")
+        if s.layers != 2 or frame.mesh is None:
+            skip.add("gbuffer_peel")
         ao = [p for p in self.ao_passes if p.name not in skip]
         k = next(i for i, p in enumerate(ao) if p.name == "hbao")
         passes = lead + {"all": ao, "before": ao[:k], "after": ao[k:]}[part]

@@ -89,7 +89,7 @@ class Targets:
         """The second depth layer's textures (Settings.layers = 2), made on first use:
         with one layer they never exist (tests/gpu/test_layers.py checks it)."""
         if self._layer2 is None:
-            self._layer2 = Layer2(self._device, self.width, self.height, self.factor)
+            self._layer2 = Layer2(self._device, self.width, self.height, self.factor, self.depth)
         return self._layer2
 
     @property
@@ -136,43 +136,86 @@ class DepthMips:
 
 
 class Layer2:
-    """The second layer's full-size G-buffer (same texel layout as layer 1's), its view z
-    and, below full resolution (factor f > 1), that view z at the AO resolution
-    (view_z_low: the same texel of each block as layer 1's, DownsamplePass), and both
-    layers' view z at the AO resolution as one rg32float texture (pair: LayerPairPass)."""
+    """The second layer's textures, each made on first use.  At the AO resolution
+    ceil(size / f): its view z (view_z_low, what the HBAO pass reads) and, for a layer
+    peeled from a mesh, its G-buffer and depth buffer (gbuffer_low, depth_low): the peel
+    rasterises there directly (PeelPass), its sample points the centres of layer 1's
+    source texels f*i.  At full size, for a layer 2 given (ao_from_gbuffer / encode_ao
+    depth2): its G-buffer and view z (gbuffer, view_z), which DownsamplePass takes to
+    view_z_low through the same texel of each block as layer 1.  At f = 1 the two sets
+    are the same textures (and the depth buffer layer 1's, `depth`).  And both layers'
+    view z at the AO resolution as one rg32float texture (pair: LayerPairPass)."""
 
-    def __init__(self, device, width: int, height: int, factor: int = 1):
-        self.gbuffer = device.create_texture(
-            size=(width, height, 1),
-            format="rgba32float",
-            label=f"gbuffer layer 2 {width}x{height}",
-            usage=TU.RENDER_ATTACHMENT | TU.TEXTURE_BINDING | TU.COPY_SRC | TU.COPY_DST,
+    def __init__(self, device, width: int, height: int, factor: int = 1, depth=None):
+        self._device, self.width, self.height, self.factor = device, width, height, factor
+        self.low_width, self.low_height = -(-width // factor), -(-height // factor)
+        self._depth = depth
+        self._made: dict = {}
+
+    def _get(self, name: str, make):
+        if name not in self._made:
+            self._made[name] = make()
+        return self._made[name]
+
+    def _gbuffer(self, w: int, h: int, what: str):
+        usage = TU.RENDER_ATTACHMENT | TU.TEXTURE_BINDING | TU.COPY_SRC | TU.COPY_DST
+        return self._device.create_texture(
+            size=(w, h, 1), format="rgba32float", usage=usage, label=f"gbuffer layer 2{what} {w}x{h}"
         )
-        self.view_z = device.create_texture(
-            size=(width, height, 1),
-            format="r32float",
-            # the peel pass's second colour target, or the layer-2 linearisation's output
-            usage=TU.RENDER_ATTACHMENT | TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_SRC,
-            label=f"view_z layer 2 {width}x{height}",
+
+    def _view_z(self, w: int, h: int, what: str):
+        # the peel pass's second colour target, or the layer-2 linearisation's / downsample's output
+        usage = TU.RENDER_ATTACHMENT | TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_SRC
+        return self._device.create_texture(
+            size=(w, h, 1), format="r32float", usage=usage, label=f"view_z layer 2{what} {w}x{h}"
         )
-        lw, lh = -(-width // factor), -(-height // factor)
-        self.view_z_low = (
-            self.view_z
-            if factor == 1
-            else device.create_texture(
-                size=(lw, lh, 1),
-                format="r32float",
-                usage=TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_SRC,
-                label=f"view_z layer 2 1/{factor} {lw}x{lh}",
-            )
-        )
+
+    @property
+    def gbuffer(self):
+        return self._get("gbuffer", lambda: self._gbuffer(self.width, self.height, ""))
+
+    @property
+    def view_z(self):
+        return self._get("view_z", lambda: self._view_z(self.width, self.height, ""))
+
+    @property
+    def gbuffer_low(self):
+        if self.factor == 1:
+            return self.gbuffer
+        return self._get("gbuffer_low", lambda: self._gbuffer(self.low_width, self.low_height, f" 1/{self.factor}"))
+
+    @property
+    def view_z_low(self):
+        if self.factor == 1:
+            return self.view_z
+        return self._get("view_z_low", lambda: self._view_z(self.low_width, self.low_height, f" 1/{self.factor}"))
+
+    @property
+    def pair(self):
         # both layers' view z in one texel at the AO resolution (LayerPairPass): the
         # two-layer march loads one rg32float texel per sample instead of two r32float
-        self.pair = device.create_texture(
-            size=(lw, lh, 1),
-            format="rg32float",
-            usage=TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_SRC,
-            label=f"view_z pair 1/{factor} {lw}x{lh}",
+        w, h = self.low_width, self.low_height
+        return self._get(
+            "pair",
+            lambda: self._device.create_texture(
+                size=(w, h, 1),
+                format="rg32float",
+                usage=TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_SRC,
+                label=f"view_z pair 1/{self.factor} {w}x{h}",
+            ),
+        )
+
+    @property
+    def depth_low(self):
+        """The peel's depth buffer (layer 1's at f = 1: each G-buffer pass clears it)."""
+        if self.factor == 1:
+            return self._depth
+        w, h = self.low_width, self.low_height
+        return self._get(
+            "depth_low",
+            lambda: self._device.create_texture(
+                size=(w, h, 1), format="depth32float", usage=TU.RENDER_ATTACHMENT, label=f"zbuffer layer 2 {w}x{h}"
+            ),
         )
 
 

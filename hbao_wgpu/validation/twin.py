@@ -534,12 +534,24 @@ def at_ao_resolution(gbuffer: np.ndarray, settings: Settings) -> np.ndarray:
     return gbuffer if f == 1 else gbuffer[::f, ::f]
 
 
+def layer2_at_ao_resolution(gbuffer2: np.ndarray, gbuffer: np.ndarray, settings: Settings) -> np.ndarray:
+    """Layer 2's G-buffer texels the AO is marched on: the peel's own (AOResult.gbuffer2 of
+    a mesh render, rasterised at the AO resolution: PeelPass) as they are; a full-resolution
+    one (a layer 2 given to ao_from_gbuffer) through the same texel of each block as
+    layer 1 (downsample.wgsl, DownsamplePass).  Told apart by size: the two coincide only
+    where the AO resolution is the full one (f = 1, or a 1 x 1 image)."""
+    low = at_ao_resolution(gbuffer, settings)
+    return gbuffer2 if gbuffer2.shape[:2] == low.shape[:2] else at_ao_resolution(gbuffer2, settings)
+
+
 def peel_violations(z1: np.ndarray, z2: np.ndarray, separation: float, tol: float = 0.0) -> np.ndarray:
     """The texels (bool (H, W)) that break the peel's invariant (wgsl/gbuffer_peel.wgsl):
     every layer-2 texel is background (0) or at least `separation` behind layer 1 at
     that pixel (z2 <= z1 - separation, view z negative), and layer 2 is empty where
-    layer 1 is.  `tol`: view units allowed for the depth decode of both layers (the
-    shader compares the exact fragment z with layer 1's decoded z)."""
+    layer 1 is.  Below full resolution the peel's texels are the AO resolution's: give
+    layer 1 there (at_ao_resolution), the texels it compared with.  `tol`: view units
+    allowed for the depth decode of both layers (the shader compares the exact fragment
+    z with layer 1's decoded z)."""
     has2 = z2 != 0
     return (has2 & (z1 == 0)) | (has2 & (z1 != 0) & (z2 > z1 - f32(separation) + f32(tol)))
 
@@ -550,19 +562,19 @@ def hbao(
     """Raw AO at the AO resolution, float32 in [0, 1], from the full G-buffer (H, W, 4),
     the noise texture (N, N, 4) and the Params record of the AO resolution
     (params.gpu_constants with the resolution factor), as wgsl/hbao.wgsl computes it.
-    Settings.layers = 2 takes the GPU's full-resolution layer-2 G-buffer `gbuffer2` too
-    (the twin does not rasterise; check it with peel_violations)."""
+    Settings.layers = 2 takes the GPU's layer-2 G-buffer `gbuffer2` too, the peel's or a
+    given one (layer2_at_ao_resolution; the twin does not rasterise: check it with
+    peel_violations)."""
     if settings.layers == "auto":
         raise ValueError("the twin marches a resolved layer count: settings.replace(layers=AOResult.layers)")
     settings = for_image(settings, gbuffer)
     if (settings.layers == 2) != (gbuffer2 is not None):
         raise ValueError(f"settings.layers={settings.layers} needs gbuffer2 exactly when layers is 2")
-    gbuffer = at_ao_resolution(gbuffer, settings)
+    gbuffer_full, gbuffer = gbuffer, at_ao_resolution(gbuffer, settings)
     c = hbao_constants(settings, noise.shape[0])
     zbuf = linearize_depth(gbuffer, p, settings.depth_encoding)
     px = _marching_pixels(gbuffer, zbuf, noise, p, c)
-    # layer 2 through the same texel of each block as layer 1 (downsample.wgsl, DownsamplePass)
-    g2 = None if gbuffer2 is None else at_ao_resolution(gbuffer2, settings)
+    g2 = None if gbuffer2 is None else layer2_at_ao_resolution(gbuffer2, gbuffer_full, settings)
     zbuf2 = None if g2 is None else linearize_depth(g2, p, settings.depth_encoding, layer=2)
     ctx = _Ctx(zbuf, p, c, zbuf2, depth_mips(zbuf) if c.get("DEPTH_MIPS") else None)
     dirs = c["DIRECTIONS"]

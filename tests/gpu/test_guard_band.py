@@ -75,7 +75,7 @@ def test_band_changes_nothing_where_nothing_is_near_the_edges(renderer, extra):
     assert b.padded["raw_ao"].shape == (128 // f, 128 // f) and b.raw_ao.shape == a.raw_ao.shape
     _same_image(a, b, str(extra))
     if s.layers == 2:
-        assert b.padded["gbuffer2"].shape == (128, 128, 4)
+        assert b.padded["gbuffer2"].shape == (128 // f, 128 // f, 4)  # the peel's: at the AO resolution
         np.testing.assert_allclose(b.gbuffer2, a.gbuffer2, atol=GBUFFER_TOL, rtol=0)
         assert (fg_mask(a.gbuffer2)).any()  # layer 2 holds the box's far side and the floor under it
     assert not fg_mask(a.gbuffer)[[0, -1]].any() and not fg_mask(a.gbuffer)[:, [0, -1]].any()  # nothing at the edges

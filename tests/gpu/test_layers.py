@@ -12,7 +12,13 @@ import wgpu
 import hbao_wgpu as hb
 from hbao_wgpu.camera import Projection
 from hbao_wgpu.noise import noise_texture
-from hbao_wgpu.params import LAYER_PROBE_SHARE, LAYER_PROBE_STRIDE, gpu_constants, layer_separation
+from hbao_wgpu.params import (
+    LAYER_PROBE_SHARE,
+    LAYER_PROBE_STRIDE,
+    gpu_constants,
+    layer_separation,
+    resolution_factor,
+)
 from hbao_wgpu.validation import closed_form as cf
 from hbao_wgpu.validation import scenes, twin
 
@@ -35,19 +41,98 @@ def _peel_tol(z1):
     return 1e-4 * np.abs(z1)
 
 
+@pytest.mark.parametrize("resolution", ["full", "half"])
 @pytest.mark.parametrize("scene", ["demo", "sphere_on_floor"])
-def test_layer_two_is_background_or_behind_layer_one(renderer, scene):
+def test_layer_two_is_background_or_behind_layer_one(renderer, scene, resolution):
+    """Below full resolution the peel's texels are the AO resolution's (AOResult.gbuffer2),
+    compared with layer 1's texel f*i, as the shader compares them."""
     mesh, cam = {"demo": demo, "sphere_on_floor": sphere_on_floor}[scene]()
-    s = hb.Settings(layers=2, radius=0.8)
+    s = hb.Settings(layers=2, radius=0.8, resolution=resolution)
     res = renderer.render(mesh, cam, s, intermediates=True)
     p, _ = _inputs(cam, s)
-    z1 = twin.linearize_depth(res.gbuffer, p, s.depth_encoding)
+    z1 = twin.linearize_depth(twin.at_ao_resolution(res.gbuffer, s), p, s.depth_encoding)
+    assert res.gbuffer2.shape[:2] == z1.shape == res.raw_ao.shape
     z2 = twin.linearize_depth(res.gbuffer2, p, s.depth_encoding)
     bad = twin.peel_violations(z1, z2, layer_separation(s), _peel_tol(z1))
     assert not bad.any(), f"{bad.sum()} layer-2 texels closer than {layer_separation(s)} behind layer 1"
     # the test means something only where layer 2 holds surfaces (the floor under the sphere, back faces)
     assert (z2 != 0).mean() > 0.05, (z2 != 0).mean()
     assert ((z2 != 0) & (z2 > z1 - 2 * layer_separation(s))).any(), "no texel near the separation was tested"
+
+
+def _sloped_layers():
+    """A floor, an open panel tilted above it and a closed box, seen obliquely (view z
+    changes along both image axes), 94 x 78 pixels: layer 2 holds the floor under the
+    panel (front faces) and the box's far side (back faces).  Halved, the AO texels'
+    sample points lie off their own centres by a quarter texel; quartered, the sides are
+    not multiples of 4 (the last block is cut) and the offset is another.  (A side not
+    divisible by 2 would put the halved sample points at the AO texel centres
+    themselves: camera.ao_resolution_clip's offset is 0 there, and a wrong 0 would pass.)"""
+    floor = trimesh.creation.box(extents=(8, 0.1, 8)).apply_translation((0, -0.05, 0))
+    panel = trimesh.Trimesh(
+        [[-3, 0.8, -2.5], [0.6, 1.0, -2.5], [0.6, 1.6, 1.5], [-3, 1.4, 1.5]], [[0, 1, 2], [0, 2, 3]], process=False
+    )
+    box = trimesh.creation.box(extents=(1.4, 1.4, 1.4)).apply_translation((1.4, 0.7, 0.2))
+    cam = hb.Camera(eye=(2.5, 4.5, 4), target=(0, 0.5, 0), near=0.5, far=30, width=94, height=78)
+    return trimesh.util.concatenate([floor, panel, box]), cam
+
+
+def _smooth_at(z: np.ndarray, f: int, shape: tuple) -> np.ndarray:
+    """(shape) bool: AO texels i whose full-resolution texel f*i and its 8 neighbours (those
+    inside the image) all hold layer 2, of one facing, within 20 per cent of the centre's
+    view z: no edge of another surface passes within a pixel of the sample point."""
+    h, w = z.shape
+    c = z[::f, ::f][: shape[0], : shape[1]]
+    ok = c != 0
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            iy = np.clip(np.arange(shape[0]) * f + dy, 0, h - 1)
+            ix = np.clip(np.arange(shape[1]) * f + dx, 0, w - 1)
+            n = z[np.ix_(iy, ix)]
+            ok &= (n != 0) & (np.sign(n) == np.sign(c)) & (np.abs(n - c) <= 0.2 * np.abs(c))
+    return ok
+
+
+@pytest.mark.parametrize(
+    "resolution, guard", [("half", 0.0), ("quarter", 0.0), ("half", 0.5)], ids=["half", "quarter", "half-guard"]
+)
+def test_low_resolution_peel_samples_layer_one_texels(renderer, resolution, guard):
+    """The peel at the AO resolution (camera.ao_resolution_clip) samples each texel i at the
+    centre of full-resolution pixel f*i: its layer 2 is the full-resolution peel's texel f*i
+    up to rounding, away from edges, on an image whose sides f does not divide (the last
+    AO texel's block is cut) and under a guard band (the padded image's sides).  The floor
+    and the box's back faces slope in view z along both axes, so a sample point half an AO
+    texel off (a full pixel at half resolution) would change z by far more than the
+    tolerance: checked below on the full-resolution neighbour f*i + (1, 1)."""
+    mesh, cam = _sloped_layers()
+    s = hb.Settings(layers=2, radius=0.8, resolution=resolution, guard_band=guard)
+    low = renderer.render(mesh, cam, s, intermediates=True)
+    full = renderer.render(mesh, cam, s.replace(resolution="full"), intermediates=True)
+    f = resolution_factor(s)
+    assert "downsample_2" not in low.passes and low.gbuffer2.shape[:2] == low.raw_ao.shape == (-(-78 // f), -(-94 // f))
+    assert (low.guard_px > 0) == (guard > 0)
+    p_low, _ = twin_inputs(cam, s)
+    p_full, _ = twin_inputs(cam, s.replace(resolution="full"))
+    z_low = twin.linearize_depth(low.gbuffer2, p_low, s.depth_encoding, layer=2)
+    z_full = twin.linearize_depth(full.gbuffer2, p_full, s.depth_encoding, layer=2)
+    z_fixed = z_full[::f, ::f]  # the old path: the full-resolution peel through downsample.wgsl's texel
+    smooth = _smooth_at(z_full, f, z_low.shape)
+    assert smooth.sum() > 30 and (z_low[smooth] > 0).any() and (z_low[smooth] < 0).any()  # back faces and floor
+    # rounding: the same surface interpolated at the same point from a projection rounded
+    # apart in float32 (the AO-resolution map folded into proj_zo): a few ulp of z
+    tol = 1e-5 * np.abs(z_fixed)
+    bad = smooth & ~(np.abs(z_low - z_fixed) <= tol)
+    assert not bad.any(), f"{bad.sum()} smooth texels off, worst {np.abs(z_low - z_fixed)[smooth].max()}"
+    # everywhere else only rasterisation ties (a sample point on a triangle edge) may differ
+    differ = (z_low != 0) != (z_fixed != 0)
+    assert differ.sum() <= 0.01 * (z_fixed != 0).sum(), differ.sum()
+    # the test's teeth: one full-resolution pixel down and right (half an AO texel at half
+    # resolution) is far off on nearly every smooth texel (measured: 90 per cent of them
+    # beyond 37 tol, half beyond 1900 tol)
+    shifted = z_full[1::f, 1::f]
+    h, w = shifted.shape
+    off = np.abs(shifted - z_fixed[:h, :w]) > 10 * tol[:h, :w]
+    assert off[smooth[:h, :w]].mean() > 0.8, off[smooth[:h, :w]].mean()
 
 
 def test_peel_violations_finds_a_texel_too_close():
@@ -73,13 +158,16 @@ def test_two_layer_march_matches_twin(renderer, compare, scene, estimator):
 @pytest.mark.parametrize("resolution", ["half", "quarter"])
 @pytest.mark.parametrize("estimator", ["hbao", "gtao"])
 def test_two_layer_march_matches_twin_below_full_resolution(renderer, compare, resolution, estimator):
-    """Below full resolution layer 2 is downsampled through the same texel of each block
-    as layer 1 (so an AO texel's two view z are one source pixel's two layers), the march
-    takes both, and the upsample is guided by layer 1 as with one layer."""
+    """Below full resolution layer 2 is peeled at the AO resolution, at the centres of
+    layer 1's source texels (so an AO texel's two view z are one source pixel's two
+    layers: test_low_resolution_peel_samples_layer_one_texels), after layer 1's
+    downsample and with nothing of its own to downsample; the march takes both, and the
+    upsample is guided by layer 1 as with one layer."""
     mesh, cam = sphere_on_floor()
     s = hb.Settings(estimator=estimator, radius=0.8, layers=2, resolution=resolution)
     res = renderer.render(mesh, cam, s, intermediates=True)
-    assert "downsample_2" in res.passes and res.passes.index("downsample_2") < res.passes.index("hbao")
+    assert res.passes[:3] == ["gbuffer", "downsample", "gbuffer_peel"] and "downsample_2" not in res.passes
+    assert res.gbuffer2.shape[:2] == res.raw_ao.shape
     p, noise = twin_inputs(cam, s)
     raw = twin.hbao(res.gbuffer, noise, p, s, res.gbuffer2)
     compare(res.raw_ao, raw, *TOL[estimator], what=f"{resolution} {estimator} two layers")
@@ -125,8 +213,14 @@ def _peeled(renderer, enc: str, resolution: str = "full", scene=None, radius: fl
     mesh, cam = scene or sphere_on_floor()
     s = hb.Settings(layers=2, radius=radius, depth_encoding=enc, resolution=resolution)
     res = renderer.render(mesh, cam, s, intermediates=True)
+    clear = np.float32(1.0 if enc == "ogl" else 0.0)
     bg2 = np.sum(res.gbuffer2[..., :3] ** 2, -1) < 0.25
-    depth2 = np.where(bg2, np.float32(1.0 if enc == "ogl" else 0.0), res.gbuffer2[..., 3])
+    low = np.where(bg2, clear, res.gbuffer2[..., 3])
+    # below full resolution the peel's layer 2 is the AO resolution's: texel i is the surface
+    # at full-resolution pixel f*i, where a given layer 2 is downsampled from; elsewhere empty
+    f = resolution_factor(s.for_size(cam.width, cam.height))
+    depth2 = np.full((cam.height, cam.width), clear, np.float32)
+    depth2[::f, ::f] = low
     return res, cam, s, depth2
 
 
