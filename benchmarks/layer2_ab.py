@@ -8,7 +8,7 @@ the downsample and the whole frame, with one and two layers, against a base comm
 The base is the package and shaders at `--base` (`git archive` into a temporary folder),
 the new side the working tree.  Each side runs in a child process of its own (the
 Python code differs, not only the shaders), rounds alternating base, new, base, new,
-..., so load from other processes hits both alike; a child renders the accuracy
+..., so load from other processes hits both alike (the order flips every round); a child renders the accuracy
 benchmark's 4 scenes (hbao_wgpu/validation/scenes.py) with the 'high' preset's
 sampling at half and quarter resolution, 1 and 2 layers, --runs times each after a
 warm-up, and reports AOResult.times_ms.  Reported per scene and setting: medians over
@@ -93,8 +93,9 @@ def main(argv=None) -> None:
     trees = {"base": base, "new": REPO}
     times: dict = {"base": {}, "new": {}}
     for i in range(rounds):
-        for side, tree in trees.items():
-            for key, ts in _side(tree, size, runs, str(tmp / f"{side}.npz")).items():
+        order = ("base", "new") if i % 2 == 0 else ("new", "base")  # neither side always runs first
+        for side in order:
+            for key, ts in _side(trees[side], size, runs, str(tmp / f"{side}.npz")).items():
                 times[side].setdefault(key, []).extend(ts)
             print(f"round {i + 1}/{rounds} {side} done", file=sys.stderr)
     med = lambda ts, pick: float(np.median([sum(v for k, v in t.items() if pick(k)) for t in ts]))
@@ -105,6 +106,7 @@ def main(argv=None) -> None:
                 "peel_ms": med(times[side][key], lambda k: k == "gbuffer_peel"),
                 "downsample_ms": med(times[side][key], lambda k: k == "downsample"),
                 "gpu_ms": med(times[side][key], lambda k: True),
+                "gpu_ms_all": [sum(t.values()) for t in times[side][key]],
                 "n": len(times[side][key]),
             }
             for side in trees
