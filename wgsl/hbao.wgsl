@@ -52,11 +52,16 @@ override DEEP: f32 = 0.5;           // LAYERS = 2: params.UNKNOWN_DEPTH
 // bins would cost an acos per segment end); below it everything counts as occluded.
 // Twin: hbao_wgpu/validation/twin.py, the same names, layer 2 in _steps.
 
+const K0_MIN: f32 = 1e-6;  // main: the least |n . ray| of a pixel's own ray (plane_dir)
+
 // What every march of one pixel shares, computed once per pixel.
 struct Pixel {
     pos: vec3<f32>,      // view position of the pixel's point
     nrm: vec3<f32>,      // its unit normal, facing the camera
     npos: f32,           // dot(nrm, pos): the face plane's offset
+    ray: vec3<f32>,      // texel_ray of the pixel's own texel: pos = point_on(ray, z)
+    nk: vec3<f32>,       // nrm / dot(nrm, ray) (perspective: plane_dir), so dot(nk, ray) = 1
+    ray0: vec2<f32>,     // texel_ray's offset: ray_at's at texel 0's centre
     center: vec2<f32>,   // AO-texel coordinates of the pixel centre
     view_dir: vec3<f32>, // unit vector from the point to the eye
     step_px: f32,        // march step, AO texels
@@ -70,6 +75,14 @@ struct Pixel {
 // result, with the direction (0, 0, -1) for every ray.
 fn ray_at(q: vec2<f32>) -> vec3<f32> {
     return vec3<f32>(fma(q.x, P.ray_kx, P.ray_cx), fma(q.y, P.ray_ky, P.ray_cy), -1.0);
+}
+
+// ray_at(fq + 0.5), the ray through the centre of texel fq, as one fma per axis from
+// px.ray0 = ray_at((0.5, 0.5)).xy (the same ray, rounded once less).  The pixel's own
+// point is on texel_ray of its own texel, so a sample at that texel has the same ray
+// and sample_at's d is exactly 0 there.
+fn texel_ray(px: Pixel, fq: vec2<f32>) -> vec3<f32> {
+    return vec3<f32>(fma(fq.x, P.ray_kx, px.ray0.x), fma(fq.y, P.ray_ky, px.ray0.y), -1.0);
 }
 
 // The point at view z on the ray `ray_at` gave: ray * -z, or (origin, z) orthographic.
@@ -89,8 +102,13 @@ fn dot3(v: vec3<f32>) -> f32 {
 // plane through the pixel's point is cut by that ray, so perspective is
 // accounted for (the original builds the tangent from dP/du, dP/dv the same
 // way).  Where the ray runs parallel to the plane or misses it, the plane rises
-// towards the ray itself.  Orthographic: the ray starts at o = (ray.xy, 0) and runs
-// along -z, and (hit - pos) * -k is (pos - o) k - dir (npos - n.o).
+// towards the ray itself.  Perspective: the plane meets the ray at hit = ray npos / k
+// (k = n . ray) and pos = px.ray npos / k0 (k0 = n . px.ray), so hit - pos is
+// (npos / k) (ray - kappa px.ray) with kappa = k / k0 = dot(px.nk, ray); npos / k > 0
+// where kappa > 0 (both k < 0), and kappa <= 0 (k >= 0: the ray misses the plane)
+// leaves the ray itself, so max(kappa, 0) gives both cases with no select.
+// Orthographic: the ray starts at o = (ray.xy, 0) and runs along -z, and
+// (hit - pos) * -k is (pos - o) k - dir (npos - n.o).
 fn plane_dir(px: Pixel, ray: vec3<f32>) -> vec3<f32> {
     if ORTHO {
         let o = vec3<f32>(ray.xy, 0.0);
@@ -98,9 +116,8 @@ fn plane_dir(px: Pixel, ray: vec3<f32>) -> vec3<f32> {
         let ko = -px.nrm.z;
         return select(dir, (px.pos - o) * ko - dir * (px.npos - dot(px.nrm, o)), ko < 0.0);
     }
-    let k = fma(px.nrm.x, ray.x, fma(px.nrm.y, ray.y, -px.nrm.z));  // n . ray, ray z = -1
-    // (hit - pos) * -k, same direction as hit - pos
-    return select(ray, fma(px.pos, vec3<f32>(k), ray * -px.npos), k < 0.0);
+    let kappa = max(fma(px.nk.x, ray.x, fma(px.nk.y, ray.y, -px.nk.z)), 0.0);  // ray z = -1
+    return fma(vec3<f32>(-kappa), px.ray, ray);
 }
 
 // sin of the elevation of a direction t above the view plane.
@@ -147,7 +164,7 @@ fn sample_at(px: Pixel, q: vec2<f32>, fq_image: vec2<f32>) -> Step {
     }
     st.ray = ray_at(q);
     if SNAP {
-        st.ray = ray_at(fq + 0.5);  // the depth read belongs to the texel centre
+        st.ray = texel_ray(px, fq);  // the depth read belongs to the texel centre
     }
     st.d = point_on(st.ray, z) - px.pos;
     st.dist2 = dot3(st.d);
@@ -198,6 +215,7 @@ fn march_hbao(px: Pixel, dir_px: vec2<f32>) -> f32 {
         h -= sines.y;
     }
     var ao = 0.0;
+    let inv_r2 = P.inv_r2;  // read once: a uniform read in the loop is a per-lane gather on lavapipe
     for (var i = 0u; i < px.n_steps; i++) {
         let q = march_point(px.center, dir_px, i, px.jit, px.step_px);
         let fq = floor(q);
@@ -207,10 +225,18 @@ fn march_hbao(px: Pixel, dir_px: vec2<f32>) -> f32 {
         let st = sample_at(px, q, fq);
         // background, the centre texel itself and points beyond the radius never occlude
         // one layer only: two-layer HBAO marches sectors (march_sectors)
-        let x = st.dist2 * P.inv_r2;  // (r / R)^2
+        let x = st.dist2 * inv_r2;  // (r / R)^2
         let used = st.use_it && st.dist2 > 0.0 && x < 1.0;
-        let sin_p = plane_sine(px, st.ray);
-        let e = fma(st.d.z, inverseSqrt(st.dist2), -sin_p);
+        // e = d.z / |d| - plane_sine: with SNAP over one division, (d.z |t| - t.z |d|) /
+        // (|d| |t|), t = plane_dir (sqrt and division are lavapipe's costliest steps)
+        // (|t| = 0 only at the pixel's own texel, which `used` leaves out)
+        let len_d = sqrt(st.dist2);
+        var e = st.d.z / len_d;
+        if SNAP {
+            let t = plane_dir(px, st.ray);
+            let len_t = sqrt(dot3(t));
+            e = fma(st.d.z, len_t, -t.z * len_d) / (len_d * len_t);
+        }
         let rise = used && e > h;
         var w = 1.0;
         if ATTENUATION {
@@ -447,9 +473,17 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     var px: Pixel;
     px.center = vec2<f32>(ip) + 0.5;
-    px.pos = point_on(ray_at(px.center), textureLoad(zbuf, ip, 0).x);
+    px.ray0 = ray_at(vec2<f32>(0.5)).xy;
+    px.ray = texel_ray(px, vec2<f32>(ip));
+    px.pos = point_on(px.ray, textureLoad(zbuf, ip, 0).x);
     px.nrm = g.xyz;
     px.npos = dot(px.nrm, px.pos);
+    // k0 = n . px.ray < 0 for a normal facing the camera; at most -K0_MIN, so a pixel seen
+    // edge-on (k0 = 0, or just above it after the normal's rounding) gets a finite nk:
+    // the face plane tilted by at most K0_MIN radians (tests/gpu/test_hard_cases.py,
+    // test_surface_edge_on_to_the_camera and the grazing-floor cases)
+    let k0 = fma(px.nrm.x, px.ray.x, fma(px.nrm.y, px.ray.y, -px.nrm.z));
+    px.nk = px.nrm / min(k0, -K0_MIN);
 
     let r_px = projected_radius(px.pos.z);
     if !(r_px >= 1.0) {

@@ -157,6 +157,17 @@ def ray_at(p, qx, qy) -> np.ndarray:
     return np.stack([fma(qx, p["ray_kx"], p["ray_cx"]), fma(qy, p["ray_ky"], p["ray_cy"]), -np.ones_like(qx)], -1)
 
 
+def texel_ray(p, tx, ty) -> np.ndarray:
+    """hbao.wgsl texel_ray: ray_at at the centres of texels (tx, ty), one fma per axis
+    from ray_at's at texel 0's centre."""
+    r0x, r0y = fma(f32(0.5), p["ray_kx"], p["ray_cx"]), fma(f32(0.5), p["ray_ky"], p["ray_cy"])
+    tx, ty = np.asarray(tx, f32), np.asarray(ty, f32)
+    return np.stack([fma(tx, p["ray_kx"], r0x), fma(ty, p["ray_ky"], r0y), -np.ones_like(tx)], -1)
+
+
+K0_MIN = f32(1e-6)  # hbao.wgsl K0_MIN
+
+
 def point_on(p, ray, z) -> np.ndarray:
     """hbao.wgsl point_on: the point at view z (..., ) on the rays (..., 3)."""
     if is_ortho(p):
@@ -181,8 +192,8 @@ def _fetch_sample(zbuf, p, qx, qy, snap, mips=None, center=None):
             at = lvl == m
             z[at] = mips[m][iy[at] >> m, ix[at] >> m]
         tx, ty = ix.astype(f32), iy.astype(f32)
-    ax, ay = (tx + f32(0.5), ty + f32(0.5)) if snap else (qx, qy)
-    return ray_at(p, ax.astype(f32), ay.astype(f32)), z, inside, inside & (z != 0)
+    ray = texel_ray(p, tx, ty) if snap else ray_at(p, qx.astype(f32), qy.astype(f32))
+    return ray, z, inside, inside & (z != 0)
 
 
 # ----------------------------------------------------------------- depth_mips.wgsl
@@ -222,9 +233,8 @@ def plane_dir(px, ray, ortho=False):
         k = -px.nrm[:, 2]
         off = px.npos - np.sum(px.nrm * o, -1, dtype=f32)
         return np.where((k < 0)[:, None], (px.pos - o) * k[:, None] - d * off[:, None], d).astype(f32)
-    k = fma(px.nrm[:, 0], ray[:, 0], fma(px.nrm[:, 1], ray[:, 1], -px.nrm[:, 2]))  # n . ray, ray z = -1
-    t = fma(px.pos, k[:, None], (ray * -px.npos[:, None]).astype(f32))
-    return np.where((k < 0)[:, None], t, ray).astype(f32)
+    kappa = np.maximum(fma(px.nk[:, 0], ray[:, 0], fma(px.nk[:, 1], ray[:, 1], -px.nk[:, 2])), f32(0))  # ray z = -1
+    return fma(-kappa[:, None], px.ray, ray).astype(f32)
 
 
 def sin_elevation(t):
@@ -313,8 +323,13 @@ def march_hbao(ctx, px, dir_px):
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
             x = (st.dist2 * p["inv_r2"]).astype(f32)  # (r / R)^2
             used = st.use & (st.dist2 > 0) & (x < 1)  # not the centre texel, inside R
-            sin_p = plane_sine(p, c, px, st.ray)
-            e = fma(st.d[:, 2], f32(1) / np.sqrt(st.dist2), -sin_p)  # one layer: two march sectors
+            # one layer (two march sectors); SNAP: d.z / |d| - plane_sine over one division
+            len_d = np.sqrt(st.dist2)
+            e = (st.d[:, 2] / len_d).astype(f32)
+            if c["SNAP"]:
+                t = plane_dir(px, st.ray, is_ortho(p))
+                len_t = np.sqrt(dot3(t))
+                e = (fma(st.d[:, 2], len_t, -(t[:, 2] * len_d).astype(f32)) / (len_d * len_t).astype(f32)).astype(f32)
             rise = used & (e > h)
             w = (f32(1) - x) if c["ATTENUATION"] else np.ones_like(x)
             ao = np.where(rise, fma(w, (e - h).astype(f32), ao), ao).astype(f32)
@@ -459,6 +474,8 @@ class _Pixels(NamedTuple):
     pos: np.ndarray  # view position
     nrm: np.ndarray
     npos: np.ndarray  # dot(nrm, pos)
+    ray: np.ndarray  # texel_ray of the pixel's own texel
+    nk: np.ndarray  # nrm / dot(nrm, ray), that at most -K0_MIN (hbao.wgsl main)
     center: np.ndarray  # pixel coords of the texel centre
     view_dir: np.ndarray
     step_px: np.ndarray
@@ -473,7 +490,8 @@ def _marching_pixels(gbuffer, zbuf, noise, p, c) -> _Pixels:
     z from the linearised depth)."""
     iy, ix = np.nonzero(~is_background(gbuffer))
     center = np.stack([ix.astype(f32) + f32(0.5), iy.astype(f32) + f32(0.5)], axis=-1)
-    pos = point_on(p, ray_at(p, center[:, 0], center[:, 1]), zbuf[iy, ix])
+    ray = texel_ray(p, ix, iy)
+    pos = point_on(p, ray, zbuf[iy, ix])
     nrm = gbuffer[iy, ix, :3].astype(f32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         r_proj = p["radius"] * p["proj_scale"] / -pos[:, 2]  # orthographic: R / pixel size at any depth
@@ -483,7 +501,7 @@ def _marching_pixels(gbuffer, zbuf, noise, p, c) -> _Pixels:
     diag = np.sqrt(p["width"] * p["width"] + p["height"] * p["height"], dtype=f32)  # length(vec2(w, h))
     r_px = np.minimum(r_px, diag).astype(f32)
     act = r_px >= 1  # early-out below one pixel (NaN fails too)
-    iy, ix, pos, nrm, r_px, center = iy[act], ix[act], pos[act], nrm[act], r_px[act], center[act]
+    iy, ix, pos, nrm, r_px, center, ray = iy[act], ix[act], pos[act], nrm[act], r_px[act], center[act], ray[act]
     n_steps = np.minimum(c["STEPS"], r_px.astype(np.int64))
     step_px = (r_px / n_steps.astype(f32)).astype(f32)
     nz = noise[iy % c["NOISE_SIZE"], ix % c["NOISE_SIZE"]]
@@ -493,7 +511,9 @@ def _marching_pixels(gbuffer, zbuf, noise, p, c) -> _Pixels:
     if is_ortho(p):  # parallel rays: every point sees the eye along +z
         view_dir = np.broadcast_to(np.array([0, 0, 1], f32), pos.shape).copy()
     npos = np.asarray(np.sum(nrm * pos, -1, dtype=f32))
-    return _Pixels(iy, ix, pos, nrm, npos, center, view_dir, step_px, jit, n_steps, rot)
+    k0 = fma(nrm[:, 0], ray[:, 0], fma(nrm[:, 1], ray[:, 1], -nrm[:, 2]))
+    nk = (nrm / np.minimum(k0, -K0_MIN)[:, None]).astype(f32)
+    return _Pixels(iy, ix, pos, nrm, npos, ray, nk, center, view_dir, step_px, jit, n_steps, rot)
 
 
 def gtao_slice(ctx, px: _Pixels, dir_px):
