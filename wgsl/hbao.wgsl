@@ -62,6 +62,11 @@ struct Pixel {
     ray: vec3<f32>,      // texel_ray of the pixel's own texel: pos = point_on(ray, z)
     nk: vec3<f32>,       // nrm / dot(nrm, ray) (perspective: plane_dir), so dot(nk, ray) = 1
     ray0: vec2<f32>,     // texel_ray's offset: ray_at's at texel 0's centre
+    // Params the marches read, read once per pixel: on lavapipe a uniform read after a
+    // texture load (a call LLVM cannot look through) is a per-lane gather each time
+    ray_k: vec4<f32>,    // P.ray_kx, P.ray_ky, P.ray_cx, P.ray_cy (ray_at)
+    bias: vec2<f32>,     // P.cos_bias, P.sin_bias
+    inv_r2: f32,         // P.inv_r2
     center: vec2<f32>,   // AO-texel coordinates of the pixel centre
     view_dir: vec3<f32>, // unit vector from the point to the eye
     step_px: f32,        // march step, AO texels
@@ -82,7 +87,12 @@ fn ray_at(q: vec2<f32>) -> vec3<f32> {
 // point is on texel_ray of its own texel, so a sample at that texel has the same ray
 // and sample_at's d is exactly 0 there.
 fn texel_ray(px: Pixel, fq: vec2<f32>) -> vec3<f32> {
-    return vec3<f32>(fma(fq.x, P.ray_kx, px.ray0.x), fma(fq.y, P.ray_ky, px.ray0.y), -1.0);
+    return vec3<f32>(fma(fq.x, px.ray_k.x, px.ray0.x), fma(fq.y, px.ray_k.y, px.ray0.y), -1.0);
+}
+
+// ray_at(q) from the pixel's copy of the Params.
+fn pixel_ray_at(px: Pixel, q: vec2<f32>) -> vec3<f32> {
+    return vec3<f32>(fma(q.x, px.ray_k.x, px.ray_k.z), fma(q.y, px.ray_k.y, px.ray_k.w), -1.0);
 }
 
 // The point at view z on the ray `ray_at` gave: ray * -z, or (origin, z) orthographic.
@@ -162,7 +172,7 @@ fn sample_at(px: Pixel, q: vec2<f32>, fq_image: vec2<f32>) -> Step {
             z2 = textureLoad(zpair, vec2<i32>(fq), 0).y;
         }
     }
-    st.ray = ray_at(q);
+    st.ray = pixel_ray_at(px, q);
     if SNAP {
         st.ray = texel_ray(px, fq);  // the depth read belongs to the texel centre
     }
@@ -183,13 +193,15 @@ fn sample_at(px: Pixel, q: vec2<f32>, fq_image: vec2<f32>) -> Step {
 // dir_px: sin(min(t + bias, 90 deg)) by the angle-sum rule, with no inverse
 // trigonometry (t is the tangent's elevation).
 fn tangent_sines(px: Pixel, dir_px: vec2<f32>) -> vec2<f32> {
-    let t = plane_dir(px, ray_at(px.center + dir_px));
+    let t = plane_dir(px, pixel_ray_at(px, px.center + dir_px));
     let len2 = dot(t, t);
     let inv = inverseSqrt(len2);
     let sin_t = select(0.0, t.z * inv, len2 > 0.0);
     let cos_t = select(1.0, length(t.xy) * inv, len2 > 0.0);
     // 1 where t + bias reaches 90 degrees
-    let sin_h = select(sin_t * P.cos_bias + cos_t * P.sin_bias, 1.0, cos_t * P.cos_bias - sin_t * P.sin_bias <= 0.0);
+    let cb = px.bias.x;
+    let sb = px.bias.y;
+    let sin_h = select(sin_t * cb + cos_t * sb, 1.0, cos_t * cb - sin_t * sb <= 0.0);
     return vec2<f32>(sin_h, sin_t);
 }
 
@@ -215,7 +227,6 @@ fn march_hbao(px: Pixel, dir_px: vec2<f32>) -> f32 {
         h -= sines.y;
     }
     var ao = 0.0;
-    let inv_r2 = P.inv_r2;  // read once: a uniform read in the loop is a per-lane gather on lavapipe
     for (var i = 0u; i < px.n_steps; i++) {
         let q = march_point(px.center, dir_px, i, px.jit, px.step_px);
         let fq = floor(q);
@@ -225,7 +236,7 @@ fn march_hbao(px: Pixel, dir_px: vec2<f32>) -> f32 {
         let st = sample_at(px, q, fq);
         // background, the centre texel itself and points beyond the radius never occlude
         // one layer only: two-layer HBAO marches sectors (march_sectors)
-        let x = st.dist2 * inv_r2;  // (r / R)^2
+        let x = st.dist2 * px.inv_r2;  // (r / R)^2
         let used = st.use_it && st.dist2 > 0.0 && x < 1.0;
         // e = d.z / |d| - plane_sine: with SNAP over one division, (d.z |t| - t.z |d|) /
         // (|d| |t|), t = plane_dir (sqrt and division are lavapipe's costliest steps)
@@ -473,7 +484,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     var px: Pixel;
     px.center = vec2<f32>(ip) + 0.5;
-    px.ray0 = ray_at(vec2<f32>(0.5)).xy;
+    px.ray_k = vec4<f32>(P.ray_kx, P.ray_ky, P.ray_cx, P.ray_cy);
+    px.bias = vec2<f32>(P.cos_bias, P.sin_bias);
+    px.inv_r2 = P.inv_r2;
+    px.ray0 = pixel_ray_at(px, vec2<f32>(0.5)).xy;
     px.ray = texel_ray(px, vec2<f32>(ip));
     px.pos = point_on(px.ray, textureLoad(zbuf, ip, 0).x);
     px.nrm = g.xyz;
