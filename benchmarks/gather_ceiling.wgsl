@@ -18,9 +18,10 @@
 // hbao.wgsl march_hbao / march_gtao loop head + sample_at, loads only: the sum of view z along one direction.
 fn march_loads(center: vec2<f32>, dir_px: vec2<f32>, step_px: f32, jit: f32, n_steps: u32) -> f32 {
     var sum = 0.0;
+    let size = vec2<f32>(P.width, P.height);  // as hbao.wgsl's px.size
     for (var i = 0u; i < n_steps; i++) {
         let fq = floor(march_point(center, dir_px, i, jit, step_px));
-        if !in_image(fq) {
+        if !in_image(fq, size) {
             break;
         }
         sum += textureLoad(zbuf, vec2<i32>(fq), 0).x;

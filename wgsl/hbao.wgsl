@@ -67,6 +67,7 @@ struct Pixel {
     ray_k: vec4<f32>,    // P.ray_kx, P.ray_ky, P.ray_cx, P.ray_cy (ray_at)
     bias: vec2<f32>,     // P.cos_bias, P.sin_bias
     inv_r2: f32,         // P.inv_r2
+    size: vec2<f32>,     // P.width, P.height (march.wgsl in_image)
     center: vec2<f32>,   // AO-texel coordinates of the pixel centre
     view_dir: vec3<f32>, // unit vector from the point to the eye
     step_px: f32,        // march step, AO texels
@@ -230,7 +231,7 @@ fn march_hbao(px: Pixel, dir_px: vec2<f32>) -> f32 {
     for (var i = 0u; i < px.n_steps; i++) {
         let q = march_point(px.center, dir_px, i, px.jit, px.step_px);
         let fq = floor(q);
-        if !in_image(fq) {
+        if !in_image(fq, px.size) {
             break;
         }
         let st = sample_at(px, q, fq);
@@ -356,7 +357,7 @@ fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
     for (var i = 0u; i < px.n_steps; i++) {
         let q = march_point(px.center, dir_px, i, px.jit, px.step_px);
         let fq = floor(q);
-        if !in_image(fq) {
+        if !in_image(fq, px.size) {
             break;
         }
         let st = sample_at(px, q, fq);
@@ -400,7 +401,7 @@ fn march_gtao(px: Pixel, dir_px: vec2<f32>, low_cos: f32) -> f32 {
     for (var i = 0u; i < px.n_steps; i++) {
         let q = march_point(px.center, dir_px, i, px.jit, px.step_px);
         let fq = floor(q);
-        if !in_image(fq) {
+        if !in_image(fq, px.size) {
             break;
         }
         let st = sample_at(px, q, fq);
@@ -421,9 +422,9 @@ fn march_gtao(px: Pixel, dir_px: vec2<f32>, low_cos: f32) -> f32 {
 fn gtao_candidate(px: Pixel, ray: vec3<f32>, d: vec3<f32>, dist2: f32, low_cos: f32) -> f32 {
     var w: f32;
     if ATTENUATION {
-        w = max(1.0 - dist2 * P.inv_r2, 0.0);
+        w = max(1.0 - dist2 * px.inv_r2, 0.0);
     } else {
-        w = select(0.0, 1.0, dist2 * P.inv_r2 < 1.0);
+        w = select(0.0, 1.0, dist2 * px.inv_r2 < 1.0);
     }
     var cos_s = dot(d, px.view_dir) * inverseSqrt(dist2);
     if SNAP {
@@ -487,6 +488,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     px.ray_k = vec4<f32>(P.ray_kx, P.ray_ky, P.ray_cx, P.ray_cy);
     px.bias = vec2<f32>(P.cos_bias, P.sin_bias);
     px.inv_r2 = P.inv_r2;
+    px.size = vec2<f32>(P.width, P.height);
     px.ray0 = pixel_ray_at(px, vec2<f32>(0.5)).xy;
     px.ray = texel_ray(px, vec2<f32>(ip));
     px.pos = point_on(px.ray, textureLoad(zbuf, ip, 0).x);

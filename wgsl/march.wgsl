@@ -49,8 +49,10 @@ fn march_point(center: vec2<f32>, dir_px: vec2<f32>, i: u32, jit: f32, step_px: 
     return center + dir_px * ((f32(i) + jit) * step_px);
 }
 
-fn in_image(fq: vec2<f32>) -> bool {
-    return fq.x >= 0.0 && fq.y >= 0.0 && fq.x < P.width && fq.y < P.height;
+// size: (P.width, P.height), read by the caller once before its loop: on lavapipe a
+// uniform read after a texture load is made again per lane on every use.
+fn in_image(fq: vec2<f32>, size: vec2<f32>) -> bool {
+    return fq.x >= 0.0 && fq.y >= 0.0 && fq.x < size.x && fq.y < size.y;
 }
 
 // Slices: direction k and its opposite of each group of 4 orthogonal directions;
