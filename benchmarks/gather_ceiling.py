@@ -250,7 +250,8 @@ def _row(w: int, h: int, name: str, s: hb.Settings, t: dict, runs: int) -> dict:
 def parse_args(argv):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", default="512x512,1920x1080", help="WxH,WxH,...")
-    ap.add_argument("--runs", default="5,3", help="measured rounds per size (one number, or one per size)")
+    # 21 and 9: at 5 and 3 rounds the same code read 1.41-1.59 from run to run (load 1-3)
+    ap.add_argument("--runs", default="21,9", help="measured rounds per size (one number, or one per size)")
     ap.add_argument(
         "--skip",
         default="",
