@@ -1,7 +1,7 @@
 """How the pass times scale: with pixel count, with taps (directions x steps) and,
 for the G-buffer pass, with triangle count.
 
-    python benchmarks/scaling.py            # ~7 min on lavapipe (2 shared cores)
+    python benchmarks/scaling.py            # ~1.5 min on a quiet 2-core lavapipe machine (several on a loaded one)
     python benchmarks/scaling.py --quick    # tiny sizes, 1 round, writes to a temporary folder
 
 Three sweeps on the demo scene (timestamp queries, AOResult.times_ms), each
