@@ -137,6 +137,10 @@ def main(argv=None) -> int:
     renderers = {"base": (base, Ceiling(base)), "new": (new, Ceiling(new))}
     gm = new.upload(mesh)
     rows = {}
+    if any(s.layers == 2 for s in settings.values()):
+        # measured: 0.08-0.17 ms where the pass ran 110-145 ms wall (512 px, high), while the
+        # one-layer pass reads its wall time; the cause is not known
+        print("note: with layers=2 lavapipe's timestamps around the HBAO pass read ~0.1 ms; use the process CPU ratio")
     for name, s in settings.items():
         row = rows[name] = _compare(renderers, gm, cam, s, args.runs)
         print(
