@@ -71,7 +71,6 @@ def legacy_renderer(device):
     followed by the layer-2 downsample dispatch, both under the peel's timestamp slot
     (begin of the render pass, end of the dispatch).  Its AO must be the base commit's bit
     for bit (the --base mode checks the same thing across processes)."""
-    from hbao_wgpu.camera import camera_block
     from hbao_wgpu.gpu import Renderer
     from hbao_wgpu.gpu.passes import DownsamplePass, GBufferPass, PeelPass
     from hbao_wgpu.params import layer_separation
@@ -83,8 +82,7 @@ def legacy_renderer(device):
         def targets(self, t):
             return t.layer2.gbuffer, t.layer2.view_z, t.depth
 
-        def camera_bytes(self, frame, factor=1):
-            return camera_block(frame.camera, frame.mesh.origin)
+        at_ao_resolution = False  # the full-resolution peel
 
         def bind_group(self, frame):
             t = frame.targets

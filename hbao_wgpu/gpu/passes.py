@@ -242,9 +242,12 @@ class GBufferPass(Pass):
         """The attachments this pass writes: the G-buffer, its view z and the depth buffer."""
         return t.gbuffer, t.view_z, t.depth
 
-    def camera_bytes(self, frame: Frame, factor: int = 1) -> bytes:
-        """The camera uniform of the frame (at full resolution; `factor` > 1: the AO resolution's)."""
+    at_ao_resolution = False  # PeelPass: rasterises at the AO resolution
+
+    def camera_bytes(self, frame: Frame) -> bytes:
+        """The camera uniform of the frame, at full resolution or (at_ao_resolution) the AO resolution's."""
         assert frame.camera is not None and frame.mesh is not None  # a mesh render's pass
+        factor = frame.targets.factor if self.at_ao_resolution else 1
         return camera_block(frame.camera, frame.mesh.origin, factor)
 
     def bind_group(self, frame: Frame):
@@ -316,6 +319,7 @@ class PeelPass(GBufferPass):
 
     name = "gbuffer_peel"
     shader = "gbuffer_peel"
+    at_ao_resolution = True  # texel i samples the centre of full-resolution texel f*i
     vertex_entry, fragment_entry = "vs_peel", "fs_peel"
 
     def vertex_layouts(self) -> list:
@@ -354,10 +358,6 @@ class PeelPass(GBufferPass):
 
     def targets(self, t: Targets) -> tuple:
         return t.layer2.gbuffer_low, t.layer2.view_z_low, t.layer2.depth_low
-
-    def camera_bytes(self, frame: Frame, factor: int = 1) -> bytes:
-        # at the AO resolution: texel i samples the centre of full-resolution texel f*i
-        return super().camera_bytes(frame, frame.targets.factor)
 
     def bind_group(self, frame: Frame):
         t = frame.targets

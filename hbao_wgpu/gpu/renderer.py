@@ -282,6 +282,37 @@ def shared_groups(device, layouts: dict, t, params, params_full) -> tuple:
     return t.bind_groups.get("shared", work), t.bind_groups.get("params", full)
 
 
+def frame_passes(ao_passes: list, frame: Frame) -> list:
+    """The AO passes (in `ao_passes`' order) that the frame's settings and input call for:
+    a switched-off effect's pass does not run."""
+    s = frame.settings
+    skip = {"blur"} if not s.blur_enabled else set()
+    if not frame.derive_normals:
+        skip.add("normals")
+    if frame.targets.factor == 1:
+        skip |= {"downsample", "upsample"}
+    if not s.depth_mips:
+        skip.add("depth_mips")
+    if s.layers == 1:
+        skip.add("layer_pair")
+    if s.layers != 2 or frame.mesh is None:
+        skip.add("gbuffer_peel")
+    return [p for p in ao_passes if p.name not in skip]
+
+
+def probe_choice(frame: Frame, res: Resources) -> int:
+    """Settings.layers = 'auto': the layers to march from the probe's counts (read back
+    here, after the submission that made them): 2 where the share of surface texels
+    that layer 2 darkens reaches params.LAYER_PROBE_SHARE, else 1."""
+    buf, frame.probe = frame.probe, None
+    try:
+        surface, changed = (int(c) for c in _map(buf, 8).view(np.uint32))
+    finally:
+        res.release(buf)
+    frame.layer_share = changed / surface if surface else 0.0
+    return 2 if frame.layer_share >= LAYER_PROBE_SHARE else 1
+
+
 class Renderer:
     """HBAO on one wgpu device: the passes, their pipelines (built once per
     specialisation) and the resources they reuse across calls."""
@@ -450,7 +481,7 @@ class Renderer:
                 self.probe_pass.encode(enc, frame, self.pipelines, self.resources, self._slot(len(passes) - 1))
                 self.device.queue.submit([enc.finish()])
                 enc = self.device.create_command_encoder(label="hbao-wgpu after the layer probe")
-                frame.settings = settings.replace(layers=self._probe_choice(frame))
+                frame.settings = settings.replace(layers=probe_choice(frame, self.resources))
                 passes += self._encode(enc, frame, [], timed=True, part="after", first=len(passes))
             else:
                 passes = self._encode(enc, frame, lead, timed=True)
@@ -489,19 +520,7 @@ class Renderer:
         """Encode `lead` (the passes that fill the G-buffer and view z), then the AO passes
         the frame's settings ask for (`part`: all, those 'before' the HBAO pass, or the HBAO
         pass and those 'after' it); returns the passes, in order (timestamp slot first + i each)."""
-        s = frame.settings
-        skip = {"blur"} if not s.blur_enabled else set()
-        if not frame.derive_normals:
-            skip.add("normals")
-        if frame.targets.factor == 1:
-            skip |= {"downsample", "upsample"}
-        if not s.depth_mips:
-            skip.add("depth_mips")
-        if s.layers == 1:
-            skip.add("layer_pair")
-        if s.layers != 2 or frame.mesh is None:
-            skip.add("gbuffer_peel")
-        ao = [p for p in self.ao_passes if p.name not in skip]
+        ao = frame_passes(self.ao_passes, frame)
         k = next(i for i, p in enumerate(ao) if p.name == "hbao")
         passes = lead + {"all": ao, "before": ao[:k], "after": ao[k:]}[part]
         for i, p in enumerate(passes):
@@ -511,15 +530,3 @@ class Renderer:
     def _slot(self, i: int):
         """The timestamp writes of slot i, or None without timestamps."""
         return self._times.writes(i) if self._times else None
-
-    def _probe_choice(self, frame: Frame) -> int:
-        """Settings.layers = 'auto': the layers to march from the probe's counts (read back
-        here, after the submission that made them): 2 where the share of surface texels
-        that layer 2 darkens reaches params.LAYER_PROBE_SHARE, else 1."""
-        buf, frame.probe = frame.probe, None
-        try:
-            surface, changed = (int(c) for c in _map(buf, 8).view(np.uint32))
-        finally:
-            self.resources.release(buf)
-        frame.layer_share = changed / surface if surface else 0.0
-        return 2 if frame.layer_share >= LAYER_PROBE_SHARE else 1

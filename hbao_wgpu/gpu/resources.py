@@ -7,6 +7,7 @@ and every resource carries a label.
 from __future__ import annotations
 
 from collections import OrderedDict
+from functools import cached_property
 
 import numpy as np
 import wgpu
@@ -150,73 +151,52 @@ class Layer2:
         self._device, self.width, self.height, self.factor = device, width, height, factor
         self.low_width, self.low_height = -(-width // factor), -(-height // factor)
         self._depth = depth
-        self._made: dict = {}
 
-    def _get(self, name: str, make):
-        if name not in self._made:
-            self._made[name] = make()
-        return self._made[name]
+    def _texture(self, w: int, h: int, fmt: str, usage, label: str):
+        return self._device.create_texture(size=(w, h, 1), format=fmt, usage=usage, label=f"{label} {w}x{h}")
 
     def _gbuffer(self, w: int, h: int, what: str):
         usage = TU.RENDER_ATTACHMENT | TU.TEXTURE_BINDING | TU.COPY_SRC | TU.COPY_DST
-        return self._device.create_texture(
-            size=(w, h, 1), format="rgba32float", usage=usage, label=f"gbuffer layer 2{what} {w}x{h}"
-        )
+        return self._texture(w, h, "rgba32float", usage, f"gbuffer layer 2{what}")
 
     def _view_z(self, w: int, h: int, what: str):
         # the peel pass's second colour target, or the layer-2 linearisation's / downsample's output
         usage = TU.RENDER_ATTACHMENT | TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_SRC
-        return self._device.create_texture(
-            size=(w, h, 1), format="r32float", usage=usage, label=f"view_z layer 2{what} {w}x{h}"
-        )
+        return self._texture(w, h, "r32float", usage, f"view_z layer 2{what}")
 
-    @property
+    @cached_property
     def gbuffer(self):
-        return self._get("gbuffer", lambda: self._gbuffer(self.width, self.height, ""))
+        return self._gbuffer(self.width, self.height, "")
 
-    @property
+    @cached_property
     def view_z(self):
-        return self._get("view_z", lambda: self._view_z(self.width, self.height, ""))
+        return self._view_z(self.width, self.height, "")
 
-    @property
+    @cached_property
     def gbuffer_low(self):
         if self.factor == 1:
             return self.gbuffer
-        return self._get("gbuffer_low", lambda: self._gbuffer(self.low_width, self.low_height, f" 1/{self.factor}"))
+        return self._gbuffer(self.low_width, self.low_height, f" 1/{self.factor}")
 
-    @property
+    @cached_property
     def view_z_low(self):
         if self.factor == 1:
             return self.view_z
-        return self._get("view_z_low", lambda: self._view_z(self.low_width, self.low_height, f" 1/{self.factor}"))
+        return self._view_z(self.low_width, self.low_height, f" 1/{self.factor}")
 
-    @property
+    @cached_property
     def pair(self):
         # both layers' view z in one texel at the AO resolution (LayerPairPass): the
         # two-layer march loads one rg32float texel per sample instead of two r32float
-        w, h = self.low_width, self.low_height
-        return self._get(
-            "pair",
-            lambda: self._device.create_texture(
-                size=(w, h, 1),
-                format="rg32float",
-                usage=TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_SRC,
-                label=f"view_z pair 1/{self.factor} {w}x{h}",
-            ),
-        )
+        usage = TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_SRC
+        return self._texture(self.low_width, self.low_height, "rg32float", usage, f"view_z pair 1/{self.factor}")
 
-    @property
+    @cached_property
     def depth_low(self):
         """The peel's depth buffer (layer 1's at f = 1: each G-buffer pass clears it)."""
         if self.factor == 1:
             return self._depth
-        w, h = self.low_width, self.low_height
-        return self._get(
-            "depth_low",
-            lambda: self._device.create_texture(
-                size=(w, h, 1), format="depth32float", usage=TU.RENDER_ATTACHMENT, label=f"zbuffer layer 2 {w}x{h}"
-            ),
-        )
+        return self._texture(self.low_width, self.low_height, "depth32float", TU.RENDER_ATTACHMENT, "zbuffer layer 2")
 
 
 class Resources:
