@@ -1,7 +1,7 @@
 """How close the HBAO pass is to its gather ceiling: HBAO pass time / the time of a
 kernel that makes only its texture loads.
 
-    python benchmarks/gather_ceiling.py            # 512x512 and 1920x1080, ~5 min on lavapipe (2 cores)
+    python benchmarks/gather_ceiling.py            # 512x512 and 1920x1080, ~3 min on lavapipe (2 cores)
     python benchmarks/gather_ceiling.py --quick    # 64x64, 2 runs, writes to a temporary folder
 
 The ceiling kernel (benchmarks/gather_ceiling.wgsl) reads, per pixel, exactly what
@@ -32,8 +32,8 @@ frame (AOResult.times_ms['hbao'], frame_hbao_ms): the three agree within noise.
 For each setting (the defaults and hbao_wgpu.settings.PRESETS, blur off) and size,
 every run renders once, then times the HBAO pass alone and the ceiling (in turn
 first), settings interleaved within a run.  Reported: medians and minima of both and
-the ratio hbao / ceiling (median of the per-run ratios), i.e. how many times the
-full pass costs over its loads alone.
+the ratio hbao / ceiling (median of the per-run ratios, with their quartiles), i.e.
+how many times the full pass costs over its loads alone.
 """
 
 from __future__ import annotations
@@ -227,31 +227,45 @@ def measure(renderer: Renderer, ceiling: Ceiling, mesh, size, settings: dict, ru
 
 
 def _row(w: int, h: int, name: str, s: hb.Settings, t: dict, runs: int) -> dict:
+    def ratios(a, b):
+        return [x / y for x, y in zip(t[a], t[b], strict=True)]
+
     def ratio(a, b):
-        return statistics.median(x / y for x, y in zip(t[a], t[b], strict=True))
+        return statistics.median(ratios(a, b))
 
     s = s.for_size(w, h)  # resolution 'auto' (the default) as the renderer resolves it for this size
     row = {"size": f"{w}x{h}", "setting": name, "resolution": s.resolution, "directions": s.directions}
     row.update(steps=s.steps, max_radius_px=s.max_radius_px)
     row.update(hbao_ms=_bench.stats(t["hbao"]), ceiling_ms=_bench.stats(t["ceiling"]))
     row.update(ratio_median=ratio("hbao", "ceiling"), ratio_of_minima=min(t["hbao"]) / min(t["ceiling"]))
+    # the spread of the per-run ratios: one run's median is only as good as this is narrow
+    row["ratio_quartiles"] = q = _quartiles(ratios("hbao", "ceiling"))
     row.update(frame_hbao_ms=_bench.stats(t["frame"]), frame_over_alone=ratio("frame", "hbao"))
     row.update(hbao_cpu_ms=_bench.stats(t["hbao_cpu"]), ceiling_cpu_ms=_bench.stats(t["ceiling_cpu"]))
     row["ratio_cpu"] = ratio("hbao_cpu", "ceiling_cpu")
     print(
         f"{w}x{h} {name:8s} d{s.directions:<2d} s{s.steps:<2d} {s.resolution:7s}: "
         f"hbao {row['hbao_ms']['median']:9.2f} ms, ceiling {row['ceiling_ms']['median']:9.2f} ms, "
-        f"ratio {row['ratio_median']:.2f} (cpu {row['ratio_cpu']:.2f}; in frame / alone "
+        f"ratio {row['ratio_median']:.2f} [{q[0]:.2f}-{q[2]:.2f}] (cpu {row['ratio_cpu']:.2f}; in frame / alone "
         f"{row['frame_over_alone']:.2f}; median of {runs})"
     )
     return row
 
 
+def _quartiles(values: list[float]) -> list[float]:
+    """[25th, 50th, 75th] percentiles (statistics.quantiles' exclusive method; the value
+    itself three times for a single run)."""
+    if len(values) < 2:
+        return [values[0]] * 3
+    return statistics.quantiles(values, n=4)
+
+
 def parse_args(argv):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", default="512x512,1920x1080", help="WxH,WxH,...")
-    # 21 and 9: at 5 and 3 rounds the same code read 1.41-1.59 from run to run (load 1-3)
-    ap.add_argument("--runs", default="21,9", help="measured rounds per size (one number, or one per size)")
+    # 41 and 15: at 5 and 3 rounds the same code read 1.41-1.59 from run to run (load 1-3), and
+    # at 21 and 9 medium's median still moved by 0.1 (1.46-1.56); the quartiles show the spread
+    ap.add_argument("--runs", default="41,15", help="measured rounds per size (one number, or one per size)")
     ap.add_argument(
         "--skip",
         default="",

@@ -67,6 +67,8 @@ def test_gather_ceiling_quick_run():
     for r in rows:
         assert r["hbao_ms"]["min"] > 0 and r["ceiling_ms"]["min"] > 0
         assert r["ratio_median"] > 0 and r["hbao_ms"]["n"] == r["ceiling_ms"]["n"] == 2
+        lo, mid, hi = r["ratio_quartiles"]
+        assert 0 < lo <= mid <= hi and mid == pytest.approx(r["ratio_median"])  # two runs: the median is the middle
         # the cross-checks of the marker-pass timing: process CPU time and the frame's own pass time
         assert r["ratio_cpu"] > 0 and r["hbao_cpu_ms"]["min"] > 0 and r["ceiling_cpu_ms"]["min"] > 0
         assert r["frame_hbao_ms"]["n"] == 2 and r["frame_over_alone"] > 0
