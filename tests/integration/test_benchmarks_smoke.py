@@ -144,10 +144,11 @@ def test_ceiling_kernel_loads_what_the_twin_marches(renderer, preset):
 
 @pytest.mark.gpu
 @pytest.mark.slow
-@pytest.mark.parametrize("script", ["readback.py", "depth_only.py", "call_overhead.py"])
+@pytest.mark.parametrize("script", ["readback.py", "depth_only.py", "call_overhead.py", "knockouts.py"])
 def test_other_benchmarks_quick_runs_leave_the_committed_results_alone(script):
-    """readback.py, depth_only.py and call_overhead.py --quick finish and write to a
-    temporary folder, never over benchmarks/results/."""
+    """readback.py, depth_only.py, call_overhead.py and knockouts.py --quick finish
+    (knockouts.py: every knocked-out shader compiles) and write to a temporary folder,
+    never over benchmarks/results/."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "XDG_RUNTIME_DIR": "/tmp"}
     committed = ROOT / "benchmarks" / "results" / script.replace(".py", ".json")
     before = committed.read_bytes() if committed.exists() else None
@@ -161,3 +162,18 @@ def test_other_benchmarks_quick_runs_leave_the_committed_results_alone(script):
     assert written.is_file() and written.resolve() != committed.resolve()
     assert json.loads(written.read_text())  # whole JSON
     assert (committed.read_bytes() if committed.exists() else None) == before
+
+
+def test_every_knockout_applies_to_the_current_shader(monkeypatch, tmp_path):
+    """benchmarks/knockouts.py replaces pieces of wgsl/hbao.wgsl by their text: each
+    piece is still there exactly once and each knock-out changes the march (a shader
+    edit that moved one fails here, not in the middle of a benchmark run)."""
+    monkeypatch.syspath_prepend(str(BENCH))
+    import knockouts
+
+    real = (ROOT / "wgsl" / "hbao.wgsl").read_text()
+    monkeypatch.setattr(knockouts.tempfile, "mkdtemp", lambda prefix: str(tmp_path / prefix))
+    for name in knockouts.KNOCKOUTS:
+        (tmp_path / f"wgsl-{name}-").mkdir()
+        text = (knockouts.knocked_out(ROOT / "wgsl", name) / "hbao.wgsl").read_text()
+        assert text != real and len(text) < len(real), name
