@@ -144,11 +144,13 @@ def test_ceiling_kernel_loads_what_the_twin_marches(renderer, preset):
 
 @pytest.mark.gpu
 @pytest.mark.slow
-@pytest.mark.parametrize("script", ["readback.py", "depth_only.py", "call_overhead.py", "knockouts.py"])
+@pytest.mark.parametrize(
+    "script", ["readback.py", "depth_only.py", "call_overhead.py", "knockouts.py", "preset_times.py"]
+)
 def test_other_benchmarks_quick_runs_leave_the_committed_results_alone(script):
-    """readback.py, depth_only.py, call_overhead.py and knockouts.py --quick finish
-    (knockouts.py: every knocked-out shader compiles) and write to a temporary folder,
-    never over benchmarks/results/."""
+    """readback.py, depth_only.py, call_overhead.py, knockouts.py and preset_times.py
+    --quick finish (knockouts.py: every knocked-out shader compiles) and write to a
+    temporary folder, never over benchmarks/results/."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "XDG_RUNTIME_DIR": "/tmp"}
     committed = ROOT / "benchmarks" / "results" / script.replace(".py", ".json")
     before = committed.read_bytes() if committed.exists() else None
