@@ -26,11 +26,12 @@ import tempfile
 from pathlib import Path
 
 import _bench  # benchmarks/_bench.py: benchmarks/ is on sys.path when this runs as a script
-import shader_ab  # noqa: F401  (puts the checkout's package first on sys.path)
+
+# first, before hbao_wgpu: shader_ab puts the checkout's package on sys.path (Ceiling: gather_ceiling's)
+from shader_ab import Ceiling, compare_hbao, renderer_from_shaders, timed_settings
 
 import hbao_wgpu as hb
 from hbao_wgpu.gpu import request_device
-from hbao_wgpu.settings import PRESETS
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -133,29 +134,28 @@ def main(argv=None) -> int:
     names = args.knockouts.split(",")
     if unknown := set(names) - set(KNOCKOUTS):
         ap.error(f"--knockouts: unknown {sorted(unknown)}; choose from {sorted(KNOCKOUTS)}")
-    own = {"blur": "none", "layers": 1}
-    every = {"defaults": hb.Settings(**own)} | {n: hb.Settings.preset(n, **own) for n in PRESETS if n != "custom"}
-    if unknown := set(args.only.split(",")) - set(every):
-        ap.error(f"--only: unknown settings {sorted(unknown)}; choose from {sorted(every)}")
-    settings = {n: every[n] for n in args.only.split(",")}
+    try:
+        settings = timed_settings(args.only)
+    except ValueError as e:
+        ap.error(f"--only: {e}")
     out = _bench.out_path(args.out, args.quick, "knockouts.json")
     os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
     w, h = (int(v) for v in args.size.lower().split("x"))
     device = request_device()
     mesh, cam = hb.demo_scene(), hb.demo_camera(w, h)
-    real = shader_ab._renderer(device, REPO / "wgsl", settings.values(), mesh, cam)
+    real = renderer_from_shaders(device, REPO / "wgsl", settings.values(), mesh, cam)
     doc = _bench.run_record("knockouts.py", argv, real)
     gm = real.upload(mesh)
     rows = []
     for name in names:
         folder = knocked_out(REPO / "wgsl", name)
         try:
-            ko = shader_ab._renderer(device, folder, settings.values(), mesh, cam)
+            ko = renderer_from_shaders(device, folder, settings.values(), mesh, cam)
         finally:
             shutil.rmtree(folder)
-        versions = {"base": (real, shader_ab.Ceiling(real)), "new": (ko, shader_ab.Ceiling(ko))}
+        versions = {"base": (real, Ceiling(real)), "new": (ko, Ceiling(ko))}
         for sname, s in settings.items():
-            row = shader_ab._compare(versions, gm, cam, s, args.runs)
+            row = compare_hbao(versions, gm, cam, s, args.runs)
             rows.append({"knockout": name, "what": KNOCKOUTS[name][0], "setting": sname, "size": f"{w}x{h}", **row})
             print(
                 f"{name:16s} {sname:9s} real {row['base_gpu_median_ms']:8.2f} ms  "

@@ -58,7 +58,7 @@ def _base_dir(rev: str) -> Path:
     return out
 
 
-def _renderer(device, folder, settings, mesh, cam):
+def renderer_from_shaders(device, folder, settings, mesh, cam):
     """A Renderer whose pipelines for `settings` are built from the shaders in `folder`."""
     old = shaders.shader_dir
     shaders.shader_dir = lambda: folder
@@ -86,21 +86,23 @@ def _overrides(ap, text: str | None) -> dict:
     return out
 
 
-def _settings(ap, args) -> dict:
-    # one layer unless --set says otherwise: the HBAO pass alone is timed, and a preset's
-    # layers='auto' would probe in mid-frame
-    own = {"blur": "none", "layers": 1} | _overrides(ap, args.set)
+def timed_settings(only: str | None, overrides: dict | None = None) -> dict:
+    """The settings the HBAO pass is timed at: 'defaults' and every preset (or the
+    comma-separated names in `only`), with the blur off and one layer unless
+    `overrides` (Settings fields) say otherwise: the HBAO pass alone is timed, and a
+    preset's layers='auto' would probe in mid-frame.  ValueError for an unknown name."""
+    own = {"blur": "none", "layers": 1} | (overrides or {})
     settings = {"defaults": hb.Settings(**own)}
     settings |= {name: hb.Settings.preset(name, **own) for name in PRESETS if name != "custom"}
-    if args.only:
-        names = args.only.split(",")
+    if only:
+        names = only.split(",")
         if unknown := set(names) - set(settings):
-            ap.error(f"--only: unknown settings {sorted(unknown)}; choose from {sorted(settings)}")
+            raise ValueError(f"unknown settings {sorted(unknown)}; choose from {sorted(settings)}")
         settings = {n: settings[n] for n in names}
     return settings
 
 
-def _compare(renderers: dict, gm, cam, s, runs: int) -> dict:
+def compare_hbao(renderers: dict, gm, cam, s, runs: int) -> dict:
     """One setting: each run renders with each version (filling the textures), then
     times that version's HBAO pass alone (GPU ms and process CPU ms); ratios are the
     medians of the per-run new / base ratios."""
@@ -129,11 +131,14 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
     w, h = (int(v) for v in args.size.lower().split("x"))
-    settings = _settings(ap, args)
+    try:
+        settings = timed_settings(args.only, _overrides(ap, args.set))
+    except ValueError as e:
+        ap.error(f"--only: {e}")
     device = request_device()
     mesh, cam = hb.demo_scene(), hb.demo_camera(w, h)
-    base = _renderer(device, _base_dir(args.base), settings.values(), mesh, cam)
-    new = _renderer(device, REPO / "wgsl", settings.values(), mesh, cam)
+    base = renderer_from_shaders(device, _base_dir(args.base), settings.values(), mesh, cam)
+    new = renderer_from_shaders(device, REPO / "wgsl", settings.values(), mesh, cam)
     renderers = {"base": (base, Ceiling(base)), "new": (new, Ceiling(new))}
     gm = new.upload(mesh)
     rows = {}
@@ -142,7 +147,7 @@ def main(argv=None) -> int:
         # one-layer pass reads its wall time; the cause is not known
         print("note: with layers=2 lavapipe's timestamps around the HBAO pass read ~0.1 ms; use the process CPU ratio")
     for name, s in settings.items():
-        row = rows[name] = _compare(renderers, gm, cam, s, args.runs)
+        row = rows[name] = compare_hbao(renderers, gm, cam, s, args.runs)
         print(
             f"{name:9s} base {row['base_gpu_median_ms']:8.2f} ms  new {row['new_gpu_median_ms']:8.2f} ms  "
             f"new/base {row['ratio_gpu']:.3f} (process CPU time: {row['ratio_cpu']:.3f})"

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -166,7 +167,7 @@ def test_other_benchmarks_quick_runs_leave_the_committed_results_alone(script):
     assert (committed.read_bytes() if committed.exists() else None) == before
 
 
-def test_every_knockout_applies_to_the_current_shader(monkeypatch, tmp_path):
+def test_every_knockout_applies_to_the_current_shader(monkeypatch):
     """benchmarks/knockouts.py replaces pieces of wgsl/hbao.wgsl by their text: each
     piece is still there exactly once and each knock-out changes the march (a shader
     edit that moved one fails here, not in the middle of a benchmark run)."""
@@ -174,8 +175,10 @@ def test_every_knockout_applies_to_the_current_shader(monkeypatch, tmp_path):
     import knockouts
 
     real = (ROOT / "wgsl" / "hbao.wgsl").read_text()
-    monkeypatch.setattr(knockouts.tempfile, "mkdtemp", lambda prefix: str(tmp_path / prefix))
     for name in knockouts.KNOCKOUTS:
-        (tmp_path / f"wgsl-{name}-").mkdir()
-        text = (knockouts.knocked_out(ROOT / "wgsl", name) / "hbao.wgsl").read_text()
+        folder = knockouts.knocked_out(ROOT / "wgsl", name)  # SystemExit where a piece moved
+        try:
+            text = (folder / "hbao.wgsl").read_text()
+        finally:
+            shutil.rmtree(folder)
         assert text != real and len(text) < len(real), name
