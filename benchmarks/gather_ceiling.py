@@ -253,11 +253,12 @@ def _row(w: int, h: int, name: str, s: hb.Settings, t: dict, runs: int) -> dict:
 
 
 def _quartiles(values: list[float]) -> list[float]:
-    """[25th, 50th, 75th] percentiles (statistics.quantiles' exclusive method; the value
-    itself three times for a single run)."""
+    """[25th, 50th, 75th] percentiles, inclusive method: within the values' range for any
+    count (the exclusive method extrapolates past it for few values); a single value three
+    times."""
     if len(values) < 2:
         return [values[0]] * 3
-    return statistics.quantiles(values, n=4)
+    return statistics.quantiles(values, n=4, method="inclusive")
 
 
 def parse_args(argv):
