@@ -48,12 +48,23 @@ def run_record(script: str, argv: list[str] | None, renderer) -> dict:
         "git_head": _git("rev-parse", "HEAD"),
         "uncommitted": _git("status", "--porcelain", "--", "wgsl", "hbao_wgpu", "benchmarks").splitlines(),
         "adapter": renderer.adapter_info,
+        "reads": renderer.reads,  # Renderer(reads=...): how its compute passes read r32float textures
         "has_timestamps": renderer.has_timestamps,
         "cpu_count": os.cpu_count(),
         "machine": platform.machine(),
         "load_average_start": list(os.getloadavg()),
         "date": time.strftime("%Y-%m-%d %H:%M:%S %z"),
     }
+
+
+def add_reads_option(ap) -> None:
+    """--reads: Renderer(reads=...) of the timed renderer ('auto': the adapter's kind)."""
+    ap.add_argument(
+        "--reads",
+        default="auto",
+        choices=("auto", "sampled", "storage"),
+        help="how the compute passes read their r32float textures (default: the adapter's kind)",
+    )
 
 
 def stats(values: list[float]) -> dict:

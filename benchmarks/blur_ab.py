@@ -8,7 +8,9 @@ legacy: wgsl/blur.wgsl of --base (one texel per invocation) with the plan of the
 'gaussian' as k passes of the HBAO report's 5-tap kernel (2k dispatches),
 'bilateral' and 'gaussian_wide' one sampled Gaussian of sigma sqrt(k) per axis.
 new: this checkout's BlurPass (params.blur_plan: one kernel of variance k per axis,
-BLUR_BLOCK texels per invocation).  Both run on one device, on the same raw AO and
+BLUR_BLOCK texels per invocation).  Both read sampled textures (Renderer(reads=
+'sampled'): the legacy shader knows no other kind), so the kernels and plans are
+what differs.  Both run on one device, on the same raw AO and
 view z, A, B, A, B, ...; each measurement is the wall time of --batch blurs
 recorded into one submission and waited for, divided by --batch (lavapipe's
 timestamps do not bracket every dispatch they should, so the wall clock is what is
@@ -69,8 +71,8 @@ def legacy_renderer(device, base: str) -> Renderer:
     old = subprocess.run(
         ["git", "show", f"{base}:wgsl/blur.wgsl"], cwd=REPO, check=True, capture_output=True, text=True
     ).stdout
-    r = Renderer(device)
-    code = old.replace('#include "common.wgsl"', shader_source("common"))
+    r = Renderer(device, reads="sampled")  # BASE's blur.wgsl may read sampled textures only
+    code = old.replace('#include "common.wgsl"', shader_source("common", r.reads))
     r.pipelines._modules["blur"] = device.create_shader_module(code=code, label="blur (legacy)")
     i = next(i for i, p in enumerate(r.ao_passes) if isinstance(p, BlurPass))
     r.ao_passes[i] = LegacyBlurPass(device, r._shared_layouts)
@@ -127,7 +129,7 @@ def main(argv=None) -> int:
     args, w, h, runs, full = _bench.sized_args(__doc__, argv, 7, extra)
     full = full and args.batch == 3
     device = request_device()
-    renderers = {"legacy": legacy_renderer(device, args.base), "new": Renderer(device)}
+    renderers = {"legacy": legacy_renderer(device, args.base), "new": Renderer(device, reads="sampled")}
     _bench.require_timestamps(renderers["new"])
     doc = {**_bench.run_record("blur_ab.py", argv, renderers["new"]), "size": [w, h], "runs": runs, "rows": {}}
     mesh, cam = renderers["new"].upload(hb.demo_scene()), hb.demo_camera(w, h)

@@ -26,7 +26,7 @@ if (REPO / "hbao_wgpu").is_dir():
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import wgpu  # noqa: E402
-from _bench import out_path, require_timestamps, run_record, write_json  # noqa: E402
+from _bench import add_reads_option, out_path, require_timestamps, run_record, write_json  # noqa: E402
 
 import hbao_wgpu as hb  # noqa: E402
 from hbao_wgpu.gpu import Renderer  # noqa: E402
@@ -91,11 +91,12 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=7)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--out", default=None)
+    add_reads_option(ap)
     args = ap.parse_args(argv)
     os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
     if args.quick:
         args.sizes, args.runs = "128x128", 3
-    r = Renderer()
+    r = Renderer(reads=args.reads)
     require_timestamps(r)
     results = []
     for size in args.sizes.split(","):

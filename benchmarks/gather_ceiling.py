@@ -3,6 +3,7 @@ kernel that makes only its texture loads.
 
     python benchmarks/gather_ceiling.py            # 512x512 and 1920x1080, ~3 min on lavapipe (2 cores)
     python benchmarks/gather_ceiling.py --quick    # 64x64, 2 runs, writes to a temporary folder
+    python benchmarks/gather_ceiling.py --reads sampled   # one read kind only (default: both)
 
 The ceiling kernel (benchmarks/gather_ceiling.wgsl) reads, per pixel, exactly what
 wgsl/hbao.wgsl reads: the G-buffer texel (background early-out), the centre's view
@@ -34,6 +35,12 @@ every run renders once, then times the HBAO pass alone and the ceiling (in turn
 first), settings interleaved within a run.  Reported: medians and minima of both and
 the ratio hbao / ceiling (median of the per-run ratios, with their quartiles), i.e.
 how many times the full pass costs over its loads alone.
+
+Both kinds of texture read (Renderer(reads=...): sampled textures, the kind a GPU
+gets, and read-only storage textures, the kind a CPU adapter gets) are measured by
+default, each with its own renderer on the one device, interleaved round by round:
+the ceiling of each makes its own kind of load, so each ratio is that of its own
+loads, and `storage_over_sampled` compares the two HBAO passes' times.
 """
 
 from __future__ import annotations
@@ -50,10 +57,10 @@ import wgpu
 
 import hbao_wgpu as hb
 from hbao_wgpu.camera import Projection
-from hbao_wgpu.gpu import Renderer
+from hbao_wgpu.gpu import Renderer, request_device
 from hbao_wgpu.gpu.passes import Frame
 from hbao_wgpu.gpu.resources import NOISE_SIZE
-from hbao_wgpu.gpu.shaders import shader_source
+from hbao_wgpu.gpu.shaders import READS, shader_source
 from hbao_wgpu.params import hbao_constants
 from hbao_wgpu.settings import PRESETS
 
@@ -113,7 +120,7 @@ class Ceiling:
         d = self.device = renderer.device
         self.hbao = next(p for p in renderer.ao_passes if p.name == "hbao")
         self.layouts = self.hbao.layouts
-        code = _INCLUDE.sub(lambda m: shader_source(m.group(1)), KERNEL.read_text())
+        code = _INCLUDE.sub(lambda m: shader_source(m.group(1), renderer.reads), KERNEL.read_text())
         self.module = d.create_shader_module(code=code, label="gather ceiling")
         self.pipeline_layout = d.create_pipeline_layout(bind_group_layouts=self.layouts, label="gather ceiling")
         self._pipes: dict = {}
@@ -206,27 +213,30 @@ class Ceiling:
 KERNELS = ("hbao", "ceiling")
 
 
-def measure(renderer: Renderer, ceiling: Ceiling, mesh, size, settings: dict, runs: int) -> list[dict]:
-    """Per setting: HBAO-pass and ceiling times over `runs` rounds after one warm-up
-    round (shader compilation); each round renders every setting (filling the textures
-    both read), then times the HBAO pass alone and the ceiling, in turn first."""
+def measure(pairs: list, mesh, size, settings: dict, runs: int) -> list[dict]:
+    """Per read kind and setting: HBAO-pass and ceiling times over `runs` rounds after one
+    warm-up round (shader compilation); each round, for each (renderer, ceiling) pair in
+    `pairs` in turn, renders every setting (filling the textures both read), then times
+    the HBAO pass alone and the ceiling, in turn first."""
     w, h = size
     cam = hb.demo_camera(w, h)
-    times: dict = {name: {k: [] for k in ("frame", *KERNELS, "hbao_cpu", "ceiling_cpu")} for name in settings}
+    keys = ("frame", *KERNELS, "hbao_cpu", "ceiling_cpu")
+    times: dict = {(r.reads, n): {k: [] for k in keys} for r, _ in pairs for n in settings}
     for i in range(runs + 1):
-        for name, s in settings.items():
-            frame_ms = renderer.render(mesh, cam, s).times_ms["hbao"]
-            t = {k: ceiling.time_ms(cam, s, k) for k in (KERNELS if i % 2 else KERNELS[::-1])}
-            if i:
-                got = times[name]
-                got["frame"].append(frame_ms)
-                for k in KERNELS:
-                    got[k].append(t[k][0])
-                    got[f"{k}_cpu"].append(t[k][1])
-    return [_row(w, h, name, settings[name], times[name], runs) for name in settings]
+        for renderer, ceiling in pairs:
+            for name, s in settings.items():
+                frame_ms = renderer.render(mesh, cam, s).times_ms["hbao"]
+                t = {k: ceiling.time_ms(cam, s, k) for k in (KERNELS if i % 2 else KERNELS[::-1])}
+                if i:
+                    got = times[(renderer.reads, name)]
+                    got["frame"].append(frame_ms)
+                    for k in KERNELS:
+                        got[k].append(t[k][0])
+                        got[f"{k}_cpu"].append(t[k][1])
+    return [_row(w, h, n, settings[n], times[(r, n)], runs, r) for r, n in times]
 
 
-def _row(w: int, h: int, name: str, s: hb.Settings, t: dict, runs: int) -> dict:
+def _row(w: int, h: int, name: str, s: hb.Settings, t: dict, runs: int, reads: str) -> dict:
     def ratios(a, b):
         return [x / y for x, y in zip(t[a], t[b], strict=True)]
 
@@ -234,7 +244,7 @@ def _row(w: int, h: int, name: str, s: hb.Settings, t: dict, runs: int) -> dict:
         return statistics.median(ratios(a, b))
 
     s = s.for_size(w, h)  # resolution 'auto' (the default) as the renderer resolves it for this size
-    row = {"size": f"{w}x{h}", "setting": name, "resolution": s.resolution, "directions": s.directions}
+    row = {"size": f"{w}x{h}", "setting": name, "reads": reads, "resolution": s.resolution, "directions": s.directions}
     row.update(steps=s.steps, max_radius_px=s.max_radius_px)
     row.update(hbao_ms=_bench.stats(t["hbao"]), ceiling_ms=_bench.stats(t["ceiling"]))
     row.update(ratio_median=ratio("hbao", "ceiling"), ratio_of_minima=min(t["hbao"]) / min(t["ceiling"]))
@@ -244,7 +254,7 @@ def _row(w: int, h: int, name: str, s: hb.Settings, t: dict, runs: int) -> dict:
     row.update(hbao_cpu_ms=_bench.stats(t["hbao_cpu"]), ceiling_cpu_ms=_bench.stats(t["ceiling_cpu"]))
     row["ratio_cpu"] = ratio("hbao_cpu", "ceiling_cpu")
     print(
-        f"{w}x{h} {name:8s} d{s.directions:<2d} s{s.steps:<2d} {s.resolution:7s}: "
+        f"{w}x{h} {reads:7s} {name:8s} d{s.directions:<2d} s{s.steps:<2d} {s.resolution:7s}: "
         f"hbao {row['hbao_ms']['median']:9.2f} ms, ceiling {row['ceiling_ms']['median']:9.2f} ms, "
         f"ratio {row['ratio_median']:.2f} [{q[0]:.2f}-{q[2]:.2f}] (cpu {row['ratio_cpu']:.2f}; in frame / alone "
         f"{row['frame_over_alone']:.2f}; median of {runs})"
@@ -261,6 +271,20 @@ def _quartiles(values: list[float]) -> list[float]:
     return statistics.quantiles(values, n=4, method="inclusive")
 
 
+def _storage_over_sampled(rows: list[dict]) -> list[dict]:
+    """Per size and setting measured both ways: the HBAO pass's median time with storage
+    reads / with sampled reads (interleaved in the same rounds)."""
+    by = {(r["size"], r["setting"], r["reads"]): r for r in rows}
+    out = []
+    for (size, name, reads), row in by.items():
+        other = by.get((size, name, "sampled"))
+        if reads == "storage" and other is not None:
+            ratio = row["hbao_ms"]["median"] / other["hbao_ms"]["median"]
+            out.append({"size": size, "setting": name, "hbao_ms": ratio})
+            print(f"{size} {name:8s}: HBAO pass with storage reads / sampled reads {ratio:.2f}")
+    return out
+
+
 def parse_args(argv):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", default="512x512,1920x1080", help="WxH,WxH,...")
@@ -274,6 +298,12 @@ def parse_args(argv):
     )
     ap.add_argument("--quick", action="store_true", help="smoke run: 64x64, 2 rounds, output to a temporary folder")
     ap.add_argument("--out", default=None, help="JSON path (default benchmarks/results/gather_ceiling.json)")
+    ap.add_argument(
+        "--reads",
+        default="both",
+        choices=("both", "auto", *READS),
+        help="texture reads measured: both kinds (default), the adapter's own ('auto'), or one kind",
+    )
     args = ap.parse_args(argv)
     if args.quick:
         args.sizes, args.runs, args.skip = "64x64", "2", ""
@@ -289,21 +319,26 @@ def parse_args(argv):
 def main(argv=None) -> int:
     args = parse_args(argv)
     out = _bench.out_path(args.out, args.quick, "gather_ceiling.json")
-    renderer = Renderer()
-    _bench.require_timestamps(renderer)
-    doc = _bench.run_record("gather_ceiling.py", argv, renderer)
+    device = request_device()
+    kinds = READS if args.reads == "both" else (args.reads,)
+    renderers = [Renderer(device, reads=k) for k in kinds]  # one device: a mesh uploaded once serves both
+    _bench.require_timestamps(renderers[0])
+    doc = _bench.run_record("gather_ceiling.py", argv, renderers[0])
     print(f"adapter: {doc['adapter'].get('device')} ({doc['adapter'].get('backend_type')})")
-    ceiling, mesh, rows, skipped = Ceiling(renderer), renderer.upload(hb.demo_scene()), [], []
+    pairs = [(r, Ceiling(r)) for r in renderers]
+    mesh, rows, skipped = renderers[0].upload(hb.demo_scene()), [], []
     for (w, h), runs in zip(args.sizes, args.runs, strict=True):
         chosen = {n: s for n, s in compared_settings().items() if (f"{w}x{h}", n) not in args.skip}
         skipped += [f"{w}x{h}:{n}" for n in compared_settings() if n not in chosen]
-        rows += measure(renderer, ceiling, mesh, (w, h), chosen, runs)
+        rows += measure(pairs, mesh, (w, h), chosen, runs)
     doc.update(
         scene="demo_scene / demo_camera, radius 0.5, blur off",
         ratio="hbao_ms / ceiling_ms: median of the per-run ratios (each kernel alone in its own command buffer, "
         "from an empty marker pass's end-of-pass timestamp to its own; both timed in turn in the same run)",
         ratio_cpu="the same ratio from the process CPU time of each kernel's submit and wait",
         frame_over_alone="the HBAO pass's time in the full frame (AOResult.times_ms) / its time alone",
+        reads_measured=list(kinds),
+        storage_over_sampled=_storage_over_sampled(rows),
         skipped=skipped,
         results=rows,
     )

@@ -24,7 +24,7 @@ fn march_loads(center: vec2<f32>, dir_px: vec2<f32>, step_px: f32, jit: f32, n_s
         if !in_image(fq, size) {
             break;
         }
-        sum += textureLoad(zbuf, vec2<i32>(fq), 0).x;
+        sum += load_r32(zbuf, vec2<i32>(fq));
     }
     return sum;
 }
@@ -42,7 +42,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     let center = vec2<f32>(px) + 0.5;
     // hbao.wgsl: pos = ray_at(center) * -z with ray z = -1, so pos.z is z exactly
-    let z = textureLoad(zbuf, px, 0).x;
+    let z = load_r32(zbuf, px);
 
     let r_px = projected_radius(z);
     if !(r_px >= 1.0) {

@@ -46,9 +46,10 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=7)
     ap.add_argument("--resolution", choices=("full", "half", "quarter"), help="default: Settings()'s")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "pass_times.json"))
+    ap.add_argument("--reads", default="auto", choices=("auto", "sampled", "storage"), help="Renderer(reads=...)")
     args = ap.parse_args(argv)
     os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
-    r = Renderer()
+    r = Renderer(reads=args.reads)
     info = r.adapter_info
     adapter = f"{info.get('device')} ({info.get('adapter_type')}, {info.get('backend_type')})"
     print(f"adapter: {adapter}")
@@ -66,6 +67,7 @@ def main(argv=None) -> int:
         )
     doc = {
         "adapter": adapter,
+        "reads": r.reads,
         "cpu_count": os.cpu_count(),
         "machine": platform.machine(),
         "load_average": os.getloadavg(),

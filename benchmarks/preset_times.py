@@ -58,6 +58,7 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default=None, help="comma-separated NAME/RESOLUTION keys (default: all)")
     ap.add_argument("--quick", action="store_true", help="smoke run: 64x64, 1 run, output to a temporary folder")
     ap.add_argument("--out", default=None, help="JSON path (default benchmarks/results/preset_times.json)")
+    _bench.add_reads_option(ap)
     args = ap.parse_args(argv)
     if args.quick:
         args.size, args.runs = "64x64", 1
@@ -71,7 +72,7 @@ def main(argv=None) -> int:
         table = {k: table[k] for k in keys}
     w, h = (int(v) for v in args.size.lower().split("x"))
     out = _bench.out_path(args.out, args.quick, "preset_times.json")
-    renderer = Renderer()
+    renderer = Renderer(reads=args.reads)
     doc = _bench.run_record("preset_times.py", argv, renderer)
     print(f"adapter: {doc['adapter'].get('device')} ({doc['adapter'].get('backend_type')})", flush=True)
     mesh, cam = renderer.upload(hb.demo_scene()), hb.demo_camera(w, h)

@@ -58,13 +58,14 @@ def _base_dir(rev: str) -> Path:
     return out
 
 
-def renderer_from_shaders(device, folder, settings, mesh, cam):
-    """A Renderer whose pipelines for `settings` are built from the shaders in `folder`."""
+def renderer_from_shaders(device, folder, settings, mesh, cam, reads: str = "auto"):
+    """A Renderer (Renderer(reads=...)) whose pipelines for `settings` are built from the
+    shaders in `folder`."""
     old = shaders.shader_dir
     shaders.shader_dir = lambda: folder
     shaders.shader_source.cache_clear()
     try:
-        r = Renderer(device)
+        r = Renderer(device, reads=reads)
         for s in settings:
             r.render(mesh, cam, s)
     finally:
@@ -128,6 +129,12 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None, help="JSON output (default: a temporary file)")
     ap.add_argument("--set", default=None, help="NAME=VALUE,... Settings fields given to every setting")
     ap.add_argument("--only", default=None, help="comma-separated settings to time (default: all)")
+    ap.add_argument(
+        "--reads",
+        default="auto",
+        choices=("auto", "sampled", "storage"),
+        help="Renderer(reads=...) of both versions; 'sampled' for a base from before wgsl/reads_*.wgsl",
+    )
     args = ap.parse_args(argv)
     os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
     w, h = (int(v) for v in args.size.lower().split("x"))
@@ -137,8 +144,8 @@ def main(argv=None) -> int:
         ap.error(f"--only: {e}")
     device = request_device()
     mesh, cam = hb.demo_scene(), hb.demo_camera(w, h)
-    base = renderer_from_shaders(device, _base_dir(args.base), settings.values(), mesh, cam)
-    new = renderer_from_shaders(device, REPO / "wgsl", settings.values(), mesh, cam)
+    base = renderer_from_shaders(device, _base_dir(args.base), settings.values(), mesh, cam, args.reads)
+    new = renderer_from_shaders(device, REPO / "wgsl", settings.values(), mesh, cam, args.reads)
     renderers = {"base": (base, Ceiling(base)), "new": (new, Ceiling(new))}
     gm = new.upload(mesh)
     rows = {}
@@ -160,6 +167,7 @@ def main(argv=None) -> int:
         "size": args.size,
         "runs": args.runs,
         "adapter": f"{info.get('device')} ({info.get('backend_type')})",
+        "reads": new.reads,
         "cpu_count": os.cpu_count(),
         "load_average": os.getloadavg(),
         "date": time.strftime("%Y-%m-%d %H:%M"),

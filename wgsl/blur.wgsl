@@ -21,7 +21,7 @@ struct Kernel {
 };
 
 @group(1) @binding(0) var<uniform> K: Kernel;
-@group(1) @binding(1) var src: texture_2d<f32>;
+@group(1) @binding(1) var src: TexR32;
 @group(1) @binding(2) var dst: texture_storage_2d<r32float, write>;
 
 // K(|i|), 0 for |i| > RADIUS (the kernel buffer is zero there).
@@ -42,7 +42,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let n = min(BLUR_BLOCK, dot(size - p0, step));  // outputs inside the image
     var zc = vec4<f32>(0.0);  // lane b: view z of output b (0: background or outside)
     for (var b = 0; b < n; b++) {
-        zc[b] = textureLoad(zbuf, p0 + step * b, 0).x;
+        zc[b] = load_r32(zbuf, p0 + step * b);
     }
     if all(zc == vec4<f32>(0.0)) {
         for (var b = 0; b < n; b++) {
@@ -58,7 +58,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if any(q < vec2<i32>(0)) || any(q >= size) {
             continue;
         }
-        let zq = textureLoad(zbuf, q, 0).x;
+        let zq = load_r32(zbuf, q);
         if zq == 0.0 {
             continue;
         }
@@ -69,7 +69,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             let dz = (zq - zc) * P.sharpness;
             w *= exp(-dz * dz);
         }
-        sum += w * textureLoad(src, q, 0).x;
+        sum += w * load_r32(src, q);
         wsum += w;
     }
     let ao = sum / wsum;

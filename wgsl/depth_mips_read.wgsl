@@ -25,5 +25,5 @@ fn load_depth(fq: vec2<f32>, l: u32) -> f32 {
     if DEPTH_MIPS {
         return textureLoad(zmips, vec2<i32>(vec2<u32>(fq) >> vec2<u32>(l)), i32(l)).x;
     }
-    return textureLoad(zbuf, vec2<i32>(fq), 0).x;
+    return load_r32(zbuf, vec2<i32>(fq));
 }

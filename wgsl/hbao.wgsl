@@ -491,7 +491,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     px.size = vec2<f32>(P.width, P.height);
     px.ray0 = pixel_ray_at(px, vec2<f32>(0.5)).xy;
     px.ray = texel_ray(px, vec2<f32>(ip));
-    px.pos = point_on(px.ray, textureLoad(zbuf, ip, 0).x);
+    px.pos = point_on(px.ray, load_r32(zbuf, ip));
     px.nrm = g.xyz;
     px.npos = dot(px.nrm, px.pos);
     // k0 = n . px.ray < 0 for a normal facing the camera; at most -K0_MIN, so a pixel seen

@@ -16,5 +16,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let at = vec2<i32>(gid.xy);
-    textureStore(pair_out, at, vec4<f32>(textureLoad(zbuf, at, 0).x, textureLoad(z2_low, at, 0).x, 0.0, 0.0));
+    textureStore(pair_out, at, vec4<f32>(load_r32(zbuf, at), textureLoad(z2_low, at, 0).x, 0.0, 0.0));
 }

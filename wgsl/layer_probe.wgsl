@@ -21,7 +21,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if f32(at.x) >= P.width || f32(at.y) >= P.height {
         return;
     }
-    if textureLoad(zbuf, at, 0).x == 0.0 {
+    if load_r32(zbuf, at) == 0.0 {
         return;  // background: no AO to change
     }
     atomicAdd(&counts[0], 1u);

@@ -26,8 +26,8 @@ const UPSAMPLE_PLANE: f32 = 0.05;  // plane-distance width, in AO radii
 const UPSAMPLE_FLAT: f32 = 1.0 / 255.0;  // AO spread of a flat block: one step of an 8-bit image
 
 @group(1) @binding(0) var gbuf: texture_2d<f32>;      // full resolution: normals
-@group(1) @binding(1) var z_full: texture_2d<f32>;    // full resolution: view z
-@group(1) @binding(2) var ao_low: texture_2d<f32>;    // AO at the lower resolution
+@group(1) @binding(1) var z_full: TexR32;    // full resolution: view z
+@group(1) @binding(2) var ao_low: TexR32;    // AO at the lower resolution
 @group(1) @binding(3) var ao_out: texture_storage_2d<r32float, write>;
 
 // View position of full-resolution texel q (size: the full image).
@@ -49,11 +49,11 @@ fn corner(i0: vec2<i32>, o: vec2<i32>, low: vec2<i32>, size: vec2<f32>) -> Corne
     let q = min(i0 + o, low - 1);
     let src = q * i32(RES_FACTOR);
     var c: Corner;
-    c.z = textureLoad(zbuf, q, 0).x;  // = z_full at src (the downsample's one fixed texel)
+    c.z = load_r32(zbuf, q);  // = z_full at src (the downsample's one fixed texel)
     if c.z != 0.0 {
         c.pos = full_pos(src, c.z, size);
         c.n = textureLoad(gbuf, src, 0).xyz;
-        c.ao = textureLoad(ao_low, q, 0).x;
+        c.ao = load_r32(ao_low, q);
     }
     return c;
 }
@@ -129,7 +129,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if px.x >= size_i.x || px.y >= size_i.y {
             continue;  // the last block row or column past the image's edge
         }
-        let zp = textureLoad(z_full, px, 0).x;
+        let zp = load_r32(z_full, px);
         let frac = vec2<f32>(px - i0 * f) / f32(f);
         var ao = 1.0;
         if zp != 0.0 && flat {

@@ -4,7 +4,9 @@ encoder under the timestamp slot the renderer hands it.
 
 Bind groups: group 0 is shared.  Every compute pass binds the constants block at
 group 0 binding 0 and (where it reads it) the view-z texture at binding 1
-(wgsl/common.wgsl); each pass's own resources are in group 1.  The G-buffer render
+(wgsl/common.wgsl); each pass's own resources are in group 1.  The r32float textures
+the compute passes read with load_r32 (wgsl/reads_*.wgsl) are bound as sampled or as
+read-only storage textures, one kind per renderer (SharedLayouts.reads).  The G-buffer render
 pass has only its camera uniform, at group 0.
 """
 
@@ -50,6 +52,31 @@ VERTEX_POSITIONS = {
     "step_mode": "vertex",
     "attributes": [{"format": "float32x3", "offset": 0, "shader_location": 0}],
 }
+
+
+def texel_reads(reads: str) -> dict:
+    """The layout entry of an r32float texture a shader reads with load_r32: a sampled
+    texture ('sampled') or a read-only storage texture ('storage'), as the shader's
+    reads.wgsl declares it (hbao_wgpu/gpu/shaders.py)."""
+    if reads == "storage":
+        return {"storage_texture": {"access": "read-only", "format": "r32float", "view_dimension": "2d"}}
+    return {"texture": UNFILTERABLE}
+
+
+@dataclass(frozen=True)
+class SharedLayouts:
+    """The group-0 layouts (`compute`: constants + view z, for the passes that read view
+    z; `params`: constants only, for those that write it) and the kind of r32float
+    reads (`reads`) every pass's layouts and shaders are made for."""
+
+    compute: object
+    params: object
+    reads: str = "sampled"
+
+    @property
+    def r32(self) -> dict:
+        """The layout entry of an r32float texture read with load_r32."""
+        return texel_reads(self.reads)
 
 
 @dataclass
@@ -109,8 +136,9 @@ class Pipelines:
 
     MAX = 64
 
-    def __init__(self, device):
+    def __init__(self, device, reads: str = "sampled"):
         self.device = device
+        self.reads = reads  # which reads.wgsl the shaders include (SharedLayouts.reads)
         self._cache = LRU(self.MAX)
         self._modules: dict = {}
         self.compiled = LRU(self.MAX)
@@ -124,13 +152,14 @@ class Pipelines:
 
     def module(self, shader: str):
         if shader not in self._modules:
-            self._modules[shader] = self.device.create_shader_module(code=shader_source(shader), label=shader)
+            code = shader_source(shader, self.reads)
+            self._modules[shader] = self.device.create_shader_module(code=code, label=shader)
         return self._modules[shader]
 
     def _build(self, p: Pass, key, constants: dict):
         layout = self.device.create_pipeline_layout(bind_group_layouts=p.layouts, label=p.name)
         pipe = p.build(self.device, self.module(p.shader), layout, constants)
-        self.compiled.get(key, lambda: (shader_source(p.shader), dict(constants)))
+        self.compiled.get(key, lambda: (shader_source(p.shader, self.reads), dict(constants)))
         self.builds += 1
         return pipe
 
@@ -143,11 +172,11 @@ class Pass:
     shader = ""
     projected = False  # its shader decodes depth or places points: it takes ORTHO
 
-    def __init__(self, device, shared_layouts: dict):
+    def __init__(self, device, shared_layouts: SharedLayouts):
         self.device = device
         self.layouts = self.make_layouts(device, shared_layouts)
 
-    def make_layouts(self, device, shared: dict) -> list:
+    def make_layouts(self, device, shared: SharedLayouts) -> list:
         raise NotImplementedError
 
     def constants(self, settings: Settings) -> dict:
@@ -191,15 +220,16 @@ def _layout(device, label: str, entries: list):
     )
 
 
-def shared_layouts(device) -> dict:
-    """Group-0 layouts: 'compute' (constants + view z) for the passes that read view
-    z, 'params' (constants only) for the pass that writes it."""
-    return {
-        "compute": _layout(
-            device, "shared: params, view_z", [(S.COMPUTE, {"buffer": UNIFORM}), (S.COMPUTE, {"texture": UNFILTERABLE})]
+def shared_layouts(device, reads: str = "sampled") -> SharedLayouts:
+    """Group-0 layouts: `compute` (constants + view z) for the passes that read view
+    z, `params` (constants only) for the pass that writes it; view z read as `reads`."""
+    return SharedLayouts(
+        compute=_layout(
+            device, "shared: params, view_z", [(S.COMPUTE, {"buffer": UNIFORM}), (S.COMPUTE, texel_reads(reads))]
         ),
-        "params": _layout(device, "shared: params", [(S.COMPUTE, {"buffer": UNIFORM})]),
-    }
+        params=_layout(device, "shared: params", [(S.COMPUTE, {"buffer": UNIFORM})]),
+        reads=reads,
+    )
 
 
 class GBufferPass(Pass):
@@ -210,7 +240,7 @@ class GBufferPass(Pass):
     name = shader = "gbuffer"
     projected = True
 
-    def __init__(self, device, shared_layouts: dict):
+    def __init__(self, device, shared_layouts: SharedLayouts):
         super().__init__(device, shared_layouts)
         self.camera_buffer = device.create_buffer(
             size=3 * 64, usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST, label="camera"
@@ -339,7 +369,7 @@ class PeelPass(GBufferPass):
             )
         rp.set_vertex_buffer(1, mesh.orientation_buffer)
 
-    def __init__(self, device, shared_layouts: dict):
+    def __init__(self, device, shared_layouts: SharedLayouts):
         super().__init__(device, shared_layouts)
         self.peel_buffer = device.create_buffer(
             size=16, usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST, label="peel"
@@ -386,7 +416,7 @@ class LinearizeDepthPass(Pass):
     name = shader = "linearize_depth"
     projected = True
 
-    def __init__(self, device, shared_layouts: dict, layer: int = 1, first: LinearizeDepthPass | None = None):
+    def __init__(self, device, shared_layouts: SharedLayouts, layer: int = 1, first: LinearizeDepthPass | None = None):
         self.layer = layer
         if layer == 2:
             if first is None:
@@ -401,7 +431,7 @@ class LinearizeDepthPass(Pass):
             "linearize_depth: gbuffer, view_z out",
             [(S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, {"storage_texture": STORE_R32})],
         )
-        return [shared["params"], own]
+        return [shared.params, own]
 
     def constants(self, settings):
         return {"DEPTH_ENCODING": DEPTH_CODE[settings.depth_encoding]}
@@ -426,7 +456,7 @@ class _GBufferWriterPass(Pass):
 
     projected = True
 
-    def __init__(self, device, shared_layouts: dict):
+    def __init__(self, device, shared_layouts: SharedLayouts):
         super().__init__(device, shared_layouts)
         self._textures = LRU(4)
 
@@ -446,7 +476,7 @@ class NormalsPass(_GBufferWriterPass):
         own = _layout(
             device, "normals: gbuffer, view_z, gbuffer out", [tex, tex, (S.COMPUTE, {"storage_texture": STORE_RGBA32})]
         )
-        return [shared["params"], own]
+        return [shared.params, own]
 
     def encode(self, enc, frame, pipes, res, ts):
         t = frame.targets
@@ -486,7 +516,7 @@ class DownsamplePass(Pass):
             "downsample: view_z, view_z low out",
             [(S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, {"storage_texture": STORE_R32})],
         )
-        return [shared["params"], own]
+        return [shared.params, own]
 
     def constants(self, settings):
         return resolution_constants(settings)
@@ -521,7 +551,7 @@ class DepthMipsPass(Pass):
 
     def make_layouts(self, device, shared):
         tex_in, tex_out = (S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, {"storage_texture": STORE_R32})
-        return [shared["params"], _layout(device, "depth_mips: level l-1, level l out", [tex_in, tex_out])]
+        return [shared.params, _layout(device, "depth_mips: level l-1, level l out", [tex_in, tex_out])]
 
     def encode(self, enc, frame, pipes, res, ts):
         t = frame.targets
@@ -550,7 +580,7 @@ class LayerPairPass(Pass):
     def make_layouts(self, device, shared):
         store = {"access": "write-only", "format": "rg32float", "view_dimension": "2d"}
         entries = [(S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, {"storage_texture": store})]
-        return [shared["compute"], _layout(device, "layer_pair: layer-2 view z low, pair out", entries)]
+        return [shared.compute, _layout(device, "layer_pair: layer-2 view z low, pair out", entries)]
 
     def encode(self, enc, frame, pipes, res, ts):
         t = frame.targets
@@ -580,7 +610,7 @@ class HbaoPass(Pass):
                 (S.COMPUTE, {"texture": UNFILTERABLE}),
             ],
         )
-        return [shared["compute"], own]
+        return [shared.compute, own]
 
     def constants(self, settings):
         return hbao_constants(settings, NOISE_SIZE)
@@ -619,7 +649,7 @@ class LayerProbePass(Pass):
 
     name = shader = "layer_probe"
 
-    def __init__(self, device, shared_layouts: dict, hbao: HbaoPass):
+    def __init__(self, device, shared_layouts: SharedLayouts, hbao: HbaoPass):
         super().__init__(device, shared_layouts)
         self.hbao = hbao
         usage = wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_SRC | wgpu.BufferUsage.COPY_DST
@@ -628,7 +658,7 @@ class LayerProbePass(Pass):
     def make_layouts(self, device, shared):
         tex = (S.COMPUTE, {"texture": UNFILTERABLE})
         own = _layout(device, "layer_probe: ao one, ao two, counts", [tex, tex, (S.COMPUTE, {"buffer": STORAGE})])
-        return [shared["compute"], own]
+        return [shared.compute, own]
 
     def encode(self, enc, frame, pipes, res, ts):
         t, probe = frame.targets, probe_settings(frame.settings)
@@ -672,11 +702,11 @@ class BlurPass(Pass):
             "blur: kernel, src, dst",
             [
                 (S.COMPUTE, {"buffer": UNIFORM}),
-                (S.COMPUTE, {"texture": UNFILTERABLE}),
+                (S.COMPUTE, shared.r32),
                 (S.COMPUTE, {"storage_texture": STORE_R32}),
             ],
         )
-        return [shared["compute"], own]
+        return [shared.compute, own]
 
     def encode(self, enc, frame, pipes, res, ts):
         t = frame.targets
@@ -716,13 +746,13 @@ class UpsamplePass(Pass):
     projected = True
 
     def make_layouts(self, device, shared):
-        tex = (S.COMPUTE, {"texture": UNFILTERABLE})
+        tex, r32 = (S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, shared.r32)
         own = _layout(
             device,
             "upsample: gbuffer, view_z, ao low, ao out",
-            [tex, tex, tex, (S.COMPUTE, {"storage_texture": STORE_R32})],
+            [tex, r32, r32, (S.COMPUTE, {"storage_texture": STORE_R32})],
         )
-        return [shared["compute"], own]
+        return [shared.compute, own]
 
     def constants(self, settings):
         return resolution_constants(settings)
@@ -760,7 +790,7 @@ class ImportDepthPass(_GBufferWriterPass):
                 (S.COMPUTE, {"storage_texture": STORE_RGBA32}),
             ],
         )
-        return [shared["params"], own]
+        return [shared.params, own]
 
     def encode(self, enc, frame, pipes, res, ts):
         t, x = frame.targets, frame.external
@@ -789,7 +819,7 @@ class ExportPass(Pass):
 
     name = "export"
 
-    def __init__(self, device, shared_layouts: dict, format: str):
+    def __init__(self, device, shared_layouts: SharedLayouts, format: str):
         self.format, self.shader = format, f"export_{format}"
         super().__init__(device, shared_layouts)
 
@@ -800,7 +830,7 @@ class ExportPass(Pass):
             f"export: ao, {self.format} out",
             [(S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, {"storage_texture": store})],
         )
-        return [shared["params"], own]
+        return [shared.params, own]
 
     def encode(self, enc, frame, pipes, res, ts):
         t = frame.targets

@@ -48,12 +48,14 @@ from .passes import (
     Pass,
     PeelPass,
     Pipelines,
+    SharedLayouts,
     UpsamplePass,
     forced,
     params_buffer,
     shared_layouts,
 )
 from .resources import Resources
+from .shaders import READS
 
 # timestamp pairs: gbuffer, linearize_depth, linearize_depth_2, normals, downsample, gbuffer_peel,
 # depth_mips, layer_probe, hbao, blur, upsample (at most, all together)
@@ -269,12 +271,12 @@ def upload_mesh(device, scene, max_buffer: int, lock) -> GpuMesh:
     return GpuMesh(vb, ib, int(f.size), soup.bounds, tuple(soup.parts), origin, soup)
 
 
-def shared_groups(device, layouts: dict, t, params, params_full) -> tuple:
+def shared_groups(device, layouts: SharedLayouts, t, params, params_full) -> tuple:
     """The shared group-0 bind groups of the compute passes for the textures `t`: the
     constants at the AO resolution with its view z, and the full-resolution constants."""
 
     def make(name, entries):
-        return lambda: device.create_bind_group(layout=layouts[name], entries=entries, label=name)
+        return lambda: device.create_bind_group(layout=getattr(layouts, name), entries=entries, label=name)
 
     z = {"binding": 1, "resource": t.view(t.view_z_low)}
     work = make("compute", [{"binding": 0, "resource": {"buffer": params}}, z])
@@ -313,18 +315,40 @@ def probe_choice(frame: Frame, res: Resources) -> int:
     return 2 if frame.layer_share >= LAYER_PROBE_SHARE else 1
 
 
+def resolve_reads(reads: str, adapter_info: dict) -> str:
+    """Renderer(reads=...): 'sampled' or 'storage' as given, or for 'auto' the faster
+    kind measured on the adapter's kind: 'storage' on a CPU adapter (lavapipe: the HBAO
+    pass 0.60-0.72x, benchmarks/gather_ceiling.py --reads both), 'sampled' on a GPU,
+    the kind the published HBAO implementations read (no GPU measurement of the
+    other yet)."""
+    if reads == "auto":
+        return "storage" if adapter_info.get("adapter_type") == "CPU" else "sampled"
+    if reads not in READS:
+        allowed = ", ".join(map(repr, ("auto", *READS)))
+        raise ValueError(f"reads must be one of {allowed}, not {reads!r}")
+    return reads
+
+
 class Renderer:
     """HBAO on one wgpu device: the passes, their pipelines (built once per
-    specialisation) and the resources they reuse across calls."""
+    specialisation) and the resources they reuse across calls.
 
-    def __init__(self, device: wgpu.GPUDevice | None = None):
+    `reads`: how the compute passes read their r32float textures (view z, AO): as
+    sampled textures ('sampled') or read-only storage textures ('storage'); 'auto'
+    picks per adapter (resolve_reads).  The two read the same texel values, so the AO
+    is the same bit for bit; only the time differs."""
+
+    def __init__(self, device: wgpu.GPUDevice | None = None, reads: str = "auto"):
+        if not isinstance(reads, str):
+            raise TypeError(f"reads must be a str ('auto', 'sampled' or 'storage'), not {type(reads).__name__}")
         d = self.device = device or request_device()
+        self.reads = resolve_reads(reads, dict(d.adapter.info))
         self.has_timestamps = "timestamp-query" in d.features
         self.max_side = int(d.limits["max-texture-dimension-2d"])
         self.max_buffer = int(d.limits["max-buffer-size"])
         self.max_readback_bytes = self.max_buffer  # read-back tile size; a test lowers it
-        self.resources, self.pipelines = Resources(d), Pipelines(d)
-        shared = shared_layouts(d)
+        self.resources, self.pipelines = Resources(d), Pipelines(d, self.reads)
+        shared = shared_layouts(d, self.reads)
         self.gbuffer_pass = GBufferPass(d, shared)
         self.linearize_pass = LinearizeDepthPass(d, shared)  # encode_ao puts its import pass here
         # Settings.layers = 2 with a G-buffer from elsewhere: its layer-2 view z, after layer 1's

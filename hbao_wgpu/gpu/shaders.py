@@ -5,6 +5,10 @@ A shader names what it needs with an include line of its own; each file is
 included once per shader (later includes of it are dropped).  `params.wgsl` is
 generated from the NumPy dtype of the constants block (hbao_wgpu/params.py), so
 the field list is written once.
+
+`#include "reads.wgsl"` is one of two files, picked per renderer (`reads`, see
+Renderer): reads_sampled.wgsl (textureLoad of sampled textures) or reads_storage.wgsl
+(read-only storage textures), the same functions on either binding type.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from functools import cache
 from ..params import params_wgsl
 
 GENERATED = {"params.wgsl": params_wgsl}
+READS = ("sampled", "storage")  # Renderer(reads=...): which file "reads.wgsl" is
 _INCLUDE = re.compile(r'^#include "([A-Za-z0-9_.]+)"\s*$', re.MULTILINE)
 
 
@@ -36,14 +41,19 @@ def _file(name: str) -> str:
     return path.read_text()
 
 
-def _expand(name: str, seen: set) -> str:
+def _expand(name: str, seen: set, reads: str) -> str:
+    if name == "reads.wgsl":
+        name = f"reads_{reads}.wgsl"
     if name in seen:
         return ""
     seen.add(name)
-    return _INCLUDE.sub(lambda m: _expand(m.group(1), seen), _file(name))
+    return _INCLUDE.sub(lambda m: _expand(m.group(1), seen, reads), _file(name))
 
 
 @cache
-def shader_source(name: str) -> str:
-    """The WGSL source of `name` (e.g. "hbao") with its includes expanded."""
-    return _expand(f"{name}.wgsl", set())
+def shader_source(name: str, reads: str = "sampled") -> str:
+    """The WGSL source of `name` (e.g. "hbao") with its includes expanded, its texture
+    reads as `reads` ('sampled' or 'storage') make them."""
+    if reads not in READS:
+        raise ValueError(f"reads must be one of {', '.join(map(repr, READS))}, not {reads!r}")
+    return _expand(f"{name}.wgsl", set(), reads)

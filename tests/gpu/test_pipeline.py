@@ -157,7 +157,7 @@ def test_reconstruction_round_trip_wgsl(renderer):
     from hbao_wgpu.gpu.shaders import _expand
 
     src = (
-        _expand("common.wgsl", set())
+        _expand("common.wgsl", set(), "sampled")
         + """
 @group(1) @binding(0) var<storage, read> depth: array<f32>;
 @group(1) @binding(1) var<storage, read_write> out: array<vec4<f32>>;
