@@ -167,8 +167,8 @@ class Ceiling:
                 {"binding": 0, "resource": t.view(t.gbuffer)},
                 {"binding": 1, "resource": self.r.resources.noise_view(s.noise, s.noise_seed)},
                 {"binding": 2, "resource": self.output(w, h).create_view()},
-                # the HBAO layout's layer-2 view z: one layer here, so layer 1's, never read
-                {"binding": 3, "resource": t.view(t.view_z_low)},
+                # the HBAO layout's layer-2 view z: one layer here, never read (HbaoPass.group)
+                {"binding": 3, "resource": self.r.resources.unread_pair_view()},
                 {"binding": 4, "resource": t.view(t.view_z_low)},  # the view-z mips: DEPTH_MIPS off, never read
             ],
         )

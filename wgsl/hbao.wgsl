@@ -21,8 +21,8 @@ override DEEP: f32 = 0.5;           // LAYERS = 2: params.UNKNOWN_DEPTH
 @group(1) @binding(1) var noise_tex: texture_2d<f32>;
 @group(1) @binding(2) var ao_out: texture_storage_2d<r32float, write>;
 // LAYERS = 2: both layers' view z in one texel (x: layer 1, y: layer 2; 0 = nothing
-// behind), wgsl/layer_pair.wgsl; never read with one layer
-@group(1) @binding(3) var zpair: texture_2d<f32>;
+// behind), wgsl/layer_pair.wgsl; never read with one layer (then bound to a 1x1 stand-in)
+@group(1) @binding(3) var zpair: TexRG32;
 
 // The march reads both view z with one load from zpair, except where layer 2 is taken
 // as empty (the probe's LAYER2_EMPTY run, bound to layer 1 alone) and with DEPTH_MIPS
@@ -164,13 +164,13 @@ fn sample_at(px: Pixel, q: vec2<f32>, fq_image: vec2<f32>) -> Step {
     var z: f32;
     var z2 = 0.0;
     if LAYERS == 2u && !LAYER2_EMPTY && !DEPTH_MIPS {  // one load for both layers
-        let zz = textureLoad(zpair, vec2<i32>(fq), 0).xy;
+        let zz = load_rg32(zpair, vec2<i32>(fq));
         z = zz.x;
         z2 = zz.y;
     } else {
         z = load_depth(fq, u32(at.z));
         if LAYERS == 2u && !LAYER2_EMPTY {
-            z2 = textureLoad(zpair, vec2<i32>(fq), 0).y;
+            z2 = load_rg32(zpair, vec2<i32>(fq)).y;
         }
     }
     st.ray = pixel_ray_at(px, q);

@@ -6,7 +6,7 @@
 // (tests/gpu/test_layers.py, the two-layer GPU-vs-twin tests).
 #include "common.wgsl"
 
-@group(1) @binding(0) var z2_low: texture_2d<f32>;  // layer 2's view z, AO resolution
+@group(1) @binding(0) var z2_low: TexR32;  // layer 2's view z, AO resolution
 @group(1) @binding(1) var pair_out: texture_storage_2d<rg32float, write>;
 
 @compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
@@ -16,5 +16,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let at = vec2<i32>(gid.xy);
-    textureStore(pair_out, at, vec4<f32>(load_r32(zbuf, at), textureLoad(z2_low, at, 0).x, 0.0, 0.0));
+    textureStore(pair_out, at, vec4<f32>(load_r32(zbuf, at), load_r32(z2_low, at), 0.0, 0.0));
 }

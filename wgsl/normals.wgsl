@@ -9,7 +9,7 @@
 #include "common.wgsl"
 
 @group(1) @binding(0) var gbuf: texture_2d<f32>;    // the uploaded G-buffer: its depth (w)
-@group(1) @binding(1) var z_full: texture_2d<f32>;  // view z, 0 = background
+@group(1) @binding(1) var z_full: TexR32;  // view z, 0 = background
 @group(1) @binding(2) var g_out: texture_storage_2d<rgba32float, write>;
 
 fn pos_at(q: vec2<i32>, z: f32) -> vec3<f32> {
@@ -22,7 +22,7 @@ fn z_at(q: vec2<i32>) -> f32 {
     if q.x < 0 || q.y < 0 || f32(q.x) >= P.width || f32(q.y) >= P.height {
         return 0.0;
     }
-    return textureLoad(z_full, q, 0).x;
+    return load_r32(z_full, q);
 }
 
 // The difference along one axis (step o): to the neighbour ahead (+o) or from the
@@ -48,7 +48,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if !inside {
         return;
     }
-    let zc = textureLoad(z_full, px, 0).x;
+    let zc = load_r32(z_full, px);
     let g = textureLoad(gbuf, px, 0);
     if zc == 0.0 {
         textureStore(g_out, px, vec4<f32>(0.0, 0.0, 0.0, 1.0));  // background: the clear value

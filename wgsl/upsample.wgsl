@@ -25,7 +25,7 @@
 const UPSAMPLE_PLANE: f32 = 0.05;  // plane-distance width, in AO radii
 const UPSAMPLE_FLAT: f32 = 1.0 / 255.0;  // AO spread of a flat block: one step of an 8-bit image
 
-@group(1) @binding(0) var gbuf: texture_2d<f32>;      // full resolution: normals
+@group(1) @binding(0) var gbuf: TexRGBA32;      // full resolution: normals
 @group(1) @binding(1) var z_full: TexR32;    // full resolution: view z
 @group(1) @binding(2) var ao_low: TexR32;    // AO at the lower resolution
 @group(1) @binding(3) var ao_out: texture_storage_2d<r32float, write>;
@@ -52,7 +52,7 @@ fn corner(i0: vec2<i32>, o: vec2<i32>, low: vec2<i32>, size: vec2<f32>) -> Corne
     c.z = load_r32(zbuf, q);  // = z_full at src (the downsample's one fixed texel)
     if c.z != 0.0 {
         c.pos = full_pos(src, c.z, size);
-        c.n = textureLoad(gbuf, src, 0).xyz;
+        c.n = load_rgba32(gbuf, src).xyz;
         c.ao = load_r32(ao_low, q);
     }
     return c;
@@ -68,7 +68,7 @@ fn bilinear(o: vec2<i32>, frac: vec2<f32>) -> f32 {
 // The upsampled AO of pixel px (view z zp != 0) from its block's corners.
 fn upsample_pixel(px: vec2<i32>, zp: f32, frac: vec2<f32>, corners: array<Corner, 4>, size: vec2<f32>) -> f32 {
     let pp = full_pos(px, zp, size);
-    let np = textureLoad(gbuf, px, 0).xyz;
+    let np = load_rgba32(gbuf, px).xyz;
     let inv_width = 1.0 / (UPSAMPLE_PLANE * P.radius);
     var sum = 0.0;
     var wsum = 0.0;

@@ -54,12 +54,12 @@ VERTEX_POSITIONS = {
 }
 
 
-def texel_reads(reads: str) -> dict:
-    """The layout entry of an r32float texture a shader reads with load_r32: a sampled
-    texture ('sampled') or a read-only storage texture ('storage'), as the shader's
-    reads.wgsl declares it (hbao_wgpu/gpu/shaders.py)."""
+def texel_reads(reads: str, fmt: str = "r32float") -> dict:
+    """The layout entry of an r32float (rg32float) texture a shader reads with load_r32
+    (load_rg32): a sampled texture ('sampled') or a read-only storage texture
+    ('storage'), as the shader's reads.wgsl declares it (hbao_wgpu/gpu/shaders.py)."""
     if reads == "storage":
-        return {"storage_texture": {"access": "read-only", "format": "r32float", "view_dimension": "2d"}}
+        return {"storage_texture": {"access": "read-only", "format": fmt, "view_dimension": "2d"}}
     return {"texture": UNFILTERABLE}
 
 
@@ -77,6 +77,16 @@ class SharedLayouts:
     def r32(self) -> dict:
         """The layout entry of an r32float texture read with load_r32."""
         return texel_reads(self.reads)
+
+    @property
+    def rg32(self) -> dict:
+        """The layout entry of an rg32float texture read with load_rg32."""
+        return texel_reads(self.reads, "rg32float")
+
+    @property
+    def rgba32(self) -> dict:
+        """The layout entry of an rgba32float texture read with load_rgba32."""
+        return texel_reads(self.reads, "rgba32float")
 
 
 @dataclass
@@ -472,9 +482,9 @@ class NormalsPass(_GBufferWriterPass):
     name = shader = "normals"
 
     def make_layouts(self, device, shared):
-        tex = (S.COMPUTE, {"texture": UNFILTERABLE})
+        tex, r32 = (S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, shared.r32)
         own = _layout(
-            device, "normals: gbuffer, view_z, gbuffer out", [tex, tex, (S.COMPUTE, {"storage_texture": STORE_RGBA32})]
+            device, "normals: gbuffer, view_z, gbuffer out", [tex, r32, (S.COMPUTE, {"storage_texture": STORE_RGBA32})]
         )
         return [shared.params, own]
 
@@ -579,7 +589,7 @@ class LayerPairPass(Pass):
 
     def make_layouts(self, device, shared):
         store = {"access": "write-only", "format": "rg32float", "view_dimension": "2d"}
-        entries = [(S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, {"storage_texture": store})]
+        entries = [(S.COMPUTE, shared.r32), (S.COMPUTE, {"storage_texture": store})]
         return [shared.compute, _layout(device, "layer_pair: layer-2 view z low, pair out", entries)]
 
     def encode(self, enc, frame, pipes, res, ts):
@@ -606,7 +616,7 @@ class HbaoPass(Pass):
                 (S.COMPUTE, {"texture": UNFILTERABLE}),
                 (S.COMPUTE, {"texture": UNFILTERABLE}),
                 (S.COMPUTE, {"storage_texture": STORE_R32}),
-                (S.COMPUTE, {"texture": UNFILTERABLE}),
+                (S.COMPUTE, shared.rg32),
                 (S.COMPUTE, {"texture": UNFILTERABLE}),
             ],
         )
@@ -622,14 +632,14 @@ class HbaoPass(Pass):
         noise = res.noise_view(s.noise, s.noise_seed, shift)
         # two layers: both view z in one texel (LayerPairPass); with one layer the shader
         # never reads binding 3 (LAYERS = 1 compiles the read out) and no layer-2 texture
-        # exists: layer 1's view z stands in for it
-        z2 = t.layer2.pair if s.layers == 2 else t.view_z_low
+        # exists: a 1x1 rg32float texture stands in for it (the binding's format)
+        z2 = t.view(t.layer2.pair) if s.layers == 2 else res.unread_pair_view()
 
         # without depth_mips binding 4 is never read (DEPTH_MIPS = 0) and no chain exists
         mips = t.depth_mips.all if s.depth_mips else t.view(t.view_z_low)
 
         def make():
-            views = (t.view(t.gbuffer), noise, t.view(t.ao[out]), t.view(z2), mips)
+            views = (t.view(t.gbuffer), noise, t.view(t.ao[out]), z2, mips)
             return self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], self.name)
 
         return t.bind_groups.get((self.name, s.noise, s.noise_seed, s.layers, shift, out, s.depth_mips), make)
@@ -746,11 +756,11 @@ class UpsamplePass(Pass):
     projected = True
 
     def make_layouts(self, device, shared):
-        tex, r32 = (S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, shared.r32)
+        r32 = (S.COMPUTE, shared.r32)
         own = _layout(
             device,
             "upsample: gbuffer, view_z, ao low, ao out",
-            [tex, r32, r32, (S.COMPUTE, {"storage_texture": STORE_R32})],
+            [(S.COMPUTE, shared.rgba32), r32, r32, (S.COMPUTE, {"storage_texture": STORE_R32})],
         )
         return [shared.compute, own]
 

@@ -64,7 +64,8 @@ class Targets:
             size=size,
             format="rgba32float",
             label=f"gbuffer {width}x{height}",
-            usage=TU.RENDER_ATTACHMENT | TU.TEXTURE_BINDING | TU.COPY_SRC | TU.COPY_DST,
+            # STORAGE_BINDING: read as a read-only storage texture (Renderer(reads='storage'))
+            usage=TU.RENDER_ATTACHMENT | TU.TEXTURE_BINDING | TU.STORAGE_BINDING | TU.COPY_SRC | TU.COPY_DST,
         )
         self.depth = device.create_texture(
             size=size, format="depth32float", usage=TU.RENDER_ATTACHMENT, label=f"zbuffer {width}x{height}"
@@ -215,9 +216,20 @@ class Resources:
         self.staging_created = 0  # read-back buffers made (pool misses)
         self.kernels = LRU(self.MAX_KERNELS)
         self.noise = LRU(self.MAX_NOISE)
+        self._unread_pair = None
 
     def targets_for(self, width: int, height: int, factor: int = 1) -> Targets:
         return self.targets.get((width, height, factor), lambda: Targets(self.device, width, height, factor))
+
+    def unread_pair_view(self):
+        """A 1x1 rg32float texture for the HBAO pass's layer-2 binding where one layer is
+        marched (the shader never reads it; the binding needs the format), made once."""
+        if self._unread_pair is None:
+            tex = self.device.create_texture(
+                size=(1, 1, 1), format="rg32float", usage=TU.TEXTURE_BINDING | TU.STORAGE_BINDING, label="unread pair"
+            )
+            self._unread_pair = tex.create_view(label="unread pair")
+        return self._unread_pair
 
     def noise_view(self, kind: str, seed: int, shift: int = 0):
         """The noise texture, rolled by `shift` texels on both axes (a guard band's margin in
