@@ -16,10 +16,10 @@
 @group(1) @binding(2) var ao_out: texture_storage_2d<r32float, write>;
 
 // hbao.wgsl march_hbao / march_gtao loop head + sample_at, loads only: the sum of view z along one direction.
-fn march_loads(center: vec2<f32>, dir_px: vec2<f32>, step_px: f32, jit: f32, n_steps: u32) -> f32 {
+fn march_loads(center: vec2<f32>, dir_px: vec2<f32>, step_px: f32, jit: f32, n_steps: f32) -> f32 {
     var sum = 0.0;
     let size = vec2<f32>(P.width, P.height);  // as hbao.wgsl's px.size
-    for (var i = 0u; i < n_steps; i++) {
+    for (var i = 0.0; i < n_steps; i += 1.0) {
         let fq = floor(march_point(center, dir_px, i, jit, step_px));
         if !in_image(fq, size) {
             break;
@@ -49,8 +49,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         textureStore(ao_out, px, vec4<f32>(1.0));
         return;
     }
-    let n_steps = min(STEPS, u32(r_px));
-    let step_px = r_px / f32(n_steps);
+    let n_steps = f32(min(STEPS, u32(r_px)));
+    let step_px = r_px / n_steps;
 
     let rj = rotation_jitter(gid.xy, noise_tex);
     var state = first_slice(rj.x);

@@ -72,7 +72,7 @@ struct Pixel {
     view_dir: vec3<f32>, // unit vector from the point to the eye
     step_px: f32,        // march step, AO texels
     jit: f32,            // first step, in steps
-    n_steps: u32,
+    n_steps: f32,        // samples per march, a whole number (march.wgsl march_point)
 };
 
 // The view ray (z = -1) through AO-texel coordinates q, texel centres at +0.5:
@@ -228,7 +228,7 @@ fn march_hbao(px: Pixel, dir_px: vec2<f32>) -> f32 {
         h -= sines.y;
     }
     var ao = 0.0;
-    for (var i = 0u; i < px.n_steps; i++) {
+    for (var i = 0.0; i < px.n_steps; i += 1.0) {
         let q = march_point(px.center, dir_px, i, px.jit, px.step_px);
         let fq = floor(q);
         if !in_image(fq, px.size) {
@@ -354,7 +354,7 @@ fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
     let inv_r2 = P.inv_r2;
     var mask = 0u;
     var ao = 0.0;
-    for (var i = 0u; i < px.n_steps; i++) {
+    for (var i = 0.0; i < px.n_steps; i += 1.0) {
         let q = march_point(px.center, dir_px, i, px.jit, px.step_px);
         let fq = floor(q);
         if !in_image(fq, px.size) {
@@ -398,7 +398,7 @@ fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
 // (tests/gpu/test_hard_cases.py, the flat-floor cases).
 fn march_gtao(px: Pixel, dir_px: vec2<f32>, low_cos: f32) -> f32 {
     var hc = low_cos;
-    for (var i = 0u; i < px.n_steps; i++) {
+    for (var i = 0.0; i < px.n_steps; i += 1.0) {
         let q = march_point(px.center, dir_px, i, px.jit, px.step_px);
         let fq = floor(q);
         if !in_image(fq, px.size) {
@@ -506,8 +506,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         textureStore(ao_out, op, vec4<f32>(1.0));
         return;
     }
-    px.n_steps = min(STEPS, u32(r_px));
-    px.step_px = r_px / f32(px.n_steps);
+    px.n_steps = f32(min(STEPS, u32(r_px)));
+    px.step_px = r_px / px.n_steps;
 
     let rj = rotation_jitter(vec2<u32>(ip), noise_tex);
     px.jit = rj.y;
