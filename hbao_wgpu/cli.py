@@ -154,7 +154,8 @@ def _print_timing(r, res, t0: float) -> None:
     """The adapter, the GPU time of each pass that ran (times_ms has no 'blur' without
     a blur) and the wall time since t0."""
     info = r.adapter_info
-    print(f"adapter: {info.get('device')} ({info.get('adapter_type')}, {info.get('backend_type')})")
+    kind = f"{info.get('adapter_type')}, {info.get('backend_type')}, {r.reads} texture reads"
+    print(f"adapter: {info.get('device')} ({kind})")
     if res.times_ms:
         times = ", ".join(f"{name} {ms:.2f} ms" for name, ms in res.times_ms.items())
         print(f"GPU time: {times} (first call includes shader compilation)")

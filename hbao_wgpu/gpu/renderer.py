@@ -318,7 +318,7 @@ def probe_choice(frame: Frame, res: Resources) -> int:
 def resolve_reads(reads: str, adapter_info: dict) -> str:
     """Renderer(reads=...): 'sampled' or 'storage' as given, or for 'auto' the faster
     kind measured on the adapter's kind: 'storage' on a CPU adapter (lavapipe: the HBAO
-    pass 0.60-0.72x, benchmarks/gather_ceiling.py --reads both), 'sampled' on a GPU,
+    pass 0.60-0.72x in two runs of benchmarks/gather_ceiling.py), 'sampled' on a GPU,
     the kind the published HBAO implementations read (no GPU measurement of the
     other yet)."""
     if reads == "auto":
