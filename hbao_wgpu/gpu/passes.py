@@ -4,10 +4,10 @@ encoder under the timestamp slot the renderer hands it.
 
 Bind groups: group 0 is shared.  Every compute pass binds the constants block at
 group 0 binding 0 and (where it reads it) the view-z texture at binding 1
-(wgsl/common.wgsl); each pass's own resources are in group 1.  The r32float textures
-the compute passes read with load_r32 (wgsl/reads_*.wgsl) are bound as sampled or as
-read-only storage textures, one kind per renderer (SharedLayouts.reads).  The G-buffer render
-pass has only its camera uniform, at group 0.
+(wgsl/common.wgsl); each pass's own resources are in group 1.  The float textures
+the compute passes read per sample (load_r32, load_rg32, load_rgba32: wgsl/reads_*.wgsl)
+are bound as sampled or as read-only storage textures, one kind per renderer
+(SharedLayouts.reads).  The G-buffer render pass has only its camera uniform, at group 0.
 """
 
 from __future__ import annotations
@@ -55,9 +55,10 @@ VERTEX_POSITIONS = {
 
 
 def texel_reads(reads: str, fmt: str = "r32float") -> dict:
-    """The layout entry of an r32float (rg32float) texture a shader reads with load_r32
-    (load_rg32): a sampled texture ('sampled') or a read-only storage texture
-    ('storage'), as the shader's reads.wgsl declares it (hbao_wgpu/gpu/shaders.py)."""
+    """The layout entry of a texture of format `fmt` (r32float, rg32float, rgba32float)
+    that a shader reads with load_r32 / load_rg32 / load_rgba32: a sampled texture
+    ('sampled') or a read-only storage texture ('storage'), as the shader's reads.wgsl
+    declares it (hbao_wgpu/gpu/shaders.py)."""
     if reads == "storage":
         return {"storage_texture": {"access": "read-only", "format": fmt, "view_dimension": "2d"}}
     return {"texture": UNFILTERABLE}
@@ -66,7 +67,7 @@ def texel_reads(reads: str, fmt: str = "r32float") -> dict:
 @dataclass(frozen=True)
 class SharedLayouts:
     """The group-0 layouts (`compute`: constants + view z, for the passes that read view
-    z; `params`: constants only, for those that write it) and the kind of r32float
+    z; `params`: constants only, for those that write it) and the kind of texture
     reads (`reads`) every pass's layouts and shaders are made for."""
 
     compute: object

@@ -333,10 +333,11 @@ class Renderer:
     """HBAO on one wgpu device: the passes, their pipelines (built once per
     specialisation) and the resources they reuse across calls.
 
-    `reads`: how the compute passes read their r32float textures (view z, AO): as
-    sampled textures ('sampled') or read-only storage textures ('storage'); 'auto'
-    picks per adapter (resolve_reads).  The two read the same texel values, so the AO
-    is the same bit for bit; only the time differs."""
+    `reads`: how the compute passes read their float textures per sample (view z, AO,
+    the layer pair, the upsample's normals): as sampled textures ('sampled') or
+    read-only storage textures ('storage'); 'auto' picks per adapter (resolve_reads).
+    The two read the same texel values, so the AO is the same bit for bit; only the
+    time differs (tests/gpu/test_reads.py)."""
 
     def __init__(self, device: wgpu.GPUDevice | None = None, reads: str = "auto"):
         if not isinstance(reads, str):
