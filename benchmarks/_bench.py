@@ -48,7 +48,7 @@ def run_record(script: str, argv: list[str] | None, renderer) -> dict:
         "git_head": _git("rev-parse", "HEAD"),
         "uncommitted": _git("status", "--porcelain", "--", "wgsl", "hbao_wgpu", "benchmarks").splitlines(),
         "adapter": renderer.adapter_info,
-        "reads": renderer.reads,  # Renderer(reads=...): how its compute passes read r32float textures
+        "reads": renderer.reads,  # Renderer(reads=...): how its compute passes read their float textures
         "has_timestamps": renderer.has_timestamps,
         "cpu_count": os.cpu_count(),
         "machine": platform.machine(),
@@ -57,14 +57,11 @@ def run_record(script: str, argv: list[str] | None, renderer) -> dict:
     }
 
 
-def add_reads_option(ap) -> None:
+def add_reads_option(ap, help: str = "how the compute passes read their float textures (default: the adapter's kind)"):
     """--reads: Renderer(reads=...) of the timed renderer ('auto': the adapter's kind)."""
-    ap.add_argument(
-        "--reads",
-        default="auto",
-        choices=("auto", "sampled", "storage"),
-        help="how the compute passes read their r32float textures (default: the adapter's kind)",
-    )
+    from hbao_wgpu.gpu.shaders import READS
+
+    ap.add_argument("--reads", default="auto", choices=("auto", *READS), help=help)
 
 
 def stats(values: list[float]) -> dict:

@@ -1,7 +1,7 @@
 """How close the HBAO pass is to its gather ceiling: HBAO pass time / the time of a
 kernel that makes only its texture loads.
 
-    python benchmarks/gather_ceiling.py            # 512x512 and 1920x1080, ~3 min on lavapipe (2 cores)
+    python benchmarks/gather_ceiling.py            # 512x512 and 1920x1080, both read kinds, ~7 min on lavapipe
     python benchmarks/gather_ceiling.py --quick    # 64x64, 2 runs, writes to a temporary folder
     python benchmarks/gather_ceiling.py --reads sampled   # one read kind only (default: both)
 

@@ -18,6 +18,8 @@ import platform
 import statistics
 import time
 
+import _bench  # benchmarks/_bench.py: benchmarks/ is on sys.path when this runs as a script
+
 import hbao_wgpu as hb
 from hbao_wgpu.gpu import Renderer
 
@@ -46,7 +48,7 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=7)
     ap.add_argument("--resolution", choices=("full", "half", "quarter"), help="default: Settings()'s")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "pass_times.json"))
-    ap.add_argument("--reads", default="auto", choices=("auto", "sampled", "storage"), help="Renderer(reads=...)")
+    _bench.add_reads_option(ap)
     args = ap.parse_args(argv)
     os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
     r = Renderer(reads=args.reads)

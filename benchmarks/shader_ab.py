@@ -39,6 +39,7 @@ from hbao_wgpu.gpu import Renderer, request_device, shaders  # noqa: E402
 from hbao_wgpu.settings import PRESETS, fields_for_cli  # noqa: E402
 
 sys.path.insert(0, str(REPO / "benchmarks"))
+import _bench  # noqa: E402
 from gather_ceiling import Ceiling  # noqa: E402  (its HBAO-pass-alone timing)
 
 
@@ -129,11 +130,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None, help="JSON output (default: a temporary file)")
     ap.add_argument("--set", default=None, help="NAME=VALUE,... Settings fields given to every setting")
     ap.add_argument("--only", default=None, help="comma-separated settings to time (default: all)")
-    ap.add_argument(
-        "--reads",
-        default="auto",
-        choices=("auto", "sampled", "storage"),
-        help="Renderer(reads=...) of both versions; 'sampled' for a base from before wgsl/reads_*.wgsl",
+    _bench.add_reads_option(
+        ap, "Renderer(reads=...) of both versions; 'sampled' for a base from before wgsl/reads_*.wgsl"
     )
     args = ap.parse_args(argv)
     os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")

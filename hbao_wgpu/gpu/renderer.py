@@ -315,17 +315,25 @@ def probe_choice(frame: Frame, res: Resources) -> int:
     return 2 if frame.layer_share >= LAYER_PROBE_SHARE else 1
 
 
+def check_reads(reads) -> None:
+    """Renderer(reads=...) is 'auto', 'sampled' or 'storage': TypeError / ValueError
+    otherwise, before any GPU work."""
+    allowed = ", ".join(map(repr, ("auto", *READS)))
+    if not isinstance(reads, str):
+        raise TypeError(f"reads must be a str ({allowed}), not {type(reads).__name__}")
+    if reads != "auto" and reads not in READS:
+        raise ValueError(f"reads must be one of {allowed}, not {reads!r}")
+
+
 def resolve_reads(reads: str, adapter_info: dict) -> str:
     """Renderer(reads=...): 'sampled' or 'storage' as given, or for 'auto' the faster
     kind measured on the adapter's kind: 'storage' on a CPU adapter (lavapipe: the HBAO
     pass 0.60-0.72x in two runs of benchmarks/gather_ceiling.py), 'sampled' on a GPU,
     the kind the published HBAO implementations read (no GPU measurement of the
     other yet)."""
+    check_reads(reads)
     if reads == "auto":
         return "storage" if adapter_info.get("adapter_type") == "CPU" else "sampled"
-    if reads not in READS:
-        allowed = ", ".join(map(repr, ("auto", *READS)))
-        raise ValueError(f"reads must be one of {allowed}, not {reads!r}")
     return reads
 
 
@@ -340,8 +348,7 @@ class Renderer:
     time differs (tests/gpu/test_reads.py)."""
 
     def __init__(self, device: wgpu.GPUDevice | None = None, reads: str = "auto"):
-        if not isinstance(reads, str):
-            raise TypeError(f"reads must be a str ('auto', 'sampled' or 'storage'), not {type(reads).__name__}")
+        check_reads(reads)
         d = self.device = device or request_device()
         self.reads = resolve_reads(reads, dict(d.adapter.info))
         self.has_timestamps = "timestamp-query" in d.features
