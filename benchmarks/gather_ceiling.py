@@ -66,7 +66,7 @@ from hbao_wgpu.settings import PRESETS
 
 KERNEL = Path(__file__).with_suffix(".wgsl")
 # the override constants of gather_ceiling.wgsl and its includes (RES_FACTOR: only where not full resolution)
-OVERRIDES = ("DIRECTIONS", "STEPS", "ROTATE", "JITTER", "NOISE_SIZE", "RES_FACTOR")
+OVERRIDES = ("DIRECTIONS", "STEPS", "UNROLL_STEPS", "ROTATE", "JITTER", "NOISE_SIZE", "RES_FACTOR")
 _INCLUDE = re.compile(r'^#include "([A-Za-z0-9_]+)\.wgsl"\s*$', re.MULTILINE)
 
 

@@ -2,9 +2,12 @@
 // (main, the march loop head and sample_at) and nothing else.  Per pixel: the G-buffer
 // texel (background early-out), the centre's view z, the noise texel, then for
 // every direction of the same set (same angles, rotation, jitter, r_px clamp,
-// n_steps and step_px) the same sample positions, the same floor() texel and
-// the same `break` when a sample leaves the image.  The loaded view z values
-// are summed and the sum written, so no load can be optimised away.
+// n_steps and step_px) the same sample positions, the same floor() texel, and the
+// same loop form as march_hbao (march.wgsl, "Loop forms": STEPS masked samples up to
+// UNROLL_STEPS, else pairs with the `break` when a sample leaves the image), so that
+// the ratio measures the pass's arithmetic, not a loop form the kernel lacks.  The
+// view z values loaded (0 where masked) are summed and the sum written, so no load
+// can be optimised away.
 // Bindings and override constants are those of the HBAO pass (same layouts), and
 // like it the kernel runs at the AO resolution (RES_FACTOR, common.wgsl).
 // Same pattern guarded by tests/integration/test_benchmarks_smoke.py
@@ -19,12 +22,25 @@
 fn march_loads(center: vec2<f32>, dir_px: vec2<f32>, step_px: f32, jit: f32, n_steps: f32) -> f32 {
     var sum = 0.0;
     let size = vec2<f32>(P.width, P.height);  // as hbao.wgsl's px.size
-    for (var i = 0.0; i < n_steps; i += 1.0) {
-        let fq = floor(march_point(center, dir_px, i, jit, step_px));
-        if !in_image(fq, size) {
+    if STEPS <= UNROLL_STEPS {
+        for (var i = 0u; i < STEPS; i++) {
+            let fq = floor(march_point(center, dir_px, f32(i), jit, step_px));
+            let inside = f32(i) < n_steps && in_image(fq, size);
+            sum += select(0.0, load_r32(zbuf, vec2<i32>(fq)), inside);
+        }
+        return sum;
+    }
+    for (var i = 0.0; i < n_steps; i += 2.0) {
+        let fa = floor(march_point(center, dir_px, i, jit, step_px));
+        if !in_image(fa, size) {
             break;
         }
-        sum += load_r32(zbuf, vec2<i32>(fq));
+        let fb = floor(march_point(center, dir_px, i + 1.0, jit, step_px));
+        let b_inside = i + 1.0 < n_steps && in_image(fb, size);
+        let za = load_r32(zbuf, vec2<i32>(fa));
+        let zb = select(0.0, load_r32(zbuf, vec2<i32>(fb)), b_inside);
+        sum += za;
+        sum += zb;
     }
     return sum;
 }

@@ -36,15 +36,15 @@ from hbao_wgpu.gpu import request_device
 REPO = Path(__file__).resolve().parent.parent
 
 # the e of march_hbao with the snap correction (the face plane's sine along the sample's ray)
-_E = """        let len_d = sqrt(st.dist2);
-        var e = st.d.z / len_d;
-        if SNAP {
-            let t = plane_dir(px, st.ray);
-            let len_t = sqrt(dot3(t));
-            e = fma(st.d.z, len_t, -t.z * len_d) / (len_d * len_t);
-        }"""
-_UPDATE = """        ao = select(ao, fma(w, e - h, ao), rise);
-        h = select(h, e, rise);"""
+_E = """    let len_d = sqrt(st.dist2);
+    var e = st.d.z / len_d;
+    if SNAP {
+        let t = plane_dir(px, st.ray);
+        let len_t = sqrt(dot3(t));
+        e = fma(st.d.z, len_t, -t.z * len_d) / (len_d * len_t);
+    }"""
+# hbao_sample's result: (h, ao) after the sample
+_UPDATE = """    return vec2<f32>(select(h, e, rise), select(ao, fma(w, e - h, ao), rise));"""
 _POINT = """    st.d = point_on(st.ray, z) - px.pos;
     st.dist2 = dot3(st.d);"""
 
@@ -57,7 +57,7 @@ _NO_TANGENT = (
 KNOCKOUTS: dict[str, tuple[str, list[tuple[str, str]]]] = {
     "snap_correction": (
         "the face plane's sine along the snapped sample's ray (plane_dir, |t|, the combined division)",
-        [(_E, "        let len_d = sqrt(st.dist2);\n        var e = st.d.z / len_d;")],
+        [(_E, "    let len_d = sqrt(st.dist2);\n    var e = st.d.z / len_d;")],
     ),
     "divider": (
         "the two square roots and the division of e (the CPU's divider unit), as multiplications",
@@ -81,7 +81,7 @@ KNOCKOUTS: dict[str, tuple[str, list[tuple[str, str]]]] = {
     ),
     "update": (
         "the horizon's and the sum's selects (every sample raises the horizon)",
-        [(_UPDATE, "        ao = fma(w, e - h, ao);\n        h = e;")],
+        [(_UPDATE, "    return vec2<f32>(e, fma(w, e - h, ao));")],
     ),
     "tangent": ("the tangent's sines per direction (tangent_sines)", [_NO_TANGENT]),
     "everything": (
@@ -90,10 +90,10 @@ KNOCKOUTS: dict[str, tuple[str, list[tuple[str, str]]]] = {
             (_POINT, "    st.d = vec3<f32>(0.0, 0.0, z);\n    st.dist2 = z;"),
             (
                 _E + "\n",
-                "        var e = st.dist2;\n",
+                "    var e = st.dist2;\n",
             ),
             ("let used = st.use_it && st.dist2 > 0.0 && x < 1.0;", "let used = true;"),
-            (_UPDATE, "        ao += e;"),
+            (_UPDATE, "    return vec2<f32>(h, ao + e);"),
             (
                 "    let sines = tangent_sines(px, dir_px);\n    var h",
                 "    let sines = vec2<f32>(0.5, 0.25);\n    var h",

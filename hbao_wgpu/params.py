@@ -132,11 +132,20 @@ def projection_constants(proj: Projection) -> dict:
     return {"ORTHO": 1} if proj.ortho else {}
 
 
+#: Marches of at most UNROLL_STEPS samples run as a loop of STEPS masked samples, longer
+#: ones in pairs with a break (wgsl/march.wgsl, "Loop forms"; the same AO bit for bit,
+#: tests/gpu/test_pipeline.py test_loop_forms_agree).  8: lavapipe's compiler unrolls the
+#: fixed loop up to 8 samples; at 10 and 12 it no longer does, and that loop then took
+#: 1.06-1.09x the pair loop's time (benchmarks/shader_ab.py --set steps=10 / 12).
+UNROLL_STEPS = 8
+
+
 def hbao_constants(settings: Settings, noise_size: int) -> dict:
     """The `override` constants of wgsl/hbao.wgsl (the specialisation key)."""
     return {
         "DIRECTIONS": settings.directions,
         "STEPS": settings.steps,
+        "UNROLL_STEPS": UNROLL_STEPS,
         "ROTATE": int(settings.rotate and settings.noise != "none"),
         "JITTER": int(settings.jitter and settings.noise != "none"),
         "SNAP": int(settings.snap),

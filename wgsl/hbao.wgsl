@@ -157,20 +157,22 @@ struct Step {
     z2: f32,
 };
 
-fn sample_at(px: Pixel, q: vec2<f32>, fq_image: vec2<f32>) -> Step {
+// inside = false: the sample counts as background (z = 0), whatever its texel (or the
+// texture's answer off the image) holds; march_hbao's loops load such samples, masked.
+fn sample_at(px: Pixel, q: vec2<f32>, fq_image: vec2<f32>, inside: bool) -> Step {
     var st: Step;
     let at = sample_texel(q - px.center, fq_image);  // DEPTH_MIPS: the level's texel (depth_mips_read.wgsl)
     let fq = at.xy;
     var z: f32;
     var z2 = 0.0;
     if LAYERS == 2u && !LAYER2_EMPTY && !DEPTH_MIPS {  // one load for both layers
-        let zz = load_rg32(zpair, vec2<i32>(fq));
+        let zz = select(vec2<f32>(0.0), load_rg32(zpair, vec2<i32>(fq)), inside);
         z = zz.x;
         z2 = zz.y;
     } else {
-        z = load_depth(fq, u32(at.z));
+        z = select(0.0, load_depth(fq, u32(at.z)), inside);
         if LAYERS == 2u && !LAYER2_EMPTY {
-            z2 = load_rg32(zpair, vec2<i32>(fq)).y;
+            z2 = select(0.0, load_rg32(zpair, vec2<i32>(fq)).y, inside);
         }
     }
     st.ray = pixel_ray_at(px, q);
@@ -214,6 +216,30 @@ fn plane_sine(px: Pixel, ray: vec3<f32>) -> f32 {
     return sin_elevation(plane_dir(px, ray));
 }
 
+// One sample of march_hbao: the horizon sine h and the sum ao after it.  Background,
+// the centre texel itself and points beyond the radius never occlude (one layer only:
+// two-layer HBAO marches sectors, march_sectors).
+fn hbao_sample(px: Pixel, st: Step, h: f32, ao: f32) -> vec2<f32> {
+    let x = st.dist2 * px.inv_r2;  // (r / R)^2
+    let used = st.use_it && st.dist2 > 0.0 && x < 1.0;
+    // e = d.z / |d| - plane_sine: with SNAP over one division, (d.z |t| - t.z |d|) /
+    // (|d| |t|), t = plane_dir (sqrt and division are lavapipe's costliest steps)
+    // (|t| = 0 only at the pixel's own texel, which `used` leaves out)
+    let len_d = sqrt(st.dist2);
+    var e = st.d.z / len_d;
+    if SNAP {
+        let t = plane_dir(px, st.ray);
+        let len_t = sqrt(dot3(t));
+        e = fma(st.d.z, len_t, -t.z * len_d) / (len_d * len_t);
+    }
+    let rise = used && e > h;
+    var w = 1.0;
+    if ATTENUATION {
+        w = 1.0 - x;
+    }
+    return vec2<f32>(select(h, e, rise), select(ao, fma(w, e - h, ao), rise));
+}
+
 // HBAO along one direction: sum of W(r) * (sin h_i - sin h_(i-1)) over the
 // samples that raise the horizon, starting at the biased tangent angle.
 // With SNAP a snapped sample sits off the march line, in another azimuth, where the
@@ -221,43 +247,41 @@ fn plane_sine(px: Pixel, ray: vec3<f32>) -> f32 {
 // relative to the plane's along its own ray (plane_sine) and the horizon relative
 // to the tangent's, so samples on the plane itself never occlude
 // (tests/gpu/test_hard_cases.py, the flat-floor cases).
+// Two loop forms (march.wgsl, "Loop forms"), the same samples in the same order, so
+// the same AO bit for bit (tests/gpu/test_pipeline.py, test_loop_forms_agree):
+// STEPS <= UNROLL_STEPS, a loop of STEPS samples, each masked by `inside`; else
+// samples in pairs, the second masked, the loop ending at the first texel off the image.
 fn march_hbao(px: Pixel, dir_px: vec2<f32>) -> f32 {
     let sines = tangent_sines(px, dir_px);
     var h = sines.x;  // sin of the horizon so far (SNAP: minus sin of the tangent)
     if SNAP {
         h -= sines.y;
     }
-    var ao = 0.0;
-    for (var i = 0.0; i < px.n_steps; i += 1.0) {
-        let q = march_point(px.center, dir_px, i, px.jit, px.step_px);
-        let fq = floor(q);
-        if !in_image(fq, px.size) {
+    var ha = vec2<f32>(h, 0.0);  // (h, ao)
+    if STEPS <= UNROLL_STEPS {
+        for (var i = 0u; i < STEPS; i++) {
+            let q = march_point(px.center, dir_px, f32(i), px.jit, px.step_px);
+            let fq = floor(q);
+            let inside = f32(i) < px.n_steps && in_image(fq, px.size);
+            ha = hbao_sample(px, sample_at(px, q, fq, inside), ha.x, ha.y);
+        }
+        return ha.y;
+    }
+    for (var i = 0.0; i < px.n_steps; i += 2.0) {
+        let qa = march_point(px.center, dir_px, i, px.jit, px.step_px);
+        let fqa = floor(qa);
+        if !in_image(fqa, px.size) {
             break;
         }
-        let st = sample_at(px, q, fq);
-        // background, the centre texel itself and points beyond the radius never occlude
-        // one layer only: two-layer HBAO marches sectors (march_sectors)
-        let x = st.dist2 * px.inv_r2;  // (r / R)^2
-        let used = st.use_it && st.dist2 > 0.0 && x < 1.0;
-        // e = d.z / |d| - plane_sine: with SNAP over one division, (d.z |t| - t.z |d|) /
-        // (|d| |t|), t = plane_dir (sqrt and division are lavapipe's costliest steps)
-        // (|t| = 0 only at the pixel's own texel, which `used` leaves out)
-        let len_d = sqrt(st.dist2);
-        var e = st.d.z / len_d;
-        if SNAP {
-            let t = plane_dir(px, st.ray);
-            let len_t = sqrt(dot3(t));
-            e = fma(st.d.z, len_t, -t.z * len_d) / (len_d * len_t);
-        }
-        let rise = used && e > h;
-        var w = 1.0;
-        if ATTENUATION {
-            w = 1.0 - x;
-        }
-        ao = select(ao, fma(w, e - h, ao), rise);
-        h = select(h, e, rise);
+        let qb = march_point(px.center, dir_px, i + 1.0, px.jit, px.step_px);
+        let fqb = floor(qb);
+        let b_inside = i + 1.0 < px.n_steps && in_image(fqb, px.size);
+        let sa = sample_at(px, qa, fqa, true);  // both loads before either sample's arithmetic
+        let sb = sample_at(px, qb, fqb, b_inside);
+        ha = hbao_sample(px, sa, ha.x, ha.y);
+        ha = hbao_sample(px, sb, ha.x, ha.y);
     }
-    return ao;
+    return ha.y;
 }
 
 // Sectors (LAYERS = 2, HBAO): the elevation range above the biased tangent, sin h from
@@ -360,7 +384,7 @@ fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
         if !in_image(fq, px.size) {
             break;
         }
-        let st = sample_at(px, q, fq);
+        let st = sample_at(px, q, fq, true);
         let use_it = st.use_it && st.dist2 > 0.0;  // not background, not the centre texel
         let ln = line_of(st, r2, fma(-plane_sine(px, st.ray), k, off0));
         // layer 1's object: it ends at layer 2 where that is its back face; else it is
@@ -404,7 +428,7 @@ fn march_gtao(px: Pixel, dir_px: vec2<f32>, low_cos: f32) -> f32 {
         if !in_image(fq, px.size) {
             break;
         }
-        let st = sample_at(px, q, fq);
+        let st = sample_at(px, q, fq, true);
         let used = st.use_it && st.dist2 > 0.0;  // not background, not the centre texel
         hc = select(hc, max(hc, gtao_candidate(px, st.ray, st.d, st.dist2, low_cos)), used);
         if LAYERS == 2u {

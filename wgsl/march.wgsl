@@ -40,6 +40,17 @@ fn rotation_jitter(gid: vec2<u32>, noise_tex: texture_2d<f32>) -> vec2<f32> {
     return rj;
 }
 
+// Loop forms.  On lavapipe a loop whose trip count differs between the SIMD lanes
+// (n_steps, the break at the image edge) carries a lane mask that every loop variable
+// is blended with on every iteration; a loop of the constant STEPS is unrolled by the
+// shader compiler (NIR, up to about 8 samples of march_hbao's body) and has none.  So
+// march_hbao and the gather ceiling (benchmarks/gather_ceiling.wgsl, the same form as
+// the pass, so the ratio still measures the arithmetic alone) run STEPS samples with
+// each masked where STEPS <= UNROLL_STEPS, and pairs of samples (both loads first, the
+// second masked) with the break otherwise.  The loads made are the same in both: a
+// masked sample's texel is loaded but not used.  UNROLL_STEPS is params.UNROLL_STEPS.
+override UNROLL_STEPS: u32 = 8u;
+
 // Sample i of a march (the loop head the HBAO pass and the ceiling share; twin:
 // _steps): q = center + dir_px * ((i + jit) * step_px) and its texel floor(q), kept
 // as a float (exact for every texel of the image).  The march ends at the first

@@ -293,13 +293,17 @@ def test_aabb_frustum_test_is_conservative():
 def test_all_background_frame_costs_a_fraction_of_a_full_frame(renderer):
     """Same scene, 192x192: the camera turned away (every part culled, every pixel
     background, HBAO returns at once) vs looking into the corner (>90% covered).
-    Measured on lavapipe (medians): HBAO pass ~1.0 vs ~10-16 ms, G-buffer ~0.2 vs
-    ~1.8 ms.  Culling is proven by the draw count (0 draws), not by time: the G-buffer
-    times are a few tenths of a ms, where fixed pass overhead and other load on the
-    machine decide (a full-suite run once saw the ratio above 1/2).  Asserted: the
-    HBAO pass's minimum over 7 interleaved runs below 1/4 of the full frame's (other
-    load only adds time, so minima are the stable statistic; it fails if background
-    pixels ran the direction loop).  The blur passes also return at once on background
+    Measured on lavapipe (minima): HBAO pass 1.7 vs 4.8 ms, G-buffer ~0.3 vs ~2.3 ms;
+    the background frame's HBAO time is the pass's fixed cost, which grew from 1.2 ms
+    when the defaults' march became a fixed-count loop (wgsl/march.wgsl, "Loop forms":
+    a longer shader, while the full frame's pass fell from 6.2 to 4.8 ms).  Culling
+    is proven by the draw count (0 draws), not by time: the G-buffer times are a few
+    tenths of a ms, where fixed pass overhead and other load on the machine decide (a
+    full-suite run once saw the ratio above 1/2).  Asserted: the
+    HBAO pass's minimum over 7 interleaved runs below 1/2 of the full frame's (other
+    load only adds time, so minima are the stable statistic; measured 0.33-0.36; it
+    fails if background pixels ran the direction loop, which would cost about the full
+    frame's time).  The blur passes also return at once on background
     pixels, but at this size their time is the fixed cost of 4 dispatches (~2.5 ms
     either way on lavapipe), so they are reported, not asserted."""
     if not renderer.has_timestamps:
@@ -321,4 +325,4 @@ def test_all_background_frame_costs_a_fraction_of_a_full_frame(renderer):
     med = {k: {p: float(np.median([t[p] for t in v[1:]])) for p in v[0]} for k, v in runs.items()}
     low = {k: {p: float(np.min([t[p] for t in v[1:]])) for p in v[0]} for k, v in runs.items()}
     print("all-background vs full frame, GPU ms: median", med, "min", low)
-    assert low["away"]["hbao"] < 0.25 * low["full"]["hbao"], (low, med)
+    assert low["away"]["hbao"] < 0.5 * low["full"]["hbao"], (low, med)

@@ -230,6 +230,69 @@ def test_gpu_matches_twin(renderer, compare, tmp_path, scene, estimator):
     compare(res.ao, blurred, *TOL["blur"], what=f"{scene} blur")
 
 
+# ---------------------------------------------------------------- loop forms
+
+# hbao.wgsl march_hbao's two loop forms (wgsl/march.wgsl, "Loop forms"): STEPS masked
+# samples up to params.UNROLL_STEPS, pairs with a break above.  Each case is rendered
+# with the form its steps choose and, through UNROLL_STEPS, with the other one.  Cases:
+# the defaults (6 steps); 16 steps; 7 steps with a small radius (many pixels march
+# fewer than STEPS samples: n_steps = r_px); 13 steps with a large radius (marches leave
+# the image, and an odd count leaves a pair's second sample masked); no snapping; the
+# view-z MIP chain (its own load).
+LOOP_CASES = {
+    "defaults": hb.Settings(blur="none"),
+    "steps16": hb.Settings(steps=16, blur="none"),
+    "short_marches": hb.Settings(steps=7, radius=0.25, bias_deg=0.0, resolution="full", blur="none"),
+    "leaving_the_image": hb.Settings(steps=13, radius=3.0, max_radius_px=200.0, resolution="full", blur="none"),
+    "no_snap": hb.Settings(steps=5, snap=False, blur="none"),
+    "depth_mips": hb.Settings(steps=6, depth_mips=True, resolution="full", blur="none"),
+}
+
+
+def _march_shares(res, cam, s):
+    """(share of marching pixels with fewer samples than STEPS, share whose radius in
+    AO texels reaches past 1.5x their distance to the nearest image edge)."""
+    from hbao_wgpu.params import hbao_constants
+
+    p, noise = twin_inputs(res, cam, s)
+    s = s.for_size(cam.width, cam.height)
+    g = twin.at_ao_resolution(res.gbuffer, s)
+    c = hbao_constants(s, noise.shape[0])
+    px = twin._marching_pixels(g, twin.linearize_depth(g, p, s.depth_encoding), noise, p, c)
+    h, w = g.shape[:2]
+    edge = np.minimum.reduce([px.center[:, 0], px.center[:, 1], w - px.center[:, 0], h - px.center[:, 1]])
+    return (px.n_steps < s.steps).mean(), (px.step_px * px.n_steps > 1.5 * edge).mean()
+
+
+@pytest.mark.parametrize("name", LOOP_CASES)
+def test_loop_forms_agree(renderer, monkeypatch, name):
+    """Both loop forms of march_hbao give the same raw AO (bit for bit where samples
+    snap to texel centres): the same samples in the same order, a masked sample
+    counting as background."""
+    from hbao_wgpu import params
+
+    s = LOOP_CASES[name]
+    cam = hb.demo_camera(72, 56)
+    res = renderer.render(hb.demo_scene(), cam, s, intermediates=True)
+    assert (res.raw_ao < 0.99).mean() > 0.05, "the case must show occlusion to mean anything"
+    short, leaving = _march_shares(res, cam, s)
+    if name == "short_marches":
+        assert short > 0.3, short
+    if name == "leaving_the_image":
+        assert leaving > 0.3, leaving
+    unrolled = s.steps <= params.UNROLL_STEPS
+    monkeypatch.setattr(params, "UNROLL_STEPS", 64 if not unrolled else 0)  # the other form
+    other = renderer.render(hb.demo_scene(), cam, s, intermediates=True)
+    if s.snap:
+        np.testing.assert_array_equal(other.raw_ao, res.raw_ao)
+    else:
+        # Unsnapped, the sample point q itself places the sample's ray, and lavapipe's
+        # compiler may round q one ulp apart in the unrolled form (measured: 25 of 4032
+        # texels, at most 2.4e-7): 1e-6 allows that and no moved sample, which changes
+        # an AO value by orders of magnitude more
+        np.testing.assert_allclose(other.raw_ao, res.raw_ao, rtol=0, atol=1e-6)
+
+
 def test_fma_rounding_is_the_twins(renderer):
     """hbao.wgsl's fma() rounds as twin.fma on this adapter (lavapipe: the product, then
     the sum), or exactly once (a fusing GPU: within TOL of the twin, one rounding per
