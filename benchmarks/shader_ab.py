@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -59,14 +60,28 @@ def _base_dir(rev: str) -> Path:
     return out
 
 
+_OVERRIDE = re.compile(r"^\s*override\s+([A-Za-z_][A-Za-z0-9_]*)", re.MULTILINE)
+
+
 def renderer_from_shaders(device, folder, settings, mesh, cam, reads: str = "auto"):
     """A Renderer (Renderer(reads=...)) whose pipelines for `settings` are built from the
-    shaders in `folder`."""
+    shaders in `folder`.  Each pipeline gets only the override constants its shader
+    declares: an older version lacks the constants added since (wgpu rejects a
+    constant the shader does not declare)."""
     old = shaders.shader_dir
     shaders.shader_dir = lambda: folder
     shaders.shader_source.cache_clear()
     try:
         r = Renderer(device, reads=reads)
+        declared: dict[str, set] = {}
+        build = r.pipelines._build
+
+        def own_constants(p, key, constants):
+            if p.shader not in declared:
+                declared[p.shader] = set(_OVERRIDE.findall(shaders.shader_source(p.shader, r.reads)))
+            return build(p, key, {k: v for k, v in constants.items() if k in declared[p.shader]})
+
+        r.pipelines._build = own_constants  # type: ignore[method-assign]
         for s in settings:
             r.render(mesh, cam, s)
     finally:
