@@ -132,12 +132,15 @@ def projection_constants(proj: Projection) -> dict:
     return {"ORTHO": 1} if proj.ortho else {}
 
 
-#: Marches of at most UNROLL_STEPS samples run as a loop of STEPS masked samples, longer
-#: ones in pairs with a break (wgsl/march.wgsl, "Loop forms"; the same AO bit for bit,
-#: tests/gpu/test_pipeline.py test_loop_forms_agree).  8: lavapipe's compiler unrolls the
-#: fixed loop up to 8 samples; at 10 and 12 it no longer does, and that loop then took
-#: 1.06-1.09x the pair loop's time (benchmarks/shader_ab.py --set steps=10 / 12).
-UNROLL_STEPS = 8
+#: Per (estimator, layers): marches of at most this many samples run as a loop of STEPS
+#: masked samples, longer ones in pairs with a break (wgsl/march.wgsl, "Loop forms"; the
+#: same AO, tests/gpu/test_pipeline.py test_loop_forms_agree).  The limit is where
+#: lavapipe's compiler stops unrolling the fixed loop, which then costs more than the
+#: pairs (benchmarks/shader_ab.py, HBAO pass alone): HBAO unrolls 8 samples (steps 10
+#: and 12 took 1.06-1.09x), GTAO's larger body 7 (8 took 1.06x), GTAO over two layers
+#: none at 6 (1.05x, process CPU time), so it always marches pairs.  Two-layer HBAO
+#: (march_sectors) keeps its one loop: neither form paid there (1.04-1.09x).
+UNROLL_STEPS = {("hbao", 1): 8, ("gtao", 1): 7, ("gtao", 2): 0, ("hbao", 2): 0}
 
 
 def hbao_constants(settings: Settings, noise_size: int) -> dict:
@@ -145,7 +148,7 @@ def hbao_constants(settings: Settings, noise_size: int) -> dict:
     return {
         "DIRECTIONS": settings.directions,
         "STEPS": settings.steps,
-        "UNROLL_STEPS": UNROLL_STEPS,
+        "UNROLL_STEPS": UNROLL_STEPS[settings.estimator, 2 if settings.layers == 2 else 1],
         "ROTATE": int(settings.rotate and settings.noise != "none"),
         "JITTER": int(settings.jitter and settings.noise != "none"),
         "SNAP": int(settings.snap),

@@ -405,6 +405,18 @@ fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
     return select(0.0, ao * (1.0 - sin_h0) / f32(SECTORS), open);
 }
 
+// One sample of march_gtao: the horizon cosine after it.
+fn gtao_sample(px: Pixel, st: Step, low_cos: f32, hc: f32) -> f32 {
+    let used = st.use_it && st.dist2 > 0.0;  // not background, not the centre texel
+    var out = select(hc, max(hc, gtao_candidate(px, st.ray, st.d, st.dist2, low_cos)), used);
+    if LAYERS == 2u {
+        // layer 2's candidate, blended by its own falloff: the horizon is the higher
+        let use2 = used && st.use2 && st.dist2_2 > 0.0;
+        out = select(out, max(out, gtao_candidate(px, st.ray, st.d2, st.dist2_2, low_cos)), use2);
+    }
+    return out;
+}
+
 // GTAO along one direction: the largest cosine between the view vector and a
 // sample, each sample blended towards low_cos by its falloff weight.
 // What it estimates: without attenuation, cosine AO with a hard radius R; with it,
@@ -420,22 +432,31 @@ fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
 // itself lies above the slice's horizon low_cos: its cosine is corrected by the
 // plane's, so a flat floor is open at any view angle
 // (tests/gpu/test_hard_cases.py, the flat-floor cases).
+// The loop forms of march_hbao (march.wgsl, "Loop forms").
 fn march_gtao(px: Pixel, dir_px: vec2<f32>, low_cos: f32) -> f32 {
     var hc = low_cos;
-    for (var i = 0.0; i < px.n_steps; i += 1.0) {
-        let q = march_point(px.center, dir_px, i, px.jit, px.step_px);
-        let fq = floor(q);
-        if !in_image(fq, px.size) {
+    if STEPS <= UNROLL_STEPS {
+        for (var i = 0u; i < STEPS; i++) {
+            let q = march_point(px.center, dir_px, f32(i), px.jit, px.step_px);
+            let fq = floor(q);
+            let inside = f32(i) < px.n_steps && in_image(fq, px.size);
+            hc = gtao_sample(px, sample_at(px, q, fq, inside), low_cos, hc);
+        }
+        return hc;
+    }
+    for (var i = 0.0; i < px.n_steps; i += 2.0) {
+        let qa = march_point(px.center, dir_px, i, px.jit, px.step_px);
+        let fqa = floor(qa);
+        if !in_image(fqa, px.size) {
             break;
         }
-        let st = sample_at(px, q, fq, true);
-        let used = st.use_it && st.dist2 > 0.0;  // not background, not the centre texel
-        hc = select(hc, max(hc, gtao_candidate(px, st.ray, st.d, st.dist2, low_cos)), used);
-        if LAYERS == 2u {
-            // layer 2's candidate, blended by its own falloff: the horizon is the higher
-            let use2 = used && st.use2 && st.dist2_2 > 0.0;
-            hc = select(hc, max(hc, gtao_candidate(px, st.ray, st.d2, st.dist2_2, low_cos)), use2);
-        }
+        let qb = march_point(px.center, dir_px, i + 1.0, px.jit, px.step_px);
+        let fqb = floor(qb);
+        let b_inside = i + 1.0 < px.n_steps && in_image(fqb, px.size);
+        let sa = sample_at(px, qa, fqa, true);  // both loads before either sample's arithmetic
+        let sb = sample_at(px, qb, fqb, b_inside);
+        hc = gtao_sample(px, sa, low_cos, hc);
+        hc = gtao_sample(px, sb, low_cos, hc);
     }
     return hc;
 }

@@ -44,11 +44,12 @@ fn rotation_jitter(gid: vec2<u32>, noise_tex: texture_2d<f32>) -> vec2<f32> {
 // (n_steps, the break at the image edge) carries a lane mask that every loop variable
 // is blended with on every iteration; a loop of the constant STEPS is unrolled by the
 // shader compiler (NIR, up to about 8 samples of march_hbao's body) and has none.  So
-// march_hbao and the gather ceiling (benchmarks/gather_ceiling.wgsl, the same form as
-// the pass, so the ratio still measures the arithmetic alone) run STEPS samples with
-// each masked where STEPS <= UNROLL_STEPS, and pairs of samples (both loads first, the
-// second masked) with the break otherwise.  The loads made are the same in both: a
-// masked sample's texel is loaded but not used.  UNROLL_STEPS is params.UNROLL_STEPS.
+// march_hbao, march_gtao and the gather ceiling (benchmarks/gather_ceiling.wgsl, the
+// same form as the pass, so the ratio still measures the arithmetic alone) run STEPS
+// samples with each masked where STEPS <= UNROLL_STEPS, and pairs of samples (both
+// loads first, the second masked) with the break otherwise.  The samples are the same
+// in both (a masked one's texel may be loaded, never used), in the same order.
+// UNROLL_STEPS: params.UNROLL_STEPS, per estimator and layer count.
 override UNROLL_STEPS: u32 = 8u;
 
 // Sample i of a march (the loop head the HBAO pass and the ceiling share; twin:

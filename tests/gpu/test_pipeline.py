@@ -232,13 +232,13 @@ def test_gpu_matches_twin(renderer, compare, tmp_path, scene, estimator):
 
 # ---------------------------------------------------------------- loop forms
 
-# hbao.wgsl march_hbao's two loop forms (wgsl/march.wgsl, "Loop forms"): STEPS masked
-# samples up to params.UNROLL_STEPS, pairs with a break above.  Each case is rendered
+# hbao.wgsl march_hbao's and march_gtao's two loop forms (wgsl/march.wgsl, "Loop
+# forms"): STEPS masked samples up to params.UNROLL_STEPS, pairs with a break above.  Each case is rendered
 # with the form its steps choose and, through UNROLL_STEPS, with the other one.  Cases:
 # the defaults (6 steps); 16 steps; 7 steps with a small radius (many pixels march
 # fewer than STEPS samples: n_steps = r_px); 13 steps with a large radius (marches leave
 # the image, and an odd count leaves a pair's second sample masked); no snapping; the
-# view-z MIP chain (its own load).
+# view-z MIP chain (its own load); GTAO at 6 and 16 steps, and over two layers.
 LOOP_CASES = {
     "defaults": hb.Settings(blur="none"),
     "steps16": hb.Settings(steps=16, blur="none"),
@@ -246,6 +246,9 @@ LOOP_CASES = {
     "leaving_the_image": hb.Settings(steps=13, radius=3.0, max_radius_px=200.0, resolution="full", blur="none"),
     "no_snap": hb.Settings(steps=5, snap=False, blur="none"),
     "depth_mips": hb.Settings(steps=6, depth_mips=True, resolution="full", blur="none"),
+    "gtao": hb.Settings(estimator="gtao", blur="none"),
+    "gtao_steps16": hb.Settings(estimator="gtao", steps=16, blur="none"),
+    "gtao_two_layers": hb.Settings(estimator="gtao", layers=2, blur="none"),
 }
 
 
@@ -266,7 +269,7 @@ def _march_shares(res, cam, s):
 
 @pytest.mark.parametrize("name", LOOP_CASES)
 def test_loop_forms_agree(renderer, monkeypatch, name):
-    """Both loop forms of march_hbao give the same raw AO (bit for bit where samples
+    """Both loop forms of the marches give the same raw AO (bit for bit where samples
     snap to texel centres): the same samples in the same order, a masked sample
     counting as background."""
     from hbao_wgpu import params
@@ -280,8 +283,9 @@ def test_loop_forms_agree(renderer, monkeypatch, name):
         assert short > 0.3, short
     if name == "leaving_the_image":
         assert leaving > 0.3, leaving
-    unrolled = s.steps <= params.UNROLL_STEPS
-    monkeypatch.setattr(params, "UNROLL_STEPS", 64 if not unrolled else 0)  # the other form
+    unrolled = s.steps <= params.UNROLL_STEPS[s.estimator, 2 if s.layers == 2 else 1]
+    other_form = dict.fromkeys(params.UNROLL_STEPS, 0 if unrolled else 64)
+    monkeypatch.setattr(params, "UNROLL_STEPS", other_form)
     other = renderer.render(hb.demo_scene(), cam, s, intermediates=True)
     if s.snap:
         np.testing.assert_array_equal(other.raw_ao, res.raw_ao)
