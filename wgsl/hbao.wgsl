@@ -248,7 +248,8 @@ fn hbao_sample(px: Pixel, st: Step, h: f32, ao: f32) -> vec2<f32> {
 // to the tangent's, so samples on the plane itself never occlude
 // (tests/gpu/test_hard_cases.py, the flat-floor cases).
 // Two loop forms (march.wgsl, "Loop forms"), the same samples in the same order, so
-// the same AO bit for bit (tests/gpu/test_pipeline.py, test_loop_forms_agree):
+// the same AO, bit for bit with SNAP (without it the compiler may round the unsnapped
+// sample point an ulp apart; tests/gpu/test_pipeline.py, test_loop_forms_agree):
 // STEPS <= UNROLL_STEPS, a loop of STEPS samples, each masked by `inside`; else
 // samples in pairs, the second masked, the loop ending at the first texel off the image.
 fn march_hbao(px: Pixel, dir_px: vec2<f32>) -> f32 {
