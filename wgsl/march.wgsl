@@ -48,7 +48,12 @@ fn rotation_jitter(gid: vec2<u32>, noise_tex: texture_2d<f32>) -> vec2<f32> {
 // same form as the pass, so the ratio still measures the arithmetic alone) run STEPS
 // samples with each masked where STEPS <= UNROLL_STEPS, and pairs of samples (both
 // loads first, the second masked) with the break otherwise.  The samples are the same
-// in both (a masked one's texel may be loaded, never used), in the same order.
+// in both (a masked one's texel may be loaded, never used), in the same order
+// (tests/gpu/test_pipeline.py test_loop_forms_agree renders cases in both; the
+// ceiling's loads: tests/integration/test_benchmarks_smoke.py
+// test_ceiling_kernel_loads_what_the_twin_marches).  The fixed form's cost: lavapipe
+// runs straight-line code under an empty lane mask too, so a SIMD group of background
+// texels pays for more of it (tests/gpu/test_effects.py, the all-background frame).
 // UNROLL_STEPS: params.UNROLL_STEPS, per estimator and layer count.
 override UNROLL_STEPS: u32 = 8u;
 
