@@ -158,7 +158,7 @@ struct Step {
 };
 
 // inside = false: the sample counts as background (z = 0), whatever its texel (or the
-// texture's answer off the image) holds; march_hbao's loops load such samples, masked.
+// texture's answer off the image) holds; march_horizon's loops load such samples, masked.
 fn sample_at(px: Pixel, q: vec2<f32>, fq_image: vec2<f32>, inside: bool) -> Step {
     var st: Step;
     let at = sample_texel(q - px.center, fq_image);  // DEPTH_MIPS: the level's texel (depth_mips_read.wgsl)
@@ -247,26 +247,40 @@ fn hbao_sample(px: Pixel, st: Step, h: f32, ao: f32) -> vec2<f32> {
 // relative to the plane's along its own ray (plane_sine) and the horizon relative
 // to the tangent's, so samples on the plane itself never occlude
 // (tests/gpu/test_hard_cases.py, the flat-floor cases).
-// Two loop forms (march.wgsl, "Loop forms"), the same samples in the same order, so
-// the same AO, bit for bit with SNAP (without it the compiler may round the unsnapped
-// sample point an ulp apart; tests/gpu/test_pipeline.py, test_loop_forms_agree):
-// STEPS <= UNROLL_STEPS, a loop of STEPS samples, each masked by `inside`; else
-// samples in pairs, the second masked, the loop ending at the first texel off the image.
 fn march_hbao(px: Pixel, dir_px: vec2<f32>) -> f32 {
     let sines = tangent_sines(px, dir_px);
     var h = sines.x;  // sin of the horizon so far (SNAP: minus sin of the tangent)
     if SNAP {
         h -= sines.y;
     }
-    var ha = vec2<f32>(h, 0.0);  // (h, ao)
+    return march_horizon(px, dir_px, vec2<f32>(h, 0.0), 0.0).y;
+}
+
+// One sample of a horizon march: march_hbao's (h, ao) or march_gtao's (horizon
+// cosine, unused) after it (ESTIMATOR is a constant: one branch is compiled).
+fn horizon_sample(px: Pixel, st: Step, acc: vec2<f32>, low_cos: f32) -> vec2<f32> {
+    if ESTIMATOR == 0u {
+        return hbao_sample(px, st, acc.x, acc.y);
+    }
+    return vec2<f32>(gtao_sample(px, st, low_cos, acc.x), 0.0);
+}
+
+// The march loop of march_hbao and march_gtao from `acc` along dir_px, in two loop
+// forms (march.wgsl, "Loop forms"), the same samples in the same order, so the same
+// AO, bit for bit with SNAP (without it the compiler may round the unsnapped sample
+// point an ulp apart; tests/gpu/test_pipeline.py, test_loop_forms_agree):
+// STEPS <= UNROLL_STEPS, a loop of STEPS samples, each masked by `inside`; else
+// samples in pairs, the second masked, the loop ending at the first texel off the image.
+fn march_horizon(px: Pixel, dir_px: vec2<f32>, acc0: vec2<f32>, low_cos: f32) -> vec2<f32> {
+    var acc = acc0;
     if STEPS <= UNROLL_STEPS {
         for (var i = 0u; i < STEPS; i++) {
             let q = march_point(px.center, dir_px, f32(i), px.jit, px.step_px);
             let fq = floor(q);
             let inside = f32(i) < px.n_steps && in_image(fq, px.size);
-            ha = hbao_sample(px, sample_at(px, q, fq, inside), ha.x, ha.y);
+            acc = horizon_sample(px, sample_at(px, q, fq, inside), acc, low_cos);
         }
-        return ha.y;
+        return acc;
     }
     for (var i = 0.0; i < px.n_steps; i += 2.0) {
         let qa = march_point(px.center, dir_px, i, px.jit, px.step_px);
@@ -279,10 +293,10 @@ fn march_hbao(px: Pixel, dir_px: vec2<f32>) -> f32 {
         let b_inside = i + 1.0 < px.n_steps && in_image(fqb, px.size);
         let sa = sample_at(px, qa, fqa, true);  // both loads before either sample's arithmetic
         let sb = sample_at(px, qb, fqb, b_inside);
-        ha = hbao_sample(px, sa, ha.x, ha.y);
-        ha = hbao_sample(px, sb, ha.x, ha.y);
+        acc = horizon_sample(px, sa, acc, low_cos);
+        acc = horizon_sample(px, sb, acc, low_cos);
     }
-    return ha.y;
+    return acc;
 }
 
 // Sectors (LAYERS = 2, HBAO): the elevation range above the biased tangent, sin h from
@@ -433,33 +447,9 @@ fn gtao_sample(px: Pixel, st: Step, low_cos: f32, hc: f32) -> f32 {
 // itself lies above the slice's horizon low_cos: its cosine is corrected by the
 // plane's, so a flat floor is open at any view angle
 // (tests/gpu/test_hard_cases.py, the flat-floor cases).
-// The loop forms of march_hbao (march.wgsl, "Loop forms").
+// The loop: march_horizon, as march_hbao's.
 fn march_gtao(px: Pixel, dir_px: vec2<f32>, low_cos: f32) -> f32 {
-    var hc = low_cos;
-    if STEPS <= UNROLL_STEPS {
-        for (var i = 0u; i < STEPS; i++) {
-            let q = march_point(px.center, dir_px, f32(i), px.jit, px.step_px);
-            let fq = floor(q);
-            let inside = f32(i) < px.n_steps && in_image(fq, px.size);
-            hc = gtao_sample(px, sample_at(px, q, fq, inside), low_cos, hc);
-        }
-        return hc;
-    }
-    for (var i = 0.0; i < px.n_steps; i += 2.0) {
-        let qa = march_point(px.center, dir_px, i, px.jit, px.step_px);
-        let fqa = floor(qa);
-        if !in_image(fqa, px.size) {
-            break;
-        }
-        let qb = march_point(px.center, dir_px, i + 1.0, px.jit, px.step_px);
-        let fqb = floor(qb);
-        let b_inside = i + 1.0 < px.n_steps && in_image(fqb, px.size);
-        let sa = sample_at(px, qa, fqa, true);  // both loads before either sample's arithmetic
-        let sb = sample_at(px, qb, fqb, b_inside);
-        hc = gtao_sample(px, sa, low_cos, hc);
-        hc = gtao_sample(px, sb, low_cos, hc);
-    }
-    return hc;
+    return march_horizon(px, dir_px, vec2<f32>(low_cos, 0.0), low_cos).x;
 }
 
 // march_gtao's horizon cosine of one sample point at offset d (|d|^2 = dist2) on the

@@ -301,9 +301,12 @@ def test_all_background_frame_costs_a_fraction_of_a_full_frame(renderer):
     tenths of a ms, where fixed pass overhead and other load on the machine decide (a
     full-suite run once saw the ratio above 1/2).  Asserted: the
     HBAO pass's minimum over 7 interleaved runs below 1/2 of the full frame's (other
-    load only adds time, so minima are the stable statistic; measured 0.33-0.36; it
-    fails if background pixels ran the direction loop, which would cost about the full
-    frame's time).  The blur passes also return at once on background
+    load only adds time, so minima are the stable statistic; measured 0.30-0.36).  It
+    fails if background pixels marched as surface pixels do, which would cost about the
+    full frame's time.  What the background frame still pays is lavapipe running the
+    march code under an empty lane mask for SIMD groups of background texels (with the
+    march bodies emptied, a 1080p all-background frame's pass took 8.9 ms against 24),
+    not marches whose samples count.  The blur passes also return at once on background
     pixels, but at this size their time is the fixed cost of 4 dispatches (~2.5 ms
     either way on lavapipe), so they are reported, not asserted."""
     if not renderer.has_timestamps:

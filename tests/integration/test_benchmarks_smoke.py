@@ -182,3 +182,28 @@ def test_every_knockout_applies_to_the_current_shader(monkeypatch):
         finally:
             shutil.rmtree(folder)
         assert text != real and len(text) < len(real), name
+
+
+@pytest.mark.gpu
+def test_shader_ab_times_a_base_that_lacks_a_newer_constant(renderer, monkeypatch, tmp_path):
+    """benchmarks/shader_ab.py builds a base version's pipelines from its own shaders with
+    this checkout's constants: a constant its shaders do not declare (one added since,
+    like UNROLL_STEPS) is left out rather than rejected by wgpu.  The base here is the
+    checkout's shaders with UNROLL_STEPS made a plain const (what an older march.wgsl
+    amounts to), so the override is undeclared while the shader still compiles; it
+    renders the same AO as the checkout at the defaults (8 unrolled steps either way)."""
+    monkeypatch.syspath_prepend(str(BENCH))
+    import shader_ab
+
+    base = tmp_path / "wgsl"
+    shutil.copytree(ROOT / "wgsl", base)
+    march = base / "march.wgsl"
+    text = march.read_text()
+    assert text.count("override UNROLL_STEPS: u32 = 8u;") == 1
+    march.write_text(text.replace("override UNROLL_STEPS: u32 = 8u;", "const UNROLL_STEPS: u32 = 8u;"))
+    s = hb.Settings(blur="none", layers=1)
+    mesh, cam = hb.demo_scene(), hb.demo_camera(48, 40)
+    old = shader_ab.renderer_from_shaders(renderer.device, base, [s], mesh, cam, renderer.reads)
+    got = old.render(mesh, cam, s, intermediates=True).raw_ao
+    want = renderer.render(mesh, cam, s, intermediates=True).raw_ao
+    np.testing.assert_array_equal(got, want)
