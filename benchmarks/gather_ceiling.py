@@ -58,7 +58,7 @@ import wgpu
 import hbao_wgpu as hb
 from hbao_wgpu.camera import Projection
 from hbao_wgpu.gpu import Renderer, request_device
-from hbao_wgpu.gpu.passes import Frame
+from hbao_wgpu.gpu.passes import Frame, record_steps
 from hbao_wgpu.gpu.resources import NOISE_SIZE
 from hbao_wgpu.gpu.shaders import READS, shader_source
 from hbao_wgpu.params import hbao_constants
@@ -66,7 +66,7 @@ from hbao_wgpu.settings import PRESETS
 
 KERNEL = Path(__file__).with_suffix(".wgsl")
 # the override constants of gather_ceiling.wgsl and its includes (RES_FACTOR: only where not full resolution)
-OVERRIDES = ("DIRECTIONS", "STEPS", "UNROLL_STEPS", "ROTATE", "JITTER", "NOISE_SIZE", "RES_FACTOR")
+OVERRIDES = ("DIRECTIONS", "STEPS", "UNROLL_STEPS", "ROTATE", "JITTER", "NOISE_SIZE", "RES_FACTOR", "TILED")
 _INCLUDE = re.compile(r'^#include "([A-Za-z0-9_]+)\.wgsl"\s*$', re.MULTILINE)
 
 
@@ -128,7 +128,8 @@ class Ceiling:
         self.timer = PassTimer(d) if renderer.has_timestamps else None
 
     def pipeline(self, settings: hb.Settings):
-        c = hbao_constants(settings, NOISE_SIZE)
+        # TILED as the HBAO pass runs (Renderer.tiles): over the same tile list
+        c = {**hbao_constants(settings, NOISE_SIZE), **({"TILED": 1} if self.hbao.tiled else {})}
         constants = {k: c[k] for k in OVERRIDES if k in c}
         key = tuple(sorted(constants.items()))
         if key not in self._pipes:
@@ -156,27 +157,33 @@ class Ceiling:
         proj = Projection.from_camera(camera)
         return self.r._begin(enc, settings, proj, camera.width, camera.height, camera=camera)
 
-    def encode(self, enc, frame: Frame, ts=None) -> None:
+    def encode(self, enc, frame: Frame, ts=None, make_list: bool = False) -> None:
         """The ceiling dispatch over the frame's textures, at the AO resolution, with the
-        constants the HBAO pass gets (group 0 is the HBAO pass's own)."""
+        constants the HBAO pass gets (group 0 is the HBAO pass's own).  With
+        Renderer.tiles it runs over the HBAO pass's tile list: the one the last render of
+        this frame left (timed: the list is no load of the march), or with `make_list`
+        made first, as the pass makes it (AO 1 into the ceiling's output at the tiles
+        left out)."""
         t, s = frame.targets, frame.settings
         w, h = t.low_width, t.low_height
+        out = self.output(w, h)
         g1 = self.device.create_bind_group(
             layout=self.layouts[1],
             entries=[
                 {"binding": 0, "resource": t.view(t.gbuffer)},
                 {"binding": 1, "resource": self.r.resources.noise_view(s.noise, s.noise_seed)},
-                {"binding": 2, "resource": self.output(w, h).create_view()},
+                {"binding": 2, "resource": t.view(out)},
                 # the HBAO layout's layer-2 view z: one layer here, never read (HbaoPass.group)
                 {"binding": 3, "resource": self.r.resources.unread_pair_view()},
                 {"binding": 4, "resource": t.view(t.view_z_low)},  # the view-z mips: DEPTH_MIPS off, never read
+                {"binding": 5, "resource": {"buffer": t.tiles}},
             ],
         )
+        pipes, res = self.r.pipelines, self.r.resources
+        steps = self.hbao.steps(enc, frame, pipes, res, g1, out, pipe=self.pipeline(s), make_list=make_list)
         cp = enc.begin_compute_pass(timestamp_writes=ts, label="gather ceiling")
-        cp.set_pipeline(self.pipeline(s))
         cp.set_bind_group(0, frame.shared_group)
-        cp.set_bind_group(1, g1)
-        cp.dispatch_workgroups(*frame.groups)
+        record_steps(cp, steps, frame.groups)
         cp.end()
 
     def time_ms(self, camera: hb.Camera, settings: hb.Settings, kernel: str) -> tuple[float, float]:
@@ -194,7 +201,7 @@ class Ceiling:
         of the loaded view z; 1 where the HBAO pass writes 1 without marching)."""
         enc = self.device.create_command_encoder(label="gather ceiling")
         frame = self.frame(enc, camera, settings)
-        self.encode(enc, frame)
+        self.encode(enc, frame, make_list=True)
         w, h = frame.targets.low_width, frame.targets.low_height
         bpr = -(-w * 4 // 256) * 256
         buf = self.device.create_buffer(size=bpr * h, usage=wgpu.BufferUsage.MAP_READ | wgpu.BufferUsage.COPY_DST)

@@ -46,8 +46,13 @@ fn march_loads(center: vec2<f32>, dir_px: vec2<f32>, step_px: f32, jit: f32, n_s
 }
 
 @compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let px = vec2<i32>(gid.xy);
+fn main(
+    @builtin(global_invocation_id) global_id: vec3<u32>,
+    @builtin(workgroup_id) wg: vec3<u32>,
+    @builtin(local_invocation_id) local: vec3<u32>,
+) {
+    let gid = invocation_texel(global_id, wg, local);  // the HBAO pass's tiles (march.wgsl)
+    let px = vec2<i32>(gid);
     if f32(px.x) >= P.width || f32(px.y) >= P.height {
         return;
     }
@@ -68,7 +73,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let n_steps = f32(min(STEPS, u32(r_px)));
     let step_px = r_px / n_steps;
 
-    let rj = rotation_jitter(gid.xy, noise_tex);
+    let rj = rotation_jitter(gid, noise_tex);
     var state = first_slice(rj.x);
     var total = 0.0;
     for (var k = 0u; k < DIRECTIONS / 2u; k++) {

@@ -508,9 +508,14 @@ fn gtao_slice(px: Pixel, dir_px: vec2<f32>) -> vec2<f32> {
 override STRIDE: u32 = 1u;
 
 @compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let ip = vec2<i32>(gid.xy * STRIDE);
-    let op = vec2<i32>(gid.xy);  // where its AO goes: ip itself but in the probe
+fn main(
+    @builtin(global_invocation_id) global_id: vec3<u32>,
+    @builtin(workgroup_id) wg: vec3<u32>,
+    @builtin(local_invocation_id) local: vec3<u32>,
+) {
+    let gid = invocation_texel(global_id, wg, local);  // march.wgsl: TILED, the tile list's
+    let ip = vec2<i32>(gid * STRIDE);
+    let op = vec2<i32>(gid);  // where its AO goes: ip itself but in the probe
     if f32(ip.x) >= P.width || f32(ip.y) >= P.height {
         return;
     }

@@ -47,6 +47,7 @@ STORE_R32 = {"access": "write-only", "format": "r32float", "view_dimension": "2d
 STORE_RGBA32 = {"access": "write-only", "format": "rgba32float", "view_dimension": "2d"}
 UNIFORM = {"type": "uniform"}
 STORAGE = {"type": "storage"}
+READ_STORAGE = {"type": "read-only-storage"}
 VERTEX_POSITIONS = {
     "array_stride": 12,
     "step_mode": "vertex",
@@ -193,11 +194,11 @@ class Pass:
     def constants(self, settings: Settings) -> dict:
         return {}
 
-    def pipeline(self, pipes: Pipelines, frame: Frame, settings: Settings | None = None):
+    def pipeline(self, pipes: Pipelines, frame: Frame, settings: Settings | None = None, **more):
         """This pass's pipeline for the frame: its constants from the settings (the frame's,
-        or `settings`), and ORTHO from the projection where the shader takes it."""
+        or `settings`), ORTHO from the projection where the shader takes it, and `more`."""
         extra = projection_constants(frame.proj) if self.projected and frame.proj is not None else {}
-        return pipes.get(self, {**self.constants(settings or frame.settings), **extra})
+        return pipes.get(self, {**self.constants(settings or frame.settings), **extra, **more})
 
     def build(self, device, module, layout, constants):
         return device.create_compute_pipeline(
@@ -217,12 +218,29 @@ class Pass:
         usage scope)."""
         cp = enc.begin_compute_pass(timestamp_writes=ts, label=self.name)
         cp.set_bind_group(0, group0 or frame.shared_group)
-        for name, pipe, group, *own in steps:
-            cp.set_pipeline(pipe)
-            cp.set_bind_group(1, group)
-            cp.dispatch_workgroups(*(own[0] if own else groups or frame.groups))
-            frame.dispatches.append(name)
+        frame.dispatches += record_steps(cp, steps, groups or frame.groups)
         cp.end()
+
+
+@dataclass(frozen=True)
+class Indirect:
+    """A step's workgroups from a buffer (dispatch_workgroups_indirect at offset 0)."""
+
+    buffer: object
+
+
+def record_steps(cp, steps, groups) -> list:
+    """Record `steps` [(dispatch name, pipeline, group 1[, its workgroups: (x, y, z) or
+    Indirect])] into compute pass `cp`, over `groups` where a step names none; returns
+    the names."""
+    for _name, pipe, group, *own in steps:
+        cp.set_pipeline(pipe)
+        cp.set_bind_group(1, group)
+        if own and isinstance(own[0], Indirect):
+            cp.dispatch_workgroups_indirect(own[0].buffer, 0)
+        else:
+            cp.dispatch_workgroups(*(own[0] if own else groups))
+    return [step[0] for step in steps]
 
 
 def _layout(device, label: str, entries: list):
@@ -603,25 +621,84 @@ class LayerPairPass(Pass):
         self._dispatch(enc, frame, ts, [(self.name, pipes.get(self, {}), t.bind_groups.get(self.name, make))])
 
 
-class HbaoPass(Pass):
-    """March the horizons per pixel (HBAO or GTAO) into the raw AO texture."""
+class TilesPass(Pass):
+    """The HBAO pass's tile list (wgsl/tiles.wgsl): the tiles of AO texels it marches
+    (those with a surface texel), written to Targets.tiles with the indirect dispatch's
+    arguments; the other tiles get AO 1 in `out`.  Run by HbaoPass (and the gather-ceiling
+    benchmark) as the first dispatch of its own compute pass, not on its own."""
 
-    name = shader = "hbao"
-    projected = True
+    name = "hbao_tiles"
+    shader = "tiles"
 
     def make_layouts(self, device, shared):
         own = _layout(
             device,
-            "hbao: gbuffer, noise, ao out, layer-2 view z, view-z mips",
+            "hbao_tiles: gbuffer, ao out, tiles",
+            [
+                (S.COMPUTE, shared.rgba32),
+                (S.COMPUTE, {"storage_texture": STORE_R32}),
+                (S.COMPUTE, {"buffer": STORAGE}),
+            ],
+        )
+        return [shared.compute, own]
+
+    def constants(self, settings):
+        return resolution_constants(settings)
+
+    def step(self, enc, frame: Frame, pipes: Pipelines, res: Resources, out) -> tuple:
+        """Reset the frame's tile list (a copy into `enc`, so before the compute pass that
+        runs the step) and return its dispatch step, AO 1 going to texture `out`."""
+        t = frame.targets
+        enc.copy_buffer_to_buffer(res.tile_header, 0, t.tiles, 0, 16)
+
+        def make():
+            views = (t.view(t.gbuffer), t.view(out), {"buffer": t.tiles})
+            return self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], self.name)
+
+        group = t.bind_groups.get((self.name, id(out)), make)
+        # one invocation per tile (wgsl/tiles.wgsl)
+        tile = WORKGROUP_SIZE
+        groups = _groups(-(-t.low_width // tile), -(-t.low_height // tile))
+        return (self.name, pipes.get(self, self.constants(frame.settings)), group, groups)
+
+
+class HbaoPass(Pass):
+    """March the horizons per pixel (HBAO or GTAO) into the raw AO texture: with `tiled`
+    (the default; Renderer.tiles) over the tiles TilesPass lists, else over the image."""
+
+    name = shader = "hbao"
+    projected = True
+
+    def __init__(self, device, shared_layouts: SharedLayouts):
+        super().__init__(device, shared_layouts)
+        self.tiles = TilesPass(device, shared_layouts)
+        self.tiled = True
+
+    def make_layouts(self, device, shared):
+        own = _layout(
+            device,
+            "hbao: gbuffer, noise, ao out, layer-2 view z, view-z mips, tiles",
             [
                 (S.COMPUTE, {"texture": UNFILTERABLE}),
                 (S.COMPUTE, {"texture": UNFILTERABLE}),
                 (S.COMPUTE, {"storage_texture": STORE_R32}),
                 (S.COMPUTE, shared.rg32),
                 (S.COMPUTE, {"texture": UNFILTERABLE}),
+                (S.COMPUTE, {"buffer": READ_STORAGE}),
             ],
         )
         return [shared.compute, own]
+
+    def steps(self, enc, frame: Frame, pipes: Pipelines, res: Resources, group, out, pipe=None, make_list=True) -> list:
+        """The pass's dispatch steps writing AO texture `out` through `group` (its group 1,
+        or the gather ceiling's): with `tiled`, the tile list first (reset in `enc`;
+        not with make_list=False, which leaves the list of the frame before) and then
+        `pipe` (default: the pass's own, TILED) over the listed tiles."""
+        if not self.tiled:
+            return [(self.name, pipe or self.pipeline(pipes, frame), group)]
+        own = pipe or self.pipeline(pipes, frame, TILED=1)
+        march = (self.name, own, group, Indirect(frame.targets.tiles))
+        return [self.tiles.step(enc, frame, pipes, res, out), march] if make_list else [march]
 
     def constants(self, settings):
         return hbao_constants(settings, NOISE_SIZE)
@@ -640,7 +717,7 @@ class HbaoPass(Pass):
         mips = t.depth_mips.all if s.depth_mips else t.view(t.view_z_low)
 
         def make():
-            views = (t.view(t.gbuffer), noise, t.view(t.ao[out]), z2, mips)
+            views = (t.view(t.gbuffer), noise, t.view(t.ao[out]), z2, mips, {"buffer": t.tiles})
             return self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], self.name)
 
         return t.bind_groups.get((self.name, s.noise, s.noise_seed, s.layers, shift, out, s.depth_mips), make)
@@ -648,7 +725,7 @@ class HbaoPass(Pass):
     def encode(self, enc, frame, pipes, res, ts):
         t = frame.targets
         group = self.group(frame, res, frame.settings, 0)
-        self._dispatch(enc, frame, ts, [(self.name, self.pipeline(pipes, frame), group)])
+        self._dispatch(enc, frame, ts, self.steps(enc, frame, pipes, res, group, t.ao[0]))
         frame.final = t.ao[0]
 
 

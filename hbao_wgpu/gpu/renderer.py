@@ -361,7 +361,7 @@ class Renderer:
         self.linearize_pass = LinearizeDepthPass(d, shared)  # encode_ao puts its import pass here
         # Settings.layers = 2 with a G-buffer from elsewhere: its layer-2 view z, after layer 1's
         self.linearize2_pass = LinearizeDepthPass(d, shared, 2, self.linearize_pass)
-        hbao = HbaoPass(d, shared)
+        hbao = self._hbao = HbaoPass(d, shared)
         self.ao_passes = [
             NormalsPass(d, shared),
             DownsamplePass(d, shared),
@@ -404,6 +404,16 @@ class Renderer:
     @cull.setter
     def cull(self, on: bool):
         self.gbuffer_pass.cull = bool(on)
+
+    @property
+    def tiles(self) -> bool:
+        """March only the tiles of AO texels with a surface texel (wgsl/tiles.wgsl; on by
+        default): off, the HBAO pass runs over the whole image (the same AO, bit for bit)."""
+        return self._hbao.tiled
+
+    @tiles.setter
+    def tiles(self, on: bool):
+        self._hbao.tiled = bool(on)
 
     def force_constants(self, pass_name: str, **constants) -> contextlib.AbstractContextManager:
         """Within the `with` block, pipelines of `pass_name` ('hbao', 'blur', ...) are

@@ -13,7 +13,7 @@ import numpy as np
 import wgpu
 
 from ..noise import noise_texture
-from ..params import DEPTH_MIP_LEVELS, shift_noise
+from ..params import DEPTH_MIP_LEVELS, WORKGROUP_SIZE, shift_noise
 
 NOISE_SIZE = 64  # side of the tiled noise texture, texels
 
@@ -100,6 +100,16 @@ class Targets:
         if self._depth_mips is None:
             self._depth_mips = DepthMips(self._device, self.low_width, self.low_height)
         return self._depth_mips
+
+    @cached_property
+    def tiles(self):
+        """The HBAO pass's tile list (wgsl/tiles.wgsl): the indirect dispatch's arguments
+        (16 bytes), then one u32 per tile of WORKGROUP_SIZE x WORKGROUP_SIZE AO texels."""
+        n = -(-self.low_width // WORKGROUP_SIZE) * -(-self.low_height // WORKGROUP_SIZE)
+        size = 16 + 16 * -(-n // 4)  # whole 16-byte rows: the shader's struct is 32 bytes at least
+        usage = BU.STORAGE | BU.INDIRECT | BU.COPY_DST | BU.COPY_SRC  # COPY_SRC: tests read the list
+        label = f"hbao tiles {self.low_width}x{self.low_height}"
+        return self._device.create_buffer(size=size, usage=usage, label=label)
 
     @property
     def has_layer2(self) -> bool:
@@ -217,6 +227,9 @@ class Resources:
         self.kernels = LRU(self.MAX_KERNELS)
         self.noise = LRU(self.MAX_NOISE)
         self._unread_pair = None
+        # what the tile list's header starts each frame from: no tiles, y = z = 1
+        header = np.array([0, 1, 1, 0], np.uint32)
+        self.tile_header = device.create_buffer_with_data(data=header, usage=BU.COPY_SRC, label="hbao tiles header")
 
     def targets_for(self, width: int, height: int, factor: int = 1) -> Targets:
         return self.targets.get((width, height, factor), lambda: Targets(self.device, width, height, factor))

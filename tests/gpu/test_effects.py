@@ -52,7 +52,8 @@ PASS_LISTS = [
 def test_pass_list_and_timestamps(renderer, kw, blur_passes):
     mesh, cam = demo(32)
     res = renderer.render(mesh, cam, hb.Settings(**kw))
-    assert res.passes == ["gbuffer", "hbao"] + blur_passes  # the G-buffer pass writes view z itself
+    # the G-buffer pass writes view z itself; the HBAO pass lists its tiles first (wgsl/tiles.wgsl)
+    assert res.passes == ["gbuffer", "hbao_tiles", "hbao"] + blur_passes
     if renderer.has_timestamps:  # every pass kind that ran has its GPU time; none that did not
         t = res.times_ms
         assert list(t) == ["gbuffer", "hbao"] + (["blur"] if blur_passes else []), t
@@ -61,17 +62,18 @@ def test_pass_list_and_timestamps(renderer, kw, blur_passes):
 
 def test_no_blur_pipeline_is_even_built_without_blur(renderer):
     """A fresh Renderer on the same device, blur off: only the G-buffer and HBAO
-    pipelines are compiled."""
+    pipelines are compiled (the HBAO pass's two: its tile list and its march)."""
     r = Renderer(renderer.device)
     mesh, cam = demo(16)
     r.render(mesh, cam, hb.Settings(blur="none"))
-    assert sorted(name for name, _ in r.compiled) == ["gbuffer", "hbao"]
+    assert sorted(name for name, _ in r.compiled) == ["gbuffer", "hbao", "tiles"]
     r.render(mesh, cam, hb.Settings(blur="bilateral"))
     assert sorted(name for name, _ in r.compiled) == [
         "blur",
         "blur",
         "gbuffer",
         "hbao",
+        "tiles",
     ]
 
 
@@ -95,6 +97,7 @@ def test_each_setting_compiles_its_own_specialisation(renderer):
     for s in SPECIALISATIONS:
         renderer.render(mesh, cam, s.replace(blur="none"))
         want = hbao_constants(s.for_size(cam.width, cam.height), NOISE_SIZE)  # resolution 'auto' resolved
+        want["TILED"] = 1  # over the tile list (Renderer.tiles, on by default)
         key = ("hbao", tuple(sorted(want.items())))
         assert key in renderer.compiled  # this setting's pipeline was built, with these constants
         keys.append(key)
@@ -182,7 +185,7 @@ def test_effect_combination_matches_twin(renderer, compare, kw):
     p, noise = twin_inputs(cam, s)
     compare(res.raw_ao, twin.hbao(res.gbuffer, noise, p, s), *TOL_AO, what=f"{kw} raw AO")
     compare(res.ao, twin.blur(res.raw_ao, res.gbuffer, p, s), *TOL_BLUR, what=f"{kw} blur")
-    assert len(res.passes) - 2 == len(__import__("hbao_wgpu.params").params.blur_plan(s))  # gbuffer, hbao
+    assert len(res.passes) - 3 == len(__import__("hbao_wgpu.params").params.blur_plan(s))  # gbuffer, hbao_tiles, hbao
 
 
 # ------------------------------------------------------------- cross-bilateral blur keeps edges
@@ -292,23 +295,20 @@ def test_aabb_frustum_test_is_conservative():
 
 def test_all_background_frame_costs_a_fraction_of_a_full_frame(renderer):
     """Same scene, 192x192: the camera turned away (every part culled, every pixel
-    background, HBAO returns at once) vs looking into the corner (>90% covered).
-    Measured on lavapipe (minima): HBAO pass 1.7 vs 4.8 ms, G-buffer ~0.3 vs ~2.3 ms;
-    the background frame's HBAO time is the pass's fixed cost, which grew from 1.2 ms
-    when the defaults' march became a fixed-count loop (wgsl/march.wgsl, "Loop forms":
-    a longer shader, while the full frame's pass fell from 6.2 to 4.8 ms).  Culling
+    background) vs looking into the corner (>90% covered).  The HBAO pass marches only
+    the tiles its tile list holds (wgsl/tiles.wgsl), none here, so the background frame
+    pays the list alone.  Measured on lavapipe (minima): HBAO pass 0.42-0.43 vs 4.7-5.7
+    ms (0.08-0.09 of it; before the list 1.7 vs 4.8 ms, 0.30-0.36: lavapipe runs a
+    workgroup's code under an empty lane mask too), G-buffer ~0.3 vs ~2.3 ms.  Culling
     is proven by the draw count (0 draws), not by time: the G-buffer times are a few
-    tenths of a ms, where fixed pass overhead and other load on the machine decide (a
-    full-suite run once saw the ratio above 1/2).  Asserted: the
-    HBAO pass's minimum over 7 interleaved runs below 1/2 of the full frame's (other
-    load only adds time, so minima are the stable statistic; measured 0.30-0.36).  It
-    fails if background pixels marched as surface pixels do, which would cost about the
-    full frame's time.  What the background frame still pays is lavapipe running the
-    march code under an empty lane mask for SIMD groups of background texels (with the
-    march bodies emptied, a 1080p all-background frame's pass took 8.9 ms against 24),
-    not marches whose samples count.  The blur passes also return at once on background
-    pixels, but at this size their time is the fixed cost of 4 dispatches (~2.5 ms
-    either way on lavapipe), so they are reported, not asserted."""
+    tenths of a ms, where fixed pass overhead and other load on the machine decide.
+    Asserted: the HBAO pass's minimum over 7 interleaved runs below 1/4 of the full
+    frame's (other load only adds time, so minima are the stable statistic).  It fails
+    if the background tiles were marched (about a third of a full frame: the figure
+    before the list) or background pixels marched as surface pixels do (a full frame).
+    The blur passes also return at once on background pixels, but at this size their
+    time is the fixed cost of 4 dispatches (~2.5 ms either way on lavapipe), so they
+    are reported, not asserted."""
     if not renderer.has_timestamps:
         pytest.skip("this adapter has no timestamp queries")
     mesh = hb.to_soup(hb.demo_scene().split(only_watertight=False))  # one part per object
@@ -328,4 +328,4 @@ def test_all_background_frame_costs_a_fraction_of_a_full_frame(renderer):
     med = {k: {p: float(np.median([t[p] for t in v[1:]])) for p in v[0]} for k, v in runs.items()}
     low = {k: {p: float(np.min([t[p] for t in v[1:]])) for p in v[0]} for k, v in runs.items()}
     print("all-background vs full frame, GPU ms: median", med, "min", low)
-    assert low["away"]["hbao"] < 0.5 * low["full"]["hbao"], (low, med)
+    assert low["away"]["hbao"] < 0.25 * low["full"]["hbao"], (low, med)

@@ -31,7 +31,8 @@ def test_pipeline_cache_is_bounded(fresh):
     fresh.pipelines._cache.size = fresh.pipelines.compiled.size = 8
     for steps in range(1, 13):
         fresh.render(gm, cam, hb.Settings(steps=steps, directions=4, blur="none"))
-    assert fresh.pipeline_builds == 12 + 1  # + the G-buffer pipeline (it writes view z: no linearisation)
+    # + the G-buffer pipeline (it writes view z: no linearisation) and the HBAO pass's tile list
+    assert fresh.pipeline_builds == 12 + 2
     assert len(fresh.pipelines._cache) == 8 and len(fresh.compiled) == 8
     assert Pipelines.MAX == 64
 

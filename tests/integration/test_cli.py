@@ -37,7 +37,7 @@ def test_cli_renders_demo(renderer, tmp_path, capsys):
     gpu = [line for line in lines if line.startswith("GPU time: ")]
     assert len(gpu) == int(renderer.has_timestamps)
     assert all(re.match(r"GPU time: gbuffer \d+\.\d\d ms, hbao \d+\.\d\d ms", g) for g in gpu), gpu
-    assert re.fullmatch(r"wall time: \d+\.\d ms; passes: gbuffer, hbao(, \w+)*", lines[-1]), lines
+    assert re.fullmatch(r"wall time: \d+\.\d ms; passes: gbuffer, hbao_tiles, hbao(, \w+)*", lines[-1]), lines
 
 
 def test_cli_bad_setting_is_a_clear_error(tmp_path, capsys):

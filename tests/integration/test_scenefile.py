@@ -61,7 +61,7 @@ def test_cli_flags_override_file_settings(renderer, tmp_path, capsys):
     p = write(tmp_path, MINIMAL + '[settings]\nblur = "bilateral"\n')
     assert main(["render", str(p), "--blur", "none", "--out", str(tmp_path / "o_{camera}.png")]) == 0
     out = capsys.readouterr().out
-    assert "passes: gbuffer, hbao)" in out, out
+    assert "passes: gbuffer, hbao_tiles, hbao)" in out, out
     assert (tmp_path / "o_camera1.png").exists()
 
 

@@ -1,0 +1,116 @@
+"""The HBAO pass's tile list (wgsl/tiles.wgsl, Renderer.tiles): the pass marches only
+the tiles of AO texels that hold a surface texel and gives the others AO 1.  The AO is
+the same bit for bit as over the whole image, on a frame after one that covered every
+tile (so a tile left out cannot keep the last frame's AO), and the list holds exactly
+the tiles with a surface texel."""
+
+from __future__ import annotations
+
+import contextlib
+
+import numpy as np
+import pytest
+import trimesh
+
+import hbao_wgpu as hb
+from hbao_wgpu.params import WORKGROUP_SIZE
+
+
+@contextlib.contextmanager
+def tiles(renderer, on: bool):
+    was = renderer.tiles
+    renderer.tiles = on
+    try:
+        yield
+    finally:
+        renderer.tiles = was
+
+
+def sparse_scene(w: int, h: int):
+    """A sphere on a slab, off centre in an empty frame: part of the image covered (with
+    AO where they meet), the rest background, tiles of both kinds and mixed ones along
+    the outline."""
+    cam = hb.Camera(eye=(1.2, 1.0, 4.0), target=(0, -0.5, 0), fov_y_deg=50, near=0.1, far=20, width=w, height=h)
+    slab = trimesh.creation.box(extents=(1.4, 0.2, 1.4)).apply_translation((0, -1.1, 0))
+    return [trimesh.creation.icosphere(subdivisions=3), slab], cam
+
+
+def full_scene(w: int, h: int):
+    return hb.demo_scene(), hb.demo_camera(w, h)
+
+
+SETTINGS = {
+    "defaults": hb.Settings(),
+    "full": hb.Settings(resolution="full"),
+    "quarter gtao": hb.Settings(resolution="quarter", estimator="gtao"),
+    "two layers": hb.Settings(resolution="half", layers=2),
+    "depth mips": hb.Settings(resolution="full", depth_mips=True),
+}
+
+
+@pytest.mark.parametrize("name", list(SETTINGS))
+def test_tiles_give_the_same_ao_bit_for_bit(renderer, name):
+    # 150 x 94: neither 8 nor 8 x 2 nor 8 x 4 divides it, so the last tiles of each row
+    # and column are partly outside the AO image (and at quarter resolution its height
+    # is fractional in the constants: P.height = 23.5 for 24 texels)
+    s = SETTINGS[name]
+    w, h = 150, 94
+    got = {}
+    for on in (False, True):
+        with tiles(renderer, on):
+            for make in (full_scene, sparse_scene, full_scene, sparse_scene):
+                mesh, cam = make(w, h)
+                got[on, make.__name__] = renderer.render(mesh, cam, s, intermediates=True)
+    for scene in ("full_scene", "sparse_scene"):
+        a, b = got[False, scene], got[True, scene]
+        assert "hbao_tiles" in b.passes and "hbao_tiles" not in a.passes
+        np.testing.assert_array_equal(b.raw_ao, a.raw_ao, err_msg=f"{name}, {scene}: raw AO")
+        np.testing.assert_array_equal(b.ao, a.ao, err_msg=f"{name}, {scene}: AO")
+    sparse = got[True, "sparse_scene"]
+    covered = (np.sum(sparse.gbuffer[..., :3] ** 2, -1) >= 0.25).mean()
+    assert 0.05 < covered < 0.5 and np.any(sparse.raw_ao < 0.99), "the sparse scene: background, surface, and AO"
+
+
+def _tile_list(renderer, w: int, h: int, factor: int) -> set:
+    t = renderer.resources.targets_for(w, h, factor)
+    raw = np.frombuffer(renderer.device.queue.read_buffer(t.tiles), np.uint32)
+    assert raw[1] == raw[2] == 1, "the indirect dispatch's y and z"
+    listed = [(int(v & 0xFFFF), int(v >> 16)) for v in raw[4 : 4 + raw[0]]]
+    assert len(set(listed)) == len(listed), "a tile listed twice would be marched twice"
+    return set(listed)
+
+
+@pytest.mark.parametrize("resolution, factor", [("full", 1), ("half", 2), ("quarter", 4)])
+def test_tile_list_holds_exactly_the_tiles_with_a_surface_texel(renderer, resolution, factor):
+    w, h = 150, 94
+    mesh, cam = sparse_scene(w, h)
+    res = renderer.render(mesh, cam, hb.Settings(resolution=resolution, blur="none"), intermediates=True)
+    # the HBAO pass's own test, at each AO texel's source texel (hbao.wgsl main)
+    src = res.gbuffer[::factor, ::factor, :3]
+    surface = np.sum(src * src, -1) >= 0.25
+    assert surface.shape == res.raw_ao.shape
+    n = WORKGROUP_SIZE
+    want = {
+        (tx, ty)
+        for ty in range(-(-surface.shape[0] // n))
+        for tx in range(-(-surface.shape[1] // n))
+        if surface[ty * n : (ty + 1) * n, tx * n : (tx + 1) * n].any()
+    }
+    all_tiles = -(-surface.shape[0] // n) * -(-surface.shape[1] // n)
+    assert 0 < len(want) < all_tiles, "the scene must have tiles of both kinds"
+    assert _tile_list(renderer, w, h, factor) == want
+    # a tile left out is background throughout, and has AO 1
+    out = np.ones_like(surface)
+    for tx, ty in want:
+        out[ty * n : (ty + 1) * n, tx * n : (tx + 1) * n] = False
+    assert np.all(res.raw_ao[out] == 1.0)
+
+
+def test_an_empty_frame_lists_no_tile(renderer):
+    mesh, cam = sparse_scene(64, 48)
+    res = renderer.render(hb.demo_scene(), hb.demo_camera(64, 48), hb.Settings(resolution="full"))
+    assert np.any(res.ao < 1)  # the frame before covered the image
+    cam_away = hb.Camera(eye=(0, 0, 3.2), target=(0, 0, 10), fov_y_deg=50, near=0.1, far=20, width=64, height=48)
+    res = renderer.render(mesh, cam_away, hb.Settings(resolution="full"), intermediates=True)
+    assert _tile_list(renderer, 64, 48, 1) == set()
+    assert np.all(res.raw_ao == 1.0) and np.all(res.ao == 1.0)
