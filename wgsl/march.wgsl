@@ -4,6 +4,7 @@
 // the sampling constants, the projected radius, rotation and jitter from the
 // noise texel, and the slice directions.
 #include "common.wgsl"
+#include "tile_list.wgsl"
 
 override DIRECTIONS: u32 = 8u;     // multiple of 4
 override STEPS: u32 = 6u;          // samples per direction (at most)
@@ -96,24 +97,15 @@ fn slice_direction(k: u32, state: vec4<f32>) -> vec4<f32> {
     return vec4<f32>(dir, dir);
 }
 
-// TILED: one workgroup per tile of the tile list (wgsl/tiles.wgsl, dispatched before in
-// the same compute pass), which leaves out the tiles of background alone; else one per
-// tile of the image (the layer probe; Renderer.tiles = False).  The HBAO pass and the
-// gather ceiling share the list, so the ceiling makes the loads of the same tiles.
-override TILED: bool = false;
-
-struct TileList {
-    header: vec4<u32>,  // the indirect dispatch's arguments (tiles.wgsl, Tiles)
-    list: array<u32>,   // tile (x, y) as x | y << 16
-};
-
+// The HBAO pass's tile list (wgsl/tile_list.wgsl, made by wgsl/tiles.wgsl in the same
+// compute pass): the HBAO pass and the gather ceiling share it, so the ceiling makes the
+// loads of the same tiles.
 @group(1) @binding(5) var<storage, read> tiles: TileList;
 
-// The invocation's texel (global id xy without the list).
+// The invocation's texel: its tile's (TILED), else the global id's.
 fn invocation_texel(global_id: vec3<u32>, wg: vec3<u32>, local: vec3<u32>) -> vec2<u32> {
     if TILED {
-        let tile = tiles.list[wg.x];
-        return vec2<u32>(tile & 0xffffu, tile >> 16u) * WORKGROUP_SIZE + local.xy;
+        return tile_texel(tiles.list[wg.x], local);
     }
     return global_id.xy;
 }

@@ -21,6 +21,7 @@
 // tests/gpu/test_resolution.py::test_flat_blocks_are_within_the_bound_of_the_weighted_upsample.
 // Twin: hbao_wgpu/validation/twin.py, upsample().
 #include "common.wgsl"
+#include "tile_list.wgsl"
 
 const UPSAMPLE_PLANE: f32 = 0.05;  // plane-distance width, in AO radii
 const UPSAMPLE_FLAT: f32 = 1.0 / 255.0;  // AO spread of a flat block: one step of an 8-bit image
@@ -29,6 +30,8 @@ const UPSAMPLE_FLAT: f32 = 1.0 / 255.0;  // AO spread of a flat block: one step 
 @group(1) @binding(1) var z_full: TexR32;    // full resolution: view z
 @group(1) @binding(2) var ao_low: TexR32;    // AO at the lower resolution
 @group(1) @binding(3) var ao_out: texture_storage_2d<r32float, write>;
+// TILED: the blocks of the tiles wgsl/tiles_upsample.wgsl lists (tile_list.wgsl)
+@group(1) @binding(4) var<storage, read> tiles: TileList;
 
 // View position of full-resolution texel q (size: the full image).
 fn full_pos(q: vec2<i32>, z: f32, size: vec2<f32>) -> vec3<f32> {
@@ -100,9 +103,16 @@ fn upsample_pixel(px: vec2<i32>, zp: f32, frac: vec2<f32>, corners: array<Corner
 }
 
 @compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+fn main(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(workgroup_id) wg: vec3<u32>,
+    @builtin(local_invocation_id) local: vec3<u32>,
+) {
     let low = vec2<i32>(textureDimensions(ao_low));
-    let i0 = vec2<i32>(gid.xy);
+    var i0 = vec2<i32>(gid.xy);
+    if TILED {
+        i0 = vec2<i32>(tile_texel(tiles.list[wg.x], local));
+    }
     if i0.x >= low.x || i0.y >= low.y {
         return;
     }

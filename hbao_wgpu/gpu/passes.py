@@ -622,20 +622,22 @@ class LayerPairPass(Pass):
 
 
 class TilesPass(Pass):
-    """The HBAO pass's tile list (wgsl/tiles.wgsl): the tiles of AO texels it marches
-    (those with a surface texel), written to Targets.tiles with the indirect dispatch's
-    arguments; the other tiles get AO 1 in `out`.  Run by HbaoPass (and the gather-ceiling
-    benchmark) as the first dispatch of its own compute pass, not on its own."""
+    """A pass's tile list (wgsl/tile_list.wgsl): the tiles of AO texels it runs over (those
+    that need its work, by the pass's own test), written with the indirect dispatch's
+    arguments to a buffer; the others get AO 1 in the pass's output.  Run by its pass (and
+    the gather-ceiling benchmark) as the first dispatch of the pass's compute pass.
+    `source`: the layout entry (SharedLayouts property) of the texture the test reads."""
 
-    name = "hbao_tiles"
-    shader = "tiles"
+    def __init__(self, device, shared_layouts: SharedLayouts, name: str, shader: str, source: str):
+        self.name, self.shader, self._source = name, shader, source
+        super().__init__(device, shared_layouts)
 
     def make_layouts(self, device, shared):
         own = _layout(
             device,
-            "hbao_tiles: gbuffer, ao out, tiles",
+            f"{self.name}: {self._source} source, ao out, tiles",
             [
-                (S.COMPUTE, shared.rgba32),
+                (S.COMPUTE, getattr(shared, self._source)),
                 (S.COMPUTE, {"storage_texture": STORE_R32}),
                 (S.COMPUTE, {"buffer": STORAGE}),
             ],
@@ -645,20 +647,19 @@ class TilesPass(Pass):
     def constants(self, settings):
         return resolution_constants(settings)
 
-    def step(self, enc, frame: Frame, pipes: Pipelines, res: Resources, out) -> tuple:
-        """Reset the frame's tile list (a copy into `enc`, so before the compute pass that
-        runs the step) and return its dispatch step, AO 1 going to texture `out`."""
+    def step(self, enc, frame: Frame, pipes: Pipelines, res: Resources, src, out, tiles) -> tuple:
+        """Reset list buffer `tiles` (a copy into `enc`, so before the compute pass that
+        runs the step) and return the dispatch step listing into it from texture `src`,
+        AO 1 going to texture `out`: one invocation per tile (wgsl/tiles.wgsl)."""
         t = frame.targets
-        enc.copy_buffer_to_buffer(res.tile_header, 0, t.tiles, 0, 16)
+        enc.copy_buffer_to_buffer(res.tile_header, 0, tiles, 0, 16)
 
         def make():
-            views = (t.view(t.gbuffer), t.view(out), {"buffer": t.tiles})
+            views = (t.view(src), t.view(out), {"buffer": tiles})
             return self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], self.name)
 
-        group = t.bind_groups.get((self.name, id(out)), make)
-        # one invocation per tile (wgsl/tiles.wgsl)
-        tile = WORKGROUP_SIZE
-        groups = _groups(-(-t.low_width // tile), -(-t.low_height // tile))
+        group = t.bind_groups.get((self.name, id(src), id(out)), make)
+        groups = _groups(-(-t.low_width // WORKGROUP_SIZE), -(-t.low_height // WORKGROUP_SIZE))
         return (self.name, pipes.get(self, self.constants(frame.settings)), group, groups)
 
 
@@ -671,7 +672,7 @@ class HbaoPass(Pass):
 
     def __init__(self, device, shared_layouts: SharedLayouts):
         super().__init__(device, shared_layouts)
-        self.tiles = TilesPass(device, shared_layouts)
+        self.tiles = TilesPass(device, shared_layouts, "hbao_tiles", "tiles", "rgba32")  # wgsl/tiles.wgsl
         self.tiled = True
 
     def make_layouts(self, device, shared):
@@ -697,8 +698,9 @@ class HbaoPass(Pass):
         if not self.tiled:
             return [(self.name, pipe or self.pipeline(pipes, frame), group)]
         own = pipe or self.pipeline(pipes, frame, TILED=1)
-        march = (self.name, own, group, Indirect(frame.targets.tiles))
-        return [self.tiles.step(enc, frame, pipes, res, out), march] if make_list else [march]
+        t = frame.targets
+        march = (self.name, own, group, Indirect(t.tiles))
+        return [self.tiles.step(enc, frame, pipes, res, t.gbuffer, out, t.tiles), march] if make_list else [march]
 
     def constants(self, settings):
         return hbao_constants(settings, NOISE_SIZE)
@@ -828,17 +830,29 @@ class BlurPass(Pass):
 
 class UpsamplePass(Pass):
     """AO from the AO resolution to the full one, depth- and normal-aware, one invocation
-    per block of full-resolution pixels (wgsl/upsample.wgsl)."""
+    per block of full-resolution pixels (wgsl/upsample.wgsl): with `tiled` (the default;
+    Renderer.tiles) over the tiles of blocks with a surface pixel (wgsl/tiles_upsample.wgsl)."""
 
     name = shader = "upsample"
     projected = True
+
+    def __init__(self, device, shared_layouts: SharedLayouts):
+        super().__init__(device, shared_layouts)
+        self.tiles = TilesPass(device, shared_layouts, "upsample_tiles", "tiles_upsample", "r32")
+        self.tiled = True
 
     def make_layouts(self, device, shared):
         r32 = (S.COMPUTE, shared.r32)
         own = _layout(
             device,
-            "upsample: gbuffer, view_z, ao low, ao out",
-            [(S.COMPUTE, shared.rgba32), r32, r32, (S.COMPUTE, {"storage_texture": STORE_R32})],
+            "upsample: gbuffer, view_z, ao low, ao out, tiles",
+            [
+                (S.COMPUTE, shared.rgba32),
+                r32,
+                r32,
+                (S.COMPUTE, {"storage_texture": STORE_R32}),
+                (S.COMPUTE, {"buffer": READ_STORAGE}),
+            ],
         )
         return [shared.compute, own]
 
@@ -849,12 +863,17 @@ class UpsamplePass(Pass):
         t, src = frame.targets, frame.final
 
         def make():
-            views = (t.gbuffer, t.view_z, src, t.ao_full)
-            return self.own_group([{"binding": i, "resource": t.view(v)} for i, v in enumerate(views)], self.name)
+            views = [t.view(v) for v in (t.gbuffer, t.view_z, src, t.ao_full)] + [{"buffer": t.upsample_tiles}]
+            return self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], self.name)
 
         group = t.bind_groups.get((self.name, id(src)), make)
-        steps = [(self.name, self.pipeline(pipes, frame), group)]
-        self._dispatch(enc, frame, ts, steps)  # one invocation per AO texel: its block of full-resolution pixels
+        # one invocation per AO texel: its block of full-resolution pixels
+        if self.tiled:
+            listed = self.tiles.step(enc, frame, pipes, res, t.view_z, t.ao_full, t.upsample_tiles)
+            steps = [listed, (self.name, self.pipeline(pipes, frame, TILED=1), group, Indirect(t.upsample_tiles))]
+        else:
+            steps = [(self.name, self.pipeline(pipes, frame), group)]
+        self._dispatch(enc, frame, ts, steps)
         frame.final = t.ao_full
 
 

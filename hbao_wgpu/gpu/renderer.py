@@ -362,6 +362,7 @@ class Renderer:
         # Settings.layers = 2 with a G-buffer from elsewhere: its layer-2 view z, after layer 1's
         self.linearize2_pass = LinearizeDepthPass(d, shared, 2, self.linearize_pass)
         hbao = self._hbao = HbaoPass(d, shared)
+        self._upsample = UpsamplePass(d, shared)
         self.ao_passes = [
             NormalsPass(d, shared),
             DownsamplePass(d, shared),
@@ -372,7 +373,7 @@ class Renderer:
             LayerPairPass(d, shared),
             hbao,
             BlurPass(d, shared),
-            UpsamplePass(d, shared),
+            self._upsample,
         ]
         self.probe_pass = LayerProbePass(d, shared, hbao)  # Settings.layers = 'auto'
         # constants at the AO resolution (HBAO, blur, upsample) and at full resolution
@@ -407,13 +408,14 @@ class Renderer:
 
     @property
     def tiles(self) -> bool:
-        """March only the tiles of AO texels with a surface texel (wgsl/tiles.wgsl; on by
-        default): off, the HBAO pass runs over the whole image (the same AO, bit for bit)."""
+        """The HBAO pass and the upsample run only over the tiles that need their work
+        (wgsl/tile_list.wgsl; on by default): off, over the whole image (the same AO, bit
+        for bit)."""
         return self._hbao.tiled
 
     @tiles.setter
     def tiles(self, on: bool):
-        self._hbao.tiled = bool(on)
+        self._hbao.tiled = self._upsample.tiled = bool(on)
 
     def force_constants(self, pass_name: str, **constants) -> contextlib.AbstractContextManager:
         """Within the `with` block, pipelines of `pass_name` ('hbao', 'blur', ...) are

@@ -101,15 +101,23 @@ class Targets:
             self._depth_mips = DepthMips(self._device, self.low_width, self.low_height)
         return self._depth_mips
 
-    @cached_property
-    def tiles(self):
-        """The HBAO pass's tile list (wgsl/tiles.wgsl): the indirect dispatch's arguments
-        (16 bytes), then one u32 per tile of WORKGROUP_SIZE x WORKGROUP_SIZE AO texels."""
+    def _tile_list(self, name: str):
+        """A tile list (wgsl/tile_list.wgsl): the indirect dispatch's arguments (16 bytes),
+        then one u32 per tile of WORKGROUP_SIZE x WORKGROUP_SIZE AO texels."""
         n = -(-self.low_width // WORKGROUP_SIZE) * -(-self.low_height // WORKGROUP_SIZE)
         size = 16 + 16 * -(-n // 4)  # whole 16-byte rows: the shader's struct is 32 bytes at least
         usage = BU.STORAGE | BU.INDIRECT | BU.COPY_DST | BU.COPY_SRC  # COPY_SRC: tests read the list
-        label = f"hbao tiles {self.low_width}x{self.low_height}"
-        return self._device.create_buffer(size=size, usage=usage, label=label)
+        return self._device.create_buffer(size=size, usage=usage, label=f"{name} {self.low_width}x{self.low_height}")
+
+    @cached_property
+    def tiles(self):
+        """The HBAO pass's tile list (wgsl/tiles.wgsl)."""
+        return self._tile_list("hbao tiles")
+
+    @cached_property
+    def upsample_tiles(self):
+        """The upsample's tile list (wgsl/tiles_upsample.wgsl)."""
+        return self._tile_list("upsample tiles")
 
     @property
     def has_layer2(self) -> bool:

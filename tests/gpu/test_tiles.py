@@ -1,8 +1,8 @@
-"""The HBAO pass's tile list (wgsl/tiles.wgsl, Renderer.tiles): the pass marches only
-the tiles of AO texels that hold a surface texel and gives the others AO 1.  The AO is
-the same bit for bit as over the whole image, on a frame after one that covered every
-tile (so a tile left out cannot keep the last frame's AO), and the list holds exactly
-the tiles with a surface texel."""
+"""Tile lists (wgsl/tile_list.wgsl, Renderer.tiles): the HBAO pass marches only the
+tiles of AO texels that hold a surface texel, the upsample weighs only the tiles whose
+blocks hold a surface pixel, and the tiles left out get AO 1.  The AO is the same bit for
+bit as over the whole image, on a frame after one that covered every tile (so a tile
+left out cannot keep the last frame's AO), and each list holds exactly its tiles."""
 
 from __future__ import annotations
 
@@ -71,9 +71,9 @@ def test_tiles_give_the_same_ao_bit_for_bit(renderer, name):
     assert 0.05 < covered < 0.5 and np.any(sparse.raw_ao < 0.99), "the sparse scene: background, surface, and AO"
 
 
-def _tile_list(renderer, w: int, h: int, factor: int) -> set:
+def _tile_list(renderer, w: int, h: int, factor: int, which: str = "tiles") -> set:
     t = renderer.resources.targets_for(w, h, factor)
-    raw = np.frombuffer(renderer.device.queue.read_buffer(t.tiles), np.uint32)
+    raw = np.frombuffer(renderer.device.queue.read_buffer(getattr(t, which)), np.uint32)
     assert raw[1] == raw[2] == 1, "the indirect dispatch's y and z"
     listed = [(int(v & 0xFFFF), int(v >> 16)) for v in raw[4 : 4 + raw[0]]]
     assert len(set(listed)) == len(listed), "a tile listed twice would be marched twice"
@@ -90,14 +90,8 @@ def test_tile_list_holds_exactly_the_tiles_with_a_surface_texel(renderer, resolu
     surface = np.sum(src * src, -1) >= 0.25
     assert surface.shape == res.raw_ao.shape
     n = WORKGROUP_SIZE
-    want = {
-        (tx, ty)
-        for ty in range(-(-surface.shape[0] // n))
-        for tx in range(-(-surface.shape[1] // n))
-        if surface[ty * n : (ty + 1) * n, tx * n : (tx + 1) * n].any()
-    }
-    all_tiles = -(-surface.shape[0] // n) * -(-surface.shape[1] // n)
-    assert 0 < len(want) < all_tiles, "the scene must have tiles of both kinds"
+    want = _tiles_of(surface, n)
+    assert 0 < len(want) < len(_tiles_of(np.ones_like(surface), n)), "the scene must have tiles of both kinds"
     assert _tile_list(renderer, w, h, factor) == want
     # a tile left out is background throughout, and has AO 1
     out = np.ones_like(surface)
@@ -114,3 +108,34 @@ def test_an_empty_frame_lists_no_tile(renderer):
     res = renderer.render(mesh, cam_away, hb.Settings(resolution="full"), intermediates=True)
     assert _tile_list(renderer, 64, 48, 1) == set()
     assert np.all(res.raw_ao == 1.0) and np.all(res.ao == 1.0)
+
+
+def _tiles_of(mask: np.ndarray, side: int) -> set:
+    """The (x, y) tiles of side x side texels of `mask` that hold a True texel."""
+    ny, nx = -(-mask.shape[0] // side), -(-mask.shape[1] // side)
+    return {
+        (x, y) for y in range(ny) for x in range(nx) if mask[y * side : (y + 1) * side, x * side : (x + 1) * side].any()
+    }
+
+
+@pytest.mark.parametrize("resolution, factor", [("half", 2), ("quarter", 4)])
+def test_upsample_list_holds_the_tiles_whose_blocks_hold_a_surface_pixel(renderer, resolution, factor):
+    # 150 x 94 at quarter resolution: the last block row and column are partly outside the image
+    w, h = 150, 94
+    mesh, cam = sparse_scene(w, h)
+    res = renderer.render(mesh, cam, hb.Settings(resolution=resolution), intermediates=True)
+    # the upsample weighs the pixels with a view z, which the G-buffer pass writes where
+    # it writes a normal: the surface pixels at full resolution
+    surface = np.sum(res.gbuffer[..., :3] ** 2, -1) >= 0.25
+    want = _tiles_of(surface, WORKGROUP_SIZE * factor)
+    # blocks of surface pixels whose own AO texel is background (the outline) make this
+    # list hold tiles the HBAO pass's may not; both are checked against their own tests
+    hbao_want = _tiles_of(surface[::factor, ::factor], WORKGROUP_SIZE)
+    assert hbao_want <= want and 0 < len(want) < len(_tiles_of(np.ones_like(surface), WORKGROUP_SIZE * factor))
+    assert _tile_list(renderer, w, h, factor, "upsample_tiles") == want
+    assert _tile_list(renderer, w, h, factor) == hbao_want
+    out = np.ones_like(surface)
+    n = WORKGROUP_SIZE * factor
+    for tx, ty in want:
+        out[ty * n : (ty + 1) * n, tx * n : (tx + 1) * n] = False
+    assert out.any() and np.all(res.ao[out] == 1.0)

@@ -1,0 +1,38 @@
+// The upsample's tile list (wgsl/tile_list.wgsl; UpsamplePass): the tiles of AO texels
+// (blocks of RES_FACTOR x RES_FACTOR full-resolution pixels, the upsample's invocations)
+// whose blocks hold a pixel the upsample weighs, by its own test (view z != 0 at a pixel
+// inside the image); the pixels of a tile left out get AO 1 here, what the upsample
+// writes at a background pixel.  One invocation per tile, as wgsl/tiles.wgsl.
+#include "common.wgsl"
+#include "tile_list.wgsl"
+
+@group(1) @binding(0) var z_full: TexR32;
+@group(1) @binding(1) var ao_out: texture_storage_2d<r32float, write>;  // full resolution
+@group(1) @binding(2) var<storage, read_write> tiles: Tiles;
+
+@compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let size = textureDimensions(ao_out);
+    let side = TILE * RES_FACTOR;  // a tile's side in full-resolution pixels
+    let first = gid.xy * side;
+    if first.x >= size.x || first.y >= size.y {
+        return;
+    }
+    var weighed = false;
+    for (var j = 0u; j < side * side; j++) {
+        let q = first + vec2<u32>(j % side, j / side);
+        if all(q < size) {
+            weighed = weighed || load_r32(z_full, vec2<i32>(q)) != 0.0;
+        }
+    }
+    if weighed {
+        tiles.list[atomicAdd(&tiles.groups, 1u)] = tile_code(gid.xy);
+        return;
+    }
+    for (var j = 0u; j < side * side; j++) {
+        let q = first + vec2<u32>(j % side, j / side);
+        if all(q < size) {
+            textureStore(ao_out, vec2<i32>(q), vec4<f32>(1.0));
+        }
+    }
+}
