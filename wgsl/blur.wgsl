@@ -11,6 +11,7 @@
 // Twin: hbao_wgpu/validation/twin.py, blur_axis() (tests/gpu/test_pipeline.py::
 // test_blur_passes_match_twin and test_blocked_blur_matches_the_twin_at_block_edges).
 #include "common.wgsl"
+#include "tile_list.wgsl"
 
 override AXIS: u32 = 0u;          // 0: along x, 1: along y
 override RADIUS: i32 = 2;         // half-width; at most 63 - BLUR_BLOCK + 1 (the kernel's 64 slots)
@@ -23,6 +24,27 @@ struct Kernel {
 @group(1) @binding(0) var<uniform> K: Kernel;
 @group(1) @binding(1) var src: TexR32;
 @group(1) @binding(2) var dst: texture_storage_2d<r32float, write>;
+// TILED: the tiles wgsl/tiles_blur.wgsl lists, BLUR_TILES_PER_GROUP of them per workgroup
+@group(1) @binding(3) var<storage, read> tiles: TileList;
+
+// The invocation (run of BLUR_BLOCK texels along AXIS) that invocation `li` of workgroup
+// `wg` runs over the list: tile wg * BLUR_TILES_PER_GROUP + li / its invocations per
+// tile; (-1, -1) past the list's end (header.w: the tiles listed).
+fn listed_invocation(wg: u32, li: u32) -> vec2<i32> {
+    let per_tile = TILE * TILE / u32(BLUR_BLOCK);  // invocations per tile
+    let k = wg * BLUR_TILES_PER_GROUP + li / per_tile;
+    if k >= tiles.header.w {
+        return vec2<i32>(-1);
+    }
+    let code = tiles.list[k];
+    let tile = vec2<u32>(code & 0xffffu, code >> 16u);
+    let j = li % per_tile;
+    let runs = TILE / u32(BLUR_BLOCK);  // runs across a tile's side along the axis
+    if AXIS == 0u {
+        return vec2<i32>(tile * vec2<u32>(runs, TILE) + vec2<u32>(j % runs, j / runs));
+    }
+    return vec2<i32>(tile * vec2<u32>(TILE, runs) + vec2<u32>(j % TILE, j / TILE));
+}
 
 // K(|i|), 0 for |i| > RADIUS (the kernel buffer is zero there).
 fn k(i: i32) -> f32 {
@@ -31,12 +53,20 @@ fn k(i: i32) -> f32 {
 }
 
 @compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+fn main(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(workgroup_id) wg: vec3<u32>,
+    @builtin(local_invocation_index) li: u32,
+) {
     let size = vec2<i32>(textureDimensions(src));
     let step = select(vec2<i32>(0, 1), vec2<i32>(1, 0), AXIS == 0u);
+    var run = vec2<i32>(gid.xy);
+    if TILED {
+        run = listed_invocation(wg.x, li);
+    }
     // the run's first texel: invocations step BLUR_BLOCK texels along the axis
-    let p0 = select(vec2<i32>(gid.xy) * vec2<i32>(1, BLUR_BLOCK), vec2<i32>(gid.xy) * vec2<i32>(BLUR_BLOCK, 1), AXIS == 0u);
-    if p0.x >= size.x || p0.y >= size.y {
+    let p0 = select(run * vec2<i32>(1, BLUR_BLOCK), run * vec2<i32>(BLUR_BLOCK, 1), AXIS == 0u);
+    if p0.x < 0 || p0.x >= size.x || p0.y >= size.y {
         return;
     }
     let n = min(BLUR_BLOCK, dot(size - p0, step));  // outputs inside the image

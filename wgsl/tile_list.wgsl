@@ -37,3 +37,17 @@ fn tile_code(tile: vec2<u32>) -> u32 {
 fn tile_texel(code: u32, local: vec3<u32>) -> vec2<u32> {
     return vec2<u32>(code & 0xffffu, code >> 16u) * TILE + local.xy;
 }
+
+// The blur runs BLUR_BLOCK texels per invocation, so a workgroup's invocations cover
+// BLUR_BLOCK tiles (a tile is TILE * TILE / BLUR_BLOCK invocations; TILE = WORKGROUP_SIZE).
+const BLUR_TILES_PER_GROUP: u32 = u32(BLUR_BLOCK);
+
+// A list whose pass runs several tiles per workgroup (the blur): the tiles are counted
+// apart from the workgroups (one per BLUR_TILES_PER_GROUP tiles begun).
+struct CountedTiles {
+    groups: atomic<u32>,
+    y: u32,
+    z: u32,
+    count: atomic<u32>,  // tiles listed
+    list: array<u32>,
+};

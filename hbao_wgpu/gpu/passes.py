@@ -624,41 +624,35 @@ class LayerPairPass(Pass):
 class TilesPass(Pass):
     """A pass's tile list (wgsl/tile_list.wgsl): the tiles of AO texels it runs over (those
     that need its work, by the pass's own test), written with the indirect dispatch's
-    arguments to a buffer; the others get AO 1 in the pass's output.  Run by its pass (and
-    the gather-ceiling benchmark) as the first dispatch of the pass's compute pass.
-    `source`: the layout entry (SharedLayouts property) of the texture the test reads."""
+    arguments to a buffer; the others get AO 1 in the pass's output(s).  Run by its pass
+    (and the gather-ceiling benchmark) as the first dispatch of the pass's compute pass.
+    `textures`: its group-1 textures before the list, each the SharedLayouts property of
+    a texture it reads ('r32', 'rgba32') or 'out' (an AO texture it writes)."""
 
-    def __init__(self, device, shared_layouts: SharedLayouts, name: str, shader: str, source: str):
-        self.name, self.shader, self._source = name, shader, source
+    def __init__(self, device, shared_layouts: SharedLayouts, name: str, shader: str, textures: tuple):
+        self.name, self.shader, self._textures = name, shader, textures
         super().__init__(device, shared_layouts)
 
     def make_layouts(self, device, shared):
-        own = _layout(
-            device,
-            f"{self.name}: {self._source} source, ao out, tiles",
-            [
-                (S.COMPUTE, getattr(shared, self._source)),
-                (S.COMPUTE, {"storage_texture": STORE_R32}),
-                (S.COMPUTE, {"buffer": STORAGE}),
-            ],
-        )
-        return [shared.compute, own]
+        entry = lambda k: {"storage_texture": STORE_R32} if k == "out" else getattr(shared, k)
+        entries = [(S.COMPUTE, entry(k)) for k in self._textures] + [(S.COMPUTE, {"buffer": STORAGE})]
+        return [shared.compute, _layout(device, f"{self.name}: {', '.join(self._textures)}, tiles", entries)]
 
     def constants(self, settings):
         return resolution_constants(settings)
 
-    def step(self, enc, frame: Frame, pipes: Pipelines, res: Resources, src, out, tiles) -> tuple:
+    def step(self, enc, frame: Frame, pipes: Pipelines, res: Resources, textures: tuple, tiles) -> tuple:
         """Reset list buffer `tiles` (a copy into `enc`, so before the compute pass that
-        runs the step) and return the dispatch step listing into it from texture `src`,
-        AO 1 going to texture `out`: one invocation per tile (wgsl/tiles.wgsl)."""
+        runs the step) and return the dispatch step listing into it, `textures` bound as
+        `self.textures` says: one invocation per tile (wgsl/tiles.wgsl)."""
         t = frame.targets
         enc.copy_buffer_to_buffer(res.tile_header, 0, tiles, 0, 16)
 
         def make():
-            views = (t.view(src), t.view(out), {"buffer": tiles})
+            views = [t.view(v) for v in textures] + [{"buffer": tiles}]
             return self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], self.name)
 
-        group = t.bind_groups.get((self.name, id(src), id(out)), make)
+        group = t.bind_groups.get((self.name, *map(id, textures)), make)
         groups = _groups(-(-t.low_width // WORKGROUP_SIZE), -(-t.low_height // WORKGROUP_SIZE))
         return (self.name, pipes.get(self, self.constants(frame.settings)), group, groups)
 
@@ -672,7 +666,7 @@ class HbaoPass(Pass):
 
     def __init__(self, device, shared_layouts: SharedLayouts):
         super().__init__(device, shared_layouts)
-        self.tiles = TilesPass(device, shared_layouts, "hbao_tiles", "tiles", "rgba32")  # wgsl/tiles.wgsl
+        self.tiles = TilesPass(device, shared_layouts, "hbao_tiles", "tiles", ("rgba32", "out"))  # wgsl/tiles.wgsl
         self.tiled = True
 
     def make_layouts(self, device, shared):
@@ -700,7 +694,7 @@ class HbaoPass(Pass):
         own = pipe or self.pipeline(pipes, frame, TILED=1)
         t = frame.targets
         march = (self.name, own, group, Indirect(t.tiles))
-        return [self.tiles.step(enc, frame, pipes, res, t.gbuffer, out, t.tiles), march] if make_list else [march]
+        return [self.tiles.step(enc, frame, pipes, res, (t.gbuffer, out), t.tiles), march] if make_list else [march]
 
     def constants(self, settings):
         return hbao_constants(settings, NOISE_SIZE)
@@ -786,21 +780,31 @@ class BlurPass(Pass):
     name = shader = "blur"
     plan = staticmethod(blur_plan)
 
+    def __init__(self, device, shared_layouts: SharedLayouts):
+        super().__init__(device, shared_layouts)
+        self.tiles = TilesPass(device, shared_layouts, "blur_tiles", "tiles_blur", ("out", "out"))
+        self.tiled = True
+
     def make_layouts(self, device, shared):
         own = _layout(
             device,
-            "blur: kernel, src, dst",
+            "blur: kernel, src, dst, tiles",
             [
                 (S.COMPUTE, {"buffer": UNIFORM}),
                 (S.COMPUTE, shared.r32),
                 (S.COMPUTE, {"storage_texture": STORE_R32}),
+                (S.COMPUTE, {"buffer": READ_STORAGE}),
             ],
         )
         return [shared.compute, own]
 
     def encode(self, enc, frame, pipes, res, ts):
+        """With `tiled`, the tile list first (wgsl/tiles_blur.wgsl: AO 1 into both blur
+        textures at the tiles left out), then each dispatch over the listed tiles."""
         t = frame.targets
         src, steps = 0, []
+        if self.tiled:
+            steps.append(self.tiles.step(enc, frame, pipes, res, (t.ao[1], t.ao[2]), t.blur_tiles))
         for i, step in enumerate(self.plan(frame.settings)):
             dst = 1 + i % 2
             kernel = res.kernel_buffer(step.weights)
@@ -811,13 +815,17 @@ class BlurPass(Pass):
                         {"binding": 0, "resource": {"buffer": kernel}},
                         {"binding": 1, "resource": t.view(t.ao[src])},
                         {"binding": 2, "resource": t.view(t.ao[dst])},
+                        {"binding": 3, "resource": {"buffer": t.blur_tiles}},
                     ],
                     f"blur {src}->{dst}",
                 )
 
             group = t.bind_groups.get((self.name, tuple(np.round(step.weights, 12)), src, dst), make)
             consts = {"AXIS": step.axis, "RADIUS": len(step.weights) - 1, "BILATERAL": int(step.bilateral)}
-            steps.append((step.name, pipes.get(self, consts), group, self.groups(t, step.axis)))
+            if self.tiled:
+                consts["TILED"] = 1
+            groups = Indirect(t.blur_tiles) if self.tiled else self.groups(t, step.axis)
+            steps.append((step.name, pipes.get(self, consts), group, groups))
             src = dst
         self._dispatch(enc, frame, ts, steps)
         frame.final = t.ao[src]
@@ -838,7 +846,7 @@ class UpsamplePass(Pass):
 
     def __init__(self, device, shared_layouts: SharedLayouts):
         super().__init__(device, shared_layouts)
-        self.tiles = TilesPass(device, shared_layouts, "upsample_tiles", "tiles_upsample", "r32")
+        self.tiles = TilesPass(device, shared_layouts, "upsample_tiles", "tiles_upsample", ("r32", "out"))
         self.tiled = True
 
     def make_layouts(self, device, shared):
@@ -869,7 +877,7 @@ class UpsamplePass(Pass):
         group = t.bind_groups.get((self.name, id(src)), make)
         # one invocation per AO texel: its block of full-resolution pixels
         if self.tiled:
-            listed = self.tiles.step(enc, frame, pipes, res, t.view_z, t.ao_full, t.upsample_tiles)
+            listed = self.tiles.step(enc, frame, pipes, res, (t.view_z, t.ao_full), t.upsample_tiles)
             steps = [listed, (self.name, self.pipeline(pipes, frame, TILED=1), group, Indirect(t.upsample_tiles))]
         else:
             steps = [(self.name, self.pipeline(pipes, frame), group)]

@@ -362,7 +362,7 @@ class Renderer:
         # Settings.layers = 2 with a G-buffer from elsewhere: its layer-2 view z, after layer 1's
         self.linearize2_pass = LinearizeDepthPass(d, shared, 2, self.linearize_pass)
         hbao = self._hbao = HbaoPass(d, shared)
-        self._upsample = UpsamplePass(d, shared)
+        self._blur, self._upsample = BlurPass(d, shared), UpsamplePass(d, shared)
         self.ao_passes = [
             NormalsPass(d, shared),
             DownsamplePass(d, shared),
@@ -372,7 +372,7 @@ class Renderer:
             DepthMipsPass(d, shared),
             LayerPairPass(d, shared),
             hbao,
-            BlurPass(d, shared),
+            self._blur,
             self._upsample,
         ]
         self.probe_pass = LayerProbePass(d, shared, hbao)  # Settings.layers = 'auto'
@@ -408,14 +408,14 @@ class Renderer:
 
     @property
     def tiles(self) -> bool:
-        """The HBAO pass and the upsample run only over the tiles that need their work
+        """The HBAO pass, the blur and the upsample run only over the tiles that need their work
         (wgsl/tile_list.wgsl; on by default): off, over the whole image (the same AO, bit
         for bit)."""
         return self._hbao.tiled
 
     @tiles.setter
     def tiles(self, on: bool):
-        self._hbao.tiled = self._upsample.tiled = bool(on)
+        self._hbao.tiled = self._blur.tiled = self._upsample.tiled = bool(on)
 
     def force_constants(self, pass_name: str, **constants) -> contextlib.AbstractContextManager:
         """Within the `with` block, pipelines of `pass_name` ('hbao', 'blur', ...) are

@@ -115,6 +115,11 @@ class Targets:
         return self._tile_list("hbao tiles")
 
     @cached_property
+    def blur_tiles(self):
+        """The blur's tile list (wgsl/tiles_blur.wgsl)."""
+        return self._tile_list("blur tiles")
+
+    @cached_property
     def upsample_tiles(self):
         """The upsample's tile list (wgsl/tiles_upsample.wgsl)."""
         return self._tile_list("upsample tiles")

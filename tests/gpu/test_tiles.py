@@ -1,6 +1,7 @@
 """Tile lists (wgsl/tile_list.wgsl, Renderer.tiles): the HBAO pass marches only the
-tiles of AO texels that hold a surface texel, the upsample weighs only the tiles whose
-blocks hold a surface pixel, and the tiles left out get AO 1.  The AO is the same bit for
+tiles of AO texels that hold a surface texel, the blur averages only the tiles with a
+view z, the upsample weighs only the tiles whose blocks hold a surface pixel, and the
+tiles left out get AO 1.  The AO is the same bit for
 bit as over the whole image, on a frame after one that covered every tile (so a tile
 left out cannot keep the last frame's AO), and each list holds exactly its tiles."""
 
@@ -13,7 +14,7 @@ import pytest
 import trimesh
 
 import hbao_wgpu as hb
-from hbao_wgpu.params import WORKGROUP_SIZE
+from hbao_wgpu.params import BLUR_BLOCK, WORKGROUP_SIZE
 
 
 @contextlib.contextmanager
@@ -75,7 +76,11 @@ def _tile_list(renderer, w: int, h: int, factor: int, which: str = "tiles") -> s
     t = renderer.resources.targets_for(w, h, factor)
     raw = np.frombuffer(renderer.device.queue.read_buffer(getattr(t, which)), np.uint32)
     assert raw[1] == raw[2] == 1, "the indirect dispatch's y and z"
-    listed = [(int(v & 0xFFFF), int(v >> 16)) for v in raw[4 : 4 + raw[0]]]
+    count = int(raw[0])
+    if which == "blur_tiles":  # BLUR_BLOCK tiles per workgroup, the count apart (tile_list.wgsl)
+        count = int(raw[3])
+        assert raw[0] == -(-count // BLUR_BLOCK), "one workgroup per BLUR_BLOCK listed tiles begun"
+    listed = [(int(v & 0xFFFF), int(v >> 16)) for v in raw[4 : 4 + count]]
     assert len(set(listed)) == len(listed), "a tile listed twice would be marched twice"
     return set(listed)
 
@@ -84,7 +89,7 @@ def _tile_list(renderer, w: int, h: int, factor: int, which: str = "tiles") -> s
 def test_tile_list_holds_exactly_the_tiles_with_a_surface_texel(renderer, resolution, factor):
     w, h = 150, 94
     mesh, cam = sparse_scene(w, h)
-    res = renderer.render(mesh, cam, hb.Settings(resolution=resolution, blur="none"), intermediates=True)
+    res = renderer.render(mesh, cam, hb.Settings(resolution=resolution), intermediates=True)
     # the HBAO pass's own test, at each AO texel's source texel (hbao.wgsl main)
     src = res.gbuffer[::factor, ::factor, :3]
     surface = np.sum(src * src, -1) >= 0.25
@@ -93,6 +98,9 @@ def test_tile_list_holds_exactly_the_tiles_with_a_surface_texel(renderer, resolu
     want = _tiles_of(surface, n)
     assert 0 < len(want) < len(_tiles_of(np.ones_like(surface), n)), "the scene must have tiles of both kinds"
     assert _tile_list(renderer, w, h, factor) == want
+    # the blur's test is view z != 0 at the AO texel, which the G-buffer pass writes
+    # where it writes a normal: the same tiles here
+    assert _tile_list(renderer, w, h, factor, "blur_tiles") == want
     # a tile left out is background throughout, and has AO 1
     out = np.ones_like(surface)
     for tx, ty in want:
