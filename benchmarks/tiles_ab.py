@@ -1,6 +1,6 @@
 """Tile lists on and off (Renderer.tiles), interleaved in one process, on scenes that
-cover less and less of the image: the HBAO pass and the upsample (each with its list
-step; GPU timestamps), all passes together, and the whole call (wall).
+cover less and less of the image: the HBAO pass, the blur and the upsample (each with
+its list step; GPU timestamps), all passes together, and the whole call (wall).
 
     python benchmarks/tiles_ab.py                      # 1920 x 1080, the defaults, 5 runs
     python benchmarks/tiles_ab.py --size 512x512 --runs 3 --out /tmp/tiles.json
@@ -53,8 +53,12 @@ def scenes(w: int, h: int) -> dict:
 def _listed(r: Renderer, w: int, h: int, factor: int) -> dict:
     t = r.resources.targets_for(w, h, factor)
     n = -(-t.low_width // 8) * -(-t.low_height // 8)
-    names = ("tiles", "upsample_tiles") if factor > 1 else ("tiles",)
-    return {k: int(np.frombuffer(r.device.queue.read_buffer(getattr(t, k), 0, 4), np.uint32)[0]) / n for k in names}
+    names = ("tiles", "blur_tiles", "upsample_tiles") if factor > 1 else ("tiles", "blur_tiles")
+    # the tiles listed: word 0 of the header, word 3 for the blur's (tile_list.wgsl, CountedTiles)
+    count = lambda k: int(
+        np.frombuffer(r.device.queue.read_buffer(getattr(t, k), 0, 16), np.uint32)[3 if k == "blur_tiles" else 0]
+    )
+    return {k: count(k) / n for k in names}
 
 
 def measure(r: Renderer, mesh, cam, s: hb.Settings, runs: int) -> dict:
@@ -70,9 +74,9 @@ def measure(r: Renderer, mesh, cam, s: hb.Settings, runs: int) -> dict:
                 listed = _listed(r, cam.width, cam.height, factor)
             if rep:
                 t = res.times_ms
-                rows[on].append((t["hbao"], t.get("upsample", 0.0), sum(t.values()), res.wall_ms))
+                rows[on].append((t["hbao"], t.get("blur", 0.0), t.get("upsample", 0.0), sum(t.values()), res.wall_ms))
     r.tiles = True
-    keys = ("hbao_ms", "upsample_ms", "gpu_total_ms", "wall_ms")
+    keys = ("hbao_ms", "blur_ms", "upsample_ms", "gpu_total_ms", "wall_ms")
     out: dict = {"covered": covered, "listed": listed}
     for on, v in rows.items():
         out["on" if on else "off"] = {
@@ -103,6 +107,7 @@ def main(argv=None) -> int:
         print(
             f"{name:18s} covered {row['covered']:.2f}, listed {', '.join(f'{v:.2f}' for v in row['listed'].values())}: "
             f"hbao {off['hbao_ms']['median']:.1f} -> {on['hbao_ms']['median']:.1f} ms, "
+            f"blur {off['blur_ms']['median']:.1f} -> {on['blur_ms']['median']:.1f} ms, "
             f"upsample {off['upsample_ms']['median']:.1f} -> {on['upsample_ms']['median']:.1f} ms, "
             f"GPU {off['gpu_total_ms']['median']:.1f} -> {on['gpu_total_ms']['median']:.1f} ms "
             f"(x{q['gpu_total']:.2f}), "

@@ -46,6 +46,7 @@ SETTINGS = {
     "quarter gtao": hb.Settings(resolution="quarter", estimator="gtao"),
     "two layers": hb.Settings(resolution="half", layers=2),
     "depth mips": hb.Settings(resolution="full", depth_mips=True),
+    "bilateral blur": hb.Settings(resolution="half", blur="bilateral", blur_passes=3),
 }
 
 
