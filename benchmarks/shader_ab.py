@@ -63,16 +63,27 @@ def _base_dir(rev: str) -> Path:
 _OVERRIDE = re.compile(r"^\s*override\s+([A-Za-z_][A-Za-z0-9_]*)", re.MULTILINE)
 
 
-def renderer_from_shaders(device, folder, settings, mesh, cam, reads: str = "auto"):
+def has_tile_lists(folder) -> bool:
+    """Whether the shaders in `folder` run over tile lists (wgsl/tile_list.wgsl): each of
+    the passes that do maps its workgroups through the list under `if TILED`.  (A base
+    from git has this checkout's newer files added, tile_list.wgsl among them, so the
+    file alone does not tell.)"""
+    return all("if TILED {" in (Path(folder) / f).read_text() for f in ("march.wgsl", "blur.wgsl", "upsample.wgsl"))
+
+
+def renderer_from_shaders(device, folder, settings, mesh, cam, reads: str = "auto", tiles: bool = True):
     """A Renderer (Renderer(reads=...)) whose pipelines for `settings` are built from the
     shaders in `folder`.  Each pipeline gets only the override constants its shader
     declares: an older version lacks the constants added since (wgpu rejects a
-    constant the shader does not declare)."""
+    constant the shader does not declare).  Renderer.tiles = `tiles`, and off for
+    shaders from before the tile lists (they would read the listed workgroups as the
+    image's first ones)."""
     old = shaders.shader_dir
     shaders.shader_dir = lambda: folder
     shaders.shader_source.cache_clear()
     try:
         r = Renderer(device, reads=reads)
+        r.tiles = tiles and has_tile_lists(folder)
         declared: dict[str, set] = {}
         build = r.pipelines._build
 
@@ -157,8 +168,13 @@ def main(argv=None) -> int:
         ap.error(f"--only: {e}")
     device = request_device()
     mesh, cam = hb.demo_scene(), hb.demo_camera(w, h)
-    base = renderer_from_shaders(device, _base_dir(args.base), settings.values(), mesh, cam, args.reads)
-    new = renderer_from_shaders(device, REPO / "wgsl", settings.values(), mesh, cam, args.reads)
+    base_dir = _base_dir(args.base)
+    # both with the tile lists or both without: the comparison is of the shaders' work
+    tiles = has_tile_lists(base_dir)
+    if not tiles:
+        print("note: the base shaders have no tile lists; both versions run over the whole image")
+    base = renderer_from_shaders(device, base_dir, settings.values(), mesh, cam, args.reads, tiles)
+    new = renderer_from_shaders(device, REPO / "wgsl", settings.values(), mesh, cam, args.reads, tiles)
     renderers = {"base": (base, Ceiling(base)), "new": (new, Ceiling(new))}
     gm = new.upload(mesh)
     rows = {}

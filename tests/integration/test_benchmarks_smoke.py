@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import trimesh
 
 import hbao_wgpu as hb
 from hbao_wgpu.camera import Projection
@@ -204,6 +205,35 @@ def test_shader_ab_times_a_base_that_lacks_a_newer_constant(renderer, monkeypatc
     s = hb.Settings(blur="none", layers=1)
     mesh, cam = hb.demo_scene(), hb.demo_camera(48, 40)
     old = shader_ab.renderer_from_shaders(renderer.device, base, [s], mesh, cam, renderer.reads)
+    got = old.render(mesh, cam, s, intermediates=True).raw_ao
+    want = renderer.render(mesh, cam, s, intermediates=True).raw_ao
+    np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.gpu
+def test_shader_ab_runs_a_base_without_tile_lists_over_the_whole_image(renderer, monkeypatch, tmp_path):
+    """A base from before the tile lists maps its workgroups by their global id: over a
+    list it would march the image's first tiles in place of the listed ones.  The base
+    here is the checkout's shaders with the HBAO march's list mapping taken out (what an
+    older march.wgsl amounts to): shader_ab runs it with Renderer.tiles off, and it
+    renders the same AO as the checkout (with tiles on it would not: the sparse frame's
+    listed tiles are not its first ones)."""
+    monkeypatch.syspath_prepend(str(BENCH))
+    import shader_ab
+
+    base = tmp_path / "wgsl"
+    shutil.copytree(ROOT / "wgsl", base)
+    march = base / "march.wgsl"
+    text = march.read_text()
+    assert text.count("    if TILED {") == 1 and shader_ab.has_tile_lists(base)
+    march.write_text(text.replace("    if TILED {", "    if false {"))
+    assert not shader_ab.has_tile_lists(base)
+    s = hb.Settings(blur="none", layers=1, resolution="full")
+    # a sphere off centre: its tiles are not the image's first ones
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    cam = hb.Camera(eye=(2.0, 0.5, 3.0), target=(0, 0, 0), fov_y_deg=50, near=0.1, far=20, width=64, height=48)
+    old = shader_ab.renderer_from_shaders(renderer.device, base, [s], mesh, cam, renderer.reads)
+    assert not old.tiles
     got = old.render(mesh, cam, s, intermediates=True).raw_ao
     want = renderer.render(mesh, cam, s, intermediates=True).raw_ao
     np.testing.assert_array_equal(got, want)
