@@ -28,11 +28,11 @@ struct Kernel {
 @group(1) @binding(3) var<storage, read> tiles: TileList;
 
 // The invocation (run of BLUR_BLOCK texels along AXIS) that invocation `li` of workgroup
-// `wg` runs over the list: tile wg * BLUR_TILES_PER_GROUP + li / its invocations per
-// tile; (-1, -1) past the list's end (header.w: the tiles listed).
-fn listed_invocation(wg: u32, li: u32) -> vec2<i32> {
+// `wg` runs over the list: tile (its unit, tile_list.wgsl) * BLUR_TILES_PER_GROUP + li /
+// a tile's invocations; (-1, -1) past the list's end (header.w: the tiles listed).
+fn listed_invocation(wg: vec3<u32>, li: u32) -> vec2<i32> {
     let per_tile = TILE * TILE / u32(BLUR_BLOCK);  // invocations per tile
-    let k = wg * BLUR_TILES_PER_GROUP + li / per_tile;
+    let k = listed_unit(tiles.header, wg) * BLUR_TILES_PER_GROUP + li / per_tile;
     if k >= tiles.header.w {
         return vec2<i32>(-1);
     }
@@ -62,7 +62,7 @@ fn main(
     let step = select(vec2<i32>(0, 1), vec2<i32>(1, 0), AXIS == 0u);
     var run = vec2<i32>(gid.xy);
     if TILED {
-        run = listed_invocation(wg.x, li);
+        run = listed_invocation(wg, li);
     }
     // the run's first texel: invocations step BLUR_BLOCK texels along the axis
     let p0 = select(run * vec2<i32>(1, BLUR_BLOCK), run * vec2<i32>(BLUR_BLOCK, 1), AXIS == 0u);

@@ -102,10 +102,15 @@ fn slice_direction(k: u32, state: vec4<f32>) -> vec4<f32> {
 // loads of the same tiles.
 @group(1) @binding(5) var<storage, read> tiles: TileList;
 
-// The invocation's texel: its tile's (TILED), else the global id's.
+// The invocation's texel: its tile's (TILED; past the list's end, one far off the image,
+// which the caller's bounds test turns away), else the global id's.
 fn invocation_texel(global_id: vec3<u32>, wg: vec3<u32>, local: vec3<u32>) -> vec2<u32> {
     if TILED {
-        return tile_texel(tiles.list[wg.x], local);
+        let unit = listed_unit(tiles.header, wg);
+        if unit >= tiles.header.w {
+            return vec2<u32>(OFF_LIST);
+        }
+        return tile_texel(tiles.list[unit], local);
     }
     return global_id.xy;
 }

@@ -6,6 +6,7 @@
 // flag and a barrier cost lavapipe as much as the HBAO pass's own background workgroups.
 #include "common.wgsl"
 #include "tile_list.wgsl"
+#include "tile_append.wgsl"
 
 @group(1) @binding(0) var gbuf: TexRGBA32;
 @group(1) @binding(1) var ao_out: texture_storage_2d<r32float, write>;
@@ -28,7 +29,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
     }
     if marched {
-        tiles.list[atomicAdd(&tiles.groups, 1u)] = tile_code(gid.xy);
+        append_tile(gid.xy, 1u);
         return;
     }
     for (var j = 0u; j < TILE * TILE; j++) {

@@ -2,15 +2,15 @@
 // texel the blur averages, by its own test (view z != 0, at texels inside the image); a
 // tile left out gets AO 1 in both blur textures, what every blur dispatch writes at a
 // background texel, so whichever of them a dispatch writes holds it.  The blur runs
-// BLUR_TILES_PER_GROUP listed tiles per workgroup (wgsl/blur.wgsl), so the dispatch's
-// workgroup count is ceil(count / BLUR_TILES_PER_GROUP).  One invocation per tile, as
-// wgsl/tiles.wgsl.
+// BLUR_TILES_PER_GROUP listed tiles per workgroup (wgsl/blur.wgsl).  One invocation per
+// tile, as wgsl/tiles.wgsl.
 #include "common.wgsl"
 #include "tile_list.wgsl"
+#include "tile_append.wgsl"
 
 @group(1) @binding(0) var ao_a: texture_storage_2d<r32float, write>;
 @group(1) @binding(1) var ao_b: texture_storage_2d<r32float, write>;
-@group(1) @binding(2) var<storage, read_write> tiles: CountedTiles;
+@group(1) @binding(2) var<storage, read_write> tiles: Tiles;
 
 @compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -27,11 +27,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
     }
     if averaged {
-        let slot = atomicAdd(&tiles.count, 1u);
-        tiles.list[slot] = tile_code(gid.xy);
-        if slot % BLUR_TILES_PER_GROUP == 0u {
-            atomicAdd(&tiles.groups, 1u);
-        }
+        append_tile(gid.xy, BLUR_TILES_PER_GROUP);
         return;
     }
     for (var j = 0u; j < TILE * TILE; j++) {

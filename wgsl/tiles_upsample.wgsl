@@ -5,6 +5,7 @@
 // writes at a background pixel.  One invocation per tile, as wgsl/tiles.wgsl.
 #include "common.wgsl"
 #include "tile_list.wgsl"
+#include "tile_append.wgsl"
 
 @group(1) @binding(0) var z_full: TexR32;
 @group(1) @binding(1) var ao_out: texture_storage_2d<r32float, write>;  // full resolution
@@ -26,7 +27,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
     }
     if weighed {
-        tiles.list[atomicAdd(&tiles.groups, 1u)] = tile_code(gid.xy);
+        append_tile(gid.xy, 1u);
         return;
     }
     for (var j = 0u; j < side * side; j++) {

@@ -111,7 +111,11 @@ fn main(
     let low = vec2<i32>(textureDimensions(ao_low));
     var i0 = vec2<i32>(gid.xy);
     if TILED {
-        i0 = vec2<i32>(tile_texel(tiles.list[wg.x], local));
+        let unit = listed_unit(tiles.header, wg);
+        i0 = vec2<i32>(i32(OFF_LIST));  // past the list's end: off the image
+        if unit < tiles.header.w {
+            i0 = vec2<i32>(tile_texel(tiles.list[unit], local));
+        }
     }
     if i0.x >= low.x || i0.y >= low.y {
         return;

@@ -629,8 +629,9 @@ class TilesPass(Pass):
     `textures`: its group-1 textures before the list, each the SharedLayouts property of
     a texture it reads ('r32', 'rgba32') or 'out' (an AO texture it writes)."""
 
-    def __init__(self, device, shared_layouts: SharedLayouts, name: str, shader: str, textures: tuple):
+    def __init__(self, device, shared_layouts: SharedLayouts, name: str, shader: str, textures: tuple, per_group=1):
         self.name, self.shader, self._textures = name, shader, textures
+        self.per_group = per_group  # tiles its pass runs per workgroup
         super().__init__(device, shared_layouts)
 
     def make_layouts(self, device, shared):
@@ -646,7 +647,11 @@ class TilesPass(Pass):
         runs the step) and return the dispatch step listing into it, `textures` bound as
         `self.textures` says: one invocation per tile (wgsl/tiles.wgsl)."""
         t = frame.targets
-        enc.copy_buffer_to_buffer(res.tile_header, 0, tiles, 0, 16)
+        n = -(-t.low_width // WORKGROUP_SIZE) * -(-t.low_height // WORKGROUP_SIZE)
+        # rows enough that the columns stay within the workgroups a dimension allows
+        units = -(-n // self.per_group)
+        rows = max(1, -(-units // res.max_groups))
+        enc.copy_buffer_to_buffer(res.tile_header(rows), 0, tiles, 0, 16)
 
         def make():
             views = [t.view(v) for v in textures] + [{"buffer": tiles}]
@@ -782,7 +787,7 @@ class BlurPass(Pass):
 
     def __init__(self, device, shared_layouts: SharedLayouts):
         super().__init__(device, shared_layouts)
-        self.tiles = TilesPass(device, shared_layouts, "blur_tiles", "tiles_blur", ("out", "out"))
+        self.tiles = TilesPass(device, shared_layouts, "blur_tiles", "tiles_blur", ("out", "out"), BLUR_BLOCK)
         self.tiled = True
 
     def make_layouts(self, device, shared):

@@ -240,9 +240,19 @@ class Resources:
         self.kernels = LRU(self.MAX_KERNELS)
         self.noise = LRU(self.MAX_NOISE)
         self._unread_pair = None
-        # what the tile list's header starts each frame from: no tiles, y = z = 1
-        header = np.array([0, 1, 1, 0], np.uint32)
-        self.tile_header = device.create_buffer_with_data(data=header, usage=BU.COPY_SRC, label="hbao tiles header")
+        # a tile list's indirect dispatch: at most this many workgroups per dimension (a
+        # test lowers it to make lists of several rows on small images)
+        self.max_groups = int(device.limits["max-compute-workgroups-per-dimension"])
+        self._tile_headers: dict = {}
+
+    def tile_header(self, rows: int):
+        """What a tile list's header starts each frame from (wgsl/tile_list.wgsl): no
+        columns, `rows` rows, z = 1, no tiles; made once per row count."""
+        if rows not in self._tile_headers:
+            header = np.array([0, rows, 1, 0], np.uint32)
+            label = f"tile list header, {rows} rows"
+            self._tile_headers[rows] = self.device.create_buffer_with_data(data=header, usage=BU.COPY_SRC, label=label)
+        return self._tile_headers[rows]
 
     def targets_for(self, width: int, height: int, factor: int = 1) -> Targets:
         return self.targets.get((width, height, factor), lambda: Targets(self.device, width, height, factor))

@@ -74,13 +74,16 @@ def test_tiles_give_the_same_ao_bit_for_bit(renderer, name):
 
 
 def _tile_list(renderer, w: int, h: int, factor: int, which: str = "tiles") -> set:
+    """The tiles list `which` holds after the last render at this size, its header checked
+    (wgsl/tile_list.wgsl: columns x rows workgroups, each running one unit: a tile, or the
+    blur's BLUR_BLOCK tiles; the columns within the device's limit)."""
     t = renderer.resources.targets_for(w, h, factor)
     raw = np.frombuffer(renderer.device.queue.read_buffer(getattr(t, which)), np.uint32)
-    assert raw[1] == raw[2] == 1, "the indirect dispatch's y and z"
-    count = int(raw[0])
-    if which == "blur_tiles":  # BLUR_BLOCK tiles per workgroup, the count apart (tile_list.wgsl)
-        count = int(raw[3])
-        assert raw[0] == -(-count // BLUR_BLOCK), "one workgroup per BLUR_BLOCK listed tiles begun"
+    columns, rows, z, count = (int(v) for v in raw[:4])
+    per = BLUR_BLOCK if which == "blur_tiles" else 1
+    assert z == 1 and rows >= 1 and columns <= renderer.resources.max_groups
+    units = -(-count // per)
+    assert columns == -(-units // rows), "as many columns as the units listed need"
     listed = [(int(v & 0xFFFF), int(v >> 16)) for v in raw[4 : 4 + count]]
     assert len(set(listed)) == len(listed), "a tile listed twice would be marched twice"
     return set(listed)
@@ -148,3 +151,41 @@ def test_upsample_list_holds_the_tiles_whose_blocks_hold_a_surface_pixel(rendere
     for tx, ty in want:
         out[ty * n : (ty + 1) * n, tx * n : (tx + 1) * n] = False
     assert out.any() and np.all(res.ao[out] == 1.0)
+
+
+@pytest.mark.parametrize("name", ["defaults", "quarter gtao", "bilateral blur"])
+def test_lists_of_several_rows_give_the_same_ao(renderer, name):
+    """A list's dispatch is (columns, rows, 1) workgroups, the rows set so that the columns
+    stay within the device's workgroups per dimension (65535: 4096 x 2160 at full
+    resolution lists up to 138 240 tiles).  The limit lowered to 3 makes lists of several
+    rows on a small image (also past the list's end: the last column's extra workgroups),
+    and the AO stays the same bit for bit."""
+    s = SETTINGS[name]
+    w, h = 150, 94
+    got = {}
+    limit = renderer.resources.max_groups
+    try:
+        for on, groups in ((False, limit), (True, 3)):
+            renderer.resources.max_groups = groups
+            with tiles(renderer, on):
+                mesh, cam = full_scene(w, h)
+                renderer.render(mesh, cam, s)
+                mesh, cam = sparse_scene(w, h)
+                got[on] = renderer.render(mesh, cam, s, intermediates=True)
+        factor = {"full": 1, "half": 2, "quarter": 4}[got[True].resolution]
+        rows = [
+            int(
+                np.frombuffer(
+                    renderer.device.queue.read_buffer(getattr(renderer.resources.targets_for(w, h, factor), k), 0, 8),
+                    np.uint32,
+                )[1]
+            )
+            for k in ("tiles", "blur_tiles")
+        ]
+        assert min(rows) > 1, rows
+        for k in ("tiles", "blur_tiles"):
+            _tile_list(renderer, w, h, factor, k)  # the header's columns within the lowered limit
+    finally:
+        renderer.resources.max_groups = limit
+    np.testing.assert_array_equal(got[True].raw_ao, got[False].raw_ao)
+    np.testing.assert_array_equal(got[True].ao, got[False].ao)
