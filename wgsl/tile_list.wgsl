@@ -1,12 +1,13 @@
 // Tile lists (hbao_wgpu/gpu/passes.py TilesPass): the tiles of WORKGROUP_SIZE x
-// WORKGROUP_SIZE AO texels a pass runs over, one workgroup per listed tile
-// (dispatch_workgroups_indirect), the others left out because they need no work; the
-// list step (wgsl/tiles.wgsl, tiles_blur.wgsl, tiles_upsample.wgsl, each with
-// tile_append.wgsl) writes what the pass would have
-// written there.  Why: lavapipe runs a workgroup's code under its lane mask whatever the
-// mask holds, so a workgroup of background texels costs about a third of a full one in
-// the HBAO pass and as much as a full one in the upsample; a tile left out costs nothing.
-// The AO is the same bit for bit with and without the lists (tests/gpu/test_tiles.py).
+// WORKGROUP_SIZE AO texels a pass runs over, dispatched indirectly, the others left out
+// because they need no work.  The HBAO pass, the blur and the upsample each run a list
+// step first (wgsl/tiles.wgsl, tiles_blur.wgsl, tiles_upsample.wgsl, each with
+// tile_append.wgsl), which lists the tiles by the pass's own test and writes what the
+// pass would have written at the others (AO 1).  Why: lavapipe runs a workgroup's code
+// under its lane mask whatever the mask holds, so a workgroup of background texels cost
+// the HBAO pass about a third of a full one and the blur and the upsample as much as a
+// full one; a tile left out costs nothing (benchmarks/tiles_ab.py).  The AO is the same
+// bit for bit with and without the lists (tests/gpu/test_tiles.py).
 
 // TILED: the pass runs over its list (Renderer.tiles, on by default); else over the image.
 override TILED: bool = false;
