@@ -24,7 +24,7 @@ struct Kernel {
 @group(1) @binding(0) var<uniform> K: Kernel;
 @group(1) @binding(1) var src: TexR32;
 @group(1) @binding(2) var dst: texture_storage_2d<r32float, write>;
-// TILED: the tiles wgsl/tiles_blur.wgsl lists, BLUR_TILES_PER_GROUP of them per workgroup
+// TILED: the tiles of the blur list (wgsl/tiles.wgsl), BLUR_TILES_PER_GROUP per workgroup
 @group(1) @binding(3) var<storage, read> tiles: TileList;
 
 // The invocation (run of BLUR_BLOCK texels along AXIS) that invocation `li` of workgroup

@@ -1,9 +1,9 @@
 // Tile lists (hbao_wgpu/gpu/passes.py TilesPass): the tiles of WORKGROUP_SIZE x
 // WORKGROUP_SIZE AO texels a pass runs over, dispatched indirectly, the others left out
-// because they need no work.  The HBAO pass, the blur and the upsample each run a list
-// step first (wgsl/tiles.wgsl, tiles_blur.wgsl, tiles_upsample.wgsl, each with
-// tile_append.wgsl), which lists the tiles by the pass's own test and writes what the
-// pass would have written at the others (AO 1).  Why: lavapipe runs a workgroup's code
+// because they need no work.  The HBAO pass and the upsample each run a list step first
+// (wgsl/tiles.wgsl, which lists for the blur too; tiles_upsample.wgsl; both with
+// tile_append.wgsl), which lists the tiles by the passes' own test and writes what the
+// passes would have written at the others (AO 1).  Why: lavapipe runs a workgroup's code
 // under its lane mask whatever the mask holds, so a workgroup of background texels cost
 // the HBAO pass about a third of a full one and the blur and the upsample as much as a
 // full one; a tile left out costs nothing (benchmarks/tiles_ab.py).  The AO is the same

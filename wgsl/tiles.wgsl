@@ -1,16 +1,21 @@
-// The HBAO pass's tile list (wgsl/tile_list.wgsl; HbaoPass): the tiles holding an AO
-// texel the pass marches, by the pass's own test (is_background of the AO texel's source
-// texel, at AO texels inside the image); a tile of background alone gets AO 1 here, what
-// the pass writes at a background texel.
-// One invocation per tile, looping over its texels: a workgroup per tile with a shared
-// flag and a barrier cost lavapipe as much as the HBAO pass's own background workgroups.
+// The HBAO pass's and the blur's tile list (wgsl/tile_list.wgsl; HbaoPass): the tiles
+// holding an AO texel with a view z, listed for both (the blur's own test; the HBAO pass
+// marches the texels whose source texel is not background, and every G-buffer source
+// writes view z 0 exactly there: the G-buffer pass clears both, linearize_depth.wgsl
+// and normals.wgsl write one from the other).  A tile left out gets AO 1 in the HBAO
+// output and in both blur textures, what the HBAO pass and every blur dispatch write at
+// a background texel.  One invocation per tile, looping over its texels: a workgroup per
+// tile with a shared flag and a barrier cost lavapipe as much as the HBAO pass's own
+// background workgroups.
 #include "common.wgsl"
 #include "tile_list.wgsl"
 #include "tile_append.wgsl"
 
-@group(1) @binding(0) var gbuf: TexRGBA32;
-@group(1) @binding(1) var ao_out: texture_storage_2d<r32float, write>;
-@group(1) @binding(2) var<storage, read_write> tiles: Tiles;
+@group(1) @binding(0) var ao_out: texture_storage_2d<r32float, write>;
+@group(1) @binding(1) var blur_a: texture_storage_2d<r32float, write>;
+@group(1) @binding(2) var blur_b: texture_storage_2d<r32float, write>;
+@group(1) @binding(3) var<storage, read_write> tiles: Tiles;       // the HBAO pass's: a tile per workgroup
+@group(1) @binding(4) var<storage, read_write> blur_tiles: Tiles;  // the blur's: BLUR_TILES_PER_GROUP
 
 @compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -25,17 +30,23 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     for (var j = 0u; j < TILE * TILE; j++) {
         let q = first + vec2<u32>(j % TILE, j / TILE);
         if all(q < size) {
-            marched = marched || !is_background(load_rgba32(gbuf, vec2<i32>(q * RES_FACTOR)));
+            marched = marched || load_r32(zbuf, vec2<i32>(q)) != 0.0;
         }
     }
     if marched {
         append_tile(gid.xy, 1u);
+        // the blur's list, as append_tile does for `tiles`
+        let slot = atomicAdd(&blur_tiles.count, 1u);
+        blur_tiles.list[slot] = tile_code(gid.xy);
+        atomicMax(&blur_tiles.columns, slot / BLUR_TILES_PER_GROUP / blur_tiles.rows + 1u);
         return;
     }
     for (var j = 0u; j < TILE * TILE; j++) {
         let q = first + vec2<u32>(j % TILE, j / TILE);
         if all(q < size) {
             textureStore(ao_out, vec2<i32>(q), vec4<f32>(1.0));
+            textureStore(blur_a, vec2<i32>(q), vec4<f32>(1.0));
+            textureStore(blur_b, vec2<i32>(q), vec4<f32>(1.0));
         }
     }
 }

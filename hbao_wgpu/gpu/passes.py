@@ -622,39 +622,40 @@ class LayerPairPass(Pass):
 
 
 class TilesPass(Pass):
-    """A pass's tile list (wgsl/tile_list.wgsl): the tiles of AO texels it runs over (those
-    that need its work, by the pass's own test), written with the indirect dispatch's
-    arguments to a buffer; the others get AO 1 in the pass's output(s).  Run by its pass
-    (and the gather-ceiling benchmark) as the first dispatch of the pass's compute pass.
-    `textures`: its group-1 textures before the list, each the SharedLayouts property of
-    a texture it reads ('r32', 'rgba32') or 'out' (an AO texture it writes)."""
+    """Tile lists (wgsl/tile_list.wgsl): the tiles of AO texels a pass runs over (those
+    that need its work, by its own test), written with each list's indirect dispatch
+    arguments to its buffer; the others get AO 1 in the pass's output(s).  Run as the
+    first dispatch of a pass's compute pass (HbaoPass: its list and the blur's; the
+    upsample: its own; and the gather-ceiling benchmark).  `textures`: its group-1
+    textures before the lists, each the SharedLayouts property of a texture it reads
+    ('r32') or 'out' (an AO texture it writes); `lists`: how many list buffers follow."""
 
-    def __init__(self, device, shared_layouts: SharedLayouts, name: str, shader: str, textures: tuple, per_group=1):
-        self.name, self.shader, self._textures = name, shader, textures
-        self.per_group = per_group  # tiles its pass runs per workgroup
+    def __init__(self, device, shared_layouts: SharedLayouts, name: str, shader: str, textures: tuple, lists=1):
+        self.name, self.shader, self._textures, self._lists = name, shader, textures, lists
         super().__init__(device, shared_layouts)
 
     def make_layouts(self, device, shared):
         entry = lambda k: {"storage_texture": STORE_R32} if k == "out" else getattr(shared, k)
-        entries = [(S.COMPUTE, entry(k)) for k in self._textures] + [(S.COMPUTE, {"buffer": STORAGE})]
+        entries = [(S.COMPUTE, entry(k)) for k in self._textures] + [(S.COMPUTE, {"buffer": STORAGE})] * self._lists
         return [shared.compute, _layout(device, f"{self.name}: {', '.join(self._textures)}, tiles", entries)]
 
     def constants(self, settings):
         return resolution_constants(settings)
 
-    def step(self, enc, frame: Frame, pipes: Pipelines, res: Resources, textures: tuple, tiles) -> tuple:
-        """Reset list buffer `tiles` (a copy into `enc`, so before the compute pass that
-        runs the step) and return the dispatch step listing into it, `textures` bound as
-        `self.textures` says: one invocation per tile (wgsl/tiles.wgsl)."""
+    def step(self, enc, frame: Frame, pipes: Pipelines, res: Resources, textures: tuple, lists: tuple) -> tuple:
+        """Reset each list buffer of `lists` ((buffer, tiles its pass runs per workgroup),
+        ...; a copy into `enc`, so before the compute pass that runs the step) and return
+        the dispatch step listing into them, `textures` bound as `self.textures` says:
+        one invocation per tile (wgsl/tiles.wgsl)."""
         t = frame.targets
         n = -(-t.low_width // WORKGROUP_SIZE) * -(-t.low_height // WORKGROUP_SIZE)
-        # rows enough that the columns stay within the workgroups a dimension allows
-        units = -(-n // self.per_group)
-        rows = max(1, -(-units // res.max_groups))
-        enc.copy_buffer_to_buffer(res.tile_header(rows), 0, tiles, 0, 16)
+        for buf, per_group in lists:
+            # rows enough that the columns stay within the workgroups a dimension allows
+            units = -(-n // per_group)
+            enc.copy_buffer_to_buffer(res.tile_header(max(1, -(-units // res.max_groups))), 0, buf, 0, 16)
 
         def make():
-            views = [t.view(v) for v in textures] + [{"buffer": tiles}]
+            views = [t.view(v) for v in textures] + [{"buffer": buf} for buf, _ in lists]
             return self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], self.name)
 
         group = t.bind_groups.get((self.name, *map(id, textures)), make)
@@ -671,7 +672,8 @@ class HbaoPass(Pass):
 
     def __init__(self, device, shared_layouts: SharedLayouts):
         super().__init__(device, shared_layouts)
-        self.tiles = TilesPass(device, shared_layouts, "hbao_tiles", "tiles", ("rgba32", "out"))  # wgsl/tiles.wgsl
+        # wgsl/tiles.wgsl: its list and the blur's (BlurPass), AO 1 into its output and the blur's
+        self.tiles = TilesPass(device, shared_layouts, "hbao_tiles", "tiles", ("out", "out", "out"), lists=2)
         self.tiled = True
 
     def make_layouts(self, device, shared):
@@ -699,7 +701,10 @@ class HbaoPass(Pass):
         own = pipe or self.pipeline(pipes, frame, TILED=1)
         t = frame.targets
         march = (self.name, own, group, Indirect(t.tiles))
-        return [self.tiles.step(enc, frame, pipes, res, (t.gbuffer, out), t.tiles), march] if make_list else [march]
+        if not make_list:
+            return [march]
+        lists = ((t.tiles, 1), (t.blur_tiles, BLUR_BLOCK))
+        return [self.tiles.step(enc, frame, pipes, res, (out, t.ao[1], t.ao[2]), lists), march]
 
     def constants(self, settings):
         return hbao_constants(settings, NOISE_SIZE)
@@ -785,10 +790,15 @@ class BlurPass(Pass):
     name = shader = "blur"
     plan = staticmethod(blur_plan)
 
-    def __init__(self, device, shared_layouts: SharedLayouts):
+    def __init__(self, device, shared_layouts: SharedLayouts, hbao: HbaoPass):
         super().__init__(device, shared_layouts)
-        self.tiles = TilesPass(device, shared_layouts, "blur_tiles", "tiles_blur", ("out", "out"), BLUR_BLOCK)
-        self.tiled = True
+        self.hbao = hbao
+
+    @property
+    def tiled(self) -> bool:
+        """Over the blur list the HBAO pass's list step makes (wgsl/tiles.wgsl), so with
+        the HBAO pass's own `tiled`."""
+        return self.hbao.tiled
 
     def make_layouts(self, device, shared):
         own = _layout(
@@ -804,12 +814,10 @@ class BlurPass(Pass):
         return [shared.compute, own]
 
     def encode(self, enc, frame, pipes, res, ts):
-        """With `tiled`, the tile list first (wgsl/tiles_blur.wgsl: AO 1 into both blur
-        textures at the tiles left out), then each dispatch over the listed tiles."""
+        """With `tiled`, each dispatch over the blur list (made with the HBAO pass's, which
+        put AO 1 into both blur textures at the tiles left out)."""
         t = frame.targets
         src, steps = 0, []
-        if self.tiled:
-            steps.append(self.tiles.step(enc, frame, pipes, res, (t.ao[1], t.ao[2]), t.blur_tiles))
         for i, step in enumerate(self.plan(frame.settings)):
             dst = 1 + i % 2
             kernel = res.kernel_buffer(step.weights)
@@ -851,7 +859,7 @@ class UpsamplePass(Pass):
 
     def __init__(self, device, shared_layouts: SharedLayouts):
         super().__init__(device, shared_layouts)
-        self.tiles = TilesPass(device, shared_layouts, "upsample_tiles", "tiles_upsample", ("r32", "out"))
+        self.tiles = TilesPass(device, shared_layouts, "upsample_tiles", "tiles_upsample", ("r32", "out"))  # lists=1
         self.tiled = True
 
     def make_layouts(self, device, shared):
@@ -882,7 +890,7 @@ class UpsamplePass(Pass):
         group = t.bind_groups.get((self.name, id(src)), make)
         # one invocation per AO texel: its block of full-resolution pixels
         if self.tiled:
-            listed = self.tiles.step(enc, frame, pipes, res, (t.view_z, t.ao_full), t.upsample_tiles)
+            listed = self.tiles.step(enc, frame, pipes, res, (t.view_z, t.ao_full), ((t.upsample_tiles, 1),))
             steps = [listed, (self.name, self.pipeline(pipes, frame, TILED=1), group, Indirect(t.upsample_tiles))]
         else:
             steps = [(self.name, self.pipeline(pipes, frame), group)]

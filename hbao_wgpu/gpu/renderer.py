@@ -362,7 +362,7 @@ class Renderer:
         # Settings.layers = 2 with a G-buffer from elsewhere: its layer-2 view z, after layer 1's
         self.linearize2_pass = LinearizeDepthPass(d, shared, 2, self.linearize_pass)
         hbao = self._hbao = HbaoPass(d, shared)
-        self._blur, self._upsample = BlurPass(d, shared), UpsamplePass(d, shared)
+        self._blur, self._upsample = BlurPass(d, shared, hbao), UpsamplePass(d, shared)
         self.ao_passes = [
             NormalsPass(d, shared),
             DownsamplePass(d, shared),
@@ -415,7 +415,7 @@ class Renderer:
 
     @tiles.setter
     def tiles(self, on: bool):
-        self._hbao.tiled = self._blur.tiled = self._upsample.tiled = bool(on)
+        self._hbao.tiled = self._upsample.tiled = bool(on)  # the blur goes with the HBAO pass
 
     def force_constants(self, pass_name: str, **constants) -> contextlib.AbstractContextManager:
         """Within the `with` block, pipelines of `pass_name` ('hbao', 'blur', ...) are

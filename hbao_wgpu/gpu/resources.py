@@ -116,7 +116,7 @@ class Targets:
 
     @cached_property
     def blur_tiles(self):
-        """The blur's tile list (wgsl/tiles_blur.wgsl)."""
+        """The blur's tile list (made with the HBAO pass's: wgsl/tiles.wgsl)."""
         return self._tile_list("blur tiles")
 
     @cached_property

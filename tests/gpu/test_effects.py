@@ -52,9 +52,9 @@ PASS_LISTS = [
 def test_pass_list_and_timestamps(renderer, kw, blur_passes):
     mesh, cam = demo(32)
     res = renderer.render(mesh, cam, hb.Settings(**kw))
-    # the G-buffer pass writes view z itself; the HBAO pass and the blur list their tiles
-    # first (wgsl/tile_list.wgsl)
-    assert res.passes == ["gbuffer", "hbao_tiles", "hbao"] + (["blur_tiles", *blur_passes] if blur_passes else [])
+    # the G-buffer pass writes view z itself; the HBAO pass lists its tiles and the
+    # blur's first (wgsl/tiles.wgsl)
+    assert res.passes == ["gbuffer", "hbao_tiles", "hbao"] + blur_passes
     if renderer.has_timestamps:  # every pass kind that ran has its GPU time; none that did not
         t = res.times_ms
         assert list(t) == ["gbuffer", "hbao"] + (["blur"] if blur_passes else []), t
@@ -75,7 +75,6 @@ def test_no_blur_pipeline_is_even_built_without_blur(renderer):
         "gbuffer",
         "hbao",
         "tiles",
-        "tiles_blur",
     ]
 
 
@@ -187,8 +186,7 @@ def test_effect_combination_matches_twin(renderer, compare, kw):
     p, noise = twin_inputs(cam, s)
     compare(res.raw_ao, twin.hbao(res.gbuffer, noise, p, s), *TOL_AO, what=f"{kw} raw AO")
     compare(res.ao, twin.blur(res.raw_ao, res.gbuffer, p, s), *TOL_BLUR, what=f"{kw} blur")
-    plan = __import__("hbao_wgpu.params").params.blur_plan(s)
-    assert len(res.passes) - 3 - (1 if plan else 0) == len(plan)  # gbuffer, hbao_tiles, hbao, blur_tiles
+    assert len(res.passes) - 3 == len(__import__("hbao_wgpu.params").params.blur_plan(s))  # gbuffer, hbao_tiles, hbao
 
 
 # ------------------------------------------------------------- cross-bilateral blur keeps edges

@@ -102,8 +102,8 @@ def test_tile_list_holds_exactly_the_tiles_with_a_surface_texel(renderer, resolu
     want = _tiles_of(surface, n)
     assert 0 < len(want) < len(_tiles_of(np.ones_like(surface), n)), "the scene must have tiles of both kinds"
     assert _tile_list(renderer, w, h, factor) == want
-    # the blur's test is view z != 0 at the AO texel, which the G-buffer pass writes
-    # where it writes a normal: the same tiles here
+    # the blur's list is made with it (wgsl/tiles.wgsl: view z != 0, which every G-buffer
+    # source writes exactly where the source texel is not background)
     assert _tile_list(renderer, w, h, factor, "blur_tiles") == want
     # a tile left out is background throughout, and has AO 1
     out = np.ones_like(surface)
@@ -189,3 +189,28 @@ def test_lists_of_several_rows_give_the_same_ao(renderer, name):
         renderer.resources.max_groups = limit
     np.testing.assert_array_equal(got[True].raw_ao, got[False].raw_ao)
     np.testing.assert_array_equal(got[True].ao, got[False].ao)
+
+
+@pytest.mark.parametrize("normals_given", [True, False], ids=["normals and depth", "depth alone"])
+def test_lists_of_a_gbuffer_from_elsewhere(renderer, normals_given):
+    """The HBAO pass's list is made from view z (wgsl/tiles.wgsl), the pass's own test is
+    the source texel's normal: a G-buffer from elsewhere goes through depth linearisation
+    (view z 0 exactly where the normal marks background) or, from depth alone, through
+    the normals pass (a normal exactly where view z is not 0), so both agree; the AO
+    over the lists is the one over the whole image, the list the normals' tiles."""
+    w, h = 150, 94
+    mesh, cam = sparse_scene(w, h)
+    s = hb.Settings(resolution="half")
+    src = renderer.render(mesh, cam, s, intermediates=True).gbuffer
+    normals, depth = (src[..., :3] if normals_given else None), src[..., 3].copy()
+    if not normals_given:
+        depth[np.sum(src[..., :3] ** 2, -1) < 0.25] = np.nan  # depth alone: background is not finite
+    got = {}
+    for on in (False, True):
+        with tiles(renderer, on):
+            renderer.render(*full_scene(w, h), s)  # a full frame first, at the same size
+            got[on] = renderer.render_gbuffer_input(normals, depth, cam, s, intermediates=True)
+    np.testing.assert_array_equal(got[True].raw_ao, got[False].raw_ao)
+    np.testing.assert_array_equal(got[True].ao, got[False].ao)
+    g = got[True].gbuffer[::2, ::2, :3]
+    assert _tile_list(renderer, w, h, 2) == _tiles_of(np.sum(g * g, -1) >= 0.25, WORKGROUP_SIZE)
