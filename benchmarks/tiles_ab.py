@@ -32,6 +32,7 @@ import trimesh  # noqa: E402
 
 import hbao_wgpu as hb  # noqa: E402
 from hbao_wgpu.gpu import Renderer  # noqa: E402
+from hbao_wgpu.params import WORKGROUP_SIZE  # noqa: E402
 
 
 def scenes(w: int, h: int) -> dict:
@@ -52,12 +53,10 @@ def scenes(w: int, h: int) -> dict:
 
 def _listed(r: Renderer, w: int, h: int, factor: int) -> dict:
     t = r.resources.targets_for(w, h, factor)
-    n = -(-t.low_width // 8) * -(-t.low_height // 8)
+    n = -(-t.low_width // WORKGROUP_SIZE) * -(-t.low_height // WORKGROUP_SIZE)
     names = ("tiles", "blur_tiles", "upsample_tiles") if factor > 1 else ("tiles", "blur_tiles")
-    # the tiles listed: word 0 of the header, word 3 for the blur's (tile_list.wgsl, CountedTiles)
-    count = lambda k: int(
-        np.frombuffer(r.device.queue.read_buffer(getattr(t, k), 0, 16), np.uint32)[3 if k == "blur_tiles" else 0]
-    )
+    # the tiles listed: word 3 of each list's header (tile_list.wgsl: columns, rows, 1, count)
+    count = lambda k: int(np.frombuffer(r.device.queue.read_buffer(getattr(t, k), 0, 16), np.uint32)[3])
     return {k: count(k) / n for k in names}
 
 

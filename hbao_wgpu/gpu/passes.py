@@ -648,7 +648,8 @@ class TilesPass(Pass):
         the dispatch step listing into them, `textures` bound as `self.textures` says:
         one invocation per tile (wgsl/tiles.wgsl)."""
         t = frame.targets
-        n = -(-t.low_width // WORKGROUP_SIZE) * -(-t.low_height // WORKGROUP_SIZE)
+        across, down = -(-t.low_width // WORKGROUP_SIZE), -(-t.low_height // WORKGROUP_SIZE)  # tiles
+        n = across * down
         for buf, per_group in lists:
             # rows enough that the columns stay within the workgroups a dimension allows
             units = -(-n // per_group)
@@ -659,8 +660,7 @@ class TilesPass(Pass):
             return self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], self.name)
 
         group = t.bind_groups.get((self.name, *map(id, textures)), make)
-        groups = _groups(-(-t.low_width // WORKGROUP_SIZE), -(-t.low_height // WORKGROUP_SIZE))
-        return (self.name, pipes.get(self, self.constants(frame.settings)), group, groups)
+        return (self.name, pipes.get(self, self.constants(frame.settings)), group, _groups(across, down))
 
 
 class HbaoPass(Pass):
