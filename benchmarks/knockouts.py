@@ -45,7 +45,7 @@ _E = """    let len_d = sqrt(st.dist2);
     }"""
 # hbao_sample's result: (h, ao) after the sample
 _UPDATE = """    return vec2<f32>(select(h, e, rise), select(ao, fma(w, e - h, ao), rise));"""
-_POINT = """    st.d = point_on(st.ray, z) - px.pos;
+_POINT = """    st.d = point_on(st.ray, tx.z) - px.pos;
     st.dist2 = dot3(st.d);"""
 
 _NO_TANGENT = (
@@ -73,7 +73,7 @@ KNOCKOUTS: dict[str, tuple[str, list[tuple[str, str]]]] = {
     ),
     "sample_point": (
         "the sample's point and offset (texel_ray, point_on, d, |d|^2)",
-        [(_POINT, "    st.d = vec3<f32>(st.ray.xy, z);\n    st.dist2 = z;")],
+        [(_POINT, "    st.d = vec3<f32>(st.ray.xy, tx.z);\n    st.dist2 = tx.z;")],
     ),
     "validity": (
         "the tests that a sample counts (background, centre texel, beyond R)",
@@ -87,7 +87,7 @@ KNOCKOUTS: dict[str, tuple[str, list[tuple[str, str]]]] = {
     "everything": (
         "all of the march's arithmetic: the loads and a sum are left",
         [
-            (_POINT, "    st.d = vec3<f32>(0.0, 0.0, z);\n    st.dist2 = z;"),
+            (_POINT, "    st.d = vec3<f32>(0.0, 0.0, tx.z);\n    st.dist2 = tx.z;"),
             (
                 _E + "\n",
                 "    var e = st.dist2;\n",

@@ -157,39 +157,58 @@ struct Step {
     z2: f32,
 };
 
+// What a sample loads (sample_load) for its arithmetic (sample_step): march_horizon
+// makes a whole group's loads before any of their arithmetic.
+struct Texel {
+    q: vec2<f32>,   // the sample point
+    fq: vec2<f32>,  // its texel (DEPTH_MIPS: the level's texel)
+    z: f32,         // view z there, 0 for background or a sample masked out
+    z2: f32,        // LAYERS = 2: layer 2's view z as stored (the sign is its facing)
+};
+
 // inside = false: the sample counts as background (z = 0), whatever its texel (or the
 // texture's answer off the image) holds; march_horizon's loops load such samples, masked.
-fn sample_at(px: Pixel, q: vec2<f32>, fq_image: vec2<f32>, inside: bool) -> Step {
-    var st: Step;
+fn sample_load(px: Pixel, q: vec2<f32>, fq_image: vec2<f32>, inside: bool) -> Texel {
+    var tx: Texel;
+    tx.q = q;
     let at = sample_texel(q - px.center, fq_image);  // DEPTH_MIPS: the level's texel (depth_mips_read.wgsl)
-    let fq = at.xy;
-    var z: f32;
-    var z2 = 0.0;
+    tx.fq = at.xy;
+    tx.z2 = 0.0;
     if LAYERS == 2u && !LAYER2_EMPTY && !DEPTH_MIPS {  // one load for both layers
-        let zz = select(vec2<f32>(0.0), load_rg32(zpair, vec2<i32>(fq)), inside);
-        z = zz.x;
-        z2 = zz.y;
+        let zz = select(vec2<f32>(0.0), load_rg32(zpair, vec2<i32>(tx.fq)), inside);
+        tx.z = zz.x;
+        tx.z2 = zz.y;
     } else {
-        z = select(0.0, load_depth(fq, u32(at.z)), inside);
+        tx.z = select(0.0, load_depth(tx.fq, u32(at.z)), inside);
         if LAYERS == 2u && !LAYER2_EMPTY {
-            z2 = select(0.0, load_rg32(zpair, vec2<i32>(fq)).y, inside);
+            tx.z2 = select(0.0, load_rg32(zpair, vec2<i32>(tx.fq)).y, inside);
         }
     }
-    st.ray = pixel_ray_at(px, q);
+    return tx;
+}
+
+// The sample's point and offset from what sample_load loaded.
+fn sample_step(px: Pixel, tx: Texel) -> Step {
+    var st: Step;
+    st.ray = pixel_ray_at(px, tx.q);
     if SNAP {
-        st.ray = texel_ray(px, fq);  // the depth read belongs to the texel centre
+        st.ray = texel_ray(px, tx.fq);  // the depth read belongs to the texel centre
     }
-    st.d = point_on(st.ray, z) - px.pos;
+    st.d = point_on(st.ray, tx.z) - px.pos;
     st.dist2 = dot3(st.d);
-    st.use_it = z != 0.0;  // background never occludes (and layer 2 is empty where layer 1 is)
+    st.use_it = tx.z != 0.0;  // background never occludes (and layer 2 is empty where layer 1 is)
     if LAYERS == 2u {
-        st.z = z;
-        st.z2 = z2;
+        st.z = tx.z;
+        st.z2 = tx.z2;
         st.use2 = st.use_it && st.z2 != 0.0;
         st.d2 = point_on(st.ray, -abs(st.z2)) - px.pos;  // > 0 stored: a back face (gbuffer_peel.wgsl)
         st.dist2_2 = dot3(st.d2);
     }
     return st;
+}
+
+fn sample_at(px: Pixel, q: vec2<f32>, fq_image: vec2<f32>, inside: bool) -> Step {
+    return sample_step(px, sample_load(px, q, fq_image, inside));
 }
 
 // sin of the biased horizon to start from, and sin of the tangent itself, along
@@ -271,14 +290,26 @@ fn horizon_sample(px: Pixel, st: Step, acc: vec2<f32>, low_cos: f32) -> vec2<f32
 // point an ulp apart; tests/gpu/test_pipeline.py, test_loop_forms_agree):
 // STEPS <= UNROLL_STEPS, a loop of STEPS samples, each masked by `inside`; else
 // samples in pairs, the second masked, the loop ending at the first texel off the image.
+// Both make their loads before the arithmetic of those samples (sample_load, then
+// sample_step), the unrolled form all STEPS of them: with sampled reads a load on
+// lavapipe is a call that the shader spills its live values around, and loads first
+// leave only the loop head live across the calls.  Against each load followed by its
+// sample's arithmetic the defaults and 'low' took 0.89-0.93x with sampled reads and
+// the same time with storage reads (benchmarks/shader_ab.py --reads sampled, HBAO pass
+// alone); groups of 4 in place of the pairs took 1.01-1.10x, and an unrolled form of
+// 16 samples 3.7-5.9x (the compiler no longer unrolls it, and the array goes to memory).
 fn march_horizon(px: Pixel, dir_px: vec2<f32>, acc0: vec2<f32>, low_cos: f32) -> vec2<f32> {
     var acc = acc0;
     if STEPS <= UNROLL_STEPS {
+        var tx: array<Texel, MAX_STEPS>;
         for (var i = 0u; i < STEPS; i++) {
             let q = march_point(px.center, dir_px, f32(i), px.jit, px.step_px);
             let fq = floor(q);
             let inside = f32(i) < px.n_steps && in_image(fq, px.size);
-            acc = horizon_sample(px, sample_at(px, q, fq, inside), acc, low_cos);
+            tx[i] = sample_load(px, q, fq, inside);
+        }
+        for (var i = 0u; i < STEPS; i++) {
+            acc = horizon_sample(px, sample_step(px, tx[i]), acc, low_cos);
         }
         return acc;
     }
@@ -291,10 +322,10 @@ fn march_horizon(px: Pixel, dir_px: vec2<f32>, acc0: vec2<f32>, low_cos: f32) ->
         let qb = march_point(px.center, dir_px, i + 1.0, px.jit, px.step_px);
         let fqb = floor(qb);
         let b_inside = i + 1.0 < px.n_steps && in_image(fqb, px.size);
-        let sa = sample_at(px, qa, fqa, true);  // both loads before either sample's arithmetic
-        let sb = sample_at(px, qb, fqb, b_inside);
-        acc = horizon_sample(px, sa, acc, low_cos);
-        acc = horizon_sample(px, sb, acc, low_cos);
+        let ta = sample_load(px, qa, fqa, true);  // both loads before either sample's arithmetic
+        let tb = sample_load(px, qb, fqb, b_inside);
+        acc = horizon_sample(px, sample_step(px, ta), acc, low_cos);
+        acc = horizon_sample(px, sample_step(px, tb), acc, low_cos);
     }
     return acc;
 }

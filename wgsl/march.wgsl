@@ -57,6 +57,11 @@ fn rotation_jitter(gid: vec2<u32>, noise_tex: texture_2d<f32>) -> vec2<f32> {
 // texels pays for more of it (tests/gpu/test_effects.py, the all-background frame).
 // UNROLL_STEPS: params.UNROLL_STEPS, per estimator and layer count.
 override UNROLL_STEPS: u32 = 8u;
+// Settings.steps' upper bound: hbao.wgsl march_horizon's unrolled form holds its loads in
+// an array this long, so UNROLL_STEPS may be anything up to it (an index past the end
+// would be clamped: a wrong sample, no error).  tests/gpu/test_pipeline.py
+// test_unrolled_form_holds_every_step_count checks it against Settings.
+const MAX_STEPS: u32 = 64u;
 
 // Sample i of a march (the loop head the HBAO pass and the ceiling share; twin:
 // _steps): q = center + dir_px * ((i + jit) * step_px) and its texel floor(q), kept

@@ -297,6 +297,21 @@ def test_loop_forms_agree(renderer, monkeypatch, name):
         np.testing.assert_allclose(other.raw_ao, res.raw_ao, rtol=0, atol=1e-6)
 
 
+def test_unrolled_form_holds_every_step_count():
+    """hbao.wgsl march_horizon's unrolled form keeps its loads in array<Texel, MAX_STEPS>
+    (wgsl/march.wgsl): an index past its end would be clamped, a wrong sample without an
+    error.  So MAX_STEPS is Settings.steps' upper bound, which test_loop_forms_agree's
+    forced unrolled form (UNROLL_STEPS 64) may reach."""
+    from hbao_wgpu.gpu import shaders
+
+    found = re.findall(r"const MAX_STEPS: u32 = (\d+)u;", (shaders.shader_dir() / "march.wgsl").read_text())
+    assert len(found) == 1, found
+    max_steps = int(found[0])
+    hb.Settings(steps=max_steps)
+    with pytest.raises(ValueError, match="steps"):
+        hb.Settings(steps=max_steps + 1)
+
+
 def test_fma_rounding_is_the_twins(renderer):
     """hbao.wgsl's fma() rounds as twin.fma on this adapter (lavapipe: the product, then
     the sum), or exactly once (a fusing GPU: within TOL of the twin, one rounding per
