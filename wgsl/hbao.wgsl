@@ -294,7 +294,7 @@ fn horizon_sample(px: Pixel, st: Step, acc: vec2<f32>, low_cos: f32) -> vec2<f32
 // sample_step), the unrolled form all STEPS of them: with sampled reads a load on
 // lavapipe is a call that the shader spills its live values around, and loads first
 // leave only the loop head live across the calls.  Against each load followed by its
-// sample's arithmetic the defaults and 'low' took 0.89-0.93x with sampled reads and
+// sample's arithmetic the defaults and 'low' took 0.88-0.93x with sampled reads and
 // the same time with storage reads (benchmarks/shader_ab.py --reads sampled, HBAO pass
 // alone); groups of 4 in place of the pairs took 1.01-1.10x, and an unrolled form of
 // 16 samples 3.7-5.9x (the compiler no longer unrolls it, and the array goes to memory).
