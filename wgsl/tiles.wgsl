@@ -26,14 +26,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if first.x >= size.x || first.y >= size.y {
         return;
     }
-    var marched = false;
-    for (var j = 0u; j < TILE * TILE; j++) {
-        let q = first + vec2<u32>(j % TILE, j / TILE);
-        if all(q < size) {
-            marched = marched || load_r32(zbuf, vec2<i32>(q)) != 0.0;
-        }
-    }
-    if marched {
+    if holds_surface(zbuf, first, TILE, size) {
         append_tile(gid.xy, 1u);
         // the blur's list, as append_tile does for `tiles`
         let slot = atomicAdd(&blur_tiles.count, 1u);

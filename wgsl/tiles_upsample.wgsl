@@ -19,14 +19,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if first.x >= size.x || first.y >= size.y {
         return;
     }
-    var weighed = false;
-    for (var j = 0u; j < side * side; j++) {
-        let q = first + vec2<u32>(j % side, j / side);
-        if all(q < size) {
-            weighed = weighed || load_r32(z_full, vec2<i32>(q)) != 0.0;
-        }
-    }
-    if weighed {
+    if holds_surface(z_full, first, side, size) {
         append_tile(gid.xy, 1u);
         return;
     }
