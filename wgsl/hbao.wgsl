@@ -207,6 +207,7 @@ fn sample_step(px: Pixel, tx: Texel) -> Step {
     return st;
 }
 
+// One sample, loaded and worked out at once (march_sectors' loop).
 fn sample_at(px: Pixel, q: vec2<f32>, fq_image: vec2<f32>, inside: bool) -> Step {
     return sample_step(px, sample_load(px, q, fq_image, inside));
 }
@@ -296,7 +297,7 @@ fn horizon_sample(px: Pixel, st: Step, acc: vec2<f32>, low_cos: f32) -> vec2<f32
 // leave only the loop head live across the calls.  Against each load followed by its
 // sample's arithmetic the defaults and 'low' took 0.88-0.93x with sampled reads and
 // the same time with storage reads (benchmarks/shader_ab.py --reads sampled, HBAO pass
-// alone); groups of 4 in place of the pairs took 1.01-1.10x, and an unrolled form of
+// alone); groups of 4 in place of the pairs took 1.01-1.32x, and an unrolled form of
 // 16 samples 3.7-5.9x (the compiler no longer unrolls it, and the array goes to memory).
 fn march_horizon(px: Pixel, dir_px: vec2<f32>, acc0: vec2<f32>, low_cos: f32) -> vec2<f32> {
     var acc = acc0;
