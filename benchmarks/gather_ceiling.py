@@ -4,6 +4,7 @@ kernel that makes only its texture loads.
     python benchmarks/gather_ceiling.py            # 512x512 and 1920x1080, both read kinds, ~7 min on lavapipe
     python benchmarks/gather_ceiling.py --quick    # 64x64, 2 runs, writes to a temporary folder
     python benchmarks/gather_ceiling.py --reads sampled   # one read kind only (default: both)
+    python benchmarks/gather_ceiling.py --floors --only default,nosnap,bare --out F.json   # the estimator's floors
 
 The ceiling kernel (benchmarks/gather_ceiling.wgsl) reads, per pixel, exactly what
 wgsl/hbao.wgsl reads: the G-buffer texel (background early-out), the centre's view
@@ -70,12 +71,25 @@ OVERRIDES = ("DIRECTIONS", "STEPS", "UNROLL_STEPS", "ROTATE", "JITTER", "NOISE_S
 _INCLUDE = re.compile(r'^#include "([A-Za-z0-9_]+)\.wgsl"\s*$', re.MULTILINE)
 
 
-def compared_settings() -> dict:
+# compared_settings(floors=True)'s reference rows: not settings anyone is asked to use
+FLOORS = {"nosnap": {"snap": False}, "bare": {"snap": False, "attenuation": False}}
+
+
+def compared_settings(floors: bool = False) -> dict:
     """The settings compared: the defaults and every preset, all with the blur off
     (it is no part of the HBAO pass) and one depth layer (the ceiling kernel makes the
-    one-layer march's loads; a preset's layers='auto' may march two)."""
+    one-layer march's loads; a preset's layers='auto' may march two).
+
+    floors: also the defaults with less of the estimator (FLOORS), to show how much of
+    the ratio the estimator's own steps take: 'nosnap' without snapping and so without
+    the per-sample face-plane sine (each sample's ray comes from its unsnapped point, as
+    many fma as the texel centre's), 'bare' without the attenuation as well: the
+    elevation sine, the horizon update and the per-direction tangent alone."""
     names = [n for n in PRESETS if n != "custom"]
-    return {"default": hb.Settings(blur="none"), **{n: hb.Settings.preset(n, blur="none", layers=1) for n in names}}
+    out = {"default": hb.Settings(blur="none"), **{n: hb.Settings.preset(n, blur="none", layers=1) for n in names}}
+    if floors:
+        out.update({n: hb.Settings(blur="none", **kw) for n, kw in FLOORS.items()})
+    return out
 
 
 class PassTimer:
@@ -303,6 +317,8 @@ def parse_args(argv):
         default="",
         help="SIZE:SETTING pairs not measured (too slow on lavapipe), comma-separated",
     )
+    ap.add_argument("--floors", action="store_true", help="also the defaults with less of the estimator (FLOORS)")
+    ap.add_argument("--only", default="", help="the settings measured, comma-separated (default: all)")
     ap.add_argument("--quick", action="store_true", help="smoke run: 64x64, 2 rounds, output to a temporary folder")
     ap.add_argument("--out", default=None, help="JSON path (default benchmarks/results/gather_ceiling.json)")
     ap.add_argument(
@@ -320,6 +336,11 @@ def parse_args(argv):
         ap.error(f"--runs must be one positive count or one per size ({len(args.sizes)}), got {args.runs!r}")
     args.runs = runs * len(args.sizes) if len(runs) == 1 else runs
     args.skip = {tuple(p.split(":")) for p in args.skip.split(",") if p}
+    known = compared_settings(args.floors)
+    args.only = [n for n in args.only.split(",") if n]
+    unknown = [n for n in args.only if n not in known]
+    if unknown:
+        ap.error(f"--only: unknown setting(s) {', '.join(unknown)}; known: {', '.join(known)} (floors: with --floors)")
     return args
 
 
@@ -334,9 +355,10 @@ def main(argv=None) -> int:
     print(f"adapter: {doc['adapter'].get('device')} ({doc['adapter'].get('backend_type')})")
     pairs = [(r, Ceiling(r)) for r in renderers]
     mesh, rows, skipped = renderers[0].upload(hb.demo_scene()), [], []
+    compared = {n: s for n, s in compared_settings(args.floors).items() if not args.only or n in args.only}
     for (w, h), runs in zip(args.sizes, args.runs, strict=True):
-        chosen = {n: s for n, s in compared_settings().items() if (f"{w}x{h}", n) not in args.skip}
-        skipped += [f"{w}x{h}:{n}" for n in compared_settings() if n not in chosen]
+        chosen = {n: s for n, s in compared.items() if (f"{w}x{h}", n) not in args.skip}
+        skipped += [f"{w}x{h}:{n}" for n in compared if n not in chosen]
         rows += measure(pairs, mesh, (w, h), chosen, runs)
     doc.update(
         scene="demo_scene / demo_camera, radius 0.5, blur off",
@@ -345,6 +367,7 @@ def main(argv=None) -> int:
         ratio_cpu="the same ratio from the process CPU time of each kernel's submit and wait",
         frame_over_alone="the HBAO pass's time in the full frame (AOResult.times_ms) / its time alone",
         reads_measured=list(kinds),
+        floors={n: FLOORS[n] for n in compared if n in FLOORS},  # the reference rows' changes to the defaults
         storage_over_sampled=_storage_over_sampled(rows),
         skipped=skipped,
         results=rows,

@@ -4,6 +4,7 @@ kernel loads exactly the texels the HBAO march loads."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -166,6 +167,29 @@ def test_other_benchmarks_quick_runs_leave_the_committed_results_alone(script):
     assert written.is_file() and written.resolve() != committed.resolve()
     assert json.loads(written.read_text())  # whole JSON
     assert (committed.read_bytes() if committed.exists() else None) == before
+
+
+def test_gather_ceiling_floors_are_the_defaults_less_what_they_name(monkeypatch, capsys):
+    """--floors adds the defaults without snapping ('nosnap') and without attenuation as
+    well ('bare'), each differing from the defaults in those fields alone (else the rows
+    would measure something else as well); --only keeps the named settings and refuses
+    a name it does not know, saying which ones it knows."""
+    monkeypatch.syspath_prepend(str(BENCH))
+    import gather_ceiling
+
+    base = gather_ceiling.compared_settings()
+    assert not set(gather_ceiling.FLOORS) & set(base)
+    with_floors = gather_ceiling.compared_settings(floors=True)
+    default = dataclasses.asdict(with_floors["default"])
+    for name, changed in gather_ceiling.FLOORS.items():
+        got = dataclasses.asdict(with_floors[name])
+        assert {k for k in got if got[k] != default[k]} == set(changed), name
+        assert all(got[k] == v != default[k] for k, v in changed.items()), name
+    args = gather_ceiling.parse_args(["--floors", "--only", "default,bare"])
+    assert args.only == ["default", "bare"]
+    with pytest.raises(SystemExit):
+        gather_ceiling.parse_args(["--only", "bare"])  # a floor without --floors
+    assert "unknown setting(s) bare" in capsys.readouterr().err
 
 
 def test_every_knockout_applies_to_the_current_shader(monkeypatch):
