@@ -204,24 +204,47 @@ class PendingRender:
         res.resolution = f.settings.resolution
         if self._query is not None:
             q = _map(self._query, 16 * len(self._timed)).view(np.uint64).astype(np.float64)
-            res.times_ms = pass_times_ms(q, self._timed)
+            res.times_ms = pass_times_ms(q, self._timed, self._r.timestamp_period_ns)
         res.wall_ms = (time.perf_counter() - self._t0) * 1e3
         return res
 
 
-def pass_times_ms(q: np.ndarray, names: list) -> dict:
-    """Each pass's time (ms) from its timestamp pair (queries 2i, 2i + 1, nanoseconds as
-    wgpu-native reports them): from the end of the pass before it (for the first pass:
-    its own beginning) to its own end.  A pass's beginning-of-pass timestamp cannot be
-    trusted on lavapipe: it is recorded lazily and can land after the pass's work (a
-    half-resolution two-layer HBAO pass read 0.1 ms of a 150 ms frame), whereas the
-    end-of-pass timestamps flush and keep the order.  The passes of one frame run one
-    after the other (each reads what the one before wrote), so end-to-end differences
-    are the time each pass added (tests/gpu/test_layers.py::
-    test_pass_times_add_up_with_two_layers)."""
+def pass_times_ms(q: np.ndarray, names: list, period_ns: float = 1.0) -> dict | None:
+    """Each pass's time (ms) from its timestamp pair (queries 2i, 2i + 1, in ticks of
+    `period_ns` nanoseconds: wgpu-native resolves raw ticks, whose length is the queue's
+    timestamp period, timestamp_period()): from the end of the pass before it (for the
+    first pass: its own beginning) to its own end.  None when every timestamp is 0 (a
+    driver that did not write them), so that no pass reads 0 ms.  A pass's
+    beginning-of-pass timestamp cannot be trusted on lavapipe: it is recorded lazily and
+    can land after the pass's work, whereas the end-of-pass timestamps flush and keep
+    the order.  The passes of one frame run one after the other (each reads what the
+    one before wrote), so end-to-end differences are the time each pass added
+    (tests/gpu/test_layers.py::test_pass_times_add_up_with_two_layers)."""
+    if not np.isfinite(period_ns) or period_ns <= 0:
+        raise ValueError(f"a timestamp period must be a positive number of nanoseconds, not {period_ns!r}")
+    q = np.asarray(q, np.float64)[: 2 * len(names)]
+    if not q.any():
+        return None
     ends = q[1::2][: len(names)]
     starts = np.concatenate([q[:1], ends[:-1]])
-    return {name: float(max(e - b, 0.0)) / 1e6 for name, b, e in zip(names, starts, ends, strict=True)}
+    return {name: float(max(e - b, 0.0)) * period_ns / 1e6 for name, b, e in zip(names, starts, ends, strict=True)}
+
+
+def timestamp_period(device) -> float:
+    """Nanoseconds per timestamp tick on `device`'s queue (1.0 on lavapipe; tens of ns
+    on many AMD, Intel and Apple GPUs).  WebGPU resolves timestamps in ns, but
+    wgpu-native resolves raw ticks unless its instance normalises them (an instance
+    flag, which a device made by someone else may not have set), so the period is
+    asked of the queue; 1.0 where the backend has no such call (a normalising one)."""
+    try:
+        from wgpu.backends.wgpu_native._ffi import lib
+    except ImportError:  # another wgpu backend: timestamps are WebGPU's nanoseconds
+        return 1.0
+    internal = getattr(device.queue, "_internal", None)
+    if internal is None:
+        return 1.0
+    period = float(lib.wgpuQueueGetTimestampPeriod(internal))
+    return period if np.isfinite(period) and period > 0 else 1.0
 
 
 class Timestamps:
@@ -352,6 +375,7 @@ class Renderer:
         d = self.device = device or request_device()
         self.reads = resolve_reads(reads, dict(d.adapter.info))
         self.has_timestamps = "timestamp-query" in d.features
+        self.timestamp_period_ns = timestamp_period(d) if self.has_timestamps else 1.0
         self.max_side = int(d.limits["max-texture-dimension-2d"])
         self.max_buffer = int(d.limits["max-buffer-size"])
         self.max_readback_bytes = self.max_buffer  # read-back tile size; a test lowers it
