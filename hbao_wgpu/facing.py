@@ -10,9 +10,11 @@ nothing, and the peel treats every fragment as a front face.
 `vertex_orientation` gives each vertex +1 (a closed, consistently wound component
 wound outward: counter-clockwise seen from outside, the rasteriser's front face),
 -1 (the same, wound inward: front_facing is reversed there) or 0 (unknown).  The
-peel reads the flag of a triangle's first vertex (flat interpolation), so a vertex
-shared by components of different kinds gets 0.  Guarded by tests/gpu/test_layers.py
-(the closed box, the two planes and the box with one flipped triangle).
+peel reads the flag flat (`@interpolate(flat, either)`: any one of a triangle's
+vertices, as the backend's provoking vertex falls), so a triangle's three vertices
+hold one flag: faces joined through shared vertex indices whose flags differ all get 0.
+Guarded by tests/gpu/test_layers.py (the closed box, the two planes and the box with
+one flipped triangle) and tests/cpu/test_facing.py.
 
 Why not trimesh (merge_vertices, graph.connected_components over face_adjacency, then
 is_watertight, is_winding_consistent and the volume's sign per component, which gives
@@ -69,8 +71,16 @@ def vertex_orientation(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     c = v[faces] - v.mean(axis=0)
     vol = np.bincount(label, weights=np.einsum("ij,ij->i", c[:, 0], np.cross(c[:, 1], c[:, 2])), minlength=len(f))
     face_flag = np.where(bad[label], 0.0, np.sign(vol[label]))
-    lo = np.full(len(v), np.inf)
-    hi = np.full(len(v), -np.inf)
-    np.minimum.at(lo, faces.reshape(-1), np.repeat(face_flag, 3))
-    np.maximum.at(hi, faces.reshape(-1), np.repeat(face_flag, 3))
-    return np.where(lo == hi, lo, 0.0).astype(np.float32)
+    # The peel reads the flag flat from any one vertex of a triangle, so all faces joined
+    # through shared vertex indices get one flag: theirs where they all agree, else 0.
+    corner_face = np.repeat(np.arange(len(faces)), 3)
+    first_face = np.full(len(v), len(faces))
+    np.minimum.at(first_face, faces.reshape(-1), corner_face)
+    group = _components(corner_face, first_face[faces.reshape(-1)], len(faces))
+    lo = np.full(len(faces), np.inf)
+    hi = np.full(len(faces), -np.inf)
+    np.minimum.at(lo, group, face_flag)
+    np.maximum.at(hi, group, face_flag)
+    out = np.zeros(len(v), np.float32)
+    out[faces.reshape(-1)] = np.where(lo == hi, lo, 0.0)[group][corner_face]
+    return out

@@ -30,7 +30,8 @@ struct Peel {
 struct PeelOut {
     @builtin(position) clip: vec4<f32>,
     @location(0) pos_view: vec3<f32>,
-    @location(1) @interpolate(flat) orient: f32,  // the triangle's first vertex's
+    // equal on a triangle's three vertices (facing.py), so any provoking vertex gives the triangle's
+    @location(1) @interpolate(flat, either) orient: f32,
 };
 
 @vertex
@@ -54,11 +55,12 @@ struct PeelFragOut {
 
 @fragment
 fn fs_peel(in: PeelOut, @builtin(front_facing) front: bool) -> PeelFragOut {
+    // before any discard: its screen-space derivatives need every fragment of the quad
+    let out = gbuffer_out(VertexOut(in.clip, in.pos_view));
     let z1 = textureLoad(layer1_z, vec2<i32>(floor(in.clip.xy)), 0).x;
     if z1 == 0.0 || in.pos_view.z > z1 - peel.min_separation {
         discard;  // nothing in front here, or closer than the separation behind layer 1
     }
-    let out = gbuffer_out(VertexOut(in.clip, in.pos_view));
     if (in.orient > 0.5 && !front) || (in.orient < -0.5 && front) {  // a back face
         return PeelFragOut(vec4<f32>(-out.texel.xyz, out.texel.w), -out.view_z, min(in.clip.z * (1.0 + 0x1p-20f), 1.0));
     }

@@ -7,8 +7,9 @@
 //     (far_d = 0 or 1, the depth of the far plane: Sterbenz), perspective
 //     z = -k1 / (e + k0), k0 = a + far_d, k1 = b (the matrix's z row a, b): the two
 //     terms have the same sign, so no cancellation near the far end of a forward
-//     depth buffer; orthographic z = (e + k0) / k1.  Background: d at or beyond far_d.
-//   DEPTH_KIND 1: linear view distance -z; background where it is not in (0, F32_MAX].
+//     depth buffer; orthographic z = (e + k0) / k1.  Background: d at or beyond far_d, or
+//     not finite.
+//   DEPTH_KIND 1: linear view distance -z; background where it is not finite and > 0.
 // HAS_NORMALS: the caller's view-space normals; a zero (or non-finite) one marks
 // background, one already unit to 1e-6 is used as given, any other is normalised,
 // and one facing away from the camera is flipped (hbao_wgpu/gbuffer.py's rules).
@@ -34,7 +35,6 @@ struct Decode {
 override DEPTH_KIND: u32 = 0u;
 override HAS_NORMALS: bool = false;
 override LAYER2: bool = false;
-const F32_MAX: f32 = 3.40282347e38;
 const UNIT_TOL: f32 = 1e-6;  // gbuffer.py UNIT_TOL
 const FLIP_TOL: f32 = 1e-6;  // gbuffer.py FLIP_TOL
 
@@ -44,10 +44,19 @@ const FLIP_TOL: f32 = 1e-6;  // gbuffer.py FLIP_TOL
 @group(1) @binding(3) var z_out: texture_storage_2d<r32float, write>;
 @group(1) @binding(4) var g_out: texture_storage_2d<rgba32float, write>;
 
+// Whether x is neither NaN nor infinite, by its exponent bits: a comparison (x == x,
+// x <= F32_MAX) is what a compiler's fast math may fold away.
+fn finite(x: f32) -> bool {
+    return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;
+}
+
 // View z of a stored depth; 0 for background.
 fn view_z_of(d: f32) -> f32 {
+    if !finite(d) {
+        return 0.0;
+    }
     if DEPTH_KIND == 1u {
-        if d > 0.0 && d <= F32_MAX {
+        if d > 0.0 {
             return -d;
         }
         return 0.0;
@@ -83,7 +92,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if HAS_NORMALS {
             let n = textureLoad(normals_in, px, 0).xyz;
             let len2 = dot(n, n);
-            if len2 > 0.0 && len2 <= F32_MAX {
+            if len2 > 0.0 && finite(len2) {
                 var u = n;
                 if abs(len2 - 1.0) > UNIT_TOL {
                     u = n * inverseSqrt(len2);

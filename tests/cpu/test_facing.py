@@ -40,3 +40,19 @@ def test_each_component_on_its_own_and_unshared_corners_merged():
     assert (o[:nb] == 1).all() and (o[nb : nb + nq] == 0).all() and (o[nb + nq :] == 1).all()
     soup = box.vertices[box.faces].reshape(-1, 3)  # an STL-like soup: no corner shared
     np.testing.assert_array_equal(vertex_orientation(soup, np.arange(len(soup)).reshape(-1, 3)), 1)
+
+
+def test_a_triangles_three_vertices_hold_one_flag():
+    """The peel reads the flag flat from whichever vertex the backend provokes: faces
+    joined through a shared vertex index whose flags differ (a closed box and an open
+    triangle on one of its corners) all get 0, and no triangle's vertices differ."""
+    box = trimesh.creation.box()
+    extra = np.array([[2.0, 0, 0], [2.0, 1, 0]])
+    m = trimesh.Trimesh(np.vstack([box.vertices, extra]), np.vstack([box.faces, [[0, 8, 9]]]), process=False)
+    o = vertex_orientation(m.vertices, m.faces)
+    np.testing.assert_array_equal(o, 0)
+    lone = box.copy().apply_translation((0, 0, 4))
+    mixed = trimesh.util.concatenate([lone, m, trimesh.creation.icosphere(1).apply_translation((5, 0, 0))])
+    per_corner = vertex_orientation(mixed.vertices, mixed.faces)[mixed.faces]
+    assert (per_corner == per_corner[:, :1]).all()
+    assert (per_corner[: len(box.faces)] == 1).all() and (per_corner[-20:] == 1).all()
