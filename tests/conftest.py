@@ -28,6 +28,12 @@ def _numpy_strict():
 _renderer = None
 
 
+# HBAO_TEST_LIMITS=default runs the session's renderer on a device holding exactly WebGPU's
+# default limits; HBAO_TEST_READS picks its read kind (.ci/run runs the GPU tests so too).
+TEST_LIMITS = os.environ.get("HBAO_TEST_LIMITS", "adapter")
+TEST_READS = os.environ.get("HBAO_TEST_READS", "auto")
+
+
 @pytest.fixture(scope="session")
 def renderer():
     """The session's Renderer.  No adapter: skip locally, fail on CI."""
@@ -35,8 +41,9 @@ def renderer():
     if _renderer is None:
         try:
             from hbao_wgpu.gpu import Renderer
+            from hbao_wgpu.gpu.device import request_device
 
-            _renderer = Renderer()
+            _renderer = Renderer(request_device(limits=TEST_LIMITS), reads=TEST_READS)
         except Exception as e:  # no driver, no adapter
             if ON_CI:
                 pytest.fail(f"CI must run on a wgpu adapter (lavapipe), but none was found: {e}", pytrace=False)

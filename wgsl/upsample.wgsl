@@ -8,8 +8,8 @@
 // surface with) it takes the texel nearest its plane.
 //
 // Every pixel of one RES_FACTOR x RES_FACTOR block has the same four corners, so
-// one invocation per AO texel (block) loads the corners once (view z from the
-// AO-resolution view z, which holds the source texels' view z, normal and AO) and
+// one invocation per AO texel (block) loads the corners once (the source texels'
+// view z, normal and AO; group 0 binds no AO-resolution view z) and
 // then weighs them for each pixel of its block: per pixel only its own view z and
 // normal are read.
 //
@@ -52,7 +52,7 @@ fn corner(i0: vec2<i32>, o: vec2<i32>, low: vec2<i32>, size: vec2<f32>) -> Corne
     let q = min(i0 + o, low - 1);
     let src = q * i32(RES_FACTOR);
     var c: Corner;
-    c.z = load_r32(zbuf, q);  // = z_full at src (the downsample's one fixed texel)
+    c.z = load_r32(z_full, src);  // the downsample's one fixed texel: the AO-resolution view z at q
     if c.z != 0.0 {
         c.pos = full_pos(src, c.z, size);
         c.n = load_rgba32(gbuf, src).xyz;

@@ -114,6 +114,7 @@ class Frame:
     targets: Targets
     shared_group: object = None  # group 0 of the passes that read view z (at the AO resolution)
     params_group: object = None  # group 0 of the passes that write it (full-resolution constants)
+    low_params_group: object = None  # the AO-resolution constants alone (the upsample's group 0)
     mesh: GpuMesh | None = None
     camera: Camera | None = None
     proj: Projection | None = None  # the projection (its kind picks the ORTHO constant)
@@ -244,9 +245,18 @@ def record_steps(cp, steps, groups) -> list:
 
 
 def _layout(device, label: str, entries: list):
-    return device.create_bind_group_layout(
+    layout = device.create_bind_group_layout(
         entries=[{"binding": i, "visibility": vis, **kind} for i, (vis, kind) in enumerate(entries)], label=label
     )
+    # what a pipeline layout holding it counts against max-storage-textures-per-shader-stage
+    layout.hbao_storage_textures = sum("storage_texture" in kind for _, kind in entries)
+    return layout
+
+
+def storage_textures(p: Pass) -> int:
+    """The storage textures pass `p`'s pipelines bind in the compute stage (all its
+    groups together): what the device's max-storage-textures-per-shader-stage must hold."""
+    return sum(getattr(layout, "hbao_storage_textures", 0) for layout in p.layouts)
 
 
 def shared_layouts(device, reads: str = "sampled") -> SharedLayouts:
@@ -630,14 +640,18 @@ class TilesPass(Pass):
     textures before the lists, each the SharedLayouts property of a texture it reads
     ('r32') or 'out' (an AO texture it writes); `lists`: how many list buffers follow."""
 
-    def __init__(self, device, shared_layouts: SharedLayouts, name: str, shader: str, textures: tuple, lists=1):
+    def __init__(
+        self, device, shared_layouts: SharedLayouts, name: str, shader: str, textures: tuple, lists=1, reads_z=True
+    ):
         self.name, self.shader, self._textures, self._lists = name, shader, textures, lists
+        self._reads_z = reads_z  # False: group 0 is the constants alone (its pass binds no AO-resolution view z)
         super().__init__(device, shared_layouts)
 
     def make_layouts(self, device, shared):
         entry = lambda k: {"storage_texture": STORE_R32} if k == "out" else getattr(shared, k)
         entries = [(S.COMPUTE, entry(k)) for k in self._textures] + [(S.COMPUTE, {"buffer": STORAGE})] * self._lists
-        return [shared.compute, _layout(device, f"{self.name}: {', '.join(self._textures)}, tiles", entries)]
+        group0 = shared.compute if self._reads_z else shared.params
+        return [group0, _layout(device, f"{self.name}: {', '.join(self._textures)}, tiles", entries)]
 
     def constants(self, settings):
         return resolution_constants(settings)
@@ -859,7 +873,9 @@ class UpsamplePass(Pass):
 
     def __init__(self, device, shared_layouts: SharedLayouts):
         super().__init__(device, shared_layouts)
-        self.tiles = TilesPass(device, shared_layouts, "upsample_tiles", "tiles_upsample", ("r32", "out"))  # lists=1
+        self.tiles = TilesPass(
+            device, shared_layouts, "upsample_tiles", "tiles_upsample", ("r32", "out"), reads_z=False
+        )  # lists=1
         self.tiled = True
 
     def make_layouts(self, device, shared):
@@ -875,7 +891,9 @@ class UpsamplePass(Pass):
                 (S.COMPUTE, {"buffer": READ_STORAGE}),
             ],
         )
-        return [shared.compute, own]
+        # group 0 without the AO-resolution view z (the shader reads it at full resolution, where
+        # the downsample took it), so that the storage form fits WebGPU's default 4 storage textures
+        return [shared.params, own]
 
     def constants(self, settings):
         return resolution_constants(settings)
@@ -894,7 +912,7 @@ class UpsamplePass(Pass):
             steps = [listed, (self.name, self.pipeline(pipes, frame, TILED=1), group, Indirect(t.upsample_tiles))]
         else:
             steps = [(self.name, self.pipeline(pipes, frame), group)]
-        self._dispatch(enc, frame, ts, steps)
+        self._dispatch(enc, frame, ts, steps, group0=frame.low_params_group)
         frame.final = t.ao_full
 
 

@@ -53,6 +53,7 @@ from .passes import (
     forced,
     params_buffer,
     shared_layouts,
+    storage_textures,
 )
 from .resources import Resources
 from .shaders import READS
@@ -296,7 +297,8 @@ def upload_mesh(device, scene, max_buffer: int, lock) -> GpuMesh:
 
 def shared_groups(device, layouts: SharedLayouts, t, params, params_full) -> tuple:
     """The shared group-0 bind groups of the compute passes for the textures `t`: the
-    constants at the AO resolution with its view z, and the full-resolution constants."""
+    constants at the AO resolution with its view z, the full-resolution constants, and
+    the AO-resolution constants alone."""
 
     def make(name, entries):
         return lambda: device.create_bind_group(layout=getattr(layouts, name), entries=entries, label=name)
@@ -304,7 +306,8 @@ def shared_groups(device, layouts: SharedLayouts, t, params, params_full) -> tup
     z = {"binding": 1, "resource": t.view(t.view_z_low)}
     work = make("compute", [{"binding": 0, "resource": {"buffer": params}}, z])
     full = make("params", [{"binding": 0, "resource": {"buffer": params_full}}])
-    return t.bind_groups.get("shared", work), t.bind_groups.get("params", full)
+    low = make("params", [{"binding": 0, "resource": {"buffer": params}}])
+    return t.bind_groups.get("shared", work), t.bind_groups.get("params", full), t.bind_groups.get("params_low", low)
 
 
 def frame_passes(ao_passes: list, frame: Frame) -> list:
@@ -366,8 +369,10 @@ class Renderer:
 
     `reads`: how the compute passes read their float textures per sample (view z, AO,
     the layer pair, the upsample's normals): as sampled textures ('sampled') or
-    read-only storage textures ('storage'); 'auto' picks per adapter (resolve_reads).
-    The two read the same texel values, so the AO is the same bit for bit; only the
+    read-only storage textures ('storage'); 'auto' picks per adapter (resolve_reads),
+    and 'sampled' where the device's max-storage-textures-per-shader-stage cannot hold
+    the storage form (WebGPU's default, 4, cannot: the upsample binds 5); 'storage' on
+    such a device is a ValueError.  The two read the same texel values, so the AO is the same bit for bit; only the
     time differs (tests/gpu/test_reads.py)."""
 
     def __init__(self, device: wgpu.GPUDevice | None = None, reads: str = "auto"):
@@ -379,7 +384,24 @@ class Renderer:
         self.max_side = int(d.limits["max-texture-dimension-2d"])
         self.max_buffer = int(d.limits["max-buffer-size"])
         self.max_readback_bytes = self.max_buffer  # read-back tile size; a test lowers it
-        self.resources, self.pipelines = Resources(d), Pipelines(d, self.reads)
+        self.resources = Resources(d)
+        self._build_passes(d)
+        if self.reads == "storage" and self.storage_textures_needed > self.max_storage_textures:
+            if reads == "storage":
+                raise ValueError(
+                    f"reads='storage' needs {self.storage_textures_needed} storage textures in one compute stage, "
+                    f"but this device allows {self.max_storage_textures} (max-storage-textures-per-shader-stage); "
+                    "use reads='sampled' or 'auto', or a device requested with a higher limit"
+                )
+            self.reads = "sampled"  # 'auto': storage reads do not fit this device's limits
+            self._build_passes(d)
+        self._lock = threading.RLock()
+        self.texture_passes = None  # encode_ao's passes (gpu/external.py), made on its first call
+        self._times = Timestamps(d, self.resources) if self.has_timestamps else None
+
+    def _build_passes(self, d) -> None:
+        """The passes, their layouts and the pipeline cache for reads of kind self.reads."""
+        self.pipelines = Pipelines(d, self.reads)
         shared = shared_layouts(d, self.reads)
         self.gbuffer_pass = GBufferPass(d, shared)
         self.linearize_pass = LinearizeDepthPass(d, shared)  # encode_ao puts its import pass here
@@ -403,9 +425,18 @@ class Renderer:
         # constants at the AO resolution (HBAO, blur, upsample) and at full resolution
         # (depth linearisation); the same record when the AO runs at full resolution
         self._shared_layouts, self._params, self._params_full = shared, params_buffer(d), params_buffer(d)
-        self._lock = threading.RLock()
-        self.texture_passes = None  # encode_ao's passes (gpu/external.py), made on its first call
-        self._times = Timestamps(d, self.resources) if self.has_timestamps else None
+
+    @property
+    def max_storage_textures(self) -> int:
+        """The device's max-storage-textures-per-shader-stage."""
+        return int(self.device.limits["max-storage-textures-per-shader-stage"])
+
+    @property
+    def storage_textures_needed(self) -> int:
+        """The most storage textures one of this renderer's passes binds in its compute stage."""
+        passes: list[Pass] = [self.gbuffer_pass, self.linearize_pass, self.linearize2_pass, *self.ao_passes]
+        passes += [self.probe_pass, self._hbao.tiles, self._upsample.tiles]
+        return max(storage_textures(p) for p in passes)
 
     @property
     def adapter_info(self) -> dict:
@@ -575,7 +606,7 @@ class Renderer:
         f = resolution_factor(settings)
         t = self.resources.targets_for(w, h, f)
         frame = Frame(settings, t, proj=proj, **frame_kw)
-        frame.shared_group, frame.params_group = shared_groups(
+        frame.shared_group, frame.params_group, frame.low_params_group = shared_groups(
             self.device, self._shared_layouts, t, self._params, self._params_full
         )
         for buf, factor in ((self._params, f), (self._params_full, 1)):
