@@ -48,6 +48,7 @@ import time
 from dataclasses import dataclass, field
 
 from ..checks import boolean, integer, number
+from ..framing import radius_defaults
 from ..settings import Settings
 from .dask_runner import run_dask, run_mesh_job, worker_renderer
 from .inputs import (
@@ -76,7 +77,7 @@ from .manifest import (
 )
 from .planning import BatchConfig, Item, MeshJob, mesh_id, plan
 from .progress import Progress
-from .sheet import INDEX, SHEET, write_pictures
+from .sheet import INDEX, SHEET, flagged_items, write_pictures
 from .work import load_mesh
 
 __all__ = [
@@ -254,6 +255,8 @@ def _conclude(st: _State, adapter, interrupted: bool, error, t_start: float):
     final, error = _final_manifest(st, error)
     made, error = _pictures(st, final, interrupted, error)
     summary = {**_summarize(st, final, adapter, interrupted, error, time.perf_counter() - t_start), **made}
+    flagged = flagged_items(st.items, final, st.cfg.out_dir)  # sheet.picture_facts: out of frame, no occlusion
+    summary.update(flagged=len(flagged), flagged_items=flagged[:20])
     if not st.read_only:
         try:
             write_named(os.path.join(st.cfg.out_dir, SUMMARY), json.dumps(summary, indent=1))
@@ -296,6 +299,8 @@ def run_batch(
     """Render AO for every (mesh, view) of a batch; see the module docstring.
 
     inputs: folder / glob / list file / mesh path, or a list of these (`collect_inputs`).
+    settings: None means the CLI's default, Settings(radius=0.5, radius_unit='scene'):
+      half of each mesh's framed bounding radius (hbao_wgpu.framing.radius_defaults).
     views: OrbitViews, an int (orbit views), a camera list JSON path, or Camera / view dicts.
     renderer: the Renderer (default: the process-wide one); dask: None (local), a
       distributed.Client, a scheduler address or "local:N".  throttle_s: pause per item;
@@ -306,7 +311,8 @@ def run_batch(
     error (a full disk) after the manifest and summary are written.
     """
     t_start = time.perf_counter()
-    settings = Settings() if settings is None else settings
+    # No settings: the CLI's default, a radius of half each mesh's framed bounding radius.
+    settings = Settings(**radius_defaults({})) if settings is None else settings
     cfg = BatchConfig(os.fspath(out_dir), settings, width, height, png, png_bits, npy, gbuffer, contact_sheet)
     opts = _options(throttle_s, queue_size, item_timeout_s)
     meshes = collect_named_inputs(inputs, recursive=boolean("recursive", recursive))

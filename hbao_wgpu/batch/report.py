@@ -34,6 +34,9 @@ def report_summary(s: dict, quiet: bool = False, out=None, err=None) -> int:
             + (f"; adapter: {a.get('device')} ({a.get('adapter_type')}, {a.get('backend_type')})" if a else ""),
             file=out,
         )
+        if s.get("flagged"):
+            shown = ", ".join(f"{f['id']} ({', '.join(f['flags'])})" for f in s["flagged_items"][:3])
+            print(f"flagged: {s['flagged']} item(s) whose picture may be empty or open, e.g. {shown}", file=out)
         if s.get("index"):
             n = len(s.get("contact_sheets") or ())
             print(f"pictures: {os.path.join(s['out_dir'], s['index'])} ({n} contact sheet(s))", file=out)

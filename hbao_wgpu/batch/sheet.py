@@ -9,7 +9,16 @@ resumed batch's sheets show every item of its plan, not only this run's):
   grey between cells.  Every item gets a cell somewhere: more items make more
   sheets, so a sheet's memory and size are bounded whatever the batch's size.
 - ``index.html``: every planned item with its thumbnail (its PNG), id, mesh, view,
-  status, its files and, for a failed item, its error.
+  status, its files, its flags and, for a failed item, its error.
+
+A thumbnail shows the object shaded (AO times the light of `render --shade`), so an
+object in a white, unoccluded frame can be told from an empty frame: each item's
+preview is made from its G-buffer when it is rendered and kept in ``.previews/``
+(`preview`); an item without one (rendered before previews existed) shows its AO.
+Each rendered item's record also carries `picture_facts`: the share of the frame its
+object covers, the share of that which is occluded, and its flags — ``FLAG_EMPTY``
+when the object is out of frame, ``FLAG_OPEN`` when it shows no occlusion at all —
+which the summary counts and the index marks.
 
 Both are written atomically (`files`); an image that cannot be read back is left
 off the sheet and marked so in the index.
@@ -36,6 +45,18 @@ COLUMNS = 8
 THUMB = 128
 GAP = 2
 BORDER = 0.25  # darker than unoccluded AO (1.0), so white cells stay apart
+
+PREVIEWS = ".previews"  # the shaded thumbnails, <id>.png each
+#: An item whose object covers less than this share of its frame is out of frame
+#: (one pixel in a thousand: a sliver at the border of a view that missed it).
+MIN_COVERED = 1e-3
+#: A surface pixel whose AO is below this shows occlusion; open surfaces read 1.0 exactly
+#: (nothing within R), and the blur spreads real occlusion well below it.
+OCCLUDED_AO = 0.98
+#: An item with fewer of its surface pixels occluded than this share shows no occlusion.
+MIN_OCCLUDED = 1e-3
+FLAG_EMPTY = "object out of frame"
+FLAG_OPEN = "no occlusion"
 
 _EXTRA_SHEET = re.compile(r"contact_sheet_(\d{3,})\.png$")  # never an item's output: those end in _vNNN.*
 
@@ -73,6 +94,27 @@ def compose(images: list, cell: tuple[int, int]) -> np.ndarray:
         y, x = GAP + (i // cols) * (ch + GAP), GAP + (i % cols) * (cw + GAP)
         sheet[y : y + t.shape[0], x : x + t.shape[1]] = t
     return sheet
+
+
+def picture_facts(ao: np.ndarray, gbuffer: np.ndarray) -> dict:
+    """{"covered": share of the frame with a surface (a non-zero G-buffer normal),
+    "occluded": share of those pixels with AO below OCCLUDED_AO, "flags": [...]}."""
+    surface = np.any(np.asarray(gbuffer)[..., :3] != 0, axis=-1)
+    covered = float(surface.mean())
+    occluded = float((np.asarray(ao)[surface] < OCCLUDED_AO).mean()) if surface.any() else 0.0
+    flags = [FLAG_EMPTY] if covered < MIN_COVERED else [FLAG_OPEN] if occluded < MIN_OCCLUDED else []
+    return {"covered": covered, "occluded": occluded, "flags": flags}
+
+
+def preview(ao: np.ndarray, gbuffer: np.ndarray, width: int, height: int) -> np.ndarray:
+    """The item's thumbnail for the sheets: AO times the `render --shade` light, shrunk to its cell."""
+    from ..shade import shade
+
+    return thumbnail(shade(ao, gbuffer), cell_size(width, height))
+
+
+def preview_path(out_dir: str, item_id: str) -> str:
+    return os.path.join(out_dir, PREVIEWS, item_id + ".png")
 
 
 def read_ao(path: str) -> np.ndarray:
@@ -113,9 +155,11 @@ def write_sheets(out_dir: str, items: list, status: dict, cell: tuple[int, int])
     names: list = []
     batch: list = []
     for it, f in shown:
+        pv = preview_path(out_dir, it.id)
         try:
             # Shrunk at once: a sheet holds PER_SHEET thumbnails, never PER_SHEET full images.
-            batch.append((it, thumbnail(read_ao(os.path.join(out_dir, f)), cell)))
+            img = read_ao(pv) if os.path.isfile(pv) else read_ao(os.path.join(out_dir, f))
+            batch.append((it, thumbnail(img, cell)))
         except Exception as e:  # a file changed behind the manifest's back: left off the sheet
             where[it.id] = f"image unreadable ({type(e).__name__})"
         if len(batch) == PER_SHEET:
@@ -163,7 +207,24 @@ def _view_text(rec: dict | None, item) -> str:
     return f"{where}, perspective, fov {v['fov_y_deg']:.3g} deg"
 
 
+def item_flags(rec: dict | None, status: str) -> list:
+    """The flags of a complete item's record (picture_facts), [] for others."""
+    return list(((rec or {}).get("picture") or {}).get("flags") or []) if status == "ok" else []
+
+
+def flagged_items(items: list, final: dict, out_dir: str) -> list:
+    """[{"id", "mesh", "flags"}] of the complete items whose pictures are flagged, in plan order."""
+    out = []
+    for it in items:
+        rec = final.get(it.id)
+        flags = item_flags(rec, _status(it, rec, out_dir))
+        if flags:
+            out.append({"id": it.id, "mesh": it.mesh, "flags": flags})
+    return out
+
+
 def _row(item, rec, status: str, cell, where) -> str:
+    flags = item_flags(rec, status)
     png = item.outputs.get("png") if status == "ok" else None
     pic = (
         f'<a href="{html.escape(quote(png))}"><img src="{html.escape(quote(png))}" width="{cell[1]}" '
@@ -180,9 +241,10 @@ def _row(item, rec, status: str, cell, where) -> str:
         html.escape(status),
         files,
         html.escape(where.get(item.id, "")),
+        html.escape(", ".join(flags)),
         html.escape(str((rec or {}).get("error") or "")),
     ]
-    css = status.replace(" ", "-")
+    css = status.replace(" ", "-") + (" flagged" if flags else "")
     return f'<tr class="{css}" id="{html.escape(item.id)}">' + "".join(f"<td>{c}</td>" for c in cells) + "</tr>"
 
 
@@ -190,10 +252,11 @@ _HEAD = """<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>hbao-wgpu batch: {title}</title>
 <style>body{{font-family:sans-serif}} table{{border-collapse:collapse}}
 td,th{{border:1px solid #ccc;padding:2px 6px;vertical-align:top;text-align:left}}
-tr.failed{{background:#fdd}} tr.files-missing,tr.not-rendered{{background:#ffd}}</style></head>
+tr.failed{{background:#fdd}} tr.files-missing,tr.not-rendered{{background:#ffd}}
+tr.flagged{{background:#def}}</style></head>
 <body><h1>hbao-wgpu batch: {title}</h1>
 """
-_COLUMNS = ("picture", "id", "mesh", "view", "status", "files", "contact sheet", "error")
+_COLUMNS = ("picture", "id", "mesh", "view", "status", "files", "contact sheet", "flags", "error")
 
 
 def write_index(out_dir: str, items: list, final: dict, status: dict, cell, sheets: list, where: dict) -> None:
@@ -201,9 +264,11 @@ def write_index(out_dir: str, items: list, final: dict, status: dict, cell, shee
     rows = [_row(it, final.get(it.id), status[it.id], cell, where) for it in items]
     counts = Counter(status[it.id] for it in items)
     tally = ", ".join(f"{n} {s}" for s, n in counts.items())
+    flags = Counter(f for it in items for f in item_flags(final.get(it.id), status[it.id]))
+    flagged = "; flagged: " + ", ".join(f"{n} {f}" for f, n in flags.items()) if flags else ""
     parts = [
         _HEAD.format(title=html.escape(os.path.basename(os.path.abspath(out_dir)))),
-        f"<p>{len(items)} items: {html.escape(tally)}.</p>",
+        f"<p>{len(items)} items: {html.escape(tally + flagged)}.</p>",
         "<p>Contact sheets: " + (", ".join(_link(s) for s in sheets) or "none") + ".</p>",
         "<table><tr>" + "".join(f"<th>{c}</th>" for c in _COLUMNS) + "</tr>",
         *rows,

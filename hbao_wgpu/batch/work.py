@@ -40,6 +40,7 @@ def base_record(item: Item, cfg: BatchConfig) -> dict:
         "outputs": {},
         "settings": asdict(cfg.settings),
         "radius": None,  # the absolute AO radius used, view units (AOResult.radius)
+        "picture": None,  # sheet.picture_facts of the AO: coverage, occlusion, flags
         "times_ms": None,
         "render_ms": None,
         "load_ms": None,
@@ -107,7 +108,8 @@ def submit_one(renderer, gmesh, bounds, item: Item, cfg: BatchConfig):
     a fraction of (test_batch_frames_and_records_the_radius)."""
     cam = resolve_camera(item.view, bounds, cfg.width, cfg.height)
     settings = resolve_radius(cfg.settings, bounds)
-    return cam, renderer.submit(gmesh, cam, settings, intermediates=cfg.gbuffer)
+    # The G-buffer comes back for the contact sheet's shaded preview and flags too (sheet.preview).
+    return cam, renderer.submit(gmesh, cam, settings, intermediates=cfg.gbuffer or cfg.contact_sheet)
 
 
 class Rendered(NamedTuple):
@@ -120,22 +122,46 @@ class Rendered(NamedTuple):
     render_ms: float  # wall time of the render
     arrays: dict[str, np.ndarray]  # "ao", and "gbuffer" when asked for
     radius: float  # the absolute AO radius used, view units
+    preview: np.ndarray | None = None  # the contact sheet's shaded thumbnail (sheet.preview)
+    picture: dict | None = None  # sheet.picture_facts: coverage, occlusion, flags
 
 
 def collect_one(cam, pending, cfg: BatchConfig) -> Rendered:
     """Read a queued item back, or raises."""
+    from .sheet import picture_facts, preview
+
     res = pending.result()
     arrays = {"ao": res.ao}
     if cfg.gbuffer:
         arrays["gbuffer"] = res.gbuffer
     times = {k: float(v) for k, v in res.times_ms.items()} if res.times_ms else None
-    return Rendered(cam, times, float(res.wall_ms), arrays, float(res.radius))
+    g = res.gbuffer
+    look = preview(res.ao, g, cfg.width, cfg.height) if g is not None and cfg.contact_sheet else None
+    facts = picture_facts(res.ao, g) if g is not None else None
+    return Rendered(cam, times, float(res.wall_ms), arrays, float(res.radius), look, facts)
 
 
 def render_one(renderer, gmesh, bounds, item: Item, cfg: BatchConfig) -> Rendered:
     """Render one item at once, or raises."""
     cam, pending = submit_one(renderer, gmesh, bounds, item, cfg)
     return collect_one(cam, pending, cfg)
+
+
+def write_preview(item: Item, look: np.ndarray | None, cfg: BatchConfig) -> None:
+    """The item's shaded thumbnail into out/.previews/, or an older one removed when
+    there is none, so the sheet never shows a preview of an earlier render."""
+    from .sheet import preview_path
+
+    path = preview_path(cfg.out_dir, item.id)
+    if look is None:
+        if os.path.exists(path):
+            os.remove(path)
+        return
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    try:
+        write_png(path, look, 8)
+    except OSError as e:
+        raise naming(path, e) from e
 
 
 def write_outputs(item: Item, arrays: dict, cfg: BatchConfig) -> None:
@@ -162,6 +188,7 @@ def finish_record(rec: dict, item: Item, done: Rendered, cfg: BatchConfig) -> tu
     fatal = None
     try:
         write_outputs(item, done.arrays, cfg)
+        write_preview(item, done.preview, cfg)
         rec.update(status="ok", outputs=dict(item.outputs), error=None)
     except Exception as e:  # a full disk, a permission problem...
         rec.update(status="failed", error=f"writing outputs: {err(e)}")
@@ -170,6 +197,7 @@ def finish_record(rec: dict, item: Item, done: Rendered, cfg: BatchConfig) -> tu
         view=camera_dict(done.cam),  # Camera(**view) is the camera (test_cameras.py: the manifest)
         projection=done.cam.kind,
         radius=done.radius,
+        picture=done.picture,
         times_ms=done.times,
         render_ms=done.render_ms,
         write_ms=(time.perf_counter() - t0) * 1e3,

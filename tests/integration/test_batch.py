@@ -24,6 +24,7 @@ from hbao_wgpu.batch import (
     resolve_camera,
     run_batch,
 )
+from hbao_wgpu.framing import bounding_radius, frame_bounds
 from hbao_wgpu.validation.scenes import generate_meshes
 
 SIZE = 32  # small images keep the whole file well under the 90 s budget on 2 cores
@@ -128,14 +129,18 @@ def test_batch_matches_library_and_resumes(renderer, tmp_path, meshes):
 
     for r in recs:
         assert r["status"] == "ok" and r["error"] is None and set(r["outputs"]) == {"png", "npy", "gbuffer"}
-        assert r["settings"] == json.loads(json.dumps(Settings().__dict__))
+        # No settings: the CLI's default radius, half of the framed bounding radius.
+        assert r["settings"] == json.loads(json.dumps(Settings(radius=0.5, radius_unit="scene").__dict__))
         if renderer.has_timestamps:
             assert {"gbuffer", "hbao", "blur"} <= set(r["times_ms"])
         else:
             assert r["times_ms"] is None
         cam = Camera(**r["view"])
-        ref = renderer.render(to_soup(r["mesh"]), cam, Settings(), intermediates=True)
-        assert r["radius"] == ref.radius and min(r["load_ms"], r["render_ms"], r["write_ms"]) > 0
+        soup = to_soup(r["mesh"])
+        radius = 0.5 * bounding_radius(frame_bounds(soup))
+        ref = renderer.render(soup, cam, Settings(radius=radius), intermediates=True)
+        assert r["radius"] == ref.radius == pytest.approx(radius, rel=1e-12)
+        assert min(r["load_ms"], r["render_ms"], r["write_ms"]) > 0
         ao = np.load(out / r["outputs"]["npy"])
         # Same device, same shaders, same inputs: the batch must reproduce the library call exactly.
         assert ao.dtype == np.float32 and np.array_equal(ao, ref.ao), r["id"]

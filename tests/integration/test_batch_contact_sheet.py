@@ -15,7 +15,17 @@ import numpy as np
 from hbao_wgpu.batch import INDEX, MANIFEST, SHEET, OrbitViews, plan, read_manifest, run_batch, view_specs
 from hbao_wgpu.batch.planning import BatchConfig
 from hbao_wgpu.batch.report import report_summary
-from hbao_wgpu.batch.sheet import BORDER, COLUMNS, GAP, PER_SHEET, cell_size, sheet_name, thumbnail, write_pictures
+from hbao_wgpu.batch.sheet import (
+    BORDER,
+    COLUMNS,
+    GAP,
+    PER_SHEET,
+    PREVIEWS,
+    cell_size,
+    sheet_name,
+    thumbnail,
+    write_pictures,
+)
 from hbao_wgpu.files import write_png
 from hbao_wgpu.validation.scenes import generate_meshes
 
@@ -157,8 +167,9 @@ def test_sheet_and_index_of_a_batch_with_failures_and_resume(renderer, tmp_path)
     assert sheet.dtype == np.uint8 and sheet.shape == _grid_shape(6, (SIZE, SIZE))
     ordered = sorted(ok, key=lambda r: (r["mesh_index"], r["view_index"]))  # plan order
     for i, r in enumerate(ordered):
-        # 8-bit PNG at thumbnail factor 1: the cell is the item's PNG, bit for bit.
-        assert np.array_equal(_cell(sheet, i, (SIZE, SIZE)), iio.imread(out / r["outputs"]["png"])), r["id"]
+        # 8-bit PNG at thumbnail factor 1: the cell is the item's shaded preview, bit for bit
+        # (tests/integration/test_batch_previews.py checks the preview against the library).
+        assert np.array_equal(_cell(sheet, i, (SIZE, SIZE)), iio.imread(out / PREVIEWS / f"{r['id']}.png")), r["id"]
     idx = _index(out)
     assert set(idx.rows) == set(recs)
     for r in ok:
