@@ -1,14 +1,19 @@
 """HBAO in a pygfx scene, rendered offscreen: before / after side by side.
 
-    python examples/pygfx_hbao.py [--out docs/img/pygfx_before_after.png] [--size 480 360]
+    python examples/pygfx_hbao.py [--out out/pygfx_before_after.png] [--size 480 360]
 
-Needs pygfx (pip install 'hbao-wgpu[pygfx]').  The pass is one line:
+It writes where --out says (default: out/pygfx_before_after.png under the current
+folder, the folder made if needed); the README's picture is made with
+--out docs/img/pygfx_before_after.png.
+
+Needs pygfx (from the clone: pip install '.[pygfx]').  The pass is one line:
     renderer.effect_passes = [HBAOPass(camera, radius=0.5), *renderer.effect_passes]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 
 import imageio.v3 as iio
 import numpy as np
@@ -60,13 +65,15 @@ def render(size, with_ao: bool, settings: Settings | None = None) -> np.ndarray:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="docs/img/pygfx_before_after.png")
+    ap.add_argument("--out", default=os.path.join("out", "pygfx_before_after.png"), help="the PNG to write")
     ap.add_argument("--size", type=int, nargs=2, default=(480, 360), metavar=("W", "H"))
     ap.add_argument("--preset", default="high", help="hbao_wgpu quality preset (low, medium, high, ultra)")
     args = ap.parse_args(argv)
     size = tuple(args.size)
     settings = Settings.preset(args.preset, strength=1.5)
     before, after = render(size, False), render(size, True, settings)
+    if os.path.dirname(args.out):
+        os.makedirs(os.path.dirname(args.out), exist_ok=True)
     iio.imwrite(args.out, np.concatenate([before, after], axis=1)[..., :3])
     print(f"wrote {args.out} (left: pygfx, right: pygfx + HBAOPass, preset {args.preset!r})")
 

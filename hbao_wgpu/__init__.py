@@ -6,9 +6,35 @@ ao = hb.render_ao(mesh, hb.Camera(eye=(3, 2, 3), width=512, height=512))
 
 from __future__ import annotations
 
-from .camera import Camera, Projection
-from .scene import TriangleSoup, demo_camera, demo_scene, to_soup
-from .settings import Settings
+import os
+import stat
+import tempfile
+
+
+def _private_runtime_dir() -> None:
+    """Give XDG_RUNTIME_DIR a private, existing 0700 folder when it is unset or not an
+    absolute path, before wgpu starts: wgpu-native's OpenGL probe connects to Wayland,
+    and libwayland prints 'error: XDG_RUNTIME_DIR is invalid or not set' (twice) to
+    stderr without it.  A folder of this user's alone holds no one else's display socket."""
+    if os.environ.get("XDG_RUNTIME_DIR", "").startswith("/") or not hasattr(os, "getuid"):
+        return  # set already, or no Wayland (Windows)
+    path = os.path.join(tempfile.gettempdir(), f"hbao-wgpu-runtime-{os.getuid()}")
+    try:
+        os.mkdir(path, 0o700)
+    except FileExistsError:
+        pass
+    except OSError:
+        return  # no writable temporary folder: leave the environment as it is
+    st = os.lstat(path)  # lstat: a symlink planted by someone else is refused
+    if stat.S_ISDIR(st.st_mode) and st.st_uid == os.getuid() and stat.S_IMODE(st.st_mode) == 0o700:
+        os.environ["XDG_RUNTIME_DIR"] = path
+
+
+_private_runtime_dir()
+
+from .camera import Camera, Projection  # noqa: E402 (after the environment is set)
+from .scene import TriangleSoup, demo_camera, demo_scene, to_soup  # noqa: E402
+from .settings import Settings  # noqa: E402
 
 __version__ = "0.1.0"
 
