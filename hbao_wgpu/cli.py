@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
+import threading
 import time
 from typing import TYPE_CHECKING
 
@@ -80,7 +82,8 @@ def _render(args) -> int:
     settings = resolve_radius(settings, box)
     r = default_renderer()
     t0 = time.perf_counter()
-    res = r.render(scene, camera, settings, intermediates=bool(args.npy_gbuffer or args.shade))
+    with compile_notice(r):
+        res = r.render(scene, camera, settings, intermediates=bool(args.npy_gbuffer or args.shade))
     _write_render(args, res)
     proj = {"orthographic": ", orthographic", "perspective": ", intrinsics" if camera.intrinsics else ""}[camera.kind]
     print(f"wrote {args.out} ({camera.width}x{camera.height}, {what}{proj}{', AO x light' if args.shade else ''})")
@@ -90,6 +93,33 @@ def _render(args) -> int:
             print(f"wrote {path}")
     _print_timing(r, res, t0)
     return 0
+
+
+@contextlib.contextmanager
+def compile_notice(r, after_s: float = 1.0, stream=None):
+    """Around a process's first renders: if after `after_s` seconds the renderer is
+    still new (no pipeline built before) or building pipelines, one line on stderr says
+    that the shaders are compiling, and a second one how long it all took, so a pause
+    of seconds is not taken for a hang.  A warm renderer's slow render says nothing."""
+    stream = stream or sys.stderr
+    start, t0 = r.pipeline_builds, time.perf_counter()
+    done, said = threading.Event(), threading.Event()
+
+    def watch():
+        if not done.wait(after_s) and (start == 0 or r.pipeline_builds > start):
+            print("hbao-wgpu: compiling shaders (the first render of a process)...", file=stream, flush=True)
+            said.set()
+
+    watcher = threading.Thread(target=watch, name="hbao-compile-notice", daemon=True)
+    watcher.start()
+    try:
+        yield
+    finally:
+        done.set()
+        watcher.join()
+        if said.is_set():
+            built = r.pipeline_builds - start
+            print(f"hbao-wgpu: {built} pipelines compiled; done in {time.perf_counter() - t0:.1f} s", file=stream)
 
 
 def _render_camera(args, box):
@@ -197,7 +227,7 @@ def _render_scene_file(args) -> int:
     flags given on the command line override the file's [settings]; --out (a pattern,
     may hold {camera}) overrides the file's output."""
     from .gpu import default_renderer
-    from .scenefile import load_scene, output_paths, render_scene, settings_from_table
+    from .scenefile import load_scene, output_paths, settings_from_table
 
     # The file decides resolution, cameras and outputs; a flag that would be ignored is an error.
     fixed = {
@@ -239,6 +269,15 @@ def _render_scene_file(args) -> int:
         names = [n for n, _ in scene.cameras]
         scene.outputs = output_paths(os.path.relpath(pattern, root), names, root, "--out", scene.sources)
     r = default_renderer()
+    with compile_notice(r):
+        _render_cameras(scene, r, settings)
+    return 0
+
+
+def _render_cameras(scene, r, settings) -> None:
+    """Render a scene file's cameras, one line for each PNG written."""
+    from .scenefile import render_scene
+
     for name, png, res in render_scene(scene, r, settings):
         t = res.times_ms
         # times_ms holds only the passes that ran (no 'blur' without a blur)
@@ -247,7 +286,6 @@ def _render_scene_file(args) -> int:
             f"wrote {png} (camera {name}, {res.ao.shape[1]}x{res.ao.shape[0]}, "
             f"{res.draws}/{len(scene.meshes)} meshes drawn{gpu}; passes: {', '.join(res.passes)})"
         )
-    return 0
 
 
 def _parse_floats(text: str):
