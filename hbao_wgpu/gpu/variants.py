@@ -1,14 +1,15 @@
-"""Every pipeline variant a Renderer builds: WGSL source, override constants, entry
-points and (render pipelines) the vertex buffers and attachment formats, for checking
-the shaders with another WebGPU implementation (tests/tint: Dawn's Tint compiler).
+"""Every pipeline variant a Renderer builds, as it builds it: the WGSL source and the
+create_*_pipeline descriptor (override constants, entry points, bind-group layouts,
+vertex buffers, attachment formats), for checking the shaders with another WebGPU
+implementation (tests/tint: Dawn's Tint compiler).
 
 The variants are not listed by hand: `renderer_variants` drives the Renderer's own
 entry points (render, render_gbuffer_input, encode_ao; tiles on and off) over a grid
 of small scenes that takes every branch of the pass list and every structural
 override constant (estimator, layer count, loop form, resolution, depth MIPs,
-encoding, blur kind, projection kind, input kind, export format), and collects what
-`Renderer.compiled` recorded after each call.  `dump` writes them as files for
-tests/tint/check_wgsl.mjs.
+encoding, blur kind, projection kind, input kind, export format), on a device of its
+own that records what the Renderer asks it to create.  `dump` writes the variants as
+files for tests/tint/check_wgsl.mjs.
 """
 
 from __future__ import annotations
@@ -25,8 +26,8 @@ import wgpu
 from ..camera import Camera
 from ..scene import demo_camera, demo_scene
 from ..settings import ESTIMATORS, RESOLUTIONS, Settings
+from .device import request_device
 from .external import DEPTH_FORMATS, OUT_FORMATS
-from .passes import GBufferPass
 from .renderer import Renderer
 
 SIZE = 16  # pixels per side of every scene: the pipelines, not the picture, are the point
@@ -61,51 +62,96 @@ EXTRA_SETTINGS: tuple[dict, ...] = (
 
 @dataclasses.dataclass(frozen=True)
 class Variant:
-    """One pipeline: `kind` 'compute' (entry point `entry`) or 'render' (entry points
-    `entry` and `fragment`, `vertex_buffers` in WebGPU's JavaScript form, colour
-    `targets` and `depth_format`), built from `source` with override `constants`;
+    """One pipeline as the Renderer created it: `kind` 'compute' or 'render', its WGSL
+    `source` (module label `shader`) and `descriptor`, the create_*_pipeline
+    descriptor in WebGPU's JavaScript form (camelCase keys; `layout` the bind-group
+    layouts' entries, group by group; each stage's `module` left out: it is `source`);
     `reads`: the Renderer read kinds that build it."""
 
     name: str
     shader: str
     source: str
-    constants: dict
+    kind: str
+    descriptor: dict
     reads: tuple
-    kind: str = "compute"
-    entry: str = "main"
-    fragment: str | None = None
-    vertex_buffers: tuple = ()
-    targets: tuple = ()
-    depth_format: str | None = None
+
+    @property
+    def constants(self) -> dict:
+        """The override constants (the same in every stage the pipeline has)."""
+        return dict(self.descriptor["compute" if self.kind == "compute" else "vertex"].get("constants", {}))
 
     def manifest(self, file: str) -> dict:
         """The variant's entry in dump's variants.json (the WGSL source in `file`)."""
-        d = dataclasses.asdict(self)
-        d.pop("source")
-        return {**d, "file": file, "reads": list(self.reads)}
+        return {"name": self.name, "shader": self.shader, "kind": self.kind, "reads": list(self.reads),
+                "file": file, "descriptor": self.descriptor}  # fmt: skip
 
 
-def _js_buffers(layouts: list) -> tuple:
-    """wgpu-py vertex buffer layouts (snake_case) in WebGPU's JavaScript form."""
-    camel = {"array_stride": "arrayStride", "step_mode": "stepMode", "shader_location": "shaderLocation"}
-
-    def fix(d: dict) -> dict:
-        return {camel.get(k, k): ([fix(a) for a in v] if k == "attributes" else v) for k, v in d.items()}
-
-    return tuple(fix(b) for b in layouts)
+def _camel(key: str) -> str:
+    head, *rest = key.split("_")
+    return head + "".join(w.title() for w in rest)
 
 
-def _render_state(renderer: Renderer) -> dict:
-    """{shader: (vertex entry, fragment entry, vertex buffers, colour formats, depth format)}
-    of the Renderer's render passes (the G-buffer pass and the peel), from the passes
-    themselves and the attachments they draw into."""
-    passes = [renderer.gbuffer_pass, *(p for p in renderer.ao_passes if isinstance(p, GBufferPass))]
-    t = renderer.resources.targets_for(SIZE, SIZE, 1)
-    out = {}
-    for p in passes:
-        *colour, depth = (tex.format for tex in p.targets(t))
-        out[p.shader] = (p.vertex_entry, p.fragment_entry, _js_buffers(p.vertex_layouts()), tuple(colour), depth)
-    return out
+class _Record:
+    """While open, records what `device` is asked to create (shader modules, bind-group
+    and pipeline layouts, compute and render pipelines) and forwards every call."""
+
+    NAMES = ("create_shader_module", "create_bind_group_layout", "create_pipeline_layout",
+             "create_compute_pipeline", "create_render_pipeline")  # fmt: skip
+
+    def __init__(self, device):
+        self.device = device
+        self.made: dict[int, tuple] = {}  # id(object) -> (object, what it was made from): ids stay unique
+        self.pipelines: list[tuple[str, dict]] = []
+
+    def __enter__(self):
+        for name in self.NAMES:
+            setattr(self.device, name, self._wrap(name, getattr(self.device, name)))
+        return self
+
+    def __exit__(self, *exc):
+        for name in self.NAMES:
+            delattr(self.device, name)  # the class's method again
+
+    def _wrap(self, name, create):
+        def call(*args, **kw):
+            obj = create(*args, **kw)
+            if name.endswith("_pipeline"):
+                self.pipelines.append((name.split("_")[1], kw))
+            else:
+                self.made[id(obj)] = (obj, kw)
+            return obj
+
+        return call
+
+    def js(self, value):
+        """A descriptor value in WebGPU's JavaScript form (layout objects as their entries)."""
+        if isinstance(value, dict):
+            return {
+                _camel(k): dict(v) if k == "constants" else self.js(v)  # constants keep the shader's names
+                for k, v in value.items()
+                if k not in ("label", "module")
+            }
+        if isinstance(value, (list, tuple)):
+            return [self.js(v) for v in value]
+        if id(value) in self.made:
+            kw = self.made[id(value)][1]
+            if "bind_group_layouts" in kw:
+                return [self.js(self.made[id(g)][1]["entries"]) for g in kw["bind_group_layouts"]]
+        if isinstance(value, int) and not isinstance(value, bool):
+            return int(value)  # a flag (visibility) as its number
+        return value
+
+    def variants(self, reads: str) -> list[Variant]:
+        out: dict[str, Variant] = {}
+        for kind, kw in self.pipelines:
+            stage = kw["compute" if kind == "compute" else "vertex"]
+            module = self.made[id(stage["module"])][1]
+            source, shader = module["code"], module.get("label", "")
+            descriptor = self.js(kw)
+            key = json.dumps([source, descriptor], sort_keys=True)
+            name = f"{shader}-{hashlib.sha1(key.encode()).hexdigest()[:10]}"
+            out[name] = Variant(name, shader, source, kind, descriptor, (reads,))
+        return [out[k] for k in sorted(out)]
 
 
 def _gbuffer_inputs(renderer: Renderer, cam: Camera, encoding: str, cache: dict) -> tuple:
@@ -148,7 +194,7 @@ def _texture(device, a: np.ndarray | None, fmt: str, usage: int):
 
 def scenario_calls(renderer: Renderer):
     """The calls that build every variant, each a (label, thunk) pair: run in order,
-    each leaves its pipelines in renderer.compiled."""
+    each makes the pipelines its settings and input need."""
     mesh = demo_scene()
     cam = demo_camera(SIZE, SIZE)
     ortho = dataclasses.replace(cam, ortho=(2.5, 2.5))
@@ -209,26 +255,16 @@ def scenario_calls(renderer: Renderer):
     return calls
 
 
-def renderer_variants(renderer: Renderer) -> list[Variant]:
-    """The variants `renderer` builds over scenario_calls' scenes (its read kind), one per
-    (source, constants), in a stable order."""
-    seen: dict = {}
-    for _label, run in scenario_calls(renderer):
-        run()
-        for (shader, _), (source, constants) in renderer.compiled.items():
-            seen[(shader, source, tuple(sorted(constants.items())))] = dict(constants)
-    render = _render_state(renderer)
-    out = []
-    for (shader, source, _), constants in sorted(seen.items(), key=lambda kv: kv[0]):
-        digest = hashlib.sha1(f"{source}\n{sorted(constants.items())}".encode()).hexdigest()[:10]
-        name = f"{shader}-{digest}"
-        if shader in render:
-            vs, fs, buffers, targets, depth = render[shader]
-            v = Variant(name, shader, source, constants, (renderer.reads,), "render", vs, fs, buffers, targets, depth)
-        else:
-            v = Variant(name, shader, source, constants, (renderer.reads,))
-        out.append(v)
-    return out
+def renderer_variants(reads: str, adapter=None) -> list[Variant]:
+    """The variants a Renderer of read kind `reads` builds over scenario_calls' scenes, one
+    per (source, descriptor), in a stable order: recorded on a device of its own (on
+    `adapter`, default the one request_device picks) as the Renderer creates them."""
+    device = request_device(adapter)
+    with _Record(device) as record:
+        renderer = Renderer(device=device, reads=reads)
+        for _label, run in scenario_calls(renderer):
+            run()
+    return record.variants(renderer.reads)
 
 
 def merge(*lists: list[Variant]) -> list[Variant]:

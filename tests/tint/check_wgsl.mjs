@@ -4,17 +4,20 @@
 //   node check_wgsl.mjs <folder with variants.json> <report.json>
 //
 // variants.json is hbao_wgpu/gpu/variants.py's dump: per variant its WGSL file, its
-// override constants, its kind (compute: entry point; render: vertex and fragment
-// entry points, vertex buffers, colour and depth formats).  Each variant becomes a
-// shader module and a pipeline (layout 'auto') on two devices:
+// kind (compute or render) and the pipeline descriptor the Renderer created it with
+// (WebGPU's JavaScript form; `layout`: the bind-group layouts' entries, group by
+// group).  Each variant becomes a shader module and a pipeline, with those layouts,
+// on two devices:
 //   core:   Dawn's null backend at feature level 'core' (Tint's full WGSL validation
 //           and Dawn's pipeline validation, no driver), the adapter's limits;
 //   compat: feature level 'compatibility' on Dawn's OpenGL ES backend (Tint's GLSL
 //           output compiled by the GL driver; EGL_PLATFORM=surfaceless finds Mesa
 //           llvmpipe without a display), else on the null backend.
-// Each mode's entry lists every variant that failed, with Dawn's message and its
-// category: 'shader' (the module or the pipeline is invalid) or 'limit' (the
-// pipeline needs more than the device's limits allow).  Exit status 0 when the
+// Each mode's entry lists every variant that failed, with Dawn's message, the stage
+// that failed (module, layout or pipeline) and its category: 'shader' (invalid) or
+// 'limit' (more than the device's limits allow).  Dawn names the first error only;
+// where the layout fails, `auto` is what the same pipeline meets on the layout
+// derived from the bindings the shader uses (null: it is accepted).  Exit status 0 when the
 // report was written, whatever it holds; 2 on a usage or set-up error.
 import { readFileSync, writeFileSync } from 'node:fs';
 import { join } from 'node:path';
@@ -51,8 +54,13 @@ async function device(backend, featureLevel) {
   return { gpu, dev, adapter: { backend, featureLevel, core, name }, limits: limitsOf(adapter) };
 }
 
-function stage(module, entryPoint, constants) {
-  return { module, entryPoint, constants };
+function pipeline(dev, v, module, layout) {
+  const d = v.descriptor;
+  if (v.kind === 'render') {
+    const fragment = d.fragment && { ...d.fragment, module };
+    return dev.createRenderPipelineAsync({ ...d, label: v.name, layout, vertex: { ...d.vertex, module }, fragment });
+  }
+  return dev.createComputePipelineAsync({ ...d, label: v.name, layout, compute: { ...d.compute, module } });
 }
 
 async function check(dev) {
@@ -77,19 +85,22 @@ async function check(dev) {
       failures.push({ name: v.name, shader: v.shader, category: 'shader', stage: 'module', message: m.errors.join('\n') });
       continue;
     }
-    try {
-      if (v.kind === 'render') {
-        await dev.createRenderPipelineAsync({
-          label: v.name,
-          layout: 'auto',
-          vertex: { ...stage(m.module, v.entry, v.constants), buffers: v.vertex_buffers },
-          fragment: { ...stage(m.module, v.fragment, v.constants), targets: v.targets.map((format) => ({ format })) },
-          primitive: { topology: 'triangle-list', cullMode: 'none' },
-          depthStencil: { format: v.depth_format, depthWriteEnabled: true, depthCompare: 'greater' },
-        });
-      } else {
-        await dev.createComputePipelineAsync({ label: v.name, layout: 'auto', compute: stage(m.module, v.entry, v.constants) });
+    const d = v.descriptor;
+    let layout = 'auto';
+    if (d.layout) {
+      dev.pushErrorScope('validation');
+      layout = dev.createPipelineLayout({ bindGroupLayouts: d.layout.map((entries) => dev.createBindGroupLayout({ entries })) });
+      const err = await dev.popErrorScope();
+      if (err) {
+        const message = err.message;
+        // what the shader alone meets: the same pipeline on the layout Dawn derives from the bindings it uses
+        const auto = await pipeline(dev, v, m.module, 'auto').then(() => null, (e) => String(e.message || e));
+        failures.push({ name: v.name, shader: v.shader, category: LIMIT.test(message) ? 'limit' : 'shader', stage: 'layout', message, auto });
+        continue;
       }
+    }
+    try {
+      await pipeline(dev, v, m.module, layout);
     } catch (e) {
       const message = String(e.message || e);
       failures.push({ name: v.name, shader: v.shader, category: LIMIT.test(message) ? 'limit' : 'shader', stage: 'pipeline', message });

@@ -20,7 +20,6 @@ from pathlib import Path
 
 import pytest
 
-from hbao_wgpu.gpu import Renderer
 from hbao_wgpu.gpu.external import OUT_FORMATS
 from hbao_wgpu.gpu.shaders import READS
 from hbao_wgpu.gpu.variants import dump, merge, renderer_variants
@@ -47,8 +46,9 @@ def _node() -> str:
 
 @pytest.fixture(scope="module")
 def variants(renderer):
-    """Every variant both read kinds build, on Renderers of their own (the session's keeps its state)."""
-    return merge(*(renderer_variants(Renderer(device=renderer.device, reads=r)) for r in READS))
+    """Every variant both read kinds build, each on a device of its own (`renderer`: the
+    session's adapter check, skip or fail without one)."""
+    return merge(*(renderer_variants(r) for r in READS))
 
 
 @pytest.fixture(scope="module")
@@ -107,7 +107,9 @@ def test_the_variants_cover_every_axis(variants):
     assert {f"export_{f}" for f in OUT_FORMATS} <= set(shaders)
     assert {"gbuffer_peel", "layer_pair", "layer_probe", "normals"} <= set(shaders)
     render = [v for v in variants if v.kind == "render"]
-    assert {v.shader for v in render} == {"gbuffer", "gbuffer_peel"} and all(v.targets for v in render)
+    assert {v.shader for v in render} == {"gbuffer", "gbuffer_peel"}
+    assert all(v.descriptor["fragment"]["targets"] and v.descriptor["depthStencil"] for v in render)
+    assert all(len(v.descriptor["layout"]) == 2 for v in variants if v.kind == "compute")  # the Renderer's own layouts
 
 
 def test_core_mode_compiles_every_variant(report, variants):
@@ -133,7 +135,14 @@ def test_compat_mode_rejections_are_listed(report, variants):
     assert compat["adapter"]["core"] is False  # a compatibility device, not core behind the name
     failures = compat["failures"]
     assert all(f["message"] for f in failures)
-    rows = Counter((f["shader"], f["message"].strip().splitlines()[0]) for f in failures)
+
+    def row(f) -> str:  # Dawn's first line, and where the layout failed, the shader's own verdict
+        first = f["message"].strip().splitlines()[0]
+        if f["stage"] != "layout":
+            return first
+        return f"{first} (layout 'auto': {(f['auto'] or 'accepted').strip().splitlines()[0]})"
+
+    rows = Counter((f["shader"], row(f)) for f in failures)
     adapter = compat["adapter"]
     lines = [f"# Dawn compatibility mode ({adapter['backend']}: {adapter['name']}): {len(failures)} of {len(variants)}"]
     lines += [f"{n:4d}  {shader}: {msg}" for (shader, msg), n in sorted(rows.items())]
