@@ -32,7 +32,8 @@ INSTALL = "cd tests/tint && npm ci --ignore-scripts"
 ARTIFACTS = Path(os.environ.get("HBAO_TEST_ARTIFACTS", REPO / "test-artifacts")) / "tint"
 
 
-def _node() -> str:
+@pytest.fixture(scope="module")
+def node() -> str:
     """The node executable with the webgpu package installed here; skip locally, fail on CI."""
     node = shutil.which("node")
     if node is None or not (HERE / "node_modules" / "webgpu" / "package.json").is_file():
@@ -52,8 +53,7 @@ def variants(renderer):
 
 
 @pytest.fixture(scope="module")
-def report(variants, tmp_path_factory):
-    node = _node()
+def report(node, variants, tmp_path_factory):  # node first: no recording where the check cannot run
     folder = tmp_path_factory.mktemp("wgsl")
     dump(variants, folder)
     out = folder / "report.json"
