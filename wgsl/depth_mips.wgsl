@@ -1,23 +1,32 @@
-// One level of the view-z MIP chain (Settings.depth_mips): texel i of level l is
-// texel 2i of level l - 1, so texel i of level l is AO texel i * 2^l (a fixed texel
-// of each 2^l block, as wgsl/downsample.wgsl takes one of each block: every value
-// is a point on a real surface, where an average across a depth edge is a point on
-// none; a background texel stays background).  Level 0 is a copy of the AO
-// resolution's view z (gpu/passes.py DepthMipsPass).  The HBAO pass reads far
-// samples from coarser levels (hbao.wgsl, load_depth).
+// One level of the view-z MIP chain (Settings.depth_mips): texel i of level l is AO
+// texel i * 2^l (a fixed texel of each 2^l block, as wgsl/downsample.wgsl takes one of
+// each block: every value is a point on a real surface, where an average across a depth
+// edge is a point on none; a background texel stays background).  Level 0 is a copy of
+// the AO resolution's view z (gpu/passes.py DepthMipsPass).  Every level is read from
+// the AO-resolution view z itself, never from the chain it writes; the levels lie side
+// by side in one texture (depth_mips_atlas.wgsl).
+// The HBAO pass reads far samples from coarser levels (hbao.wgsl, load_depth).
 // Twin: hbao_wgpu/validation/twin.py, depth_mips().
 #include "common.wgsl"
+#include "depth_mips_atlas.wgsl"
 
-@group(1) @binding(0) var z_prev: texture_2d<f32>;  // level l - 1
-@group(1) @binding(1) var z_next: texture_storage_2d<r32float, write>;  // level l
+override MIP_LEVEL: u32 = 1u;  // the level l this dispatch writes, 1 ..= DEPTH_MIP_LEVELS
+
+@group(1) @binding(0) var z_low: texture_2d<f32>;  // the AO resolution's view z
+@group(1) @binding(1) var atlas: texture_storage_2d<r32float, write>;  // the chain: level l written
 
 @compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let size = textureDimensions(z_next);
+    let size0 = mip_size0(textureDimensions(atlas));
+    let size = size0 >> vec2<u32>(MIP_LEVEL);
     if gid.x >= size.x || gid.y >= size.y {
         return;
     }
-    // the chain's level-0 size is a multiple of 2^DEPTH_MIP_LEVELS, so 2i lies inside level l - 1
-    let z = textureLoad(z_prev, vec2<i32>(gid.xy * 2u), 0).x;
-    textureStore(z_next, vec2<i32>(gid.xy), vec4<f32>(z));
+    let at = gid.xy << vec2<u32>(MIP_LEVEL);
+    // level 0 is padded with zeros beyond the AO resolution's size: background there
+    var z = 0.0;
+    if all(at < textureDimensions(z_low)) {
+        z = textureLoad(z_low, vec2<i32>(at), 0).x;
+    }
+    textureStore(atlas, vec2<i32>(mip_texel(gid.xy, MIP_LEVEL, size0)), vec4<f32>(z));
 }

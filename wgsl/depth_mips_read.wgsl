@@ -6,9 +6,11 @@
 // sits at that texel: its depth belongs to the position used, as at level 0.  With
 // DEPTH_MIPS off the level is 0 and the load is the plain view-z load.
 // Twin: hbao_wgpu/validation/twin.py, sample_texel() and depth_mips().
+#include "depth_mips_atlas.wgsl"
+
 override DEPTH_MIPS: bool = false;
 
-@group(1) @binding(4) var zmips: texture_2d<f32>;  // DEPTH_MIPS: the chain, every level
+@group(1) @binding(4) var zmips: texture_2d<f32>;  // DEPTH_MIPS: the chain, every level (an atlas)
 
 // (texel xy, level) of a sample at offset `off` from the pixel centre in texel fq.
 fn sample_texel(off: vec2<f32>, fq: vec2<f32>) -> vec3<f32> {
@@ -23,7 +25,8 @@ fn sample_texel(off: vec2<f32>, fq: vec2<f32>) -> vec3<f32> {
 
 fn load_depth(fq: vec2<f32>, l: u32) -> f32 {
     if DEPTH_MIPS {
-        return textureLoad(zmips, vec2<i32>(vec2<u32>(fq) >> vec2<u32>(l)), i32(l)).x;
+        let at = mip_texel(vec2<u32>(fq) >> vec2<u32>(l), l, mip_size0(textureDimensions(zmips)));
+        return textureLoad(zmips, vec2<i32>(at), 0).x;
     }
     return load_r32(zbuf, vec2<i32>(fq));
 }

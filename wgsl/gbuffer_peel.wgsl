@@ -61,8 +61,13 @@ fn fs_peel(in: PeelOut, @builtin(front_facing) front: bool) -> PeelFragOut {
     if z1 == 0.0 || in.pos_view.z > z1 - peel.min_separation {
         discard;  // nothing in front here, or closer than the separation behind layer 1
     }
+    // the depth from the view-space point, not the rasteriser's window z: a backend that
+    // maps WebGPU's [0, 1] depth through OpenGL's [-1, 1] rounds the window z too coarsely
+    // for the tie rule's 2^-20
+    let c = cam.proj_zo * vec4<f32>(in.pos_view, 1.0);
+    let depth = clamp(c.z / c.w, 0.0, 1.0);
     if (in.orient > 0.5 && !front) || (in.orient < -0.5 && front) {  // a back face
-        return PeelFragOut(vec4<f32>(-out.texel.xyz, out.texel.w), -out.view_z, min(in.clip.z * (1.0 + 0x1p-20f), 1.0));
+        return PeelFragOut(vec4<f32>(-out.texel.xyz, out.texel.w), -out.view_z, min(depth * (1.0 + 0x1p-20f), 1.0));
     }
-    return PeelFragOut(out.texel, out.view_z, in.clip.z);
+    return PeelFragOut(out.texel, out.view_z, depth);
 }

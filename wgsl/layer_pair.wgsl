@@ -1,20 +1,3 @@
-// Both layers' view z at the AO resolution in one rg32float texel (x: layer 1, y: layer
-// 2 as stored, its sign the facing), so the two-layer march (hbao.wgsl, LAYERS = 2)
-// makes one texture load per sample where it made two: the load of layer 2's own
-// r32float texture took about 15% of that pass on lavapipe (benchmarks/shader_ab.py).
-// Values are copied, not changed: the march's output is the same bit for bit
-// (tests/gpu/test_layers.py, the two-layer GPU-vs-twin tests).
-#include "common.wgsl"
-
-@group(1) @binding(0) var z2_low: TexR32;  // layer 2's view z, AO resolution
+// The layer pair in rg32float (Vulkan, Metal, D3D12): layer_pair_body.wgsl.
 @group(1) @binding(1) var pair_out: texture_storage_2d<rg32float, write>;
-
-@compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let size = textureDimensions(pair_out);
-    if gid.x >= size.x || gid.y >= size.y {
-        return;
-    }
-    let at = vec2<i32>(gid.xy);
-    textureStore(pair_out, at, vec4<f32>(load_r32(zbuf, at), load_r32(z2_low, at), 0.0, 0.0));
-}
+#include "layer_pair_body.wgsl"

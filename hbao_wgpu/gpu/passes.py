@@ -74,6 +74,7 @@ class SharedLayouts:
     compute: object
     params: object
     reads: str = "sampled"
+    pair_format: str = "rg32float"  # the layer pair's (resources.PAIR_FORMATS)
 
     @property
     def r32(self) -> dict:
@@ -82,8 +83,8 @@ class SharedLayouts:
 
     @property
     def rg32(self) -> dict:
-        """The layout entry of an rg32float texture read with load_rg32."""
-        return texel_reads(self.reads, "rg32float")
+        """The layout entry of the layer pair (rg32float or rgba32float) read with load_rg32."""
+        return texel_reads(self.reads, self.pair_format)
 
     @property
     def rgba32(self) -> dict:
@@ -259,7 +260,7 @@ def storage_textures(p: Pass) -> int:
     return sum(getattr(layout, "hbao_storage_textures", 0) for layout in p.layouts)
 
 
-def shared_layouts(device, reads: str = "sampled") -> SharedLayouts:
+def shared_layouts(device, reads: str = "sampled", pair_format: str = "rg32float") -> SharedLayouts:
     """Group-0 layouts: `compute` (constants + view z) for the passes that read view
     z, `params` (constants only) for the pass that writes it; view z read as `reads`."""
     return SharedLayouts(
@@ -268,6 +269,7 @@ def shared_layouts(device, reads: str = "sampled") -> SharedLayouts:
         ),
         params=_layout(device, "shared: params", [(S.COMPUTE, {"buffer": UNIFORM})]),
         reads=reads,
+        pair_format=pair_format,
     )
 
 
@@ -583,41 +585,45 @@ class DownsamplePass(Pass):
 
 class DepthMipsPass(Pass):
     """Settings.depth_mips: the view-z MIP chain at the AO resolution (resources.DepthMips):
-    level 0 copied from the AO resolution's view z, then one dispatch per coarser level,
-    each taking texel 2i of the level before (wgsl/depth_mips.wgsl)."""
+    level 0 copied from the AO resolution's view z, then one dispatch per coarser level l,
+    each taking texel i * 2^l of that view z into its place in the chain's texture
+    (wgsl/depth_mips.wgsl)."""
 
     name = shader = "depth_mips"
 
     def make_layouts(self, device, shared):
         tex_in, tex_out = (S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, {"storage_texture": STORE_R32})
-        return [shared.params, _layout(device, "depth_mips: level l-1, level l out", [tex_in, tex_out])]
+        return [shared.params, _layout(device, "depth_mips: view z low, chain out", [tex_in, tex_out])]
 
     def encode(self, enc, frame, pipes, res, ts):
         t = frame.targets
         m = t.depth_mips
         src = {"texture": t.view_z_low}
-        enc.copy_texture_to_texture(src, {"texture": m.texture, "mip_level": 0}, (t.low_width, t.low_height, 1))
-        pipe, steps = pipes.get(self, {}), []
+        enc.copy_texture_to_texture(src, {"texture": m.texture}, (t.low_width, t.low_height, 1))
+
+        def make():
+            entries = [{"binding": 0, "resource": t.view(t.view_z_low)}, {"binding": 1, "resource": m.all}]
+            return self.own_group(entries, self.name)
+
+        group = t.bind_groups.get(self.name, make)
+        steps = []
         for lvl in range(1, DEPTH_MIP_LEVELS + 1):
-
-            def make(lvl=lvl):
-                entries = [{"binding": 0, "resource": m.levels[lvl - 1]}, {"binding": 1, "resource": m.levels[lvl]}]
-                return self.own_group(entries, f"{self.name} {lvl}")
-
             size = (m.size[0] >> lvl, m.size[1] >> lvl)
-            steps.append((f"{self.name}_{lvl}", pipe, t.bind_groups.get((self.name, lvl), make), _groups(*size)))
+            steps.append((f"{self.name}_{lvl}", pipes.get(self, {"MIP_LEVEL": lvl}), group, _groups(*size)))
         self._dispatch(enc, frame, ts, steps, group0=frame.params_group)
 
 
 class LayerPairPass(Pass):
     """Settings.layers = 2 (and 'auto', before its probe): both layers' view z at the AO
-    resolution copied into one rg32float texture (resources.Layer2.pair,
-    wgsl/layer_pair.wgsl), which the two-layer march reads with one load per sample."""
+    resolution copied into one texture (resources.Layer2.pair: rg32float, or rgba32float
+    where the device cannot store rg32float; wgsl/layer_pair.wgsl, layer_pair_rgba.wgsl),
+    which the two-layer march reads with one load per sample."""
 
-    name = shader = "layer_pair"
+    name = "layer_pair"
 
     def make_layouts(self, device, shared):
-        store = {"access": "write-only", "format": "rg32float", "view_dimension": "2d"}
+        self.shader = "layer_pair" if shared.pair_format == "rg32float" else "layer_pair_rgba"
+        store = {"access": "write-only", "format": shared.pair_format, "view_dimension": "2d"}
         entries = [(S.COMPUTE, shared.r32), (S.COMPUTE, {"storage_texture": store})]
         return [shared.compute, _layout(device, "layer_pair: layer-2 view z low, pair out", entries)]
 
@@ -730,7 +736,7 @@ class HbaoPass(Pass):
         noise = res.noise_view(s.noise, s.noise_seed, shift)
         # two layers: both view z in one texel (LayerPairPass); with one layer the shader
         # never reads binding 3 (LAYERS = 1 compiles the read out) and no layer-2 texture
-        # exists: a 1x1 rg32float texture stands in for it (the binding's format)
+        # exists: a 1x1 texture of the pair format stands in for it (the binding's format)
         z2 = t.view(t.layer2.pair) if s.layers == 2 else res.unread_pair_view()
 
         # without depth_mips binding 4 is never read (DEPTH_MIPS = 0) and no chain exists

@@ -55,7 +55,7 @@ from .passes import (
     shared_layouts,
     storage_textures,
 )
-from .resources import Resources
+from .resources import Resources, pair_format
 from .shaders import READS
 
 # timestamp pairs: gbuffer, linearize_depth, linearize_depth_2, normals, downsample, gbuffer_peel,
@@ -384,7 +384,7 @@ class Renderer:
         self.max_side = int(d.limits["max-texture-dimension-2d"])
         self.max_buffer = int(d.limits["max-buffer-size"])
         self.max_readback_bytes = self.max_buffer  # read-back tile size; a test lowers it
-        self.resources = Resources(d)
+        self.resources = Resources(d, pair_format(d))
         self._build_passes(d)
         if self.reads == "storage" and self.storage_textures_needed > self.max_storage_textures:
             if reads == "storage":
@@ -402,7 +402,7 @@ class Renderer:
     def _build_passes(self, d) -> None:
         """The passes, their layouts and the pipeline cache for reads of kind self.reads."""
         self.pipelines = Pipelines(d, self.reads)
-        shared = shared_layouts(d, self.reads)
+        shared = shared_layouts(d, self.reads, self.resources.pair_format)
         self.gbuffer_pass = GBufferPass(d, shared)
         self.linearize_pass = LinearizeDepthPass(d, shared)  # encode_ao puts its import pass here
         # Settings.layers = 2 with a G-buffer from elsewhere: its layer-2 view z, after layer 1's

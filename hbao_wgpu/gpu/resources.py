@@ -55,9 +55,10 @@ class Targets:
     ping-pong buffers) at the AO resolution ceil(size / f); with f > 1 also the
     upsampled full-size AO.  Plus the bind groups made on them."""
 
-    def __init__(self, device, width: int, height: int, factor: int = 1):
+    def __init__(self, device, width: int, height: int, factor: int = 1, pair_format: str = "rg32float"):
         size = (width, height, 1)
         self.width, self.height, self.factor = width, height, factor
+        self.pair_format = pair_format  # Layer2.pair's format (PAIR_FORMATS)
         self.low_width, self.low_height = -(-width // factor), -(-height // factor)
         low = (self.low_width, self.low_height, 1)
         self.gbuffer = device.create_texture(
@@ -91,7 +92,7 @@ class Targets:
         """The second depth layer's textures (Settings.layers = 2), made on first use:
         with one layer they never exist (tests/gpu/test_layers.py checks it)."""
         if self._layer2 is None:
-            self._layer2 = Layer2(self._device, self.width, self.height, self.factor, self.depth)
+            self._layer2 = Layer2(self._device, self.width, self.height, self.factor, self.depth, self.pair_format)
         return self._layer2
 
     @property
@@ -136,28 +137,25 @@ class Targets:
 
 
 class DepthMips:
-    """The AO resolution's view z (level 0, a copy) and DEPTH_MIP_LEVELS coarser levels in
-    one r32float texture, level 0 padded with zeros to a multiple of 2^DEPTH_MIP_LEVELS so
-    every level is exactly half the one before (texel i of level l covers AO texels
-    i * 2^l ...; a sample inside the image always finds its texel).  `levels[l]` views
-    one level (the reduction writes it), `all` every level (the HBAO pass reads it)."""
+    """The AO resolution's view z (level 0, a copy) and DEPTH_MIP_LEVELS coarser levels,
+    level 0 padded with zeros to a multiple of 2^DEPTH_MIP_LEVELS so every level is
+    exactly half the one before (texel i of level l covers AO texels i * 2^l ...; a
+    sample inside the image always finds its texel).  The levels lie side by side in one
+    r32float texture of one MIP level, `texture` (wgsl/depth_mips_atlas.wgsl: level 0 at
+    the origin, the others in a column beside it), since wgpu's OpenGL backend reads a
+    texture's coarser MIP levels wrongly; `all` views it (the HBAO pass reads it)."""
 
     def __init__(self, device, width: int, height: int):
         n = 2**DEPTH_MIP_LEVELS
-        self.size = (-(-width // n) * n, -(-height // n) * n)
+        self.size = (-(-width // n) * n, -(-height // n) * n)  # level 0's
         label = f"view_z mips {self.size[0]}x{self.size[1]}"
         self.texture = device.create_texture(
-            size=(*self.size, 1),
+            size=(self.size[0] // 2 * 3, self.size[1], 1),
             format="r32float",
-            mip_level_count=DEPTH_MIP_LEVELS + 1,
             usage=TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_DST,
             label=label,
         )
         self.all = self.texture.create_view(label=label)
-        self.levels = [
-            self.texture.create_view(base_mip_level=i, mip_level_count=1, label=f"{label} level {i}")
-            for i in range(DEPTH_MIP_LEVELS + 1)
-        ]
 
 
 class Layer2:
@@ -169,10 +167,12 @@ class Layer2:
     depth2): its G-buffer and view z (gbuffer, view_z), which DownsamplePass takes to
     view_z_low through the same texel of each block as layer 1.  At f = 1 the two sets
     are the same textures (and the depth buffer layer 1's, `depth`).  And both layers'
-    view z at the AO resolution as one rg32float texture (pair: LayerPairPass)."""
+    view z at the AO resolution as one texture (pair: LayerPairPass; rg32float, or
+    rgba32float where the device cannot store rg32float: PAIR_FORMATS)."""
 
-    def __init__(self, device, width: int, height: int, factor: int = 1, depth=None):
+    def __init__(self, device, width: int, height: int, factor: int = 1, depth=None, pair_format="rg32float"):
         self._device, self.width, self.height, self.factor = device, width, height, factor
+        self.pair_format = pair_format
         self.low_width, self.low_height = -(-width // factor), -(-height // factor)
         self._depth = depth
 
@@ -211,9 +211,9 @@ class Layer2:
     @cached_property
     def pair(self):
         # both layers' view z in one texel at the AO resolution (LayerPairPass): the
-        # two-layer march loads one rg32float texel per sample instead of two r32float
+        # two-layer march loads one texel per sample instead of two r32float
         usage = TU.STORAGE_BINDING | TU.TEXTURE_BINDING | TU.COPY_SRC
-        return self._texture(self.low_width, self.low_height, "rg32float", usage, f"view_z pair 1/{self.factor}")
+        return self._texture(self.low_width, self.low_height, self.pair_format, usage, f"view_z pair 1/{self.factor}")
 
     @cached_property
     def depth_low(self):
@@ -221,6 +221,23 @@ class Layer2:
         if self.factor == 1:
             return self._depth
         return self._texture(self.low_width, self.low_height, "depth32float", TU.RENDER_ATTACHMENT, "zbuffer layer 2")
+
+
+# The layer pair's formats: rg32float where the device stores it (Vulkan, Metal, D3D12),
+# else rgba32float (wgpu's OpenGL backend, WebGPU compatibility mode): the same values in .xy.
+PAIR_FORMATS = ("rg32float", "rgba32float")
+
+
+def pair_format(device) -> str:
+    """The layer pair's format on `device`: rg32float if a compute shader may write it
+    as a storage texture there, else rgba32float."""
+    store = {"access": "write-only", "format": "rg32float", "view_dimension": "2d"}
+    try:
+        entry = {"binding": 0, "visibility": wgpu.ShaderStage.COMPUTE, "storage_texture": store}
+        device.create_bind_group_layout(entries=[entry], label="rg32float storage probe")
+    except wgpu.GPUValidationError:
+        return "rgba32float"
+    return "rg32float"
 
 
 class Resources:
@@ -231,8 +248,9 @@ class Resources:
     MAX_KERNELS = 16
     MAX_NOISE = 8
 
-    def __init__(self, device):
+    def __init__(self, device, pair_format: str = "rg32float"):
         self.device = device
+        self.pair_format = pair_format  # the layer pair's format (PAIR_FORMATS)
         self.targets = LRU(self.MAX_SIZES)
         self._staging: OrderedDict = OrderedDict()  # (nbytes, serial) -> free MAP_READ buffer
         self._serial = 0
@@ -255,15 +273,15 @@ class Resources:
         return self._tile_headers[rows]
 
     def targets_for(self, width: int, height: int, factor: int = 1) -> Targets:
-        return self.targets.get((width, height, factor), lambda: Targets(self.device, width, height, factor))
+        make = lambda: Targets(self.device, width, height, factor, self.pair_format)
+        return self.targets.get((width, height, factor), make)
 
     def unread_pair_view(self):
-        """A 1x1 rg32float texture for the HBAO pass's layer-2 binding where one layer is
-        marched (the shader never reads it; the binding needs the format), made once."""
+        """A 1x1 texture of the layer pair's format for the HBAO pass's layer-2 binding where
+        one layer is marched (the shader never reads it; the binding needs the format), made once."""
         if self._unread_pair is None:
-            tex = self.device.create_texture(
-                size=(1, 1, 1), format="rg32float", usage=TU.TEXTURE_BINDING | TU.STORAGE_BINDING, label="unread pair"
-            )
+            usage = TU.TEXTURE_BINDING | TU.STORAGE_BINDING
+            tex = self.device.create_texture(size=(1, 1, 1), format=self.pair_format, usage=usage, label="unread pair")
             self._unread_pair = tex.create_view(label="unread pair")
         return self._unread_pair
 
