@@ -21,6 +21,7 @@ import os
 import statistics
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -94,6 +95,7 @@ def main(argv=None) -> int:
         "reads": results[0]["reads"],
         "cpu_count": os.cpu_count(),
         "load_average_start": load_start,
+        "date": time.strftime("%Y-%m-%d %H:%M:%S %z"),
         "load_average_end": list(os.getloadavg()),
         "size": list(size),
         "runs": runs,

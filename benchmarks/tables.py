@@ -1,4 +1,5 @@
-"""The tables of docs/performance.md, generated from benchmarks/results/*.json.
+"""The generated tables of the docs: docs/performance.md's from benchmarks/results/*.json,
+and the README's settings table from hbao_wgpu.Settings.
 
     python benchmarks/tables.py           # rewrite the tables in the docs
     python benchmarks/tables.py --check   # exit 1 if a committed table is not current
@@ -18,7 +19,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
-DOCS = {"performance": ROOT / "docs" / "performance.md"}
+DOCS = {"performance": ROOT / "docs" / "performance.md", "readme": ROOT / "README.md"}
 
 
 def _load(name: str) -> dict:
@@ -26,15 +27,17 @@ def _load(name: str) -> dict:
         return json.load(f)
 
 
-def _machine(d: dict) -> str:
-    """One line naming where and how a results file was measured."""
+def _machine(d: dict, reads: bool = True) -> str:
+    """One line naming where and how a results file was measured (reads: name the kind
+    of texture reads, when the file has one kind for all its rows)."""
     a = d.get("adapter")
     device = a.get("device") if isinstance(a, dict) else str(a)
     load = d.get("load_average_start") or d.get("load_average")
     load_text = f", load average {load[0]:.1f} at the start" if load else ""
     when = f", {d['date']}" if d.get("date") else ""
     where = f"{device} (lavapipe, a CPU Vulkan driver, not a GPU)"
-    return f"*Measured on {where}, {d.get('reads')} reads{load_text}{when}.*"
+    reads_text = f", {d['reads']} reads" if reads and d.get("reads") else ""
+    return f"*Measured on {where}{reads_text}{load_text}{when}.*"
 
 
 def _size(w: int, h: int) -> str:
@@ -116,12 +119,96 @@ def startup() -> str:
     return "\n".join([head, *body, "", f"{_machine(d)} {how}; `{d['command'].strip()}`."])
 
 
+def call_overhead() -> str:
+    """One call's wall time split into the GPU passes and the Python around them, from call_overhead.json."""
+    d = _load("call_overhead.json")
+    head = (
+        "| size | wall | GPU passes | Python before submission | copying the AO out | assembling "
+        "| the rest (waiting and mapping beyond the GPU time) |\n| --- | ---: | ---: | ---: | ---: | ---: | ---: |"
+    )
+    rows = []
+    for r in d["results"]:
+        m = r["median_ms"]
+        rest = m["not_gpu"] - m["python_submit"] - m["copy_out"] - m["assemble"]
+        cells = [m["wall"], m["gpu_passes"], m["python_submit"], m["copy_out"], m["assemble"], rest]
+        rows.append(f"| {_size(r['width'], r['height'])} | " + " | ".join(f"{c:.1f} ms" for c in cells) + " |")
+    runs = d["results"][0]["runs"]
+    tail = f"{_machine(d['run'])} Demo scene, default settings, medians of {runs}; `{d['run']['command']}`."
+    return "\n".join([head, *rows, "", tail])
+
+
+def gather_ceiling() -> str:
+    """The HBAO pass's time over its loads alone, per setting, kind of read and size, from gather_ceiling.json."""
+    d = _load("gather_ceiling.json")
+    cols = [(reads, size) for size in ("512x512", "1920x1080") for reads in ("sampled", "storage")]
+    cells: dict = {}
+    for r in d["results"]:
+        q = r["ratio_quartiles"]
+        cells.setdefault(r["setting"], {})[(r["reads"], r["size"])] = f"{r['ratio_median']:.2f} ({q[0]:.2f}–{q[2]:.2f})"
+    head = "| setting | " + " | ".join(f"{reads}, {size}" for reads, size in cols) + " |"
+    head += "\n| --- |" + " ---: |" * len(cols)
+    rows = [f"| {name} | " + " | ".join(c.get(k, "") for k in cols) + " |" for name, c in cells.items()]
+    tail = (
+        f"{_machine(d, reads=False)} Medians of the per-run ratios (quartiles), one layer, each setting at its own "
+        f"AO resolution; `{d['command']}`."
+    )
+    return "\n".join([head, *rows, "", tail])
+
+
+def depth_mips_ab() -> str:
+    """HBAO + MIP chain with the chain off and on, per preset, from depth_mips_ab.json."""
+    d = _load("depth_mips_ab.json")
+    head = "| setting | HBAO (+ chain), off → on | ratio | whole call, off → on | ratio |"
+    head += "\n| --- | ---: | ---: | ---: | ---: |"
+    rows = []
+    for name, r in d["rows"].items():
+        off, on, ratio = r["off"], r["on"], r["ratio_on_off"]
+        hb = f"{off['hbao_and_mips_ms']['median']:.0f} → {on['hbao_and_mips_ms']['median']:.0f} ms"
+        wall = f"{off['wall_ms']['median']:.0f} → {on['wall_ms']['median']:.0f} ms"
+        rows.append(f"| {name} | {hb} | {ratio['hbao_and_mips']:.2f}× | {wall} | {ratio['wall']:.2f}× |")
+    size = d["size"] if isinstance(d["size"], str) else _size(*d["size"])
+    tail = f"{_machine(d)} {size}, medians of {d['runs']} interleaved runs; `{d['command']}`."
+    return "\n".join([head, *rows, "", tail])
+
+
+def readback() -> str:
+    """encode_ao without read-back against the NumPy round trip, from readback.json."""
+    d = _load("readback.json")
+    head = (
+        "| size | `encode_ao`, no read-back | the same + the AO read back | NumPy round trip |\n"
+        "| --- | ---: | ---: | ---: |"
+    )
+    rows = []
+    for r in d["rows"]:
+        w = r["wall_ms"]
+        ms = [f"{w[k]['median']:.0f} ms" for k in ("gpu", "ao_read", "numpy")]
+        rows.append(f"| {r['size']}² | " + " | ".join(ms) + " |")
+    m = d["meta"]
+    n = d["rows"][0]["wall_ms"]["gpu"]["n"]
+    tail = f"{_machine(m)} Wall time, medians of {n} interleaved rounds, {m['settings']}; `{m['command']}`."
+    return "\n".join([head, *rows, "", tail])
+
+
+def settings() -> str:
+    """Every field of Settings: name, default, unit, range, what and why (Settings.table_markdown)."""
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))  # the checkout's package, whether or not one is installed
+    from hbao_wgpu import Settings
+
+    return Settings.table_markdown()
+
+
 #: table name -> (the doc it is in, the function that makes it)
 TABLES = {
     "pass_times": ("performance", pass_times),
     "preset_times": ("performance", preset_times),
     "tiles_ab": ("performance", tiles_ab),
     "startup": ("performance", startup),
+    "call_overhead": ("performance", call_overhead),
+    "gather_ceiling": ("performance", gather_ceiling),
+    "depth_mips_ab": ("performance", depth_mips_ab),
+    "readback": ("performance", readback),
+    "settings": ("readme", settings),
 }
 
 
@@ -133,7 +220,8 @@ def render_doc(text: str, doc: str) -> str:
             continue
         pattern = re.compile(rf"(<!-- table:{name} -->\n).*?(<!-- /table:{name} -->)", re.S)
         if not pattern.search(text):
-            raise ValueError(f"docs/{doc}.md has no '<!-- table:{name} -->' ... '<!-- /table:{name} -->' markers")
+            where = DOCS[doc].relative_to(ROOT)
+            raise ValueError(f"{where} has no '<!-- table:{name} -->' ... '<!-- /table:{name} -->' markers")
         body = make()
         text = pattern.sub(lambda m, body=body: m.group(1) + body + "\n" + m.group(2), text)
     return text

@@ -1,5 +1,6 @@
-"""The generated tables of the docs are the ones benchmarks/results/*.json give
-(benchmarks/tables.py): a results file rerun without regenerating its table fails here."""
+"""The generated tables of the docs are the ones benchmarks/results/*.json and
+hbao_wgpu.Settings give (benchmarks/tables.py): a results file rerun, or a setting
+changed, without regenerating its table fails here."""
 
 from __future__ import annotations
 
@@ -33,7 +34,8 @@ def test_every_table_has_its_markers_and_figures():
         body = text.split(f"<!-- table:{name} -->\n", 1)[1].split(f"<!-- /table:{name} -->", 1)[0]
         assert body == make() + "\n"
         assert "| --- |" in body and any(c.isdigit() for c in body)
-        assert "not a GPU" in body  # every figure says where it was measured
+        if doc == "performance":
+            assert "not a GPU" in body  # every figure says where it was measured
 
 
 def test_a_stale_table_is_rewritten_and_missing_markers_are_an_error():
