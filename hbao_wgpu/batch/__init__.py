@@ -317,7 +317,13 @@ def run_batch(
     opts = _options(throttle_s, queue_size, item_timeout_s)
     meshes = collect_named_inputs(inputs, recursive=boolean("recursive", recursive))
     if not meshes:
-        raise ValueError(f"no mesh files found in {inputs!r}")
+        deeper = [] if recursive else collect_named_inputs(inputs, recursive=True)
+        hint = (
+            f"; {len(deeper)} mesh file(s) lie in subfolders (e.g. {deeper[0][0]}): add --recursive (recursive=True)"
+            if deeper
+            else f" (looked for {', '.join(MESH_EXTENSIONS)})"
+        )
+        raise ValueError(f"no mesh files found in {inputs!r}{hint}")
     specs = view_specs(views, (cfg.width, cfg.height))  # every camera checked before rendering
     jobs = plan(meshes, specs, cfg)
     os.makedirs(cfg.out_dir, exist_ok=True)
