@@ -32,7 +32,7 @@ from ..params import (
 from ..scene import to_soup
 from ..settings import Settings
 from . import external
-from .device import request_device
+from .device import check_float_targets, request_device
 from .passes import (
     BlurPass,
     DepthMipsPass,
@@ -356,10 +356,11 @@ def resolve_reads(reads: str, adapter_info: dict) -> str:
     kind measured on the adapter's kind: 'storage' on a CPU adapter (lavapipe: the HBAO
     pass 0.60-0.72x in two runs of benchmarks/gather_ceiling.py), 'sampled' on a GPU,
     the kind the published HBAO implementations read (no GPU measurement of the
-    other yet)."""
+    other yet); 'sampled' on wgpu's OpenGL backend (Renderer._storage_refused)."""
     check_reads(reads)
     if reads == "auto":
-        return "storage" if adapter_info.get("adapter_type") == "CPU" else "sampled"
+        cpu = adapter_info.get("adapter_type") == "CPU" and adapter_info.get("backend_type") != "OpenGL"
+        return "storage" if cpu else "sampled"
     return reads
 
 
@@ -384,16 +385,13 @@ class Renderer:
         self.max_side = int(d.limits["max-texture-dimension-2d"])
         self.max_buffer = int(d.limits["max-buffer-size"])
         self.max_readback_bytes = self.max_buffer  # read-back tile size; a test lowers it
+        check_float_targets(d)
         self.resources = Resources(d, pair_format(d))
         self._build_passes(d)
-        if self.reads == "storage" and self.storage_textures_needed > self.max_storage_textures:
+        if self.reads == "storage" and (why := self._storage_refused()):
             if reads == "storage":
-                raise ValueError(
-                    f"reads='storage' needs {self.storage_textures_needed} storage textures in one compute stage, "
-                    f"but this device allows {self.max_storage_textures} (max-storage-textures-per-shader-stage); "
-                    "use reads='sampled' or 'auto', or a device requested with a higher limit"
-                )
-            self.reads = "sampled"  # 'auto': storage reads do not fit this device's limits
+                raise ValueError(f"reads='storage' cannot run on this device: {why}; use reads='sampled' or 'auto'")
+            self.reads = "sampled"  # 'auto': storage reads do not fit this device
             self._build_passes(d)
         self._lock = threading.RLock()
         self.texture_passes = None  # encode_ao's passes (gpu/external.py), made on its first call
@@ -425,6 +423,20 @@ class Renderer:
         # constants at the AO resolution (HBAO, blur, upsample) and at full resolution
         # (depth linearisation); the same record when the AO runs at full resolution
         self._shared_layouts, self._params, self._params_full = shared, params_buffer(d), params_buffer(d)
+
+    def _storage_refused(self) -> str | None:
+        """Why storage reads cannot run on this device, or None where they can."""
+        if dict(self.device.adapter.info).get("backend_type") == "OpenGL":
+            return "wgpu's OpenGL backend compiles to GLSL, which takes no storage texture as a function argument"
+        if self.resources.pair_format != "rg32float":
+            return "the device cannot bind rg32float as a storage texture (the layer pair's format)"
+        if self.storage_textures_needed > self.max_storage_textures:
+            return (
+                f"its passes bind up to {self.storage_textures_needed} storage textures in one compute stage, but the "
+                f"device allows {self.max_storage_textures} (max-storage-textures-per-shader-stage; request a device "
+                "with a higher limit)"
+            )
+        return None
 
     @property
     def max_storage_textures(self) -> int:
