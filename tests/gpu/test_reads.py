@@ -58,7 +58,9 @@ def test_reads_agree_on_an_orthographic_view_and_a_gbuffer_from_elsewhere(both):
 
 def test_auto_reads_storage_on_a_cpu_adapter_and_sampled_on_a_gpu(renderer):
     kind = renderer.adapter_info.get("adapter_type")
-    assert renderer.reads == ("storage" if kind == "CPU" else "sampled")
+    # the session's renderer may be made with a read kind of its own (HBAO_TEST_READS)
+    assert Renderer(renderer.device).reads == ("storage" if kind == "CPU" else "sampled")
+    assert resolve_reads("auto", {"adapter_type": "CPU", "backend_type": "OpenGL"}) == "sampled"
     assert resolve_reads("auto", {"adapter_type": "DiscreteGPU"}) == "sampled"
     assert resolve_reads("auto", {"adapter_type": "IntegratedGPU"}) == "sampled"
     assert resolve_reads("auto", {"adapter_type": "CPU"}) == "storage"

@@ -14,6 +14,7 @@ import trimesh
 
 import hbao_wgpu as hb
 from hbao_wgpu.cli import main
+from hbao_wgpu.gpu.renderer import resolve_reads
 
 
 def test_cli_renders_demo(renderer, tmp_path, capsys):
@@ -32,7 +33,8 @@ def test_cli_renders_demo(renderer, tmp_path, capsys):
     assert lines[0] == f"wrote {out} (64x48, built-in demo scene)"
     assert lines[1].startswith("AO radius: 0.5 view units (")  # the demo keeps its radius in view units
     assert lines[2] == f"wrote {tmp_path / 'ao.npy'}" and lines[3].startswith("adapter: ")
-    assert lines[3].endswith(f", {renderer.reads} texture reads)"), lines[3]  # Renderer(reads='auto') as chosen
+    auto = resolve_reads("auto", renderer.adapter_info)  # the CLI's Renderer(reads='auto') as chosen
+    assert lines[3].endswith(f", {auto} texture reads)"), lines[3]
     # A GPU time line only where the adapter has timestamps, naming the passes that ran.
     gpu = [line for line in lines if line.startswith("GPU time: ")]
     assert len(gpu) == int(renderer.has_timestamps)
