@@ -93,3 +93,44 @@ def test_pass_checks_its_arguments():
         HBAOPass("camera")
     with pytest.raises(ValueError, match="radius_unit='view'"):
         HBAOPass(_camera(), radius_unit="scene")
+
+
+# Run in a process of its own: pygfx's device is made once per process, with limits set
+# before it is made.
+_DEFAULT_LIMITS_SCRIPT = """
+import json, sys
+import numpy as np
+import wgpu
+from hbao_wgpu.gpu.limits import default_limits
+sys.path.insert(0, {tests!r})
+adapter = wgpu.gpu.request_adapter_sync(power_preference="high-performance")
+wgpu.preconfigure_default_device("pygfx", required_limits=default_limits(adapter))
+import test_pygfx as t
+before, cam = t._render(wall=True, with_ao=False)
+after, _ = t._render(wall=True, with_ao=True)
+row = t._crease_row(cam)
+band = slice(max(row - 2, 0), row + 3), slice(t.W // 4, 3 * t.W // 4)
+device = wgpu.utils.get_default_device()
+print(json.dumps({{
+    "storage_limit": device.limits["max-storage-textures-per-shader-stage"],
+    "before": float(before[band].mean()), "after": float(after[band].mean()),
+    "finite": bool(np.all(np.isfinite(after))),
+}}))
+"""
+
+
+def test_pass_runs_on_a_device_with_webgpu_default_limits():
+    """pygfx's device made with exactly WebGPU's default limits (what a pygfx user's may
+    hold): the pass still darkens the crease, as on the full device."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    tests = str(Path(__file__).resolve().parent)
+    code = _DEFAULT_LIMITS_SCRIPT.format(tests=tests)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    got = json.loads(done.stdout.strip().splitlines()[-1])
+    assert got["storage_limit"] == 4  # WebGPU's default, not the adapter's own
+    assert got["finite"] and got["before"] > 0.95 and got["after"] < got["before"] - 0.1, got
