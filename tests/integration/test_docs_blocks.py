@@ -44,7 +44,8 @@ def test_the_docs_have_python_blocks_and_few_are_left_out():
 @pytest.mark.parametrize(
     "path, line, code, why", BLOCKS, ids=[f"{p.relative_to(ROOT)}:{line}" for p, line, _, _ in BLOCKS]
 )
-def test_block_runs_as_pasted(path, line, code, why, tmp_path):
+def test_block_runs_as_pasted(path, line, code, why, tmp_path, renderer):
+    """`renderer`: the session's adapter check (no adapter: skipped locally, a failure on CI)."""
     if why:
         pytest.skip(f"marked not-run: {why}")
     if "pygfx" in code:
