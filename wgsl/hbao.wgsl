@@ -16,6 +16,7 @@ override LAYER2_EMPTY: bool = false; // LAYERS = 2 as if layer 2 held nothing (t
 override THIN: f32 = 0.2;           // LAYERS = 2: params.THIN_LAYER, at most Settings.layer_separation
 override LONE: f32 = 0.3;           // LAYERS = 2: params.LONE_LAYER, at most Settings.layer_separation
 override DEEP: f32 = 0.5;           // LAYERS = 2: params.UNKNOWN_DEPTH
+override PAIR_LOADS: bool = true;   // march_horizon's stepping loop loads two samples at a time
 
 @group(1) @binding(0) var gbuf: texture_2d<f32>;
 @group(1) @binding(1) var noise_tex: texture_2d<f32>;
@@ -290,7 +291,9 @@ fn horizon_sample(px: Pixel, st: Step, acc: vec2<f32>, low_cos: f32) -> vec2<f32
 // AO, bit for bit with SNAP (without it the compiler may round the unsnapped sample
 // point an ulp apart; tests/gpu/test_pipeline.py, test_loop_forms_agree):
 // STEPS <= UNROLL_STEPS, a loop of STEPS samples, each masked by `inside`; else
-// samples in pairs, the second masked, the loop ending at the first texel off the image.
+// samples in pairs, the second masked, the loop ending at the first texel off the image
+// (PAIR_LOADS; without it one sample a step, its load and arithmetic together: the
+// form published GPU implementations use, Renderer(forms='gpu')).
 // Both make their loads before the arithmetic of those samples (sample_load, then
 // sample_step), the unrolled form all STEPS of them: with sampled reads a load on
 // lavapipe is a call that the shader spills its live values around, and loads first
@@ -311,6 +314,17 @@ fn march_horizon(px: Pixel, dir_px: vec2<f32>, acc0: vec2<f32>, low_cos: f32) ->
         }
         for (var i = 0u; i < STEPS; i++) {
             acc = horizon_sample(px, sample_step(px, tx[i]), acc, low_cos);
+        }
+        return acc;
+    }
+    if !PAIR_LOADS {
+        for (var i = 0.0; i < px.n_steps; i += 1.0) {
+            let q = march_point(px.center, dir_px, i, px.jit, px.step_px);
+            let fq = floor(q);
+            if !in_image(fq, px.size) {
+                break;
+            }
+            acc = horizon_sample(px, sample_at(px, q, fq, true), acc, low_cos);
         }
         return acc;
     }

@@ -55,6 +55,14 @@ VERTEX_POSITIONS = {
 }
 
 
+# The HBAO march's loop forms by adapter kind (Renderer(forms=...)), as override constants
+# over hbao_constants: 'cpu' keeps the forms that lavapipe runs fastest (a fixed-count loop
+# of masked samples up to params.UNROLL_STEPS, else samples loaded in pairs); 'gpu' is one
+# step loop, one sample a step, as published GPU implementations march.  The same samples
+# in the same order: the same AO (tests/gpu/test_forms.py).
+SHADER_FORMS = {"cpu": {}, "gpu": {"UNROLL_STEPS": 0, "PAIR_LOADS": 0}}
+
+
 def texel_reads(reads: str, fmt: str = "r32float") -> dict:
     """The layout entry of a texture of format `fmt` (r32float, rg32float, rgba32float)
     that a shader reads with load_r32 / load_rg32 / load_rgba32: a sampled texture
@@ -695,6 +703,7 @@ class HbaoPass(Pass):
         # wgsl/tiles.wgsl: its list and the blur's (BlurPass), AO 1 into its output and the blur's
         self.tiles = TilesPass(device, shared_layouts, "hbao_tiles", "tiles", ("out", "out", "out"), lists=2)
         self.tiled = True
+        self.form = "cpu"  # SHADER_FORMS: which march loop the pass compiles (Renderer(forms=...))
 
     def make_layouts(self, device, shared):
         own = _layout(
@@ -727,7 +736,7 @@ class HbaoPass(Pass):
         return [self.tiles.step(enc, frame, pipes, res, (out, t.ao[1], t.ao[2]), lists), march]
 
     def constants(self, settings):
-        return hbao_constants(settings, NOISE_SIZE)
+        return {**hbao_constants(settings, NOISE_SIZE), **SHADER_FORMS[self.form]}
 
     def group(self, frame: Frame, res: Resources, s: Settings, out: int):
         """Group 1 for settings `s`, writing AO buffer t.ao[out] (cached per frame size)."""

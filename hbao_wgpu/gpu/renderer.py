@@ -34,6 +34,7 @@ from ..settings import Settings
 from . import external
 from .device import check_float_targets, request_device
 from .passes import (
+    SHADER_FORMS,
     BlurPass,
     DepthMipsPass,
     DownsamplePass,
@@ -376,10 +377,14 @@ class Renderer:
     such a device is a ValueError.  The two read the same texel values, so the AO is the same bit for bit; only the
     time differs (tests/gpu/test_reads.py)."""
 
-    def __init__(self, device: wgpu.GPUDevice | None = None, reads: str = "auto"):
+    def __init__(self, device: wgpu.GPUDevice | None = None, reads: str = "auto", forms: str = "auto"):
         check_reads(reads)
+        if forms not in ("auto", *SHADER_FORMS):
+            raise ValueError(f"forms must be one of 'auto', {', '.join(map(repr, SHADER_FORMS))}, not {forms!r}")
         d = self.device = device or request_device()
         self.reads = resolve_reads(reads, dict(d.adapter.info))
+        cpu = dict(d.adapter.info).get("adapter_type") == "CPU"
+        self._forms = forms if forms != "auto" else ("cpu" if cpu else "gpu")
         self.has_timestamps = "timestamp-query" in d.features
         self.timestamp_period_ns = timestamp_period(d) if self.has_timestamps else 1.0
         self.max_side = int(d.limits["max-texture-dimension-2d"])
@@ -407,6 +412,9 @@ class Renderer:
         self.linearize2_pass = LinearizeDepthPass(d, shared, 2, self.linearize_pass)
         hbao = self._hbao = HbaoPass(d, shared)
         self._blur, self._upsample = BlurPass(d, shared, hbao), UpsamplePass(d, shared)
+        hbao.form = self._forms
+        # the tile lists are measured to pay on lavapipe only: the GPU forms run over the image
+        hbao.tiled = self._upsample.tiled = self._forms == "cpu"
         self.ao_passes = [
             NormalsPass(d, shared),
             DownsamplePass(d, shared),
@@ -449,6 +457,13 @@ class Renderer:
         passes: list[Pass] = [self.gbuffer_pass, self.linearize_pass, self.linearize2_pass, *self.ao_passes]
         passes += [self.probe_pass, self._hbao.tiles, self._upsample.tiles]
         return max(storage_textures(p) for p in passes)
+
+    @property
+    def forms(self) -> str:
+        """The shader forms built (Renderer(forms=...)): 'cpu' (the march loops lavapipe runs
+        fastest, and tile lists) or 'gpu' (one step loop, over the whole image); 'auto'
+        picks 'cpu' on a CPU adapter.  The same AO either way (tests/gpu/test_forms.py)."""
+        return self._forms
 
     @property
     def adapter_info(self) -> dict:
