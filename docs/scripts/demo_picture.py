@@ -1,7 +1,7 @@
 """The README's demo pictures: docs/img/demo_passes.png (G-buffer normals, raw HBAO,
 blurred HBAO side by side) and docs/img/demo_ao.png, the demo scene at 512x384.
 
-    PYTHONPATH=. XDG_RUNTIME_DIR=/tmp python docs/scripts/demo_picture.py [--out FOLDER] [--width W --height H]
+    PYTHONPATH=. python docs/scripts/demo_picture.py [--out FOLDER] [--width W --height H]
 
 (PYTHONPATH=. only where the package is not installed.)  Each file is written
 atomically.

@@ -1,6 +1,6 @@
 """Pictures for docs/effects.md: each effect on and off on the demo scene.
 
-    PYTHONPATH=. XDG_RUNTIME_DIR=/tmp python docs/scripts/effect_pictures.py [--size 192] [--out FOLDER]
+    PYTHONPATH=. python docs/scripts/effect_pictures.py [--size 192] [--out FOLDER]
 
 (PYTHONPATH=. only where the package is not installed.)  Writes
 docs/img/effects_<effect>.png (atomically): the effect ON (left) and OFF (right), side by
