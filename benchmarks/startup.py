@@ -104,10 +104,9 @@ def main(argv=None) -> int:
             k: {"median": statistics.median(r[k] for r in results), "all": [r[k] for r in results]} for k in STEPS
         },
     }
-    path = out_path(args.out, args.quick, "startup.json")
-    write_json(path, doc)
     for k in STEPS:
         print(f"{k:>18}: {doc['seconds'][k]['median']:.2f} s")
+    write_json(out_path(args.out, args.quick, "startup.json"), doc)  # prints "wrote PATH" last
     return 0
 
 
