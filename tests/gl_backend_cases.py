@@ -78,6 +78,12 @@ def main(inputs: str, out: str) -> None:
                     got[name] = r.render_gbuffer_input(normals, data["depth"], proj, s, depth2=depth2).ao
             except Exception as e:
                 errors[name] = f"{type(e).__name__}: {e}"
+        try:  # the golden cases, through hb.render's own renderer (on GL: this process has no other backend)
+            from golden_cases import render_cases
+
+            got.update({f"golden:{k}": v for k, v in render_cases().items()})
+        except Exception as e:
+            errors["golden"] = f"{type(e).__name__}: {e}"
     np.savez(out, errors=np.array(json.dumps(errors)), **got)
 
 

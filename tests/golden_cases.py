@@ -3,9 +3,10 @@
 `python tests/golden_cases.py` (with the package installed) renders every case and
 writes tests/data/golden.npz together with the adapter it ran on; the golden test
 (tests/gpu/test_golden.py) renders the same cases and compares the arrays exactly.
-Bit equality only means something on the adapter that wrote the file, so the test
-skips on another one.  A change that alters outputs on purpose regenerates the file
-in the same commit and says why in its message.
+Bit equality only means something on the adapter that wrote the file; on another one
+the test holds the arrays to the hardware bound below (hardware_difference).  A change
+that alters outputs on purpose regenerates the file in the same commit and says why in
+its message.
 """
 
 from __future__ import annotations
@@ -66,6 +67,25 @@ SETTINGS = {
     "half_gtao": hb.Settings(resolution="half", estimator="gtao"),
     "quarter_bilateral": hb.Settings(resolution="quarter", blur="bilateral"),
 }
+
+
+# On an adapter other than the one that wrote the file, the same shaders round
+# transcendental functions and fuse multiply-adds their own way: the AO moves by a few
+# ulps almost everywhere, and by more only at the few texels where a sample sits on a
+# threshold (the radius, a texel snap).  Held to: mean |diff| <= 1e-4, at most 0.5% of
+# texels beyond 1e-3, none beyond 0.05 (wgpu's OpenGL backend on llvmpipe: max 1.1e-4,
+# tests/gpu/test_gl_backend.py).
+HW_MEAN, HW_TEXEL, HW_SHARE, HW_MAX = 1e-4, 1e-3, 0.005, 0.05
+
+
+def hardware_difference(a: np.ndarray, b: np.ndarray) -> str | None:
+    """What exceeds the bound on another adapter's difference (above), or None."""
+    if a.shape != b.shape:
+        return f"shape {a.shape} against {b.shape}"
+    d = np.abs(a.astype(np.float64) - b)
+    if d.mean() > HW_MEAN or (d > HW_TEXEL).mean() > HW_SHARE or d.max() > HW_MAX:
+        return f"mean {d.mean():.3g}, {100 * (d > HW_TEXEL).mean():.2f}% beyond {HW_TEXEL:g}, max {d.max():.3g}"
+    return None
 
 
 def render_cases() -> dict[str, np.ndarray]:

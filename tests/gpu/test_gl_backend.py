@@ -17,6 +17,7 @@ import pytest
 from hbao_wgpu.camera import Projection
 
 from backend_cases import CASES, scene
+from golden_cases import GOLDEN, hardware_difference
 from helpers import ON_CI
 
 HERE = Path(__file__).resolve().parent.parent
@@ -87,6 +88,18 @@ def test_gl_renders_as_vulkan(vulkan, gl, case):
     assert want.min() < 0.9  # occlusion: the comparison is not 1 == 1
     d = np.abs(got[case] - want)
     assert d.max() <= GL_TOL, f"{case}: max {d.max():.3g}, mean {d.mean():.3g}"
+
+
+def test_gl_renders_the_golden_cases_within_the_hardware_bound(gl):
+    """The golden arrays (written on Vulkan) from the GL backend: another compiler of the
+    same shaders, held to the bound the golden test holds any other adapter to."""
+    got, errors = gl
+    assert "golden" not in errors, errors["golden"]
+    stored = np.load(GOLDEN)
+    keys = [k for k in stored.files if k != "__adapter__"]
+    assert keys and all(f"golden:{k}" in got for k in keys)
+    differ = [f"{k}: {why}" for k in keys if (why := hardware_difference(got[f"golden:{k}"], stored[k]))]
+    assert not differ, differ
 
 
 def test_gl_reads_sampled_and_refuses_storage_by_name(gl):
