@@ -197,7 +197,9 @@ def test_batch_projections_match_the_library_and_resume(renderer, tmp_path, boxe
     cams.write_text(json.dumps([c for c, _ in cases]))
 
     def run():
-        return run_batch([str(boxes)], str(cams), out, width=W, height=H, npy=True, renderer=renderer, quiet=True)
+        # Settings() given: 0.5 view units, the library call's radius below (None: half the framed radius)
+        kw = dict(width=W, height=H, npy=True, renderer=renderer, quiet=True)
+        return run_batch([str(boxes)], str(cams), out, Settings(), **kw)
 
     assert run()["ok"] == len(cases)
     recs = read_manifest(str(out / MANIFEST))
