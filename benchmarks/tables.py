@@ -1,5 +1,6 @@
-"""The generated tables of the docs: docs/performance.md's from benchmarks/results/*.json,
-and the README's settings table from hbao_wgpu.Settings.
+"""The generated tables of the docs: docs/performance.md's and the presets tables (README,
+docs/accuracy.md) from benchmarks/results/*.json, the README's settings table from
+hbao_wgpu.Settings.
 
     python benchmarks/tables.py           # rewrite the tables in the docs
     python benchmarks/tables.py --check   # exit 1 if a committed table is not current
@@ -19,7 +20,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
-DOCS = {"performance": ROOT / "docs" / "performance.md", "readme": ROOT / "README.md"}
+DOCS = {
+    "performance": ROOT / "docs" / "performance.md",
+    "accuracy": ROOT / "docs" / "accuracy.md",
+    "readme": ROOT / "README.md",
+}
 
 
 def _load(name: str) -> dict:
@@ -189,6 +194,54 @@ def readback() -> str:
     return "\n".join([head, *rows, "", tail])
 
 
+def _preset_text(p: dict, first: dict | None) -> str:
+    """A preset's settings in short: 'd8 s8, quarter, bilateral 2, max_radius_px 256,
+    bias 0'; the blur, clamp and bias as 'same' when they equal the first preset's."""
+    text = f"d{p['directions']} s{p['steps']}, {p['resolution']}"
+    if "layers" in p:
+        text += f", layers {p['layers']!r}"
+    rest = {k: p.get(k) for k in ("blur", "blur_passes", "max_radius_px", "bias_deg")}
+    if first is not None and rest == {k: first.get(k) for k in rest}:
+        return text + ", same"
+    return (
+        text
+        + f", {rest['blur']} {rest['blur_passes']}, max_radius_px {rest['max_radius_px']:g}, bias {rest['bias_deg']:g}"
+    )
+
+
+def presets() -> str:
+    """Each preset's GPU time, error and the ray tracer's time for the same error, HBAO
+    and GTAO, at the preset's own resolution, from accuracy_vs_time.json."""
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+    from hbao_wgpu.settings import PRESETS
+
+    d = _load("accuracy_vs_time.json")
+    own = {(r["preset"], r["estimator"]): r for r in d["presets"] if r["own"]}
+    head = (
+        "| preset | settings | hbao ms | hbao mean abs / p99 | ray tracer, same error | gtao ms "
+        "| gtao mean abs / p99 | ray tracer, same error |\n| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"
+    )
+    rows, first = [], None
+    for name in ("low", "medium", "high", "ultra"):
+        cells = [name, _preset_text(PRESETS[name], first)]
+        first = first or PRESETS[name]
+        for est in ("hbao", "gtao"):
+            r = own[(name, est)]
+            cells += [
+                f"{r['time_ms']:.0f}",
+                f"{r['mae']:.3f} / {r['p99']:.2f}",
+                f"{r['raytrace_ms_same_error']:.0f} ms",
+            ]
+        rows.append("| " + " | ".join(cells) + " |")
+    m = d["meta"]
+    tail = (
+        f"*Measured on {m['adapter']} (lavapipe, not a GPU), {m['machine']}, {m['size']}×{m['size']}, "
+        f"{m['truth_samples']}-ray truth; `python benchmarks/accuracy_vs_time.py`.*"
+    )
+    return "\n".join([head, *rows, "", tail])
+
+
 def settings() -> str:
     """Every field of Settings: name, default, unit, range, what and why (Settings.table_markdown)."""
     if str(ROOT) not in sys.path:
@@ -209,6 +262,8 @@ TABLES = {
     "depth_mips_ab": ("performance", depth_mips_ab),
     "readback": ("performance", readback),
     "settings": ("readme", settings),
+    "presets": ("readme", presets),
+    "presets_accuracy": ("accuracy", presets),
 }
 
 

@@ -34,8 +34,8 @@ def test_every_table_has_its_markers_and_figures():
         body = text.split(f"<!-- table:{name} -->\n", 1)[1].split(f"<!-- /table:{name} -->", 1)[0]
         assert body == make() + "\n"
         assert "| --- |" in body and any(c.isdigit() for c in body)
-        if doc == "performance":
-            assert "not a GPU" in body  # every figure says where it was measured
+        if name != "settings":
+            assert "not a GPU" in body  # every measured figure says where it was measured
 
 
 def test_a_stale_table_is_rewritten_and_missing_markers_are_an_error():
