@@ -14,7 +14,12 @@ from pathlib import Path
 
 import pytest
 
+import hbao_wgpu
+
 ROOT = Path(__file__).resolve().parents[2]
+# The hbao_wgpu these tests import (the installed copy under run.sh, the checkout with
+# PYTHONPATH): the blocks run against the same one.
+PACKAGE_ROOT = str(Path(hbao_wgpu.__file__).resolve().parent.parent)
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 FENCE = re.compile(r"^```python\n(.*?)^```$", re.S | re.M)
 NOT_RUN = re.compile(r"<!-- not-run: (.+?) -->\s*$")
@@ -50,7 +55,7 @@ def test_block_runs_as_pasted(path, line, code, why, tmp_path, renderer):
         pytest.skip(f"marked not-run: {why}")
     if "pygfx" in code:
         pytest.importorskip("pygfx")
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    env = {**os.environ, "PYTHONPATH": PACKAGE_ROOT, "MPLBACKEND": "Agg"}
     env.pop("XDG_RUNTIME_DIR", None)  # the package sets a private one: no noise on stderr
     out = subprocess.run(
         [sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300

@@ -10,12 +10,16 @@ import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
+import hbao_wgpu
+
+# The hbao_wgpu these tests import (the installed copy under run.sh, the checkout with
+# PYTHONPATH): the blocks run against the same one.
+PACKAGE_ROOT = str(Path(hbao_wgpu.__file__).resolve().parent.parent)
 CODE = "import os, hbao_wgpu as hb; print(os.environ.get('XDG_RUNTIME_DIR', '')); hb.Renderer()"
 
 
 def _run(tmp_path, **env_over):
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "TMPDIR": str(tmp_path)}
+    env = {**os.environ, "PYTHONPATH": PACKAGE_ROOT, "TMPDIR": str(tmp_path)}
     env.pop("XDG_RUNTIME_DIR", None)
     env.update(env_over)
     out = subprocess.run([sys.executable, "-c", CODE], env=env, capture_output=True, text=True, timeout=120)
