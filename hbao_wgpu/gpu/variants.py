@@ -154,19 +154,19 @@ class _Record:
         return [out[k] for k in sorted(out)]
 
 
-def _gbuffer_inputs(renderer: Renderer, cam: Camera, encoding: str, cache: dict) -> tuple:
+def _gbuffer_inputs(renderer: Renderer, mesh, cam: Camera, encoding: str, cache: dict) -> tuple:
     """(normals, depth, depth2) of the demo scene in `encoding`, background as
     ao_from_gbuffer takes it: zero normals, and for the depth alone the clear value
     (kept in `cache`)."""
     key = (cam.ortho, encoding)
     if key not in cache:
-        cache[key] = _render_inputs(renderer, cam, encoding)
+        cache[key] = _render_inputs(renderer, mesh, cam, encoding)
     return cache[key]
 
 
-def _render_inputs(renderer: Renderer, cam: Camera, encoding: str) -> tuple:
+def _render_inputs(renderer: Renderer, mesh, cam: Camera, encoding: str) -> tuple:
     s = Settings(depth_encoding=encoding, layers=2)
-    res = renderer.render(demo_scene(), cam, s, intermediates=True)
+    res = renderer.render(mesh, cam, s, intermediates=True)
     g, g2 = res.gbuffer, res.gbuffer2
     assert g is not None and g2 is not None  # intermediates with layers=2 at full resolution
     clear = 1.0 if encoding == "ogl" else 0.0
@@ -195,7 +195,7 @@ def _texture(device, a: np.ndarray | None, fmt: str, usage: int):
 def scenario_calls(renderer: Renderer):
     """The calls that build every variant, each a (label, thunk) pair: run in order,
     each makes the pipelines its settings and input need."""
-    mesh = demo_scene()
+    mesh = renderer.upload(demo_scene())  # once: every render draws the same GpuMesh
     cam = demo_camera(SIZE, SIZE)
     ortho = dataclasses.replace(cam, ortho=(2.5, 2.5))
     calls, inputs = [], {}  # type: ignore[var-annotated]
@@ -220,7 +220,7 @@ def scenario_calls(renderer: Renderer):
 
     def given(encoding: str, with_normals: bool, layers: int, camera=cam, resolution="full"):
         def run():
-            n, d, d2 = _gbuffer_inputs(renderer, camera, encoding, inputs)
+            n, d, d2 = _gbuffer_inputs(renderer, mesh, camera, encoding, inputs)
             s = Settings(depth_encoding=encoding, layers=layers, resolution=resolution)
             renderer.render_gbuffer_input(n if with_normals else None, d, camera, s, depth2=d2 if layers == 2 else None)
 
@@ -234,7 +234,7 @@ def scenario_calls(renderer: Renderer):
         def run():
             d = renderer.device
             tu = wgpu.TextureUsage
-            _, depth, depth2 = _gbuffer_inputs(renderer, camera, "linear", inputs)
+            _, depth, depth2 = _gbuffer_inputs(renderer, mesh, camera, "linear", inputs)
             n = np.zeros((SIZE, SIZE, 4), np.float32)
             n[..., 2] = 1.0
             fmt = DEPTH_FORMATS[kind][0]
