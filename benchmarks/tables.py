@@ -242,6 +242,73 @@ def presets() -> str:
     return "\n".join([head, *rows, "", tail])
 
 
+def resolutions() -> str:
+    """What each AO resolution costs and loses (bilateral 2, max_radius_px 256), from accuracy_vs_time.json."""
+    d = _load("accuracy_vs_time.json")
+    by = {(r["estimator"], r["setting"]): r for r in d["summary"]}
+    head = "| setting | estimator | full | half | quarter |\n| --- | --- | ---: | ---: | ---: |"
+    rows = []
+    for est, sampling, label in (
+        ("hbao", "d8 s8", "HBAO"),
+        ("hbao", "d16 s16", "HBAO"),
+        ("gtao", "d16 s16", "GTAO (no attenuation)"),
+    ):
+        base = f"{sampling} bilat2 maxr256"
+        cells = [by[(est, base + suffix)] for suffix in ("", " half", " quarter")]
+        rows.append(
+            f"| {sampling} | {label} | " + " | ".join(f"{r['time_ms']:.0f} / {r['mae']:.4f}" for r in cells) + " |"
+        )
+    return "\n".join([head, *rows, "", _accuracy_tail(d, "GPU ms / mean abs error")])
+
+
+def layers() -> str:
+    """Each preset's sampling and resolution with one and two depth layers, from
+    accuracy_vs_time.json's variants (one layer: the preset's own run, or its L1
+    variant where the preset picks layers 'auto'; two: its L2 variant)."""
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+    from hbao_wgpu.settings import PRESETS
+
+    d = _load("accuracy_vs_time.json")
+    var = {(v["estimator"], v["preset"], v["variant"]): v for v in d["variants"]}
+    scenes = ("city", "corner", "demo", "sphere_on_floor")
+    head = (
+        "| preset sampling | estimator | 1 layer | 2 layers | error ratio | time ratio | "
+        + " | ".join(s.replace("_", " ") for s in scenes)
+        + " |\n| --- | --- |"
+        + " ---: |" * (4 + len(scenes))
+    )
+    rows = []
+    for est, name in [("hbao", n) for n in ("low", "medium", "high", "ultra")] + [("gtao", "high")]:
+        two = var[(est, name, "L2")]
+        l1 = var.get((est, name, "L1"))
+        if l1 is None:  # the preset marches one layer: its own run is the one-layer row
+            one = (two["mae"], two["time_ms"], {s: two["per_scene"][s]["mae"] for s in scenes})
+        else:
+            one = (l1["mae_variant"], l1["time_ms_variant"], {s: l1["per_scene"][s]["mae_variant"] for s in scenes})
+        p = PRESETS[name]
+        ratios = [two["per_scene"][s]["mae_variant"] / one[2][s] for s in scenes]
+        cells = [
+            f"{name} (d{p['directions']} s{p['steps']} {p['resolution']})",
+            est.upper(),
+            f"{one[0]:.4f}, {one[1]:.0f} ms",
+            f"{two['mae_variant']:.4f}, {two['time_ms_variant']:.0f} ms",
+            f"{two['mae_variant'] / one[0]:.2f}",
+            f"{two['time_ms_variant'] / one[1]:.2f}",
+            *(f"{r:.2f}" for r in ratios),
+        ]
+        rows.append("| " + " | ".join(cells) + " |")
+    return "\n".join([head, *rows, "", _accuracy_tail(d, "mean abs error, GPU ms; the scene columns: error ratios")])
+
+
+def _accuracy_tail(d: dict, what: str) -> str:
+    m = d["meta"]
+    return (
+        f"*Measured on {m['adapter']} (lavapipe, not a GPU), {m['machine']}, {m['size']}×{m['size']}, "
+        f"{m['truth_samples']}-ray truth ({what}); `python benchmarks/accuracy_vs_time.py`.*"
+    )
+
+
 def settings() -> str:
     """Every field of Settings: name, default, unit, range, what and why (Settings.table_markdown)."""
     if str(ROOT) not in sys.path:
@@ -264,6 +331,8 @@ TABLES = {
     "settings": ("readme", settings),
     "presets": ("readme", presets),
     "presets_accuracy": ("accuracy", presets),
+    "resolutions": ("accuracy", resolutions),
+    "layers": ("accuracy", layers),
 }
 
 
