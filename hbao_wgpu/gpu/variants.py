@@ -252,6 +252,16 @@ def scenario_calls(renderer: Renderer):
     for fmt in OUT_FORMATS:
         texture("linear", True, 1, fmt)
     texture("linear", False, 2, "rgba8unorm", ortho, "quarter")
+
+    # the other shader forms (Renderer(forms=...)): their march loops, each estimator and layer count
+    other = Renderer(device=renderer.device, reads=renderer.reads, forms="gpu" if renderer.forms == "cpu" else "cpu")
+    other_mesh = other.upload(demo_scene())
+    for extra in (dict(), dict(steps=16), dict(estimator="gtao"), dict(layers=2), dict(estimator="gtao", layers=2)):
+
+        def run_other(extra=extra):
+            other.render(other_mesh, cam, Settings(**extra))
+
+        calls.append((f"render {extra} forms={other.forms}", run_other))
     return calls
 
 

@@ -90,6 +90,7 @@ def test_the_variants_cover_every_axis(variants):
         unroll = UNROLL_STEPS[("hbao", "gtao")[est], 1]
         steps = {v.constants["STEPS"] for v in hbao if v.constants["ESTIMATOR"] == est and "LAYERS" not in v.constants}
         assert min(steps) <= unroll < max(steps), (est, steps)
+    assert _values(variants, "hbao", "PAIR_LOADS") == {None, 0}  # both shader forms (Renderer(forms=...))
     for shader in ("hbao", "upsample", "tiles", "tiles_upsample", "downsample"):
         assert {None, 2, 4} <= _values(variants, shader, "RES_FACTOR") | {None}, shader
     for shader in ("hbao", "blur", "upsample"):
