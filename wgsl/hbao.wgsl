@@ -143,9 +143,8 @@ fn sin_elevation(t: vec3<f32>) -> f32 {
 // point, dist2 = |d|^2: a product and a difference, not an fma, so d is exactly 0 at
 // the pixel's own texel (same ray, same z as px.pos), which the estimators skip.
 // The marches are straight-line code around the one `break`: lavapipe runs both
-// sides of a branch for its SIMD lanes anyway, and select() in place of the
-// `continue` and `if` blocks cut the default pass by about 20%
-// (benchmarks/gather_ceiling.py measures the pass against its loads alone).
+// sides of a branch for its SIMD lanes anyway, so select() stands in for `continue`
+// and `if` blocks (docs/performance.md has what that saved).
 struct Step {
     ray: vec3<f32>,
     d: vec3<f32>,
@@ -297,11 +296,8 @@ fn horizon_sample(px: Pixel, st: Step, acc: vec2<f32>, low_cos: f32) -> vec2<f32
 // Both make their loads before the arithmetic of those samples (sample_load, then
 // sample_step), the unrolled form all STEPS of them: with sampled reads a load on
 // lavapipe is a call that the shader spills its live values around, and loads first
-// leave only the loop head live across the calls.  Against each load followed by its
-// sample's arithmetic the defaults and 'low' took 0.88-0.93x with sampled reads and
-// the same time with storage reads (benchmarks/shader_ab.py --reads sampled, HBAO pass
-// alone); groups of 4 in place of the pairs took 1.01-1.32x, and an unrolled form of
-// 16 samples 3.7-5.9x (the compiler no longer unrolls it, and the array goes to memory).
+// leave only the loop head live across the calls (docs/performance.md, "Loop forms",
+// has the forms measured against it).
 fn march_horizon(px: Pixel, dir_px: vec2<f32>, acc0: vec2<f32>, low_cos: f32) -> vec2<f32> {
     var acc = acc0;
     if STEPS <= UNROLL_STEPS {

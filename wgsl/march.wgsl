@@ -68,9 +68,8 @@ const MAX_STEPS: u32 = 64u;
 // as a float (exact for every texel of the image).  The march ends at the first
 // sample whose texel lies outside the image (the image is convex and the march
 // starts inside, so the samples inside are a prefix of the march).
-// i is a float counting 0, 1, 2, ... (exact: at most STEPS): a u32 counter's f32(i) costs
-// lavapipe five instructions per sample (AVX2 has no unsigned conversion), 2-4% of the
-// pass (benchmarks/shader_ab.py), for the same values.
+// i is a float counting 0, 1, 2, ... (exact: at most STEPS): a u32 counter's f32(i) is an
+// unsigned conversion per sample, which AVX2 (lavapipe's) lacks, for the same values.
 fn march_point(center: vec2<f32>, dir_px: vec2<f32>, i: f32, jit: f32, step_px: f32) -> vec2<f32> {
     return center + dir_px * ((i + jit) * step_px);
 }

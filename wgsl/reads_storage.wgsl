@@ -2,9 +2,8 @@
 // `#include "reads.wgsl"` gives with Renderer(reads='storage'), the default on a CPU
 // adapter.  On lavapipe a storage-texture load is code in the shader, where a
 // sampled textureLoad is a call into a texel-fetch function that takes a level per
-// lane (and the shader spills its live registers around the call): the HBAO pass
-// takes 0.60-0.72x the time in two runs (README, "Speed").  Same interface as
-// wgsl/reads_sampled.wgsl, same bits.
+// lane (and the shader spills its live registers around the call; docs/performance.md
+// has the times).  Same interface as wgsl/reads_sampled.wgsl, same bits.
 alias TexR32 = texture_storage_2d<r32float, read>;
 alias TexRG32 = texture_storage_2d<rg32float, read>;
 alias TexRGBA32 = texture_storage_2d<rgba32float, read>;

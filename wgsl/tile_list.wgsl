@@ -4,9 +4,9 @@
 // (wgsl/tiles.wgsl, which lists for the blur too; tiles_upsample.wgsl; both with
 // tile_append.wgsl), which lists the tiles by the passes' own test and writes what the
 // passes would have written at the others (AO 1).  Why: lavapipe runs a workgroup's code
-// under its lane mask whatever the mask holds, so a workgroup of background texels cost
-// the HBAO pass about a third of a full one and the blur and the upsample as much as a
-// full one; a tile left out costs nothing (benchmarks/tiles_ab.py).  The AO is the same
+// under its lane mask whatever the mask holds, so a workgroup of background texels costs
+// the passes much of a full one, and a tile left out costs nothing (docs/performance.md,
+// benchmarks/tiles_ab.py; on a GPU the lists are off: Renderer(forms=...)).  The AO is the same
 // bit for bit with and without the lists (tests/gpu/test_tiles.py).
 
 // TILED: the pass runs over its list (Renderer.tiles, on by default); else over the image.
