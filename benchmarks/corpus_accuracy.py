@@ -349,7 +349,7 @@ def plot(summary, path: Path, meta) -> None:
             ax.set_yscale("log")
             ax.set_xlabel("GPU time, ms (lavapipe)")
             ax.set_ylabel("mean |error|")
-            ax.set_title(f"{est.upper()}, {size}: fronts per kind (dashed: held-out, same settings)")
+            ax.set_title(f"{est.upper()} at {size}: front per kind, tuning (dashed: held-out)", fontsize=10)
             ax.grid(True, which="both", alpha=0.3)
             ax.legend(fontsize=7)
     fig.suptitle(f"Corpus accuracy against time ({meta.get('adapter', '')})", fontsize=9)
