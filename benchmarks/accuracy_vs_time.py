@@ -852,7 +852,7 @@ def plot_png(summ, meta) -> bytes | None:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        print("matplotlib missing (pip install hbao-wgpu[bench]): no plot")
+        print("matplotlib missing (pip install '.[bench]' in the clone): no plot")
         return None
     fig, axes = plt.subplots(1, 2, figsize=(13, 5.5), sharey=False)
     for ax, est in zip(axes, ESTIMATORS, strict=False):

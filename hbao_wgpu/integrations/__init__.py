@@ -1,2 +1,2 @@
 """Optional integrations with other libraries; each needs its library installed
-(`pip install 'hbao-wgpu[pygfx]'` for `hbao_wgpu.integrations.pygfx`)."""
+(`pip install '.[pygfx]'` in the clone for `hbao_wgpu.integrations.pygfx`)."""

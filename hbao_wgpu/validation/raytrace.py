@@ -99,7 +99,10 @@ __all__ = [
     "DEFAULT_SAMPLES",
 ]
 
-_INSTALL_HINT = "ground-truth ray tracing needs the optional dependency embreex: pip install hbao-wgpu[reference]"
+_INSTALL_HINT = (
+    "ground-truth ray tracing needs the optional dependency embreex: pip install '.[reference]' in the clone "
+    "(or pip install embreex)"
+)
 
 #: Default AO samples per pixel: stderr_bound(256) = 0.03125.
 DEFAULT_SAMPLES = 256

@@ -56,7 +56,7 @@ def test_missing_embreex_names_the_extra(monkeypatch):
     for mod in [m for m in sys.modules if m == "embreex" or m.startswith("embreex.")]:
         monkeypatch.setitem(sys.modules, mod, None)
     monkeypatch.setitem(sys.modules, "embreex", None)
-    with pytest.raises(ImportError, match=r"pip install hbao-wgpu\[reference\]"):
+    with pytest.raises(ImportError, match=r"pip install '\.\[reference\]' in the clone"):
         trace_ao(sc.mesh, sc.camera, 1.0, samples=4)
 
 

@@ -1,6 +1,6 @@
 """hbao_wgpu.integrations.pygfx: HBAOPass in a pygfx renderer, offscreen (lavapipe).
 
-Skipped when pygfx is not installed (pip install 'hbao-wgpu[pygfx]'; CI's test job
+Skipped when pygfx is not installed (pip install '.[pygfx]' in the clone; CI's test job
 installs it); when it is installed, anything that breaks fails."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 if importlib.util.find_spec("pygfx") is None:
-    pytest.skip("pygfx is not installed: pip install 'hbao-wgpu[pygfx]'", allow_module_level=True)
+    pytest.skip("pygfx is not installed: pip install '.[pygfx]' in the clone", allow_module_level=True)
 
 import pygfx as gfx  # noqa: E402
 from rendercanvas.offscreen import RenderCanvas  # noqa: E402
