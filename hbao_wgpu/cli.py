@@ -67,7 +67,7 @@ def _render(args) -> int:
     if args.mesh is not None and str(args.mesh).lower().endswith(".toml"):
         return _render_scene_file(args)
     args.out = args.out or "ao.png"
-    args.width, args.height = args.width or 512, args.height or 512
+    args.width, args.height = (_image_side(f"--{n}", getattr(args, n)) for n in ("width", "height"))
     _check_render_outputs(args)
     settings = settings_from_args(args, relative=args.mesh is not None)
     from . import demo_scene
@@ -93,6 +93,15 @@ def _render(args) -> int:
             print(f"wrote {path}")
     _print_timing(r, res, t0)
     return 0
+
+
+def _image_side(flag: str, v) -> int:
+    """--width / --height: 512 when not given; 0 or less is an error, as in `batch` and
+    Camera (it wrote a 512-pixel side: tests/cpu/test_reliability_26.py::test_cli_size_0_is_refused)."""
+    from .camera import MAX_SIDE
+    from .checks import integer
+
+    return 512 if v is None else integer(flag, v, 1, MAX_SIDE)
 
 
 @contextlib.contextmanager
@@ -222,6 +231,12 @@ def _check_render_outputs(args) -> None:
     check_outputs([(flag, path) for flag, path, _ in outputs], inputs)
 
 
+def _flag_given(v) -> bool:
+    """A flag left at its default is None (or False, a store_true flag); a 0 is given
+    (`0 in (None, False)` is true, so --width 0 was ignored with a scene file)."""
+    return v is not None and v is not False
+
+
 def _render_scene_file(args) -> int:
     """`hbao-wgpu render scene.toml`: one PNG per camera of the scene file; settings
     flags given on the command line override the file's [settings]; --out (a pattern,
@@ -245,7 +260,7 @@ def _render_scene_file(args) -> int:
         "npy_gbuffer": "output",
         "shade": "output",
     }
-    given = [f"--{k.replace('_', '-')}" for k in fixed if getattr(args, k, None) not in (None, False)]
+    given = [f"--{k.replace('_', '-')}" for k in fixed if _flag_given(getattr(args, k, None))]
     given += [
         f"--{k}" for k, default in (("bits", 8), ("azimuth", 35.0), ("elevation", 25.0)) if getattr(args, k) != default
     ]
@@ -516,6 +531,19 @@ def main(argv=None) -> int:
     except (ValueError, OSError) as e:  # bad input, or an output that cannot be written
         print(f"hbao-wgpu: error: {e}", file=sys.stderr)
         return 2
+    except MemoryError as e:  # the host's or the GPU's (wgpu.GPUOutOfMemoryError): one line, no traceback
+        print(f"hbao-wgpu: error: {_out_of_memory(e)}", file=sys.stderr)
+        return 3
+
+
+def _out_of_memory(e: MemoryError) -> str:
+    """The one-line message of a MemoryError (tests/cpu/test_reliability_26.py::test_cli_out_of_memory_is_one_line)."""
+    where = "GPU memory" if type(e).__name__ == "GPUOutOfMemoryError" else "memory"
+    detail = f" ({e})" if str(e) else ""
+    return (
+        f"out of {where}{detail}: use a smaller --width / --height, a coarser mesh or fewer meshes, "
+        "or a machine with more memory"
+    )
 
 
 if __name__ == "__main__":

@@ -8,6 +8,8 @@ the inputs, and outputs of an untrusted description stay inside their folder.
 
 from __future__ import annotations
 
+import errno
+import hashlib
 import os
 import re
 import stat
@@ -24,18 +26,103 @@ def is_temporary(name: str) -> bool:
     return bool(_TMP_RE.search(name))
 
 
+def make_folder(folder: str, advice: str = "choose an output path in a folder (or move that file away)") -> str:
+    """`folder`, created with its parents if needed.  A part of it that is a file, not a
+    folder, is an OSError that names it and says what to do (it was "[Errno 17] File
+    exists": tests/cpu/test_reliability_26.py::test_output_under_a_file_names_it)."""
+    probe = os.path.abspath(folder)
+    while not os.path.lexists(probe) and os.path.dirname(probe) != probe:
+        probe = os.path.dirname(probe)
+    if not os.path.isdir(probe):
+        raise OSError(
+            errno.EEXIST,
+            f"{probe} is a file, not a folder: {advice}",
+        )
+    os.makedirs(folder, exist_ok=True)
+    return folder
+
+
+def _parent_folder(path: str) -> str:
+    """The folder of `path`, created if needed (`make_folder`)."""
+    return make_folder(os.path.dirname(os.path.abspath(path)))
+
+
+def _temporary(path: str, ext: str) -> tuple[str, int]:
+    """(name, fd) of a new temporary beside `path`, created exclusively and never through a
+    symlink (O_EXCL | O_NOFOLLOW): a link planted under its name is removed, not followed."""
+    tmp = f"{path}.tmp{os.getpid()}-{threading.get_ident()}{ext}"
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC
+    try:
+        return tmp, os.open(tmp, flags, 0o644)
+    except FileExistsError:  # a leftover of a killed run of this pid and thread, or a planted link
+        os.remove(tmp)
+        return tmp, os.open(tmp, flags, 0o644)
+
+
+def _write_all(fd: int, data) -> None:
+    """os.write until all of `data` is written (a short write is retried; a full disk raises)."""
+    view = memoryview(data).cast("B")
+    while view:
+        n = os.write(fd, view)
+        view = view[n:]
+
+
+class _Sink:
+    """A binary file object over a raw fd for np.save: every write goes to the fd at
+    once (nothing is buffered, so a full disk raises here and nothing is left to fail
+    later in a destructor) and into the SHA-256 of what was written."""
+
+    def __init__(self, fd: int):
+        self.fd, self.sha = fd, hashlib.sha256()
+
+    def write(self, data) -> int:
+        _write_all(self.fd, data)
+        self.sha.update(data)
+        return memoryview(data).nbytes
+
+    def flush(self) -> None:
+        pass
+
+
+def _atomic(path: str, fill, ext: str = "", fsync: bool = False) -> str:
+    """fill(sink) into a new temporary beside `path` (its folder created), then a rename
+    onto `path` (which replaces a symlink there, never its target); the temporary is
+    removed on failure.  Returns the SHA-256 (hex) of the bytes written."""
+    _parent_folder(path)
+    tmp, fd = _temporary(path, ext)
+    try:
+        try:
+            sink = _Sink(fd)
+            fill(sink)
+            if fsync:
+                os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, path)
+        return sink.sha.hexdigest()
+    finally:
+        if os.path.lexists(tmp):
+            os.remove(tmp)
+
+
 def atomic_write(path: str, write, ext: str = "") -> None:
     """Call write(tmp_path) on a temporary file beside `path` (its parent folder is
-    created), then rename it onto `path`; the temporary is removed on failure."""
-    parent = os.path.dirname(os.path.abspath(path))
-    os.makedirs(parent, exist_ok=True)
-    tmp = f"{path}.tmp{os.getpid()}-{threading.get_ident()}{ext}"
+    created; the temporary itself is created first, exclusively and not through a
+    symlink), then rename it onto `path`; the temporary is removed on failure."""
+    _parent_folder(path)
+    tmp, fd = _temporary(path, ext)
+    os.close(fd)
     try:
         write(tmp)
         os.replace(tmp, path)
     finally:
-        if os.path.exists(tmp):
+        if os.path.lexists(tmp):
             os.remove(tmp)
+
+
+def write_bytes(path: str, data, ext: str = "", fsync: bool = False) -> str:
+    """Write `data` atomically; returns its SHA-256 (hex)."""
+    return _atomic(path, lambda sink: sink.write(data), ext, fsync)
 
 
 def naming(path: str, e: OSError) -> OSError:
@@ -46,31 +133,52 @@ def naming(path: str, e: OSError) -> OSError:
     return OSError(e.errno, f"could not write {path}: {e.strerror or e}")
 
 
-def write_text(path: str, text: str, fsync: bool = False) -> None:
-    """Write a text file atomically (optionally fsynced before the rename)."""
-
-    def write(tmp):
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            if fsync:
-                fh.flush()
-                os.fsync(fh.fileno())
-
-    atomic_write(path, write)
+def write_text(path: str, text: str, fsync: bool = False) -> str:
+    """Write a text file (UTF-8) atomically (optionally fsynced before the rename);
+    returns the SHA-256 (hex) of its bytes."""
+    return write_bytes(path, text.encode("utf-8"), fsync=fsync)
 
 
-def write_png(path: str, ao: np.ndarray, bits: int = 8) -> None:
-    """Write AO (H, W) in [0, 1] as a grey 8- or 16-bit PNG, atomically."""
+def png_bytes(ao: np.ndarray, bits: int = 8) -> bytes:
+    """AO (H, W) in [0, 1] as a grey 8- or 16-bit PNG, encoded in memory."""
     import imageio.v3 as iio
 
     scale, dtype = (255, np.uint8) if bits == 8 else (65535, np.uint16)
     img = np.round(np.clip(ao, 0, 1) * scale).astype(dtype)
-    atomic_write(path, lambda tmp: iio.imwrite(tmp, img), ".png")
+    return iio.imwrite("<bytes>", img, extension=".png")
 
 
-def write_npy(path: str, arr: np.ndarray) -> None:
-    """np.save, atomically."""
-    atomic_write(path, lambda tmp: np.save(tmp, arr), ".npy")
+def write_png(path: str, ao: np.ndarray, bits: int = 8) -> str:
+    """Write AO (H, W) in [0, 1] as a grey 8- or 16-bit PNG, atomically; returns the
+    SHA-256 (hex) of the file.  The PNG is encoded in memory and written here, so a full
+    disk is one OSError (imageio writing the file itself left an "Exception ignored ...
+    [Errno 28]" traceback from its destructor: test_full_disk_prints_no_traceback_noise)."""
+    return write_bytes(path, png_bytes(ao, bits), ".png")
+
+
+def write_npy(path: str, arr: np.ndarray) -> str:
+    """np.save, atomically; returns the SHA-256 (hex) of the file."""
+    return _atomic(path, lambda sink: np.save(sink, arr), ".npy")
+
+
+def sha256_file(path: str) -> str | None:
+    """SHA-256 (hex) of a regular file (not followed through a symlink), or None when it
+    is not one or cannot be read."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError:
+        return None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return None
+        sha = hashlib.sha256()
+        while chunk := os.read(fd, 1 << 20):
+            sha.update(chunk)
+        return sha.hexdigest()
+    except OSError:
+        return None
+    finally:
+        os.close(fd)
 
 
 def regular_file(path: str, what: str) -> os.stat_result:
@@ -87,6 +195,61 @@ def regular_file(path: str, what: str) -> os.stat_result:
         kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file (a FIFO, device or socket)"
         raise ValueError(f"{what} must be a regular file, but {path} is {kind}")
     return st
+
+
+def read_text(path: str, what: str, limit: int, setting: str) -> str:
+    """The UTF-8 text of a regular file of at most `limit` bytes; every failure is a
+    ValueError naming `what` and the file: a FIFO or device (`regular_file`), a file
+    over the limit (checked before reading, and bounded while reading should it grow;
+    `setting` names where the limit is set) or one that is not UTF-8
+    (tests/cpu/test_reliability_26.py::test_unreadable_camera_lists_are_errors_naming_the_file)."""
+    size = regular_file(path, what).st_size
+    with open(path, "rb") as f:
+        data = f.read(limit + 1) if size <= limit else b""
+    if max(size, len(data)) > limit:
+        raise ValueError(
+            f"{what} {path} is too large ({max(size, len(data))} bytes); the limit is {limit} bytes ({setting})"
+        )
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{what} {path} is not a UTF-8 text file (byte {e.start}: {e.reason})") from None
+
+
+def nesting_depth(value, limit: int) -> int:
+    """How deeply lists and dicts nest in `value` (a scalar: 0), counted without
+    recursion and given up past `limit` (returns limit + 1)."""
+    deepest, stack = 0, [(value, 0)]
+    while stack:
+        v, d = stack.pop()
+        if isinstance(v, (list, dict)):
+            if d + 1 > limit:
+                return limit + 1
+            deepest = max(deepest, d + 1)
+            stack.extend((x, d + 1) for x in (v.values() if isinstance(v, dict) else v))
+    return deepest
+
+
+def open_own(path: str, flags: int, what: str) -> int:
+    """os.open of a file the program owns (a batch's manifest): never through a symlink
+    (O_NOFOLLOW) and only a regular file (a FIFO is not waited on: O_NONBLOCK), so a
+    link planted in an output folder neither redirects a write nor blocks a read.
+    OSError naming `what`, the path and what to do otherwise."""
+    try:
+        fd = os.open(path, flags | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC, 0o644)
+    except OSError:
+        if os.path.islink(path):
+            raise OSError(
+                errno.ELOOP,
+                f"{what} {path} is a symbolic link (to {os.readlink(path)}); it is never followed: "
+                "remove it and run again",
+            ) from None
+        raise
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise OSError(errno.EEXIST, f"{what} {path} is not a regular file; remove it and run again")
+    os.set_blocking(fd, True)
+    return fd
 
 
 def _same_file(a: str, b: str) -> bool:

@@ -4,7 +4,9 @@ and encoded depth.
 
 The rules (tests/gpu/test_gbuffer_input.py guards each):
 * normals (H, W, 3) and depth (H, W), finite real numbers;
-* a normal of length 0 marks background (its depth is ignored); every other normal
+* a normal of length 0 marks background (its depth is ignored); every other normal,
+  of 1e-200 or 1e200 too (normalised from its largest component, so its square
+  neither underflows to background nor overflows),
   is normalised (one already of unit length to 1e-6 is used as given, so this
   library's own G-buffer goes through bit for bit), and one pointing away from the
   camera (dot with the pixel's view ray > 1e-6) is flipped, as the G-buffer pass
@@ -15,8 +17,11 @@ The rules (tests/gpu/test_gbuffer_input.py guards each):
   view positions of its neighbours (on each axis the one nearer in depth);
 * the depth of a surface pixel must lie in the encoding's range: 'ogl' (the HBAO
   report's NDC depth) in [0, 1], i.e. between near and far; 'linear' (view distance
-  -z) > 0 and finite.  Anything else is a ValueError naming how many pixels and the
-  first one: such a depth puts the surface behind the camera or beyond float32.
+  -z) > 0 and at most the float32 maximum (3.4028e38; a larger one, 1e300 say, would
+  become inf on the GPU, where the bilateral blur spread it as NaN).  Anything else is
+  a ValueError naming how many pixels and the first one: such a depth puts the surface
+  behind the camera or beyond float32
+  (tests/cpu/test_reliability_26.py::test_linear_depth_beyond_float32_is_refused).
 
 A second layer (Settings.layers = 2, `depth2`; tests/gpu/test_layers.py
 test_given_second_layer_*): the depth of the nearest surface behind the visible one per
@@ -36,6 +41,8 @@ import numpy as np
 
 from .camera import Camera, Projection
 from .settings import Settings
+
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 UNIT_TOL = 1e-6  # |n|^2 within this of 1: already unit (float32 normalisation is exact to ~1e-7)
 FLIP_TOL = 1e-6  # cos of the angle past 90 degrees at which a normal counts as facing away
@@ -75,8 +82,8 @@ def _check_depth(depth: np.ndarray, fg: np.ndarray, encoding: str) -> None:
         bad = fg & ~((depth >= 0.0) & (depth <= 1.0))
         rule = "'ogl' depth must be in [0, 1] (near to far) on surface pixels"
     else:
-        bad = fg & ~(depth > 0.0)
-        rule = "'linear' depth (view distance -z) must be > 0 on surface pixels"
+        bad = fg & ~((depth > 0.0) & (depth <= FLOAT32_MAX))
+        rule = f"'linear' depth (view distance -z) must be > 0 and at most {FLOAT32_MAX:.8g} (float32) on surfaces"
     if bad.any():
         raise ValueError(f"{rule}; {_first(bad)} are outside, e.g. {depth[bad][0]!r}")
 
@@ -103,7 +110,7 @@ def _depth_only(depth, proj: Projection, depth_encoding: str, what: str = "depth
     out = np.zeros(d.shape + (4,), np.float32)
     out[..., 3] = 1.0
     out[fg, 2] = 1.0
-    out[fg, 3] = np.asarray(depth, np.float32)[fg]
+    out[fg, 3] = d[fg].astype(np.float32)
     return out
 
 
@@ -149,19 +156,23 @@ def prepare_gbuffer(normals, depth, projection, depth_encoding: str) -> tuple[np
         if bad.any():
             raise ValueError(f"{what} must be finite (mark background with a zero normal); {_first(bad)} are not")
     proj = as_projection(projection)
-    length2 = np.sum(n * n, axis=-1)
-    fg = length2 > 0.0
+    # Background is a normal of length 0 exactly: one of 1e-200 or 1e200 is a direction too
+    # (its square underflows or overflows, so it is normalised from its largest component).
+    big = np.max(np.abs(n), axis=-1)
+    fg = big > 0.0
     _check_depth(d, fg, depth_encoding)
-    unit = np.abs(length2 - 1.0) <= UNIT_TOL
-    with np.errstate(invalid="ignore", divide="ignore"):
-        scaled = n / np.sqrt(length2)[..., None]
-    n32 = np.asarray(normals, np.float32)
+    with np.errstate(over="ignore", under="ignore"):
+        unit = np.abs(np.sum(n * n, axis=-1) - 1.0) <= UNIT_TOL
+    with np.errstate(invalid="ignore", divide="ignore", under="ignore"):
+        m = n / big[..., None]  # components in [-1, 1]
+        scaled = m / np.sqrt(np.sum(m * m, axis=-1))[..., None]
     out = np.zeros(n.shape[:2] + (4,), np.float32)
     out[..., 3] = 1.0  # background: the clear value (0, 0, 0, 1)
-    nn = np.where(unit[..., None], n32, scaled.astype(np.float32))
+    nn = np.zeros(n.shape, np.float32)
+    nn[fg] = np.where(unit[fg][..., None], n[fg], scaled[fg]).astype(np.float32)  # a unit normal as given
     nn = _facing_camera(nn.astype(np.float64), proj).astype(np.float32)  # negation: exact
     out[fg, :3] = nn[fg]
-    out[fg, 3] = np.asarray(depth, np.float32)[fg]
+    out[fg, 3] = d[fg].astype(np.float32)  # background depths (any finite value) are not cast
     return out, proj
 
 

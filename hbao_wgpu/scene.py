@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numbers
 import os
+import stat
 from dataclasses import dataclass
 from typing import cast
 
@@ -173,14 +174,18 @@ def _as_parts(obj) -> list:
 def _load_file(path: str) -> list:
     """The world-space Trimesh parts of a mesh file, each checked as a TriangleSoup
     would check it, so a bad file's message names the file (tests/cpu/test_inputs.py)."""
-    regular_file(path, "mesh file")
+    size = regular_file(path, "mesh file").st_size
     kind = os.path.splitext(path)[1].lstrip(".").upper() or "mesh"
+    check_mesh_file_size(path, size)
     try:
         # Garbage data make NumPy warn (or raise, under np.seterr) while trimesh parses;
         # the parts are checked below, so the message is the same in every error state
         # (tests/cpu/test_inputs.py::test_garbled_stl_reports_the_mesh_not_the_camera).
         with np.errstate(all="ignore"):
-            loaded = trimesh.load(path, process=False)
+            resolver = _BoundedResolver(path, max(0, _max_mesh_bytes(path) - size))
+            loaded = trimesh.load(path, process=False, resolver=resolver)
+    except MemoryError:  # not "not a valid file": the file may be fine and the memory short
+        raise MemoryError(f"out of memory loading mesh file {path} ({size:,} bytes)") from None
     except ImportError:
         # trimesh sniffs a text encoding with an optional module it may lack: what it
         # reads is binary garbage, not text of the format the extension names.
@@ -199,6 +204,64 @@ def _load_file(path: str) -> list:
     except (TypeError, ValueError) as e:
         raise ValueError(f"mesh file {path}: {e}") from None
     return parts
+
+
+def _max_mesh_bytes(path: str) -> int:
+    from .bounds import max_mesh_file_bytes
+
+    return max_mesh_file_bytes(path)
+
+
+class _BoundedResolver(trimesh.resolvers.FilePathResolver):
+    """What a mesh file reads besides itself (a glTF's buffers, an OBJ's materials and
+    textures): only regular files inside its folder (symlinks resolved, whatever the
+    trimesh version), together at most `budget` bytes, so a buffer named after a FIFO
+    in the folder is not waited on and a huge one is not read
+    (tests/cpu/test_reliability_26.py::test_mesh_assets_are_bounded)."""
+
+    def __init__(self, path: str, budget: int):
+        super().__init__(path)
+        self.root = os.path.realpath(self.parent)
+        self.budget = budget
+
+    def get(self, name: str) -> bytes:
+        name = str(name)
+        for candidate in (name.strip(), name.strip().lstrip("/"), os.path.split(name)[-1]):
+            full = os.path.realpath(os.path.join(self.root, candidate))
+            if os.path.commonpath([self.root, full]) != self.root or not os.path.exists(full):
+                continue
+            st = os.stat(full)
+            if not stat.S_ISREG(st.st_mode):
+                raise ValueError(f"{self.file_name} refers to {name!r}, which is not a regular file")
+            with open(full, "rb") as f:
+                data = f.read(self.budget + 1) if st.st_size <= self.budget else b""
+            if max(st.st_size, len(data)) > self.budget:
+                raise ValueError(
+                    f"{self.file_name} refers to {name!r} of {st.st_size:,} bytes, more than the {self.budget:,} "
+                    "left of what the file may read (hbao_wgpu.bounds: mesh_parse_bytes)"
+                )
+            self.budget -= len(data)
+            return data
+        raise FileNotFoundError(f"{name} (inside {self.root})")
+
+
+def check_mesh_file_size(path: str, size: int) -> None:
+    """ValueError before parsing when a mesh file is larger than its format may be
+    (hbao_wgpu.bounds.max_mesh_file_bytes: the bound mesh_parse_bytes over the format's
+    measured memory per byte of file), so a file does not exhaust memory being parsed (a
+    2 GB zero-filled OBJ took 4.25 GB and 40 s: tests/cpu/test_reliability_26.py)."""
+    from .bounds import MESH_MEMORY_FACTORS, limit, max_mesh_file_bytes, mesh_format, where
+
+    cap = max_mesh_file_bytes(path)
+    if size > cap:
+        fmt = mesh_format(path)
+        factor = MESH_MEMORY_FACTORS.get(fmt, max(MESH_MEMORY_FACTORS.values()))
+        raise ValueError(
+            f"mesh file {path} is too large to parse: {size:,} bytes of {fmt.upper()}, more than the "
+            f"{cap:,} bytes allowed for that format (parsing it may take up to {factor} bytes of memory per byte "
+            f"of file, and the bound mesh_parse_bytes is {limit('mesh_parse_bytes'):,}: {where('mesh_parse_bytes')}); "
+            "raise the bound for a file you trust, or convert the mesh to binary PLY or STL"
+        )
 
 
 def scene_parts(scene: trimesh.Scene) -> list:

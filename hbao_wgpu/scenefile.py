@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 import trimesh
 
+from .bounds import limit, where
 from .camera import MAX_SIDE
 from .camera_input import PROJECTION_KEYS, make_camera, one_projection, parse_intrinsics, parse_ortho
 from .files import check_extension, check_outputs, confined, naming, regular_file, write_png
@@ -80,7 +81,7 @@ DEFAULT_RESOLUTION = (512, 512)
 # A camera name becomes part of a file name: no separators, no '.' or '..', no braces
 # (tests/integration/test_scenefile.py::test_camera_names_are_safe_file_names).
 CAMERA_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
-MAX_SCENE_BYTES = 1 << 20  # 1 MiB: far above any hand-written scene, far below memory
+MAX_SCENE_BYTES = 1 << 20  # the default of the bound scene_file_bytes (hbao_wgpu.bounds)
 
 
 @dataclass
@@ -153,6 +154,22 @@ def _transform(t, at) -> np.ndarray:
 
 
 def _primitive(name, t, at) -> trimesh.Trimesh:
+    val = _primitive_values(name, t, at)
+    if name == "box":
+        return trimesh.creation.box(extents=val["size"])
+    if name == "sphere":
+        return trimesh.creation.icosphere(subdivisions=val["subdivisions"], radius=val["radius"])
+    if name == "cylinder":
+        c = trimesh.creation.cylinder(radius=val["radius"], height=val["height"], sections=val["sections"])
+        c.apply_transform(trimesh.transformations.rotation_matrix(-math.pi / 2, (1, 0, 0)))  # axis z -> y
+        return c
+    sx, sz = val["size"]
+    v = np.array([[-sx / 2, 0, -sz / 2], [sx / 2, 0, -sz / 2], [sx / 2, 0, sz / 2], [-sx / 2, 0, sz / 2]])
+    return trimesh.Trimesh(v, [[0, 2, 1], [0, 3, 2]], process=False)
+
+
+def _primitive_values(name, t, at) -> dict:
+    """The checked parameters of primitive `name` in table `t`, defaults filled in."""
     spec = PRIMITIVES[name]
     val = {}
     for key, (kind, default, _doc) in spec.items():
@@ -169,20 +186,23 @@ def _primitive(name, t, at) -> trimesh.Trimesh:
             if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
                 raise ValueError(f"{k_at} must be an integer in [{lo}, {hi}], got {v!r}")
             val[key] = v
-    if name == "box":
-        return trimesh.creation.box(extents=val["size"])
+    return val
+
+
+def _primitive_triangles(name, t) -> int:
+    """How many triangles primitive `name` of table `t` (checked) will have: what
+    trimesh.creation builds (test_scene_geometry_is_bounded_before_it_is_built)."""
     if name == "sphere":
-        return trimesh.creation.icosphere(subdivisions=val["subdivisions"], radius=val["radius"])
+        return 20 * 4 ** t.get("subdivisions", PRIMITIVES["sphere"]["subdivisions"][1])
     if name == "cylinder":
-        c = trimesh.creation.cylinder(radius=val["radius"], height=val["height"], sections=val["sections"])
-        c.apply_transform(trimesh.transformations.rotation_matrix(-math.pi / 2, (1, 0, 0)))  # axis z -> y
-        return c
-    sx, sz = val["size"]
-    v = np.array([[-sx / 2, 0, -sz / 2], [sx / 2, 0, -sz / 2], [sx / 2, 0, sz / 2], [-sx / 2, 0, sz / 2]])
-    return trimesh.Trimesh(v, [[0, 2, 1], [0, 3, 2]], process=False)
+        return 4 * t.get("sections", PRIMITIVES["cylinder"]["sections"][1])
+    return {"box": 12, "plane": 2}[name]
 
 
-def _mesh(t, i, path) -> trimesh.Trimesh:
+def _mesh_table(t, i, path) -> tuple[str, str, np.ndarray, int]:
+    """Check a [[mesh]] table without building anything: (where, kind, transform,
+    triangles) with kind 'file' or 'primitive' and triangles the primitive's count (0
+    for a file: known once it is loaded)."""
     at = _where(path, f"[[mesh]] #{i + 1}")
     if not isinstance(t, dict):
         raise ValueError(f"{at} must be a table, got {t!r}")
@@ -198,20 +218,63 @@ def _mesh(t, i, path) -> trimesh.Trimesh:
         full = os.path.join(os.path.dirname(os.path.abspath(path)), f)
         if not os.path.exists(full):
             raise ValueError(f"{at}.file: mesh file not found: {full} (paths are relative to the scene file)")
-        from .scene import _as_trimesh
+        return at, "file", _transform(t, at), 0
+    name = t["primitive"]
+    if name not in PRIMITIVES:
+        raise ValueError(f"{at}.primitive must be one of {', '.join(PRIMITIVES)}, got {name!r}")
+    _check_keys(t, ("primitive",) + tuple(PRIMITIVES[name]) + TRANSFORM_KEYS, at)
+    _primitive_values(name, t, at)
+    return at, "primitive", _transform(t, at), _primitive_triangles(name, t)
 
-        try:
-            mesh = _as_trimesh(full).copy()
-        except ValueError as e:
-            raise ValueError(f"{at}.file: {e}") from None
-    else:
-        name = t["primitive"]
-        if name not in PRIMITIVES:
-            raise ValueError(f"{at}.primitive must be one of {', '.join(PRIMITIVES)}, got {name!r}")
-        _check_keys(t, ("primitive",) + tuple(PRIMITIVES[name]) + TRANSFORM_KEYS, at)
-        mesh = _primitive(name, t, at)
-    mesh.apply_transform(_transform(t, at))
-    return mesh
+
+def _too_much(path, what: str, n: int, cap: int) -> ValueError:
+    return ValueError(
+        f"{_where(path, '[[mesh]]')}: {what} {n:,} triangles, more than the limit of {cap:,} for a scene file "
+        f"({where('scene_triangles')}; docs/scenefile.md): use fewer or coarser meshes (sphere subdivisions, "
+        "cylinder sections), or raise the limit for a file you trust"
+    )
+
+
+def _build_meshes(tables: list, path: str) -> list:
+    """The world-space parts of a scene file's [[mesh]] tables, within the bound
+    scene_triangles: every table is checked and the primitives' triangles counted before
+    anything is built; files are loaded once each (a file named by many tables is
+    copied) and counted as they load.  Each part's coordinates must stay within float32
+    range after its transform (a scale of 1e300 is an error naming the file and mesh)."""
+    cap = limit("scene_triangles")
+    checked = [_mesh_table(t, i, path) for i, t in enumerate(tables)]
+    total = sum(n for *_, n in checked)
+    if total > cap:
+        raise _too_much(path, "its primitives would make", total, cap)
+    from .scene import FLOAT32_MAX, _as_trimesh
+
+    loaded: dict = {}
+    parts = []
+    for t, (at, kind, matrix, _n) in zip(tables, checked, strict=True):
+        if kind == "file":
+            full = os.path.realpath(os.path.join(os.path.dirname(os.path.abspath(path)), t["file"]))
+            if full not in loaded:
+                try:
+                    loaded[full] = _as_trimesh(full)
+                except ValueError as e:
+                    raise ValueError(f"{at}.file: {e}") from None
+            mesh = loaded[full].copy()
+            total += len(mesh.faces)
+            if total > cap:
+                raise _too_much(path, f"with {t['file']} ({at}) its meshes hold", total, cap)
+        else:
+            mesh = _primitive(t["primitive"], t, at)
+        with np.errstate(over="ignore", invalid="ignore"):
+            mesh.apply_transform(matrix)
+            big = float(np.abs(mesh.vertices).max()) if len(mesh.vertices) else 0.0
+        if not big <= FLOAT32_MAX:
+            what = f"mesh file {t['file']}" if kind == "file" else f"primitive {t['primitive']}"
+            raise ValueError(
+                f"{at} ({what}): its transform puts vertices at |x| = {big:.4g}, beyond float32 range "
+                f"(|x| <= {FLOAT32_MAX:.4g}); use a smaller scale or translate"
+            )
+        parts.append(mesh)
+    return parts
 
 
 def _camera(t, i, path, resolution):
@@ -274,7 +337,7 @@ def load_scene(path) -> SceneFile:
             f"{_where(path, '[[mesh]]')}: at least one [[mesh]] table is required "
             f"(keys: file or primitive, {', '.join(TRANSFORM_KEYS)})"
         )
-    parts = [_mesh(t, i, path) for i, t in enumerate(meshes)]
+    parts = _build_meshes(meshes, path)
     cams = doc.get("camera", [])
     if not isinstance(cams, list) or not cams:
         raise ValueError(
@@ -298,14 +361,18 @@ def load_scene(path) -> SceneFile:
 
 
 def _read_toml(path: str) -> dict:
-    """The parsed TOML of a regular file of at most MAX_SCENE_BYTES; every failure is a
+    """The parsed TOML of a regular file of at most the bound scene_file_bytes; every failure is a
     ValueError naming the file (tests/integration/test_scenefile.py::test_unreadable_scene_files)."""
     name = os.path.basename(path)
     size = regular_file(path, "scene file").st_size
+    cap = limit("scene_file_bytes")
     with open(path, "rb") as f:
-        data = f.read(MAX_SCENE_BYTES + 1)  # bounded even if the file grows after the stat
-    if max(size, len(data)) > MAX_SCENE_BYTES:
-        raise ValueError(f"{name}: scene file too large ({max(size, len(data))} bytes); the limit is 1 MiB")
+        data = f.read(cap + 1) if size <= cap else b""  # bounded even if the file grows after the stat
+    if max(size, len(data)) > cap:
+        raise ValueError(
+            f"{name}: scene file too large ({max(size, len(data))} bytes); the limit is {_size_text(cap)} "
+            f"({where('scene_file_bytes')})"
+        )
     try:
         return tomllib.loads(data.decode("utf-8"))
     except UnicodeDecodeError as e:
@@ -316,6 +383,10 @@ def _read_toml(path: str) -> dict:
         raise ValueError(f"{name}: not valid TOML: {e}") from None
     except RecursionError:
         raise ValueError(f"{name}: not a scene file: its values are nested too deeply to parse") from None
+
+
+def _size_text(n: int) -> str:
+    return f"{n >> 20} MiB" if n % (1 << 20) == 0 else f"{n} bytes"
 
 
 def output_paths(pattern: str, names: list, root: str, what: str = "output", inputs=()) -> list:

@@ -24,11 +24,15 @@ thread renders, a writer thread writes files and then the record; with ``dask=``
 (`dask_runner`) each mesh is one task on a worker with its own Renderer.
 
 Faults (a mesh that does not load, loads too slowly or is invalid, a failed write)
-are recorded as ``status: "failed"`` with the error and the batch goes on; a full
-disk stops it (the error names the file), after the manifest and summary.json are
-written.  Running the same batch again skips items whose manifest record is ``ok``,
+are recorded as ``status: "failed"`` with the error and the batch goes on; with an
+item time limit meshes load in a child process that is killed when a load runs over
+it (`loader`).  A full disk stops the run (the error names the file), after the
+manifest and summary.json are written (into room reserved when the run started);
+summary.json is written on every stop.  What inputs may make the batch read is
+bounded (hbao_wgpu.bounds, docs/limits.md).  Running the same batch again skips items whose manifest record is ``ok``,
 whose key (mesh path, size and modification time, view, settings, outputs) matches
-and whose files exist; everything else is (re)rendered.  The manifest is compacted
+and whose files hold what the record's SHA-256 checksums say; everything else is
+(re)rendered.  The manifest is compacted
 (one line per item, latest record wins) at the start and the end of a run when that
 changes it; a torn last line left by a killed run is dropped.  A finished batch on
 read-only media can be checked (a run with nothing to render writes nothing).
@@ -42,12 +46,13 @@ view, status, error) are rebuilt from the manifest for the whole plan (`sheet`);
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from dataclasses import dataclass, field
 
+from ..bounds import limit, where
 from ..checks import boolean, integer, number
+from ..files import make_folder
 from ..framing import radius_defaults
 from ..settings import Settings
 from .dask_runner import run_dask, run_mesh_job, worker_renderer
@@ -72,8 +77,9 @@ from .manifest import (
     item_complete,
     read_manifest,
     read_manifest_state,
+    reserve_summary_room,
     write_manifest_atomic,
-    write_named,
+    write_summary,
 )
 from .planning import BatchConfig, Item, MeshJob, mesh_id, plan
 from .progress import Progress
@@ -151,6 +157,8 @@ def _start(jobs, cfg: BatchConfig, resume: bool, lock: OutputLock) -> _State:
     if st.dirty and not st.read_only:
         write_manifest_atomic(st.mpath, old.values())  # drop torn lines and superseded records
         st.dirty = False
+    if st.n_todo and not st.read_only:
+        reserve_summary_room(cfg.out_dir)
     return st
 
 
@@ -219,7 +227,9 @@ def _summarize(st: _State, final: dict, adapter, interrupted: bool, error, wall:
         "failed": len(failed),
         "missing": len(missing),
         "missing_items": missing[:20],
-        "failed_items": [{"id": r["id"], "mesh": r["mesh"], "error": r["error"]} for r in failed[:20]],
+        "failed_items": [
+            {"id": r["id"], "mesh": r["mesh"], "error": _short(str(r["error"]), 1000)} for r in failed[:20]
+        ],
         "outputs_planned": sum(len(it.outputs) for it in st.items),
         "outputs_written": len({f for it in complete for f in it.outputs.values()}),
         "manifest": st.mpath,
@@ -229,8 +239,13 @@ def _summarize(st: _State, final: dict, adapter, interrupted: bool, error, wall:
         "adapter": {k: adapter.get(k) for k in ("device", "adapter_type", "backend_type")} if adapter else None,
         "interrupted": interrupted,
         "read_only": st.read_only,
-        "error": None if error is None else f"{type(error).__name__}: {error}",
+        "error": None if error is None else _short(f"{type(error).__name__}: {error}", 2000),
     }
+
+
+def _short(text: str, n: int) -> str:
+    """`text` cut to at most n characters, so the summary fits the room reserved for it."""
+    return text if len(text) <= n else text[: n - 20] + f" ... ({len(text)} characters)"
 
 
 def _pictures(st: _State, final: dict, interrupted: bool, error):
@@ -244,7 +259,7 @@ def _pictures(st: _State, final: dict, interrupted: bool, error):
         return made, error
     try:
         made.update(contact_sheets=write_pictures(cfg.out_dir, st.items, final, cfg.width, cfg.height), index=INDEX)
-    except OSError as e:
+    except Exception as e:  # a full disk, or a picture that cannot be read: the summary is still written
         error = error or e
     return made, error
 
@@ -255,14 +270,38 @@ def _conclude(st: _State, adapter, interrupted: bool, error, t_start: float):
     final, error = _final_manifest(st, error)
     made, error = _pictures(st, final, interrupted, error)
     summary = {**_summarize(st, final, adapter, interrupted, error, time.perf_counter() - t_start), **made}
-    flagged = flagged_items(st.items, final, st.cfg.out_dir)  # sheet.picture_facts: out of frame, no occlusion
-    summary.update(flagged=len(flagged), flagged_items=flagged[:20])
+    try:
+        flagged = flagged_items(st.items, final, st.cfg.out_dir)  # sheet.picture_facts: out of frame, no occlusion
+        summary.update(flagged=len(flagged), flagged_items=flagged[:20])
+    except Exception as e:  # the summary is written whatever stopped the run
+        error = error or e
     if not st.read_only:
         try:
-            write_named(os.path.join(st.cfg.out_dir, SUMMARY), json.dumps(summary, indent=1))
+            write_summary(st.cfg.out_dir, summary)  # on a full disk too: into the room reserved at the start
         except OSError as e:
             error = error or e
     return summary, error
+
+
+TMP_SUFFIX = 32  # an atomic write's ".tmp<pid>-<thread id>.npy", at most
+
+
+def _check_name_length(jobs, out_dir: str) -> None:
+    """ValueError before rendering when an output's name (with its temporary's suffix)
+    is longer than the output folder's file system allows (ids are cut to
+    planning.MAX_ID_LENGTH, which fits the usual 255 bytes; some file systems allow
+    fewer: "File name too long" came after rendering)."""
+    try:
+        name_max = os.pathconf(out_dir, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        return
+    longest = max((f for j in jobs for it in j.items for f in it.outputs.values()), key=len, default="")
+    if len(longest.encode()) + TMP_SUFFIX > name_max:
+        raise ValueError(
+            f"output names such as {longest!r} ({len(longest.encode())} bytes, with a temporary's suffix "
+            f"{len(longest.encode()) + TMP_SUFFIX}) are longer than the {name_max} bytes the file system of "
+            f"{out_dir} allows in a name: use an output folder on another file system, or shorter mesh paths"
+        )
 
 
 def _options(throttle_s, queue_size, item_timeout_s) -> dict:
@@ -325,8 +364,17 @@ def run_batch(
         )
         raise ValueError(f"no mesh files found in {inputs!r}{hint}")
     specs = view_specs(views, (cfg.width, cfg.height))  # every camera checked before rendering
+    if len(meshes) * len(specs) > (cap := limit("batch_items")):
+        raise ValueError(
+            f"{len(meshes):,} meshes x {len(specs):,} views = {len(meshes) * len(specs):,} items, more than the "
+            f"{cap:,} a batch may plan ({where('batch_items')}; docs/limits.md): split the batch, or raise the bound"
+        )
     jobs = plan(meshes, specs, cfg)
-    os.makedirs(cfg.out_dir, exist_ok=True)
+    try:
+        make_folder(cfg.out_dir, "give --out (out_dir) a folder, new or existing, not a file")
+    except OSError as e:
+        raise OSError(e.errno, f"cannot make the output folder {cfg.out_dir}: {e.strerror or e}") from None
+    _check_name_length(jobs, cfg.out_dir)
     with OutputLock(cfg.out_dir) as lock:
         st = _start(jobs, cfg, boolean("resume", resume), lock)
         prog = Progress(st.n_todo, quiet=boolean("quiet", quiet), stream=progress_stream)

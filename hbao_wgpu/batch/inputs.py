@@ -10,6 +10,7 @@ import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
+from ..bounds import limit, where
 from ..camera import MAX_SIDE, Camera
 from ..camera_input import (
     PROJECTION_KEYS,
@@ -21,6 +22,7 @@ from ..camera_input import (
     projection_of,
 )
 from ..checks import integer, number
+from ..files import nesting_depth, read_text
 from ..framing import bounding_radius
 
 MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".glb", ".gltf", ".off")
@@ -101,19 +103,23 @@ def _glob_root(pattern: str) -> str:
 
 
 def _list_file(s: str) -> list[tuple[str, str]]:
+    """The meshes of a list file: a regular UTF-8 file of at most the bound
+    list_file_bytes (64 MiB; hbao_wgpu.bounds), one path a line."""
     base = os.path.dirname(os.path.abspath(s))
     out = []
-    with open(s, encoding="utf-8") as fh:
-        for line in fh:
-            line = line.strip()
-            if not line or line.startswith("#"):
-                continue
-            if not os.path.isabs(line):
-                out.append((os.path.join(base, line), os.path.normpath(line)))
-                continue
-            rel = os.path.relpath(line, base)
-            name = rel if not rel.startswith(os.pardir) else os.path.splitdrive(os.path.normpath(line))[1]
-            out.append((line, name.lstrip(os.sep)))
+    text = read_text(s, "list file", limit("list_file_bytes"), where("list_file_bytes"))
+    if "\0" in text:
+        raise ValueError(f"list file {s} holds a NUL byte: not a list of paths (one mesh path a line)")
+    for line in text.replace("\r\n", "\n").replace("\r", "\n").split("\n"):
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        if not os.path.isabs(line):
+            out.append((os.path.join(base, line), os.path.normpath(line)))
+            continue
+        rel = os.path.relpath(line, base)
+        name = rel if not rel.startswith(os.pardir) else os.path.splitdrive(os.path.normpath(line))[1]
+        out.append((line, name.lstrip(os.sep)))
     return out
 
 
@@ -190,14 +196,25 @@ def load_camera_list(path, size=None) -> list[dict]:
     height of 1.1 framed bounding radii).  docs/cameras.md has the details.
     "width"/"height" may be given per camera; otherwise the batch's `size` (width,
     height) is used, which intrinsics are checked against (see `validate_spec`).
-    Every entry is validated here; errors name the file and entry.
+    Every entry is validated here; errors name the file and entry.  A camera list may
+    come from someone else and is read as a scene file is: only a regular file (a FIFO
+    or /dev/zero is refused at once) of at most the bound camera_list_bytes (16 MiB),
+    UTF-8 JSON nested at most json_depth (32) deep (hbao_wgpu.bounds; docs/cameras.md).
     """
-    with open(path, encoding="utf-8") as fh:
-        text = fh.read()
+    path = os.fspath(path)
+    text = read_text(path, "camera list", limit("camera_list_bytes"), where("camera_list_bytes"))
     try:
         data = json.loads(text)
     except json.JSONDecodeError as e:
         raise ValueError(f"camera list {path}: invalid JSON at line {e.lineno} column {e.colno}: {e.msg}") from None
+    except RecursionError:
+        data = None  # nested too deeply for the parser: the bound below says so
+    depth = limit("json_depth")
+    if data is None or nesting_depth(data, depth) > depth:
+        raise ValueError(
+            f"camera list {path}: not a camera list: its values are nested more than {depth} deep "
+            f"({where('json_depth')}); a camera list is a list of camera objects"
+        )
     if isinstance(data, dict):
         data = data.get("cameras")
     if not isinstance(data, list) or not data:

@@ -49,6 +49,10 @@ class LocalRun:
             self._flush_pending()  # the last queued item (also when interrupted: it is already rendered)
             self._drain_writer(wt)
             self.stop.set()
+            if self.item_timeout_s is not None and lt.is_alive():
+                from .loader import shared_loader
+
+                shared_loader().abort()  # a load in progress stops with the run (loader.py)
             lt.join(timeout=5)
         if self.errors:
             raise self.errors[0]

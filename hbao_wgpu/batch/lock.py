@@ -1,6 +1,11 @@
 """One batch per output folder: an exclusive flock on ``out_dir/.batch.lock``, held
 for the whole run, so two runs never interleave manifest records or delete each
-other's temporaries (test_second_batch_on_one_folder_is_refused)."""
+other's temporaries (test_second_batch_on_one_folder_is_refused).
+
+The lock file is opened without following a symlink (O_NOFOLLOW) and used only if it
+is a regular file with no other name (one hard link): a ``.batch.lock`` that leads
+elsewhere is refused before anything is written, so its target is never truncated
+(tests/cpu/test_reliability_26.py::test_lock_file_that_leads_elsewhere_is_refused)."""
 
 from __future__ import annotations
 
@@ -8,6 +13,7 @@ import errno
 import fcntl
 import os
 import socket
+import stat
 
 LOCK_FILE = ".batch.lock"
 _READ_ONLY = (errno.EROFS, errno.EACCES, errno.EPERM)
@@ -18,7 +24,29 @@ class OutputInUse(OSError):
 
 
 def _open_lock_file(path: str) -> int:
-    return os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    return os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+
+
+def _refuse(path: str, why: str) -> OSError:
+    return OSError(
+        errno.EEXIST,
+        f"{path} {why}: a batch writes its lock there and never follows it elsewhere; "
+        "remove it (or choose another --out) and run again",
+    )
+
+
+def _checked(fd: int, path: str) -> int:
+    """`fd` if it is a regular file of one name; closed and an OSError otherwise."""
+    st = os.fstat(fd)
+    why = None
+    if not stat.S_ISREG(st.st_mode):
+        why = "is not a regular file"
+    elif st.st_nlink != 1:
+        why = f"is a hard link to a file of {st.st_nlink} names"
+    if why is not None:
+        os.close(fd)
+        raise _refuse(path, why)
+    return fd
 
 
 class OutputLock:
@@ -40,10 +68,13 @@ class OutputLock:
         try:
             fd = _open_lock_file(self.path)
         except OSError as e:
+            if os.path.islink(self.path):  # ELOOP (or EMLINK on some systems)
+                raise _refuse(self.path, f"is a symbolic link (to {os.readlink(self.path)})") from None
             if e.errno not in _READ_ONLY:
                 raise
             self.why = e
             return self
+        fd = _checked(fd, self.path)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:

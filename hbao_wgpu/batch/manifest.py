@@ -7,10 +7,12 @@ import errno
 import hashlib
 import json
 import os
+import stat
+from collections import OrderedDict
 from collections.abc import Iterable
 from dataclasses import asdict
 
-from ..files import is_temporary, naming, write_text
+from ..files import is_temporary, naming, open_own, sha256_file, write_text
 
 MANIFEST = "manifest.jsonl"
 SUMMARY = "summary.json"
@@ -29,9 +31,9 @@ def read_manifest_state(path: str) -> tuple[dict, bool]:
     recs: dict = {}
     lines = 0
     dirty = False
-    if not os.path.exists(path):
+    if not os.path.lexists(path):
         return recs, False
-    with open(path, encoding="utf-8", errors="replace") as fh:
+    with os.fdopen(open_own(path, os.O_RDONLY, "manifest"), encoding="utf-8", errors="replace") as fh:
         for line in fh:
             lines += 1
             if not line.endswith("\n"):
@@ -62,6 +64,38 @@ def write_named(path: str, text: str, fsync: bool = False) -> None:
         raise naming(path, e) from e
 
 
+# Room on the output's disk for summary.json, taken when a run starts writing and given
+# back to write the summary if the disk has filled up by the end, so a full disk stops
+# a run with its summary written (tests/cpu/test_reliability_26.py::test_summary_is_written_on_a_full_disk).
+SUMMARY_RESERVE = ".summary.reserve"
+SUMMARY_ROOM = 64 << 10  # bytes: a summary is far smaller (errors in it are cut to 2000 characters)
+
+
+def reserve_summary_room(out_dir: str) -> None:
+    """Reserve SUMMARY_ROOM bytes for summary.json (nothing happens if there is no room)."""
+    try:
+        write_text(os.path.join(out_dir, SUMMARY_RESERVE), " " * SUMMARY_ROOM, fsync=True)
+    except OSError:
+        pass
+
+
+def write_summary(out_dir: str, summary: dict) -> None:
+    """summary.json, atomically; on a full disk the reserved room is given back first
+    and the write tried again.  The reservation is removed either way."""
+    path, room = os.path.join(out_dir, SUMMARY), os.path.join(out_dir, SUMMARY_RESERVE)
+    text = json.dumps(summary, indent=1)
+    try:
+        write_named(path, text)
+    except OSError as e:
+        if e.errno not in (errno.ENOSPC, errno.EDQUOT) or not os.path.lexists(room):
+            raise
+        os.remove(room)
+        write_named(path, text)
+    finally:
+        if os.path.lexists(room):
+            os.remove(room)
+
+
 class ManifestWriter:
     """Appends records to the manifest, each whole or not at all: a failed or short
     write (a full disk) is cut back off the file and raised as an OSError that names
@@ -69,7 +103,7 @@ class ManifestWriter:
 
     def __init__(self, path: str):
         self.path = path
-        self.fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        self.fd = open_own(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, "manifest")
 
     def append(self, rec: dict):
         data = (json.dumps(rec) + "\n").encode("utf-8")
@@ -105,32 +139,78 @@ def mesh_stamp(mesh: str):
         return None  # unreadable: the item fails and is recorded as such
 
 
-def item_key(mesh: str, view: dict, cfg, outputs: dict) -> str:
-    blob = json.dumps(
-        {
-            "mesh": os.path.abspath(mesh),
-            "stamp": mesh_stamp(mesh),
-            "view": view,
-            "size": [cfg.width, cfg.height],
-            "settings": asdict(cfg.settings),
-            "outputs": sorted(outputs),
-            "bits": cfg.png_bits,
-        },
-        sort_keys=True,
-    )
+def item_key(mesh: str, view: dict, cfg, outputs: dict, shared: dict | None = None, view_json=None) -> str:
+    """The resume key of an item.  shared: what every view of the mesh has in common
+    (`key_parts`) and view_json: the view as JSON text, computed once by `planning.plan`
+    (asdict of the settings and json.dumps for each item made planning take 280 us an
+    item: 56 s for 200,000).  The key is the same either way."""
+    parts = {
+        **(key_parts(mesh, cfg) if shared is None else shared),
+        "view": _dumped(view) if view_json is None else view_json,
+        "outputs": _dumped(sorted(outputs)),
+    }
+    # json.dumps of the whole dict with sort_keys, assembled from parts dumped the same way
+    blob = "{" + ", ".join(f'"{k}": {parts[k]}' for k in _KEY_ORDER) + "}"
     return hashlib.sha1(blob.encode()).hexdigest()[:16]
 
 
+_KEY_ORDER = ("bits", "mesh", "outputs", "settings", "size", "stamp", "view")  # sorted
+
+
+def _dumped(v) -> str:
+    return json.dumps(v, sort_keys=True)
+
+
+def key_parts(mesh: str, cfg) -> dict:
+    """The parts of `item_key` that every view of `mesh` shares, as JSON text."""
+    return {
+        "mesh": _dumped(os.path.abspath(mesh)),
+        "stamp": _dumped(mesh_stamp(mesh)),
+        "size": _dumped([cfg.width, cfg.height]),
+        "settings": _dumped(asdict(cfg.settings)),
+        "bits": _dumped(cfg.png_bits),
+    }
+
+
 def item_complete(item, rec: dict | None, out_dir: str) -> bool:
-    """True when the manifest says ok for this exact item and all its files exist."""
+    """True when the manifest says ok for this exact item and each of its files holds
+    what was written: the SHA-256 the record keeps for it (``checksums``), so a file
+    replaced or damaged after the run, of the same size or not, is rendered again
+    (tests/cpu/test_reliability_26.py::test_resume_verifies_what_it_keeps).  A record
+    without checksums (written before they were kept) is not complete."""
     if not rec or rec.get("status") != "ok" or rec.get("key") != item.key:
         return False
     if rec.get("outputs") != item.outputs:
         return False
-    return all(
-        os.path.isfile(os.path.join(out_dir, f)) and os.path.getsize(os.path.join(out_dir, f)) > 0
-        for f in item.outputs.values()
-    )
+    sums = rec.get("checksums")
+    if not isinstance(sums, dict):
+        return False
+    return all(sums.get(kind) == f"sha256:{file_digest(os.path.join(out_dir, f))}" for kind, f in item.outputs.items())
+
+
+_digests: OrderedDict = OrderedDict()  # (path, identity of the file) -> SHA-256, most recent last
+_DIGEST_CACHE = 1 << 16
+
+
+def file_digest(path: str) -> str | None:
+    """SHA-256 (hex) of a regular file (not through a symlink), or None; remembered for
+    the file as it is (inode, size, mtime, ctime), so the summary and the contact sheet
+    do not read again what the resume check has just read."""
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return None
+    if not stat.S_ISREG(st.st_mode):
+        return None
+    key = (path, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+    if key in _digests:
+        _digests.move_to_end(key)
+        return _digests[key]
+    digest = sha256_file(path)
+    _digests[key] = digest
+    if len(_digests) > _DIGEST_CACHE:
+        _digests.popitem(last=False)
+    return digest
 
 
 def clean_temporaries(out_dir: str) -> int:

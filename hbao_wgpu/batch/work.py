@@ -6,7 +6,6 @@ from __future__ import annotations
 import errno
 import os
 import socket
-import threading
 import time
 from dataclasses import asdict
 from typing import TYPE_CHECKING, NamedTuple
@@ -64,31 +63,16 @@ def load_mesh(path: str) -> TriangleSoup:
 
 
 def load_within(path: str, limit_s: float | None) -> TriangleSoup:
-    """`load_mesh` in a daemon thread, given up after `limit_s` seconds (None: no
-    limit) with a TimeoutError, so one file that takes forever to load cannot stall
-    a batch (test_item_time_limit_skips_a_slow_mesh).  Python cannot stop the thread:
-    it runs on in the background until the load returns, its result dropped."""
+    """`load_mesh`, in this process when there is no limit (None); with one, in this
+    process's loader process (`loader.shared_loader`), which is killed when the load runs
+    over `limit_s` seconds (a TimeoutError), so one file that takes forever to load
+    neither stalls the batch nor goes on loading after its item has failed
+    (test_item_time_limit_skips_a_slow_mesh, test_item_timeout_stops_the_load)."""
     if limit_s is None:
         return load_mesh(path)
-    box: dict = {}
+    from .loader import shared_loader
 
-    def target():
-        try:
-            box["soup"] = load_mesh(path)
-        except BaseException as e:  # handed to the caller
-            box["error"] = e
-
-    t = threading.Thread(target=target, name="hbao-batch-load", daemon=True)
-    t.start()
-    t.join(limit_s)
-    if t.is_alive():
-        raise TimeoutError(
-            f"loading {path} took longer than the item time limit of {limit_s:g} s "
-            "(item_timeout_s, --item-timeout); skipped"
-        )
-    if "error" in box:
-        raise box["error"]
-    return box["soup"]
+    return shared_loader().load(path, limit_s)
 
 
 def timed_load(path: str, limit_s: float | None) -> tuple[TriangleSoup | Exception, float]:
@@ -164,20 +148,26 @@ def write_preview(item: Item, look: np.ndarray | None, cfg: BatchConfig) -> None
         raise naming(path, e) from e
 
 
-def write_outputs(item: Item, arrays: dict, cfg: BatchConfig) -> None:
-    """Write an item's files; an OSError names the file that could not be written
-    (test_full_disk_on_outputs_names_the_file)."""
+def write_outputs(item: Item, arrays: dict, cfg: BatchConfig) -> dict:
+    """Write an item's files; returns {kind: "sha256:<hex>"} of what was written (the
+    record's checksums, which a resume verifies: `manifest.item_complete`).  An OSError
+    names the file that could not be written (test_full_disk_on_outputs_names_the_file)."""
+    sums = {}
     for kind, name in item.outputs.items():
         path = os.path.join(cfg.out_dir, name)
         try:
             if kind == "png":
-                write_png(path, arrays["ao"], cfg.png_bits)
+                digest = write_png(path, arrays["ao"], cfg.png_bits)
             elif kind == "npy":
-                write_npy(path, np.ascontiguousarray(arrays["ao"], np.float32))
+                digest = write_npy(path, np.ascontiguousarray(arrays["ao"], np.float32))
             elif kind == "gbuffer":
-                write_npy(path, np.ascontiguousarray(arrays["gbuffer"], np.float32))
+                digest = write_npy(path, np.ascontiguousarray(arrays["gbuffer"], np.float32))
+            else:
+                continue
         except OSError as e:
             raise naming(path, e) from e
+        sums[kind] = f"sha256:{digest}"
+    return sums
 
 
 def finish_record(rec: dict, item: Item, done: Rendered, cfg: BatchConfig) -> tuple[dict, OSError | None]:
@@ -187,9 +177,9 @@ def finish_record(rec: dict, item: Item, done: Rendered, cfg: BatchConfig) -> tu
     t0 = time.perf_counter()
     fatal = None
     try:
-        write_outputs(item, done.arrays, cfg)
+        sums = write_outputs(item, done.arrays, cfg)
         write_preview(item, done.preview, cfg)
-        rec.update(status="ok", outputs=dict(item.outputs), error=None)
+        rec.update(status="ok", outputs=dict(item.outputs), checksums=sums, error=None)
     except Exception as e:  # a full disk, a permission problem...
         rec.update(status="failed", error=f"writing outputs: {err(e)}")
         fatal = e if isinstance(e, OSError) and e.errno in DISK_FULL else None

@@ -23,7 +23,12 @@ The rules (tests/gpu/test_texture_api.py guards each):
   layer_separation x R behind depth's surface, is dropped on the GPU (read as nothing
   behind: the depth peel's rule, wgsl/import_depth.wgsl LAYER2), as no CPU check of a
   texture is possible without a read-back.
-* out: r32float, rgba16float or rgba8unorm, usage STORAGE_BINDING, the depth's size.
+* out: r32float, rgba16float or rgba8unorm, usage STORAGE_BINDING, the depth's size;
+  a texture of one mip level, or a view of one level (a storage binding writes one).
+* mip levels: a texture is measured at level 0, a view at its own base level (a view
+  of level 1 of a 128x96 texture is 64x48).  wgpu's views do not say which levels
+  they show, so create_view is wrapped to note them (`_note_view_levels`); a view of
+  a texture of several levels made before hbao_wgpu.gpu was imported is refused.
 * settings: a radius in view units (radius_unit 'scene' needs the depth on the CPU).
 Textures or their default views are accepted; all are checked before anything is
 encoded, and a bad one is a TypeError / ValueError naming what is wrong and allowed.
@@ -31,6 +36,8 @@ encoded, and a bad one is a TypeError / ValueError naming what is wrong and allo
 
 from __future__ import annotations
 
+import functools
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -132,14 +139,83 @@ def _usage_names(flags: int) -> list[str]:
             if flags & getattr(TU, name)]  # fmt: skip
 
 
+# The mip levels a texture view shows, (base level, level count), by view: wgpu-py's views
+# do not say (GPUTextureView.size is the texture's, at level 0), so create_view is wrapped
+# to note them (`_note_view_levels`); nothing else about it changes.
+_VIEW_LEVELS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _note_view_levels() -> None:
+    """Wrap the wgpu backend's GPUTexture.create_view (once) so that every view made
+    after hbao_wgpu.gpu is imported records the mip levels it shows."""
+    cls = _native_texture_class()
+    if cls is None or getattr(cls.create_view, "_hbao_notes_levels", False):
+        return
+    original = cls.create_view
+
+    @functools.wraps(original)
+    def create_view(self, *args, **kw):
+        view = original(self, *args, **kw)
+        base = int(kw.get("base_mip_level", 0) or 0)
+        count = kw.get("mip_level_count") or self.mip_level_count - base
+        try:
+            _VIEW_LEVELS[view] = (base, int(count))
+        except TypeError:  # a view type without weak references: its levels stay unknown
+            pass
+        return view
+
+    create_view._hbao_notes_levels = True  # type: ignore[attr-defined]
+    cls.create_view = create_view
+
+
+def _native_texture_class():
+    try:
+        from wgpu.backends.wgpu_native import GPUTexture
+    except ImportError:  # pragma: no cover - another backend
+        return None
+    return GPUTexture
+
+
+_note_view_levels()
+
+
+def _levels(view, tex, what: str) -> tuple[int, int]:
+    """(base level, level count) of a view of `tex`; a view whose levels were not noted
+    is unambiguous only on a texture of one level."""
+    levels = _VIEW_LEVELS.get(view)
+    if levels is not None:
+        return levels
+    if tex.mip_level_count == 1:
+        return 0, 1
+    raise ValueError(
+        f"{what}: hbao-wgpu cannot tell which mip level of the {tex.mip_level_count}-level texture this view "
+        "shows (it was made before hbao_wgpu.gpu was imported); make the view after importing it, or pass "
+        "a texture of one mip level"
+    )
+
+
 def _texture(device, what: str, tex, formats, usage: int, size=None):
-    """(view, (width, height)) of a checked texture or texture view."""
+    """(view, (width, height)) of a checked texture or texture view; a view is measured
+    at its own base mip level ("got 128x96" for a valid 64x48 view of level 1 before), and
+    `out`, a storage binding, must show exactly one level
+    (tests/integration/test_reliability_26.py::test_encode_ao_mip_levels)."""
     if isinstance(tex, wgpu.GPUTextureView):
         view, tex = tex, tex.texture
+        base, count = _levels(view, tex, what)
     elif isinstance(tex, wgpu.GPUTexture):
+        base, count = 0, tex.mip_level_count
+        if usage == TU.STORAGE_BINDING and count != 1:
+            raise ValueError(
+                f"{what} texture has {count} mip levels, and a storage binding writes one: pass a view of the level "
+                f"to write, {what}.create_view(base_mip_level=LEVEL, mip_level_count=1), or a texture of one level"
+            )
         view = tex.create_view(label=f"encode_ao {what}")
     else:
         raise TypeError(f"{what} must be a wgpu GPUTexture or GPUTextureView, got {type(tex).__name__}")
+    if usage == TU.STORAGE_BINDING and count != 1:
+        raise ValueError(
+            f"{what} view shows {count} mip levels, and a storage binding writes one: make it with mip_level_count=1"
+        )
     if getattr(tex, "_device", device) is not device:
         raise ValueError(f"{what} texture was made on another device than this Renderer's: Renderer(device=...)")
     if tex.format not in formats:
@@ -155,11 +231,11 @@ def _texture(device, what: str, tex, formats, usage: int, size=None):
             f"{what} texture lacks the {_usage_names(usage)[0]} usage it needs (it has {has}): "
             f"create it with usage including wgpu.TextureUsage.{_usage_names(usage)[0]}"
         )
-    if size is not None and tuple(tex.size[:2]) != size:
-        raise ValueError(
-            f"{what} texture must be the depth texture's size {size[0]}x{size[1]}, got {tex.width}x{tex.height}"
-        )
-    return view, (tex.width, tex.height)
+    w, h = max(1, tex.width >> base), max(1, tex.height >> base)  # the view's size, at its base level
+    at = f" (mip level {base} of {tex.width}x{tex.height})" if base else ""
+    if size is not None and (w, h) != size:
+        raise ValueError(f"{what} texture must be the depth texture's size {size[0]}x{size[1]}, got {w}x{h}{at}")
+    return view, (w, h)
 
 
 class TexturePasses:
@@ -170,25 +246,41 @@ class TexturePasses:
         self.export = {f: ExportPass(device, shared, f) for f in OUT_FORMATS}
 
 
-def encode_ao(
-    r, encoder, depth, projection, out, normals=None, settings=None, depth_kind="webgpu", depth2=None
-) -> list:
-    """Renderer.encode_ao (see there and the module docstring); returns the dispatch names."""
+def texture_settings(settings, has_layer2: bool) -> Settings:
+    """The Settings encode_ao runs with ('auto' layers: 1 with one layer given), or a
+    ValueError for settings it cannot run: layers=2 without depth2 (or depth2 with
+    layers 1 or 'auto'), a guard band (nothing is drawn beyond the given image) or a
+    'scene' radius (it needs the depth on the CPU).  Checked before anything is recorded;
+    the pygfx pass checks its settings here when it is made, not at its first draw
+    (tests/integration/test_reliability_26.py::test_pygfx_pass_refuses_settings_it_cannot_draw)."""
     settings = Settings.coerce(settings)
-    check_layers(settings, False, depth2 is not None)
-    if settings.layers == "auto" and depth2 is not None:
+    check_layers(settings, False, has_layer2)
+    if settings.layers == "auto" and has_layer2:
         raise ValueError(
             "encode_ao records without reading back, so it cannot run the layer probe of layers='auto' on "
             "depth2: use layers=2 (or layers=1 without depth2)"
         )
     if settings.layers == "auto":
         settings = settings.replace(layers=1)  # one layer given: nothing to probe (as ao_from_gbuffer)
-    kind = checks.choice("depth_kind", depth_kind, tuple(DEPTH_FORMATS))
     if settings.radius_unit != "view":
         raise ValueError(
             "encode_ao needs settings.radius_unit='view' (a radius in view-space units): a 'scene' radius "
             "is a fraction of the scene's size, which needs the depth on the CPU"
         )
+    if settings.guard_band > 0:  # Renderer._begin's check_guard too; here before anything else
+        raise ValueError(
+            f"settings.guard_band={settings.guard_band:g} needs the mesh (Renderer.render / submit): a texture "
+            "given to encode_ao has no data beyond the image; use guard_band=0"
+        )
+    return settings
+
+
+def encode_ao(
+    r, encoder, depth, projection, out, normals=None, settings=None, depth_kind="webgpu", depth2=None
+) -> list:
+    """Renderer.encode_ao (see there and the module docstring); returns the dispatch names."""
+    settings = texture_settings(settings, depth2 is not None)
+    kind = checks.choice("depth_kind", depth_kind, tuple(DEPTH_FORMATS))
     if encoder is not None and not isinstance(encoder, wgpu.GPUCommandEncoder):
         raise TypeError(f"encoder must be a wgpu GPUCommandEncoder or None, got {type(encoder).__name__}")
     proj, dec = webgpu_decode(projection)

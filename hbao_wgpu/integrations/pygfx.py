@@ -30,6 +30,7 @@ except ImportError as e:  # pragma: no cover - the message is the point
 import wgpu
 
 from ..gpu import Renderer
+from ..gpu.external import texture_settings
 from ..gpu.shaders import shader_source
 from ..settings import Settings
 
@@ -65,6 +66,19 @@ class HBAOPass(EffectPass):
         self.camera, self.settings = camera, replace(base, **fields) if fields else base
         if self.settings.radius_unit != "view":
             raise ValueError("HBAOPass needs radius_unit='view': the radius in world units")
+        # What encode_ao would refuse at every draw (pygfx logs a "Draw error" and shows a
+        # black frame) is refused here (tests/integration/test_reliability_26.py).
+        if self.settings.layers == 2:
+            raise ValueError("HBAOPass cannot use layers=2: pygfx gives it one depth layer; use layers=1 (or 'auto')")
+        if self.settings.guard_band > 0:
+            raise ValueError(
+                f"HBAOPass cannot use guard_band={self.settings.guard_band:g}: it sees pygfx's depth buffer "
+                "only, with nothing beyond the image; use guard_band=0"
+            )
+        try:
+            texture_settings(self.settings, has_layer2=False)
+        except ValueError as e:
+            raise ValueError(f"HBAOPass cannot draw with these settings: {e}") from None
         self._hbao = renderer_for(self._device)
         self._ao = self._ao_view = None
 

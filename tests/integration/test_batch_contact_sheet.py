@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import os
@@ -96,8 +97,9 @@ def _fake_batch(out, n_items, width=SIZE, height=SIZE):
     items = [it for j in jobs for it in j.items]
     final = {}
     for k, it in enumerate(items):
-        write_png(str(out / it.outputs["png"]), np.full((height, width), k / n_items), 8)
+        digest = write_png(str(out / it.outputs["png"]), np.full((height, width), k / n_items), 8)
         final[it.id] = {"id": it.id, "mesh": it.mesh, "status": "ok", "key": it.key, "outputs": it.outputs}
+        final[it.id]["checksums"] = {"png": f"sha256:{digest}"}  # what a resume verifies
     return items, final
 
 
@@ -105,7 +107,8 @@ def test_sheets_page_at_64_and_drop_stale_pages(tmp_path):
     n = PER_SHEET + 6
     items, final = _fake_batch(tmp_path, n)
     bad = items[3]
-    (tmp_path / bad.outputs["png"]).write_bytes(b"\x89PNG not really")  # changed behind the manifest's back
+    (tmp_path / bad.outputs["png"]).write_bytes(b"\x89PNG not really")  # a PNG that cannot be read
+    final[bad.id]["checksums"]["png"] = "sha256:" + hashlib.sha256(b"\x89PNG not really").hexdigest()
     names = write_pictures(str(tmp_path), items, final, SIZE, SIZE)
     assert names == [SHEET, sheet_name(1)] == ["contact_sheet.png", "contact_sheet_002.png"]
     cell = (SIZE, SIZE)

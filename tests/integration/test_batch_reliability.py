@@ -9,7 +9,6 @@ import os
 import shutil
 import signal
 import socket
-import threading
 import time
 
 import pytest
@@ -115,8 +114,7 @@ def test_summary_counts_files(renderer, tmp_path, pool, monkeypatch):
     real = work_mod.write_outputs
 
     def lying(item, arrays, cfg):
-        if item.id != "m1_v001":
-            real(item, arrays, cfg)
+        return real(item, arrays, cfg) if item.id != "m1_v001" else {}
 
     monkeypatch.setattr(work_mod, "write_outputs", lying)
     s = _run(root, tmp_path / "out", renderer)
@@ -153,10 +151,12 @@ def test_full_disk_on_outputs_names_the_file(renderer, tmp_path, pool, monkeypat
     real, calls = work_mod.write_png, []
 
     def filling(path, *a, **kw):
+        if f"{os.sep}.previews{os.sep}" in path:  # the contact sheet's thumbnails: not the items' outputs
+            return real(path, *a, **kw)
         calls.append(path)
         if len(calls) > 2:  # the disk is full from the third PNG on
             raise _enospc()
-        real(path, *a, **kw)
+        return real(path, *a, **kw)
 
     monkeypatch.setattr(work_mod, "write_png", filling)
     with pytest.raises(OSError, match=r"could not write .*m1_v000\.png: No space left") as ei:
@@ -209,7 +209,11 @@ def test_read_only_finished_batch_is_checked(renderer, tmp_path, pool, monkeypat
     root = _place(tmp_path / "in", pool, ["m0.ply", "m1.ply"])
     out = tmp_path / "out"
     _run(root, out, renderer)
-    before = {f: (out / f).read_bytes() for f in os.listdir(out)}
+
+    def files():  # every file under out/, the contact sheet's .previews/ included
+        return {os.path.join(d, f): open(os.path.join(d, f), "rb").read() for d, _, fs in os.walk(out) for f in fs}
+
+    before = files()
 
     def read_only(path):
         raise OSError(errno.EROFS, "Read-only file system", path)
@@ -222,35 +226,33 @@ def test_read_only_finished_batch_is_checked(renderer, tmp_path, pool, monkeypat
     monkeypatch.setattr(batch_mod, "clean_temporaries", no_write)  # where run_batch looks it up
     s = _run(root, out, renderer)
     assert (s["ok"], s["rendered"], s["read_only"]) == (4, 0, True)
-    assert {f: (out / f).read_bytes() for f in os.listdir(out)} == before
+    assert files() == before
     os.remove(out / "m1_v001.png")
     with pytest.raises(OSError, match=r"cannot be written \(Read-only file system\): 1 of 4 items"):
         _run(root, out, renderer)
 
 
 # ------------------------------------------------------------------ time limit
-def test_item_time_limit_skips_a_slow_mesh(renderer, tmp_path, pool, monkeypatch):
-    root = _place(tmp_path / "in", pool, ["fast.ply", "slow.ply", "fast2.ply"])
-    release = threading.Event()
-    real = work_mod.load_mesh
+def slow_obj(path, faces=3_000_000):
+    """An OBJ that takes trimesh seconds to parse (millions of 'f 1 2 3' lines, 24 MB):
+    a file that loads too slowly, as a glTF with a deep node chain did."""
+    with open(path, "w") as fh:
+        fh.write("v 0 0 0\nv 1 0 0\nv 0 1 0\n")
+        fh.write("f 1 2 3\n" * faces)
+    return str(path)
 
-    def load(path):
-        if "slow" in path:
-            release.wait(30)  # a glTF with a deep node chain, say
-        return real(path)
 
-    monkeypatch.setattr(work_mod, "load_mesh", load)
+def test_item_time_limit_skips_a_slow_mesh(renderer, tmp_path, pool):
+    root = _place(tmp_path / "in", pool, ["fast.ply", "fast2.ply"])
+    slow_obj(tmp_path / "in" / "slow.obj")
     t0 = time.perf_counter()
-    try:
-        s = _run(root, tmp_path / "out", renderer, item_timeout_s=0.5)
-    finally:
-        release.set()
-    # 30 s of waiting would show; the limit is 0.5 s and the rest renders in a few seconds.
+    s = _run(root, tmp_path / "out", renderer, item_timeout_s=0.5)
+    # Parsing slow.obj takes seconds; the limit is 0.5 s and the rest renders in a few seconds.
     assert time.perf_counter() - t0 < 20
     assert (s["ok"], s["failed"]) == (4, 2)
     errs = {f["id"]: f["error"] for f in s["failed_items"]}
     assert set(errs) == {"slow_v000", "slow_v001"}
-    assert all("TimeoutError" in e and "time limit of 0.5 s" in e and "slow.ply" in e for e in errs.values())
+    assert all("TimeoutError" in e and "time limit of 0.5 s" in e and "slow.obj" in e for e in errs.values())
 
 
 # ------------------------------------------------------------------ views validated first (no GPU)
