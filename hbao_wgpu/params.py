@@ -135,11 +135,8 @@ def projection_constants(proj: Projection) -> dict:
 #: Per (estimator, layers): marches of at most this many samples run as a loop of STEPS
 #: masked samples, longer ones in pairs with a break (wgsl/march.wgsl, "Loop forms"; the
 #: same AO, tests/gpu/test_pipeline.py test_loop_forms_agree).  The limit is where
-#: lavapipe's compiler stops unrolling the fixed loop, which then costs more than the
-#: pairs (benchmarks/shader_ab.py, HBAO pass alone): HBAO unrolls 8 samples (steps 10
-#: and 12 took 1.06-1.09x), GTAO's larger body 7 (8 took 1.06x), GTAO over two layers
-#: none at 6 (1.05x, process CPU time), so it always marches pairs.  Two-layer HBAO
-#: (march_sectors) keeps its one loop: neither form paid there (1.04-1.09x).
+#: lavapipe's compiler stops unrolling the fixed loop (docs/performance.md, "Loop forms
+#: and load order in the march"); Renderer(forms='gpu') marches one loop whatever it is.
 UNROLL_STEPS = {("hbao", 1): 8, ("gtao", 1): 7, ("gtao", 2): 0, ("hbao", 2): 0}
 
 
@@ -179,21 +176,14 @@ def hbao_constants(settings: Settings, noise_size: int) -> dict:
 #: the AO resolution counts as changed by layer 2 where the probe march (4 directions x
 #: 4 steps, no noise, the frame's radius and bias; HBAO sectors, hbao.wgsl) with layer 2
 #: is darker than with layer 2 taken as empty by more than LAYER_PROBE_DELTA; two layers
-#: are marched where the changed share reaches LAYER_PROBE_SHARE.  Measured (lavapipe,
-#: 64 x 64, tests/gpu/test_layers.py's scenes, full / half resolution): shares city
-#: 0.087 / 0.066, sphere on the floor seen from above 0.019 / 0.014; corner, plane and a
-#: lone sphere 0.  With the horizon march the shares were city 0.18, sphere from above
-#: 0.048, demo 0.032, the benchmark's sphere on floor 0.011 (where two layers now pay:
-#: HBAO mean |error| 0.0023 -> 0.0006 at 128 px, "high" sampling); 0.005 sits between 0
-#: and 0.014.
+#: are marched where the changed share reaches LAYER_PROBE_SHARE, which lies between the
+#: shares of scenes where layer 2 changes nothing and where it pays (the measurements:
+#: docs/accuracy.md, "How the layer constants were chosen").
 LAYER_PROBE_DELTA = 0.02
 LAYER_PROBE_SHARE = 0.005
 #: The probe marches every LAYER_PROBE_STRIDE-th AO texel along each axis (a share needs
-#: no march of every texel): a quarter of its texels.  Measured on the accuracy scenes
-#: (512 px, presets high and medium: the shares AOResult.layer_share gives with
-#: stride 1 and 2): demo 0.0325 / 0.0336, sphere on floor 0.0328 / 0.0332, corner 0 / 0,
-#: city 0.160 / 0.161 at 'high' (medium alike, within 0.002), the same choices, and the
-#: probe pass 55-90 ms -> 10-14 ms at 'high' (lavapipe under load 4-5, interleaved).
+#: no march of every texel): a quarter of its texels, with the same choices as stride 1
+#: on the accuracy scenes (docs/accuracy.md, "How the layer constants were chosen").
 LAYER_PROBE_STRIDE = 2
 
 
@@ -205,32 +195,15 @@ def probe_settings(settings: Settings) -> Settings:
 #: Settings.layers = 2, HBAO sectors: the thickness, in AO radii, given to a layer-1
 #: object whose back face is not in layer 2, at most layer_separation (a closed object
 #: thicker than that would have its back face there): THIN_LAYER where layer 2 is a
-#: front face, LONE_LAYER where nothing lies behind.  Measured (512 px, 1024 rays,
-#: the "high" preset with layers=2, mean |error| on demo / sphere on floor / corner /
-#: city; one layer 0.0088 / 0.0027 / 0.0151 / 0.0503; benchmarks/accuracy_vs_time.py's
-#: scenes and truth): THIN 0.1, LONE 0.5 (before) 0.0048 / 0.0005 / 0.0144 / 0.0325;
-#: with LONE 0.3, THIN 0.1 / 0.15 / 0.2 / 0.25: city 0.0317 / 0.0306 / 0.0301 / 0.0302,
-#: the others within 0.0001 of before; with THIN 0.2, LONE 0.2 / 0.25 / 0.3 / 0.35 /
-#: 0.4 / 0.5: city 0.0301 / 0.0300 / 0.0301 / 0.0302 / 0.0304 / 0.0310, demo 0.0050 /
-#: 0.0049 / 0.0048 / 0.0048 / 0.0048 / 0.0048 (THIN = LONE = 0.1: demo 0.0074, corner 0.0170).
-#: At 256 px the city goes 0.0369 (before) -> 0.0346, presets medium / ultra at 512 px
-#: 0.0374 -> 0.0351 / 0.0303 -> 0.0290.  The city's boxes (0.2 to 0.7 across) are
-#: often thinner than the separation (0.4 there), so their back faces are skipped and
-#: the wall a house hides was missed at 0.1 R.  What THIN costs: tests/accuracy/
-#: test_layers.py's thin panel (zero thickness, open) halo error is -0.005 at 0.1 R,
-#: -0.010 at 0.15 R, -0.0145 at 0.2 R, -0.020 at 0.25 R (one layer -0.036).
+#: front face, LONE_LAYER where nothing lies behind.  Chosen on the generated accuracy
+#: scenes and confirmed best on the corpus's tuning part (docs/accuracy.md, "How the
+#: layer constants were chosen"; docs/accuracy-corpus.md).
 THIN_LAYER = 0.2
 LONE_LAYER = 0.3
 
 #: Settings.layers = 2, HBAO sectors: the depth, in AO radii, given to layer 2's
-#: object where layer 2 is a front face (its back is not known).  Measured (128 px,
-#: 512 rays, "high" sampling at full resolution, mean |error| over the accuracy scenes
-#: / the city; one layer 0.0202 / 0.0540), with layer 1's unknown depth the same: R
-#: deep 0.0154 / 0.0416, R / 2 0.0141 / 0.0364, layer 2 R / 4 0.0155 / 0.0418, layer 2
-#: to the edge of R's sphere 0.0185 / 0.0538; the demo, sphere on floor and corner
-#: hardly move.  At 512 px with THIN 0.1 (city, "high" preset): layer 2 0.25 / 0.5 /
-#: 1 / 2 R 0.0369 / 0.0325 / 0.0368 / 0.0446; with THIN 0.2, LONE 0.3: 0.4 / 0.5 /
-#: 0.6 / 0.75 R 0.0310 / 0.0301 / 0.0301 / 0.0320, the other scenes unchanged.
+#: object where layer 2 is a front face (its back is not known); chosen as
+#: THIN_LAYER and LONE_LAYER were (docs/accuracy.md, "How the layer constants were chosen").
 UNKNOWN_DEPTH = 0.5
 
 
