@@ -362,7 +362,7 @@ def load_scene(path) -> SceneFile:
 
 def _read_toml(path: str) -> dict:
     """The parsed TOML of a regular file of at most the bound scene_file_bytes; every failure is a
-    ValueError naming the file (tests/integration/test_scenefile.py::test_unreadable_scene_files)."""
+    ValueError naming the file (tests/cpu/test_inputs.py::test_unreadable_scene_files_are_errors_naming_the_file)."""
     name = os.path.basename(path)
     size = regular_file(path, "scene file").st_size
     cap = limit("scene_file_bytes")

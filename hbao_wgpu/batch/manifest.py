@@ -66,7 +66,7 @@ def write_named(path: str, text: str, fsync: bool = False) -> None:
 
 # Room on the output's disk for summary.json, taken when a run starts writing and given
 # back to write the summary if the disk has filled up by the end, so a full disk stops
-# a run with its summary written (tests/cpu/test_reliability_26.py::test_summary_is_written_on_a_full_disk).
+# a run with its summary written (tests/integration/test_reliability_26.py::test_summary_is_written_on_a_full_disk).
 SUMMARY_RESERVE = ".summary.reserve"
 SUMMARY_ROOM = 64 << 10  # bytes: a summary is far smaller (errors in it are cut to 2000 characters)
 
