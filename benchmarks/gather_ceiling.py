@@ -57,7 +57,6 @@ import numpy as np
 import wgpu
 
 import hbao_wgpu as hb
-from hbao_wgpu.camera import Projection
 from hbao_wgpu.gpu import Renderer, request_device
 from hbao_wgpu.gpu.passes import Frame, record_steps
 from hbao_wgpu.gpu.resources import NOISE_SIZE
@@ -168,8 +167,7 @@ class Ceiling:
     def frame(self, enc, camera: hb.Camera, settings: hb.Settings) -> Frame:
         """The renderer's frame for this size and settings (its textures, filled by the
         last render at this size), its constants copied into place by `enc`."""
-        proj = Projection.from_camera(camera)
-        return self.r._begin(enc, settings, proj, camera.width, camera.height, camera=camera)
+        return self.r.begin_frame(enc, camera, settings)
 
     def encode(self, enc, frame: Frame, ts=None, make_list: bool = False) -> None:
         """The ceiling dispatch over the frame's textures, at the AO resolution, with the

@@ -100,14 +100,14 @@ def gbuffer(renderer: Renderer, mesh, camera: Camera) -> np.ndarray:
 
 def issued_taps(g: np.ndarray, camera: Camera, settings: hb.Settings) -> dict:
     """The taps the HBAO pass issues at most for these settings: per marching pixel
-    directions x n_steps (twin._marching_pixels: background, the r_px < 1 early-out
+    directions x n_steps (twin.marching_pixels: background, the r_px < 1 early-out
     and the r_px clamp as in hbao.wgsl), summed; a march that leaves the image
     stops earlier still."""
     p = gpu_constants(settings, Projection.from_camera(camera), camera.width, camera.height)
     c = hbao_constants(settings, NOISE_SIZE)
     zbuf = twin.linearize_depth(g, p, settings.depth_encoding)
     noise = noise_texture(settings.noise, NOISE_SIZE, settings.noise_seed).astype(np.float32)
-    px = twin._marching_pixels(g, zbuf, noise, p, c)
+    px = twin.marching_pixels(g, zbuf, noise, p, c)
     n = camera.width * camera.height
     return {
         "taps_issued": int(settings.directions * px.n_steps.sum()),

@@ -85,14 +85,13 @@ def renderer_from_shaders(device, folder, settings, mesh, cam, reads: str = "aut
         r = Renderer(device, reads=reads)
         r.tiles = tiles and has_tile_lists(folder)
         declared: dict[str, set] = {}
-        build = r.pipelines._build
 
-        def own_constants(p, key, constants):
+        def own_constants(p, constants):
             if p.shader not in declared:
                 declared[p.shader] = set(_OVERRIDE.findall(shaders.shader_source(p.shader, r.reads)))
-            return build(p, key, {k: v for k, v in constants.items() if k in declared[p.shader]})
+            return {k: v for k, v in constants.items() if k in declared[p.shader]}
 
-        r.pipelines._build = own_constants  # type: ignore[method-assign]
+        r.pipelines.filter_constants = own_constants
         for s in settings:
             r.render(mesh, cam, s)
     finally:

@@ -166,6 +166,9 @@ class Pipelines:
         self.compiled = LRU(self.MAX)
         self.builds = 0
         self.force: dict[str, dict] = {}
+        # a tool's last word on a pipeline's override constants, (pass, constants) -> constants
+        # (benchmarks/shader_ab.py: an older shader declares fewer); None: as they are
+        self.filter_constants = None
 
     def get(self, p: Pass, constants: dict):
         constants = {**constants, **self.force.get(p.name, {})}
@@ -179,6 +182,8 @@ class Pipelines:
         return self._modules[shader]
 
     def _build(self, p: Pass, key, constants: dict):
+        if self.filter_constants is not None:
+            constants = self.filter_constants(p, constants)
         layout = self.device.create_pipeline_layout(bind_group_layouts=p.layouts, label=p.name)
         pipe = p.build(self.device, self.module(p.shader), layout, constants)
         self.compiled.get(key, lambda: (shader_source(p.shader, self.reads), dict(constants)))

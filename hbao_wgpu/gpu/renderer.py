@@ -623,6 +623,15 @@ class Renderer:
             self.device.queue.submit([enc.finish()])
             return PendingRender(self, frame, reads, query, [p.name for p in passes], t0)
 
+    def begin_frame(self, enc, camera: Camera, settings: Settings | None = None) -> Frame:
+        """The Frame a render of `camera` with `settings` would run on (its textures, as the
+        last call at this size left them, its bind groups and constants, copied into place
+        by `enc`), for a tool that records its own dispatches over them (the gather
+        ceiling, benchmarks/gather_ceiling.py).  Hold no other call meanwhile."""
+        settings = Settings.coerce(settings)
+        proj = Projection.from_camera(camera)
+        return self._begin(enc, settings, proj, camera.width, camera.height, camera=camera)
+
     def _begin(self, enc, settings, proj, w, h, **frame_kw) -> Frame:
         """A frame's textures, bind groups and constants (the caller holds the lock).  The
         constants are copied into place by `enc` itself, so each recording carries its own

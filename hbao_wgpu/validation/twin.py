@@ -484,7 +484,7 @@ class _Pixels(NamedTuple):
     rot: np.ndarray
 
 
-def _marching_pixels(gbuffer, zbuf, noise, p, c) -> _Pixels:
+def marching_pixels(gbuffer, zbuf, noise, p, c) -> _Pixels:
     """Non-background pixels whose projected radius is at least one pixel, with their
     step, jitter and rotation (hbao.wgsl main: background and normal from the G-buffer,
     z from the linearised depth)."""
@@ -593,7 +593,7 @@ def hbao(
     gbuffer_full, gbuffer = gbuffer, at_ao_resolution(gbuffer, settings)
     c = hbao_constants(settings, noise.shape[0])
     zbuf = linearize_depth(gbuffer, p, settings.depth_encoding)
-    px = _marching_pixels(gbuffer, zbuf, noise, p, c)
+    px = marching_pixels(gbuffer, zbuf, noise, p, c)
     g2 = None if gbuffer2 is None else layer2_at_ao_resolution(gbuffer2, gbuffer_full, settings)
     zbuf2 = None if g2 is None else linearize_depth(g2, p, settings.depth_encoding, layer=2)
     ctx = _Ctx(zbuf, p, c, zbuf2, depth_mips(zbuf) if c.get("DEPTH_MIPS") else None)

@@ -261,7 +261,7 @@ def _march_shares(res, cam, s):
     s = s.for_size(cam.width, cam.height)
     g = twin.at_ao_resolution(res.gbuffer, s)
     c = hbao_constants(s, noise.shape[0])
-    px = twin._marching_pixels(g, twin.linearize_depth(g, p, s.depth_encoding), noise, p, c)
+    px = twin.marching_pixels(g, twin.linearize_depth(g, p, s.depth_encoding), noise, p, c)
     h, w = g.shape[:2]
     edge = np.minimum.reduce([px.center[:, 0], px.center[:, 1], w - px.center[:, 0], h - px.center[:, 1]])
     return (px.n_steps < s.steps).mean(), (px.step_px * px.n_steps > 1.5 * edge).mean()

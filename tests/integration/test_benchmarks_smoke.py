@@ -102,7 +102,7 @@ def _reference_sums(gbuffer, settings, proj, w, h):
     gbuffer = twin.at_ao_resolution(gbuffer, settings)
     zbuf = twin.linearize_depth(gbuffer, p, settings.depth_encoding)
     noise = noise_texture(settings.noise, NOISE_SIZE, settings.noise_seed).astype(f32)
-    px = twin._marching_pixels(gbuffer, zbuf, noise, p, c)
+    px = twin.marching_pixels(gbuffer, zbuf, noise, p, c)
     ctx, groups = twin._Ctx(zbuf, p, c), f32(c["DIRECTIONS"] // 4)
     turn = np.array([np.cos(twin.HALF_PI / groups), np.sin(twin.HALF_PI / groups)], f32)
     a0 = (twin.HALF_PI * px.rot / groups).astype(f32)
