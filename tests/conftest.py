@@ -77,14 +77,22 @@ def compare(save_failure_images):
     return lambda gpu, cpu, max_tol, mean_tol, what="": _compare(gpu, cpu, max_tol, mean_tol, save_failure_images, what)
 
 
-GPU_FOLDERS = ("gpu", "accuracy", "integration")
+@pytest.fixture(scope="session")
+def adapter(renderer):
+    """For a test that makes its own device or renderer (the CLI, hb.render, a process of
+    its own): there is an adapter (as the renderer fixture: skip locally, fail on CI)."""
+    return renderer.device.adapter
+
+
+# the fixtures whose tests need a wgpu adapter: they are marked `gpu`
+DEVICE_FIXTURES = ("renderer", "adapter")
 
 
 def pytest_collection_modifyitems(config, items):
-    """Mark `gpu` every test that needs a wgpu adapter (it uses the renderer fixture or
-    lives in a folder whose tests render), `slow` stays explicit; so
-    `pytest -m "not gpu"` runs the CPU-only tests without a driver."""
+    """Mark `gpu` every test that needs a wgpu adapter: those that use a device fixture
+    (DEVICE_FIXTURES, directly or through another fixture); `slow` stays explicit.  So
+    `pytest -m "not gpu"` runs the device-free tests without a driver
+    (WGPUPY_WGPU_ADAPTER_NAME=none hides the adapter to check that)."""
     for item in items:
-        folder = Path(str(item.fspath)).parent.name
-        if "renderer" in getattr(item, "fixturenames", ()) or folder in GPU_FOLDERS:
+        if set(DEVICE_FIXTURES) & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.gpu)

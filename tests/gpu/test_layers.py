@@ -178,7 +178,7 @@ def test_two_layer_march_matches_twin_below_full_resolution(renderer, compare, r
     compare(res.ao, want, *TOL["blur"], what=f"{resolution} two layers, blurred + upsampled")
 
 
-def test_one_layer_has_no_second_pass_or_texture():
+def test_one_layer_has_no_second_pass_or_texture(adapter):
     r = hb.Renderer()
     mesh, cam = demo(32)
     res = r.render(mesh, cam, hb.Settings(), intermediates=True)

@@ -57,7 +57,7 @@ def test_cli_camera_flags_apply_to_the_demo(renderer, tmp_path):
     assert not np.array_equal(np.load(tmp_path / "a.npy"), np.load(tmp_path / "b.npy"))
 
 
-def test_cli_unwritable_output_is_a_clear_error(tmp_path, capsys):
+def test_cli_unwritable_output_is_a_clear_error(adapter, tmp_path, capsys):
     """The error names the output that could not be written, not only the folder
     that makedirs tripped over."""
     (tmp_path / "file").write_text("x")

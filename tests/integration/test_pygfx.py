@@ -19,6 +19,8 @@ from rendercanvas.offscreen import RenderCanvas  # noqa: E402
 import hbao_wgpu as hb  # noqa: E402
 from hbao_wgpu.integrations.pygfx import HBAOPass  # noqa: E402
 
+pytestmark = pytest.mark.usefixtures("adapter")  # pygfx makes its own device
+
 W, H = 80, 60
 QUARTER_TURN_X = (-0.7071068, 0.0, 0.0, 0.7071068)  # plane_geometry's xy plane onto y = 0
 SETTINGS = hb.Settings(radius=0.5, strength=1.5)

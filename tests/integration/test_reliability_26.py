@@ -62,7 +62,7 @@ def test_depths_up_to_float32_max_give_finite_ao(renderer, linear_gbuffer, blur,
     [({"layers": 2}, "cannot use layers=2"), ({"guard_band": 0.5}, "cannot use guard_band=0.5")],
     ids=["layers=2", "guard_band"],
 )
-def test_pygfx_pass_refuses_settings_it_cannot_draw(fields, needle):
+def test_pygfx_pass_refuses_settings_it_cannot_draw(adapter, fields, needle):
     """HBAOPass(layers=2) and (guard_band=0.5) were made; each draw then logged "Draw
     error" and canvas.draw() returned a black frame without raising."""
     pytest.importorskip("pygfx")
