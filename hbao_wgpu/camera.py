@@ -532,7 +532,7 @@ def proj_reversed_z(camera: Camera):
     [0, w]), i.e. glm.perspectiveZO (glm.orthoZO) with near and far swapped; x, y and
     w rows as in `Camera.proj_gl`.  float32 depth then keeps its relative precision
     all the way to far, so a surface just inside far is drawn
-    (tests/gpu/test_pipeline.py::test_whole_frustum_is_drawn)."""
+    (tests/gpu/test_gbuffer.py::test_whole_frustum_is_drawn)."""
     n, f = camera.near, camera.far
     if camera.ortho is not None:
         hw, hh = camera.ortho

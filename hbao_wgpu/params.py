@@ -134,7 +134,7 @@ def projection_constants(proj: Projection) -> dict:
 
 #: Per (estimator, layers): marches of at most this many samples run as a loop of STEPS
 #: masked samples, longer ones in pairs with a break (wgsl/march.wgsl, "Loop forms"; the
-#: same AO, tests/gpu/test_pipeline.py test_loop_forms_agree).  The limit is where
+#: same AO, tests/gpu/test_march.py test_loop_forms_agree).  The limit is where
 #: lavapipe's compiler stops unrolling the fixed loop (docs/performance.md, "Loop forms
 #: and load order in the march"); Renderer(forms='gpu') marches one loop whatever it is.
 UNROLL_STEPS = {("hbao", 1): 8, ("gtao", 1): 7, ("gtao", 2): 0, ("hbao", 2): 0}

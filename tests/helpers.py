@@ -21,7 +21,7 @@ ON_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
 # Tolerances for GPU vs twin.  Both run the same float32 arithmetic on the same
 # G-buffer and noise; what differs is the last bits of transcendental functions
 # (sin/atan2/acos in LLVM's and NumPy's libm).  Measured on lavapipe over the three
-# scenes of tests/gpu/test_pipeline.py: HBAO max 4e-7, mean 2e-8; GTAO max 1.1e-4,
+# scenes of tests/gpu/test_march.py: HBAO max 4e-7, mean 2e-8; GTAO max 1.1e-4,
 # mean 1.4e-5 (GTAO goes through acos and cos(2h - n), which amplify last-bit
 # differences).  The bounds leave 10-2000x headroom for other drivers; a sample
 # landing in another texel or a horizon test flipping on one pixel changes it by

@@ -1,7 +1,7 @@
 // The G-buffer's depth encoding, both ways, in one place: the G-buffer pass
 // encodes with encode_depth and the depth-linearisation pass decodes with
 // decode_view_z.  Python names the codes in hbao_wgpu/params.py (DEPTH_CODE).
-// Round trip guarded by tests/gpu/test_pipeline.py::test_reconstruction_round_trip_wgsl.
+// Round trip guarded by tests/gpu/test_gbuffer.py::test_reconstruction_round_trip_wgsl.
 
 // 0: d = (z_clip / w_clip) * 0.5 + 0.5 with the OpenGL projection (the HBAO
 //    report's encoding); 1: d = -z_view (linear view depth).

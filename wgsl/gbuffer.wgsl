@@ -80,7 +80,7 @@ struct GBufferOut {
 // The view z is decoded from the stored depth with the same decode_view_z as the
 // depth-linearisation pass (which an own G-buffer still goes through), not taken
 // from pos_view.z: both paths then give the same view z for the same G-buffer, to
-// the bit (tests/gpu/test_pipeline.py::test_gbuffer_pass_writes_the_view_z_of_its_
+// the bit (tests/gpu/test_render_calls.py::test_gbuffer_pass_writes_the_view_z_of_its_
 // stored_depth, test_ao_from_own_gbuffer_matches_render).  proj_gl's (3, 3) and (3, 4) entries are Params.p22, p23.
 fn gbuffer_out(in: VertexOut) -> GBufferOut {
     let g = gbuffer_texel(in);

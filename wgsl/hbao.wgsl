@@ -288,7 +288,7 @@ fn horizon_sample(px: Pixel, st: Step, acc: vec2<f32>, low_cos: f32) -> vec2<f32
 // The march loop of march_hbao and march_gtao from `acc` along dir_px, in two loop
 // forms (march.wgsl, "Loop forms"), the same samples in the same order, so the same
 // AO, bit for bit with SNAP (without it the compiler may round the unsnapped sample
-// point an ulp apart; tests/gpu/test_pipeline.py, test_loop_forms_agree):
+// point an ulp apart; tests/gpu/test_march.py, test_loop_forms_agree):
 // STEPS <= UNROLL_STEPS, a loop of STEPS samples, each masked by `inside`; else
 // samples in pairs, the second masked, the loop ending at the first texel off the image
 // (PAIR_LOADS; without it one sample a step, its load and arithmetic together: the

@@ -50,7 +50,7 @@ fn rotation_jitter(gid: vec2<u32>, noise_tex: texture_2d<f32>) -> vec2<f32> {
 // samples with each masked where STEPS <= UNROLL_STEPS, and pairs of samples (both
 // loads first, the second masked) with the break otherwise.  The samples are the same
 // in both (a masked one's texel may be loaded, never used), in the same order
-// (tests/gpu/test_pipeline.py test_loop_forms_agree renders cases in both; the
+// (tests/gpu/test_march.py test_loop_forms_agree renders cases in both; the
 // ceiling's loads: tests/integration/test_benchmarks_smoke.py
 // test_ceiling_kernel_loads_what_the_twin_marches).  The fixed form's cost: lavapipe
 // runs straight-line code under an empty lane mask too, so a SIMD group of background
@@ -59,7 +59,7 @@ fn rotation_jitter(gid: vec2<u32>, noise_tex: texture_2d<f32>) -> vec2<f32> {
 override UNROLL_STEPS: u32 = 8u;
 // Settings.steps' upper bound: hbao.wgsl march_horizon's unrolled form holds its loads in
 // an array this long, so UNROLL_STEPS may be anything up to it (an index past the end
-// would be clamped: a wrong sample, no error).  tests/gpu/test_pipeline.py
+// would be clamped: a wrong sample, no error).  tests/gpu/test_march.py
 // test_unrolled_form_holds_every_step_count checks it against Settings.
 const MAX_STEPS: u32 = 64u;
 

@@ -141,7 +141,7 @@ def derive_normals(zbuf: np.ndarray, p) -> np.ndarray:
 # ----------------------------------------------------------------- hbao.wgsl
 def fma(a, b, c):
     """WGSL fma(a, b, c) as lavapipe computes it: the product rounded to float32, then
-    the sum (tests/gpu/test_pipeline.py::test_fma_rounding_is_the_twins checks it).  A
+    the sum (tests/gpu/test_march.py::test_fma_rounding_is_the_twins checks it).  A
     GPU that fuses rounds once and differs in the last bit, well within TOL."""
     return (np.asarray(a, f32) * np.asarray(b, f32)).astype(f32) + np.asarray(c, f32)
 

@@ -45,7 +45,7 @@ def test_the_forms_give_the_same_ao(renderer, case):
         np.testing.assert_array_equal(gpu.ao, cpu.ao)
     else:
         # unsnapped, the sample point itself places the ray and the compiler may round it
-        # an ulp apart between loop forms (as in test_pipeline.py::test_loop_forms_agree)
+        # an ulp apart between loop forms (as in test_march.py::test_loop_forms_agree)
         assert np.abs(gpu.raw_ao - cpu.raw_ao).max() < 1e-6
 
 

@@ -33,7 +33,7 @@ def cameras() -> dict:
 @pytest.mark.parametrize("estimator", ["hbao", "gtao"])
 @pytest.mark.parametrize("kind", list(cameras()))
 def test_gpu_matches_twin_under_each_projection(renderer, compare, kind, estimator):
-    """tests/gpu/test_pipeline.py::test_gpu_matches_twin with the other projections:
+    """tests/gpu/test_march.py::test_gpu_matches_twin with the other projections:
     the same tolerances (helpers.TOL), so a wrong ray origin, shift or radius scale in
     either the shader or the twin (a sample one texel off) fails."""
     mesh, _ = sphere_on_floor()

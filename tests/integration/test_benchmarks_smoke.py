@@ -93,7 +93,7 @@ def test_scaling_quick_run():
 def _reference_sums(gbuffer, settings, proj, w, h):
     """NumPy: per pixel, the sum of the view z that hbao.wgsl's marches load, from the
     twin's marching pixels and march loop (the twin follows hbao.wgsl step by step,
-    tests/gpu/test_pipeline.py::test_gpu_matches_twin), with hbao.wgsl main's directions; 1 where the pass
+    tests/gpu/test_march.py::test_gpu_matches_twin), with hbao.wgsl main's directions; 1 where the pass
     writes 1 without marching.  At the AO resolution of the settings, as the pass runs."""
     f32 = np.float32
     settings = settings.for_size(w, h)  # resolution 'auto', as the renderer resolves it
