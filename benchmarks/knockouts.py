@@ -4,7 +4,7 @@ taken out of a copy of the shader, timed against the real one.
     python benchmarks/knockouts.py                 # medium and the defaults, 512x512, ~2 min on lavapipe
     python benchmarks/knockouts.py --only medium --runs 61
 
-A knock-out replaces one piece of wgsl/hbao.wgsl (march_hbao, sample_at or
+A knock-out replaces one piece of wgsl/hbao*.wgsl (march_hbao, sample_at or
 tangent_sines) with something of no cost that keeps the rest of the code alive; its
 AO is wrong and only its time counts.  Each is compiled into a Renderer of its own
 from a temporary copy of wgsl/, and timed against a Renderer of the real shaders
@@ -53,7 +53,7 @@ _NO_TANGENT = (
     "    let sines = vec2<f32>(0.5, 0.25);\n    var h",
 )
 
-# name -> (what is taken out, [(text in wgsl/hbao.wgsl, its replacement), ...])
+# name -> (what is taken out, [(text in wgsl/hbao*.wgsl, its replacement), ...])
 KNOCKOUTS: dict[str, tuple[str, list[tuple[str, str]]]] = {
     "snap_correction": (
         "the face plane's sine along the snapped sample's ray (plane_dir, |t|, the combined division)",
@@ -104,19 +104,23 @@ KNOCKOUTS: dict[str, tuple[str, list[tuple[str, str]]]] = {
 
 
 def knocked_out(folder: Path, name: str) -> Path:
-    """A copy of `folder` (the shaders) with knock-out `name` applied to hbao.wgsl."""
+    """A copy of `folder` (the shaders) with knock-out `name` applied to the HBAO pass's
+    files (hbao*.wgsl), each piece where it occurs."""
     out = Path(tempfile.mkdtemp(prefix=f"wgsl-{name}-"))
     for path in folder.glob("*.wgsl"):
         shutil.copy(path, out / path.name)
-    text = (out / "hbao.wgsl").read_text()
+    texts = {p.name: p.read_text() for p in sorted(out.glob("hbao*.wgsl"))}
     for old, new in KNOCKOUTS[name][1]:
-        if text.count(old) != 1:
+        where = [f for f, t in texts.items() if old in t]
+        count = sum(t.count(old) for t in texts.values())
+        if count != 1:
             raise SystemExit(
-                f"knock-out {name!r}: its text occurs {text.count(old)} times in wgsl/hbao.wgsl, "
+                f"knock-out {name!r}: its text occurs {count} times in wgsl/hbao*.wgsl, "
                 f"not once (the shader changed; update KNOCKOUTS):\n{old}"
             )
-        text = text.replace(old, new)
-    (out / "hbao.wgsl").write_text(text)
+        texts[where[0]] = texts[where[0]].replace(old, new)
+    for f, t in texts.items():
+        (out / f).write_text(t)
     return out
 
 

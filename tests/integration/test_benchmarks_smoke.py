@@ -193,17 +193,17 @@ def test_gather_ceiling_floors_are_the_defaults_less_what_they_name(monkeypatch,
 
 
 def test_every_knockout_applies_to_the_current_shader(monkeypatch):
-    """benchmarks/knockouts.py replaces pieces of wgsl/hbao.wgsl by their text: each
+    """benchmarks/knockouts.py replaces pieces of wgsl/hbao*.wgsl by their text: each
     piece is still there exactly once and each knock-out changes the march (a shader
     edit that moved one fails here, not in the middle of a benchmark run)."""
     monkeypatch.syspath_prepend(str(BENCH))
     import knockouts
 
-    real = (ROOT / "wgsl" / "hbao.wgsl").read_text()
+    real = "".join(p.read_text() for p in sorted((ROOT / "wgsl").glob("hbao*.wgsl")))
     for name in knockouts.KNOCKOUTS:
         folder = knockouts.knocked_out(ROOT / "wgsl", name)  # SystemExit where a piece moved
         try:
-            text = (folder / "hbao.wgsl").read_text()
+            text = "".join(p.read_text() for p in sorted(folder.glob("hbao*.wgsl")))
         finally:
             shutil.rmtree(folder)
         assert text != real and len(text) < len(real), name
