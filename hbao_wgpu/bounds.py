@@ -74,7 +74,7 @@ def limit(name: str) -> int:
         return int(LIMITS[name])
     try:
         v = int(float(text))
-    except ValueError:
+    except (ValueError, OverflowError):  # 'inf' parses as a float and overflows int()
         raise ValueError(f"environment variable {env} must be a positive integer, got {text!r}") from None
     if v < 1:
         raise ValueError(f"environment variable {env} must be a positive integer, got {text!r}")

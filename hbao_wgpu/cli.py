@@ -534,12 +534,27 @@ def main(argv=None) -> int:
     except MemoryError as e:  # the host's or the GPU's (wgpu.GPUOutOfMemoryError): one line, no traceback
         print(f"hbao-wgpu: error: {_out_of_memory(e)}", file=sys.stderr)
         return 3
+    except Exception as e:
+        if not _gpu_allocation_failed(e):
+            raise
+        print(f"hbao-wgpu: error: {_out_of_memory(e)}", file=sys.stderr)
+        return 3
 
 
-def _out_of_memory(e: MemoryError) -> str:
-    """The one-line message of a MemoryError (tests/cpu/test_reliability_26.py::test_cli_out_of_memory_is_one_line)."""
-    where = "GPU memory" if type(e).__name__ == "GPUOutOfMemoryError" else "memory"
-    detail = f" ({e})" if str(e) else ""
+def _gpu_allocation_failed(e: Exception) -> bool:
+    """wgpu-native reports a texture or buffer it cannot allocate as a GPUValidationError
+    "Not enough memory left", not a GPUOutOfMemoryError (--width 16384 --height 16384
+    under a 4 GiB address space printed its traceback:
+    tests/cpu/test_reliability_26.py::test_cli_gpu_allocation_failure_is_one_line)."""
+    return type(e).__name__ == "GPUValidationError" and "not enough memory left" in str(e).lower()
+
+
+def _out_of_memory(e: Exception) -> str:
+    """The one-line message of a MemoryError or a failed GPU allocation
+    (tests/cpu/test_reliability_26.py::test_cli_out_of_memory_is_one_line)."""
+    gpu = type(e).__name__ == "GPUOutOfMemoryError" or _gpu_allocation_failed(e)
+    where = "GPU memory" if gpu else "memory"
+    detail = " ({})".format("; ".join(ln.strip() for ln in str(e).splitlines() if ln.strip())) if str(e) else ""
     return (
         f"out of {where}{detail}: use a smaller --width / --height, a coarser mesh or fewer meshes, "
         "or a machine with more memory"

@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .camera import Camera, Projection
+from .camera import MAX_SIDE, Camera, Projection
 from .settings import Settings
 
 FLOAT32_MAX = float(np.finfo(np.float32).max)
@@ -69,6 +69,11 @@ def _real(what: str, a, shape_doc: str) -> np.ndarray:
         raise ValueError(f"{what} must be a rectangular array {shape_doc}: {e}") from None
     if arr.dtype == np.bool_ or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
         raise TypeError(f"{what} must be an array of real numbers {shape_doc}, got dtype {arr.dtype}")
+    # The image size is checked before the float64 copy: a (100000, 100000) view of one
+    # value was a 74.5 GiB MemoryError, not an error about its size
+    # (tests/cpu/test_reliability_26.py::test_gbuffer_larger_than_the_largest_image_is_refused).
+    if arr.ndim >= 2 and max(arr.shape[:2]) > MAX_SIDE:
+        raise ValueError(f"{what} {shape_doc} must be at most {MAX_SIDE} pixels a side, got shape {arr.shape}")
     return arr.astype(np.float64)
 
 

@@ -177,6 +177,8 @@ def _load_file(path: str) -> list:
     size = regular_file(path, "mesh file").st_size
     kind = os.path.splitext(path)[1].lstrip(".").upper() or "mesh"
     check_mesh_file_size(path, size)
+    if kind == "GLB":
+        check_glb_chunks(path, size)
     try:
         # Garbage data make NumPy warn (or raise, under np.seterr) while trimesh parses;
         # the parts are checked below, so the message is the same in every error state
@@ -243,6 +245,31 @@ class _BoundedResolver(trimesh.resolvers.FilePathResolver):
             self.budget -= len(data)
             return data
         raise FileNotFoundError(f"{name} (inside {self.root})")
+
+
+def check_glb_chunks(path: str, size: int, max_chunks: int = 1024) -> None:
+    """ValueError naming the file when a GLB's chunks (after the 12-byte header: a length
+    and a type of 4 bytes each, then the data) declare more bytes than the file holds:
+    trimesh reads each chunk with one read(length), which asks for the whole declared
+    length at once (a 40-byte GLB declaring a 4 GB JSON chunk was "out of memory" under
+    an address-space limit: tests/cpu/test_reliability_26.py::test_glb_chunk_beyond_the_file_is_invalid).
+    The first `max_chunks` chunks are checked (a GLB has two)."""
+    with open(path, "rb") as f:
+        head = f.read(12)
+        if len(head) < 12 or head[:4] != b"glTF":
+            return  # trimesh's own error ("incorrect header on GLB file")
+        offset = 12
+        for _ in range(max_chunks):
+            if offset + 8 > size:
+                return
+            f.seek(offset)
+            length = int.from_bytes(f.read(8)[:4], "little")
+            if length > size - offset - 8:
+                raise ValueError(
+                    f"could not load mesh file {path}: not a valid GLB file (the chunk at byte {offset} declares "
+                    f"{length:,} bytes; the file holds {size:,})"
+                )
+            offset += 8 + length
 
 
 def check_mesh_file_size(path: str, size: int) -> None:

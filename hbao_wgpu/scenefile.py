@@ -220,7 +220,7 @@ def _mesh_table(t, i, path) -> tuple[str, str, np.ndarray, int]:
             raise ValueError(f"{at}.file: mesh file not found: {full} (paths are relative to the scene file)")
         return at, "file", _transform(t, at), 0
     name = t["primitive"]
-    if name not in PRIMITIVES:
+    if not isinstance(name, str) or name not in PRIMITIVES:  # a list is unhashable: a TypeError otherwise
         raise ValueError(f"{at}.primitive must be one of {', '.join(PRIMITIVES)}, got {name!r}")
     _check_keys(t, ("primitive",) + tuple(PRIMITIVES[name]) + TRANSFORM_KEYS, at)
     _primitive_values(name, t, at)
@@ -319,7 +319,7 @@ def settings_from_table(table, at="[settings]") -> Settings:
     _check_keys(table, allowed, at)
     try:
         return Settings(**radius_defaults(table))
-    except ValueError as e:
+    except (TypeError, ValueError) as e:  # a wrong type is the file's mistake too: a ValueError naming it
         raise ValueError(f"{at}: {e}") from None
 
 

@@ -50,16 +50,16 @@ import os
 import time
 from dataclasses import dataclass, field
 
-from ..bounds import limit, where
 from ..checks import boolean, integer, number
 from ..files import make_folder
 from ..framing import radius_defaults
 from ..settings import Settings
-from .dask_runner import run_dask, run_mesh_job, worker_renderer
+from .dask_runner import local_workers, run_dask, run_mesh_job, worker_renderer
 from .inputs import (
     MESH_EXTENSIONS,
     OrbitViews,
     camera_dict,
+    check_items,
     collect_inputs,
     collect_named_inputs,
     load_camera_list,
@@ -354,6 +354,7 @@ def run_batch(
     settings = Settings(**radius_defaults({})) if settings is None else settings
     cfg = BatchConfig(os.fspath(out_dir), settings, width, height, png, png_bits, npy, gbuffer, contact_sheet)
     opts = _options(throttle_s, queue_size, item_timeout_s)
+    local_workers(dask)  # a bad "local:N" before anything is planned or written
     meshes = collect_named_inputs(inputs, recursive=boolean("recursive", recursive))
     if not meshes:
         deeper = [] if recursive else collect_named_inputs(inputs, recursive=True)
@@ -363,12 +364,8 @@ def run_batch(
             else f" (looked for {', '.join(MESH_EXTENSIONS)})"
         )
         raise ValueError(f"no mesh files found in {inputs!r}{hint}")
-    specs = view_specs(views, (cfg.width, cfg.height))  # every camera checked before rendering
-    if len(meshes) * len(specs) > (cap := limit("batch_items")):
-        raise ValueError(
-            f"{len(meshes):,} meshes x {len(specs):,} views = {len(meshes) * len(specs):,} items, more than the "
-            f"{cap:,} a batch may plan ({where('batch_items')}; docs/limits.md): split the batch, or raise the bound"
-        )
+    specs = view_specs(views, (cfg.width, cfg.height), len(meshes))  # every camera checked before rendering
+    check_items(len(meshes), len(specs))
     jobs = plan(meshes, specs, cfg)
     try:
         make_folder(cfg.out_dir, "give --out (out_dir) a folder, new or existing, not a file")

@@ -73,16 +73,39 @@ def _upload(soup) -> _Uploaded | Exception:
         return e
 
 
+MAX_LOCAL_WORKERS = 64  # "local:N": each worker is a process holding a device
+
+
+def local_workers(dask) -> int | None:
+    """N of a "local" (2) or "local:N" address, None for any other address or a Client;
+    ValueError for a "local:" whose N is not an integer in [1, MAX_LOCAL_WORKERS]:
+    "local:0" and "local:-3" waited forever for workers, and "localhost:8786" (a
+    scheduler's address) started 8786 local workers
+    (tests/cpu/test_reliability_26.py::test_dask_local_workers_are_checked)."""
+    if not isinstance(dask, str) or not (dask == "local" or dask.startswith("local:")):
+        return None
+    if dask == "local":
+        return 2
+    text = dask.split(":", 1)[1]
+    n = int(text) if text.strip().isdigit() else 0
+    if not 1 <= n <= MAX_LOCAL_WORKERS:
+        raise ValueError(
+            f"--dask {dask!r}: local:N needs N, the number of local worker processes, an integer in "
+            f"[1, {MAX_LOCAL_WORKERS}]; a scheduler is given by its address (tcp://host:port)"
+        )
+    return n
+
+
 def _client(dask):
     """(client, what to close afterwards or None) for a Client, an address or "local:N"."""
     from distributed import Client
 
     if not isinstance(dask, str):
         return dask, None
-    if dask.startswith("local"):
+    n = local_workers(dask)
+    if n is not None:
         from distributed import LocalCluster
 
-        n = int(dask.split(":", 1)[1]) if ":" in dask else 2
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
         return Client(cluster), cluster
     client = Client(dask)

@@ -73,7 +73,7 @@ def _named_paths(s: str, recursive: bool) -> list[tuple[str, str]]:
         return [(p, os.path.relpath(p, s)) for p in sorted(found) if os.path.isfile(p) and _is_mesh(p)]
     if _glob.has_magic(s) and not os.path.exists(s):
         root = _glob_root(s)
-        return [(p, os.path.relpath(p, root)) for p in sorted(_glob.glob(s, recursive=True)) if os.path.isfile(p)]
+        return [(p, os.path.relpath(p, root)) for p in _glob_files(s, root)]
     if _is_mesh(s):
         return [(s, os.path.basename(s))]
     if os.path.isfile(s):
@@ -82,6 +82,27 @@ def _named_paths(s: str, recursive: bool) -> list[tuple[str, str]]:
         f"input {s!r} is not a folder, a glob that matches files, a mesh file "
         f"({', '.join(MESH_EXTENSIONS)}) or a list file"
     )
+
+
+def _glob_files(pattern: str, root: str) -> list[str]:
+    """The files matching a glob, sorted.  '**' descends into folders, never through a
+    symlink to one, as a folder input with --recursive (os.walk) does: glob.glob
+    follows them, so two links to '.' in a folder made `in/**/*.obj` run for ever
+    (tests/cpu/test_reliability_26.py::test_glob_does_not_follow_symlink_loops).
+    Names starting with '.' match no wildcard, as in glob.glob."""
+    if "**" not in pattern:
+        return sorted(p for p in _glob.glob(pattern) if os.path.isfile(p))
+    import pathlib
+
+    rel_pattern = os.path.relpath(pattern, root)
+    if os.path.basename(rel_pattern) == "**":  # pathlib's trailing '**' yields folders only
+        rel_pattern = os.path.join(rel_pattern, "*")
+    found = []
+    for p in pathlib.Path(root).glob(rel_pattern):
+        rel = p.relative_to(root).parts
+        if not any(part.startswith(".") for part in rel) and p.is_file():
+            found.append(str(p))
+    return sorted(found)
 
 
 def _is_mesh(p: str) -> bool:
@@ -145,6 +166,14 @@ class OrbitViews:
         # The CLI's --views/--elevations/--distance/--fov land here: a bad value stops
         # the batch before rendering (test_bad_views_stop_before_rendering).
         object.__setattr__(self, "count", integer("orbit view count (--views)", self.count, 1))
+        # Each view is at least one item: a count over the bound batch_items is refused
+        # before its specs are made (--views 1000000000 built a list until memory ran
+        # out: tests/cpu/test_reliability_26.py::test_orbit_view_count_is_bounded).
+        if self.count > (cap := limit("batch_items")):
+            raise ValueError(
+                f"orbit view count (--views) {self.count:,} is more than the {cap:,} items a batch may plan "
+                f"({where('batch_items')}; docs/limits.md): use fewer views, or raise the bound"
+            )
         els = self.elevations if isinstance(self.elevations, Iterable) else [self.elevations]
         els = tuple(number("orbit elevation (--elevations)", e, -90.0, 90.0, "degrees") for e in els)
         if not els:
@@ -153,20 +182,20 @@ class OrbitViews:
         object.__setattr__(self, "distance", _orbit_distance("orbit distance (--distance)", self.distance))
         object.__setattr__(self, "fov_y_deg", _fov("orbit fov_y_deg (--fov)", self.fov_y_deg))
         object.__setattr__(self, "azimuth0", number("orbit azimuth0", self.azimuth0, unit="degrees"))
-        for spec in self.specs()[: len(els)]:  # what else Camera checks (one view per elevation)
-            validate_spec(spec, "orbit views")
+        for k in range(min(len(els), self.count)):  # what else Camera checks (one view per elevation)
+            validate_spec(self._spec(k), "orbit views")
+
+    def _spec(self, k: int) -> dict:
+        return {
+            "kind": "orbit",
+            "azimuth": self.azimuth0 + 360.0 * k / self.count,
+            "elevation": self.elevations[k % len(self.elevations)],
+            "distance": self.distance,
+            "fov_y_deg": self.fov_y_deg,
+        }
 
     def specs(self) -> list[dict]:
-        return [
-            {
-                "kind": "orbit",
-                "azimuth": self.azimuth0 + 360.0 * k / self.count,
-                "elevation": self.elevations[k % len(self.elevations)],
-                "distance": self.distance,
-                "fov_y_deg": self.fov_y_deg,
-            }
-            for k in range(self.count)
-        ]
+        return [self._spec(k) for k in range(self.count)]
 
 
 def _orbit_distance(what: str, v) -> float:
@@ -183,7 +212,19 @@ def _fov(what: str, v) -> float:
     return f
 
 
-def load_camera_list(path, size=None) -> list[dict]:
+def check_items(n_meshes: int, n_views: int) -> None:
+    """ValueError unless a batch of `n_meshes` x `n_views` items is within the bound
+    batch_items; checked before the views are validated (each camera list entry makes a
+    Camera: 16 MiB of small entries took minutes before the bound refused them:
+    tests/cpu/test_reliability_26.py::test_camera_list_count_is_bounded_before_validation)."""
+    if n_meshes * n_views > (cap := limit("batch_items")):
+        raise ValueError(
+            f"{n_meshes:,} meshes x {n_views:,} views = {n_meshes * n_views:,} items, more than the "
+            f"{cap:,} a batch may plan ({where('batch_items')}; docs/limits.md): split the batch, or raise the bound"
+        )
+
+
+def load_camera_list(path, size=None, meshes: int = 1) -> list[dict]:
     """View specs from a JSON file: a list (or {"cameras": [...]}) of objects, each either
 
     * absolute: {"eye": [x, y, z], "target": [..], "up"?: [..], "near"?, "far"?, projection?}
@@ -199,7 +240,8 @@ def load_camera_list(path, size=None) -> list[dict]:
     Every entry is validated here; errors name the file and entry.  A camera list may
     come from someone else and is read as a scene file is: only a regular file (a FIFO
     or /dev/zero is refused at once) of at most the bound camera_list_bytes (16 MiB),
-    UTF-8 JSON nested at most json_depth (32) deep (hbao_wgpu.bounds; docs/cameras.md).
+    UTF-8 JSON nested at most json_depth (32) deep (hbao_wgpu.bounds; docs/cameras.md),
+    whose entries times `meshes` are within the bound batch_items (`check_items`).
     """
     path = os.fspath(path)
     text = read_text(path, "camera list", limit("camera_list_bytes"), where("camera_list_bytes"))
@@ -219,6 +261,10 @@ def load_camera_list(path, size=None) -> list[dict]:
         data = data.get("cameras")
     if not isinstance(data, list) or not data:
         raise ValueError(f"camera list {path}: expected a non-empty JSON list of cameras (or {{'cameras': [...]}})")
+    try:
+        check_items(meshes, len(data))
+    except ValueError as e:
+        raise ValueError(f"camera list {path}: {e}") from None
     return [_spec_from(c, f"camera list {path}: entry {i}", size) for i, c in enumerate(data)]
 
 
@@ -284,16 +330,18 @@ def validate_spec(spec: dict, where: str = "view", size=None) -> dict:
     return out
 
 
-def view_specs(views, size=None) -> list[dict]:
+def view_specs(views, size=None, meshes: int = 1) -> list[dict]:
     """Validated view specs from OrbitViews, an int (orbit count), a camera list file
     or a sequence of Camera / view dicts; size: the batch's (width, height), which
-    intrinsics without their own width and height are checked against."""
+    intrinsics without their own width and height are checked against; meshes: how
+    many meshes the views are for (their items are bounded before a camera list's
+    entries are validated: `check_items`)."""
     if isinstance(views, OrbitViews):
         return views.specs()
     if isinstance(views, int) and not isinstance(views, bool):
         return OrbitViews(views).specs()
     if isinstance(views, (str, os.PathLike)):
-        return load_camera_list(views, size)
+        return load_camera_list(views, size, meshes)
     if isinstance(views, Sequence):
         out = [_spec_from(v, f"view {i}", size) for i, v in enumerate(views)]
         if not out:

@@ -41,10 +41,12 @@ def read_manifest_state(path: str) -> tuple[dict, bool]:
                 break  # torn last line of a killed run
             try:
                 r = json.loads(line)
-            except json.JSONDecodeError:
+            except (json.JSONDecodeError, RecursionError):  # a line nested too deeply is not a record either
                 dirty = True
                 continue
-            if isinstance(r, dict) and "id" in r:
+            # a record's id is a string: another value (a list is not even hashable) is a bad line
+            # (tests/cpu/test_reliability_26.py::test_manifest_lines_that_are_not_records_are_dropped)
+            if isinstance(r, dict) and isinstance(r.get("id"), str):
                 recs.pop(r["id"], None)
                 recs[r["id"]] = r
             else:

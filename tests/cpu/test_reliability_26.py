@@ -623,3 +623,183 @@ def test_loader_process_stops_a_slow_load_and_bounds_memory(tmp_path, monkeypatc
             loader.load(str(tmp_path / "none.obj"), 60)
     finally:
         loader.close()
+
+
+# ---------------------------------------------------------------- the final hostile pass
+# What a fresh pass of hostile inputs against the fixes above still found
+# (/tmp/audit/harness.py; each test fails on 6e57265).
+def test_bound_given_as_inf_is_an_error(monkeypatch):
+    """HBAO_MAX_MESH_PARSE_BYTES=inf printed an OverflowError traceback."""
+    from hbao_wgpu import bounds
+
+    for text in ("inf", "-inf", "1e400"):
+        monkeypatch.setenv("HBAO_MAX_MESH_PARSE_BYTES", text)
+        with pytest.raises(ValueError, match=f"HBAO_MAX_MESH_PARSE_BYTES must be a positive integer, got '{text}'"):
+            bounds.limit("mesh_parse_bytes")
+
+
+def test_orbit_view_count_is_bounded(monkeypatch):
+    """--views 1000000000 built the list of views until memory ran out (3.8 GB, then
+    "out of memory" under a 4 GiB cap) before the batch_items bound was checked."""
+    import time
+
+    from hbao_wgpu.batch import OrbitViews
+
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match=r"--views\) 1,000,000,000 is more than the 5,000,000 items .*HBAO_MAX_BATCH"):
+        OrbitViews(1_000_000_000)
+    assert time.perf_counter() - t0 < 1.0
+    monkeypatch.setenv("HBAO_MAX_BATCH_ITEMS", "3")
+    with pytest.raises(ValueError, match="4 is more than the 3 items"):
+        OrbitViews(4)
+    assert [s["elevation"] for s in OrbitViews(3, elevations=(10, 40)).specs()] == [10, 40, 10]
+
+
+@pytest.mark.parametrize("address", ["local:0", "local:-3", "local:abc", "local:", "local:65"])
+def test_dask_local_workers_are_checked(tmp_path, address):
+    """--dask local:-3 (and local:0) waited for workers for ever; the address is
+    checked before anything is planned or written."""
+    from hbao_wgpu.batch import run_batch
+
+    mesh = tmp_path / "tri.obj"
+    mesh.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    with pytest.raises(ValueError, match=r"local:N needs N, the number of local worker processes, .* in \[1, 64\]"):
+        run_batch(str(mesh), 1, tmp_path / "out", dask=address)
+    assert not (tmp_path / "out").exists()
+
+
+def test_dask_scheduler_named_localhost_is_not_a_local_cluster():
+    """ "localhost:8786" (a scheduler's address) was read as local:8786: 8786 worker processes."""
+    from hbao_wgpu.batch.dask_runner import local_workers
+
+    assert local_workers("localhost:8786") is None and local_workers("tcp://localhost:8786") is None
+    assert local_workers("local") == 2 and local_workers("local:4") == 4 and local_workers(None) is None
+
+
+def test_glob_does_not_follow_symlink_loops(tmp_path):
+    """`batch 'in/**/*.obj'` with two links to '.' in the folder ran for ever (glob.glob
+    follows symlinked folders); '**' now walks as --recursive does."""
+    import time
+
+    from hbao_wgpu.batch.inputs import collect_named_inputs
+
+    (tmp_path / "in" / "a").mkdir(parents=True)
+    for p in ("in/top.obj", "in/a/deep.obj", "in/.hidden.obj", "in/a/notes.txt"):
+        (tmp_path / p).write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    for name, target in (("l1", "."), ("l2", "."), ("l3", "..")):
+        os.symlink(target, tmp_path / "in" / name)
+    root = str(tmp_path / "in")
+    t0 = time.perf_counter()
+    got = collect_named_inputs(os.path.join(root, "**", "*.obj"))
+    assert time.perf_counter() - t0 < 5.0
+    assert [name for _, name in got] == [os.path.join("a", "deep.obj"), "top.obj"]
+    assert [name for _, name in collect_named_inputs(os.path.join(root, "**"))] == [
+        os.path.join("a", "deep.obj"),
+        os.path.join("a", "notes.txt"),
+        "top.obj",
+    ]  # a trailing '**' matches files, as glob.glob's did
+    assert [name for _, name in collect_named_inputs(os.path.join(root, "*.obj"))] == ["top.obj"]
+
+
+def test_glb_chunk_beyond_the_file_is_invalid(tmp_path):
+    """A 40-byte GLB declaring a 4 GB JSON chunk was "out of memory loading mesh file"
+    under an address-space limit (trimesh asks for the declared length at once)."""
+    import struct
+
+    from hbao_wgpu.scene import to_soup
+
+    bad = tmp_path / "m.glb"
+    bad.write_bytes(b"glTF" + struct.pack("<III", 2, 40, 0xFFFFFF00) + b"JSON" + b"{}" * 10)
+    with pytest.raises(ValueError, match=r"m.glb: not a valid GLB file \(the chunk at byte 12 declares 4,294,967,040"):
+        to_soup(str(bad))
+    good = tmp_path / "box.glb"
+    trimesh.creation.box().export(str(good))
+    assert len(to_soup(str(good)).faces) == 12
+
+
+def test_cli_gpu_allocation_failure_is_one_line(capsys, monkeypatch):
+    """--width 16384 --height 16384 under a 4 GiB address space printed a traceback:
+    wgpu-native reports the texture it cannot allocate as a GPUValidationError "Not
+    enough memory left", not as a MemoryError.  Other validation errors still raise."""
+    import wgpu
+
+    import hbao_wgpu.cli as cli
+
+    msg = "Validation Error\n\nCaused by:\n  In wgpuDeviceCreateTexture\n    Not enough memory left.\n"
+
+    def fails(args):
+        raise wgpu.GPUValidationError(msg)
+
+    parser = cli.build_parser
+    monkeypatch.setattr(cli, "build_parser", lambda: _with_func(parser(), fails))
+    assert cli.main(["render", "--width", "16384", "--height", "16384"]) == 3
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert err.startswith("hbao-wgpu: error: out of GPU memory (") and "Not enough memory left" in err
+
+    msg = "Validation Error\n\nCaused by:\n  In wgpuQueueSubmit\n    something else\n"
+    with pytest.raises(wgpu.GPUValidationError):
+        cli.main(["render"])
+
+
+@pytest.mark.parametrize("line", ['directions = "many"', 'blur = ["a"]', "attenuation = 3"])
+def test_scene_settings_of_a_wrong_type_name_the_file(tmp_path, line):
+    """`directions = "many"` in a scene file's [settings] was a TypeError traceback on
+    the command line (the CLI reports ValueErrors)."""
+    from hbao_wgpu.scenefile import load_scene
+
+    f = tmp_path / "s.toml"
+    f.write_text(f'[settings]\n{line}\n[[mesh]]\nprimitive = "box"\n[[camera]]\neye = [2, 2, 2]\n')
+    with pytest.raises(ValueError, match=r"s.toml: \[settings\]: settings\.\w+ must be"):
+        load_scene(f)
+
+
+def test_camera_list_count_is_bounded_before_validation(tmp_path, monkeypatch):
+    """200,000 camera list entries (7 MB) with HBAO_MAX_BATCH_ITEMS=1000 were all made
+    into Cameras (minutes) before the bound refused them; now the count is checked first."""
+    import json
+    import time
+
+    from hbao_wgpu.batch import run_batch
+
+    mesh = tmp_path / "tri.obj"
+    mesh.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    cams = tmp_path / "cams.json"
+    cams.write_text(json.dumps([{"azimuth": i % 360, "elevation": 10} for i in range(200_000)]))
+    monkeypatch.setenv("HBAO_MAX_BATCH_ITEMS", "1000")
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match=r"cams.json: 1 meshes x 200,000 views = 200,000 items, more than the 1,000"):
+        run_batch(str(mesh), str(cams), tmp_path / "out")
+    assert time.perf_counter() - t0 < 5.0 and not (tmp_path / "out").exists()
+
+
+def test_manifest_lines_that_are_not_records_are_dropped(tmp_path):
+    """A manifest line nested 100,000 deep was a RecursionError traceback, and a record
+    whose id is a list a TypeError; both are bad lines, dropped like a torn one."""
+    from hbao_wgpu.batch.manifest import read_manifest_state
+
+    m = tmp_path / "manifest.jsonl"
+    good = '{"id": "a_v000", "status": "ok"}\n'
+    m.write_text(good + "[" * 100_000 + "]" * 100_000 + "\n" + '{"id": ["x"]}\n' + '{"id": 3}\n')
+    recs, dirty = read_manifest_state(str(m))
+    assert list(recs) == ["a_v000"] and dirty
+
+
+def test_scene_primitive_of_a_wrong_type_names_the_file(tmp_path):
+    """`primitive = ["box"]` was a TypeError traceback (unhashable type: 'list')."""
+    from hbao_wgpu.scenefile import load_scene
+
+    f = tmp_path / "s.toml"
+    f.write_text('[[mesh]]\nprimitive = ["box"]\n[[camera]]\neye = [2, 2, 2]\n')
+    with pytest.raises(ValueError, match=r"s.toml: \[\[mesh\]\] #1.primitive must be one of box, sphere"):
+        load_scene(f)
+
+
+@pytest.mark.parametrize("with_normals", [True, False], ids=["normals", "depth only"])
+def test_gbuffer_larger_than_the_largest_image_is_refused(with_normals):
+    """A (100000, 100000) depth (a broadcast view of one value: no memory of its own)
+    was a numpy MemoryError for 74.5 GiB, not an error about its size."""
+    depth = np.broadcast_to(np.float32(5.0), (100_000, 100_000))
+    normals = np.broadcast_to(np.float32(1.0), (100_000, 100_000, 3)) if with_normals else None
+    with pytest.raises(ValueError, match=r"must be at most 16384 pixels a side, got shape \(100000, 100000"):
+        prepare_gbuffer(normals, depth, CAM, "linear")
