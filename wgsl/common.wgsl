@@ -4,7 +4,7 @@
 #include "depth.wgsl"
 #include "reads.wgsl"
 
-// Group 0 is the same in every compute pass (hbao_wgpu/gpu/passes.py, SHARED):
+// Group 0 is the same in every compute pass (hbao_wgpu/gpu/passes/, SHARED):
 // the constants and the view-z texture written by the depth-linearisation pass
 // (0 = background), read with load_r32 (reads.wgsl: a sampled or a read-only storage
 // texture, per Renderer(reads=...)).  Each pass's own resources are in group 1.

@@ -2,7 +2,7 @@
 // texel i * 2^l (a fixed texel of each 2^l block, as wgsl/downsample.wgsl takes one of
 // each block: every value is a point on a real surface, where an average across a depth
 // edge is a point on none; a background texel stays background).  Level 0 is a copy of
-// the AO resolution's view z (gpu/passes.py DepthMipsPass).  Every level is read from
+// the AO resolution's view z (gpu/passes/ DepthMipsPass).  Every level is read from
 // the AO-resolution view z itself, never from the chain it writes; the levels lie side
 // by side in one texture (depth_mips_atlas.wgsl).
 // The HBAO pass reads far samples from coarser levels (hbao.wgsl, load_depth).

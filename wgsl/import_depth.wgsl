@@ -14,7 +14,7 @@
 // background, one already unit to 1e-6 is used as given, any other is normalised,
 // and one facing away from the camera is flipped (hbao_wgpu/gbuffer.py's rules).
 // g_out is a scratch texture the pass copies over the G-buffer when normals are
-// given (hbao_wgpu/gpu/passes.py, ImportDepthPass); without, the normals pass writes
+// given (hbao_wgpu/gpu/passes/, ImportDepthPass); without, the normals pass writes
 // every G-buffer texel and g_out (a placeholder (0, 0, 1)) goes unused.
 // LAYER2: the second depth layer (Settings.layers = 2) into layer 2's view z; binding 1
 // is then layer 1's view z (written by the dispatch before), and a texel where layer 1

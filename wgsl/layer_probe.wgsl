@@ -1,4 +1,4 @@
-// Settings.layers = 'auto': the probe's count over the AO texels (hbao_wgpu/gpu/passes.py,
+// Settings.layers = 'auto': the probe's count over the AO texels (hbao_wgpu/gpu/passes/,
 // LayerProbePass).  ao_one and ao_two are the probe march (4 directions x 4 steps, no
 // noise) with one and with two layers over every STRIDE-th AO texel along each axis;
 // counts[0] gets every such surface texel (view z != 0),

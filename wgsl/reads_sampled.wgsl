@@ -1,7 +1,7 @@
 // The compute passes' per-sample float texture reads (r32float, rg32float, rgba32float) as sampled textures (textureLoad at level 0):
 // what `#include "reads.wgsl"` gives with Renderer(reads='sampled'), the default on a
 // GPU.  wgsl/reads_storage.wgsl is the same interface on read-only storage textures;
-// hbao_wgpu/gpu/shaders.py picks one, hbao_wgpu/gpu/passes.py (texel_reads) the
+// hbao_wgpu/gpu/shaders.py picks one, hbao_wgpu/gpu/passes/ (texel_reads) the
 // matching bind-group layout entry.  Both read the same bits
 // (tests/gpu/test_reads.py::test_sampled_and_storage_reads_give_the_same_ao).
 alias TexR32 = texture_2d<f32>;

@@ -1,4 +1,4 @@
-// Tile lists (hbao_wgpu/gpu/passes.py TilesPass): the tiles of WORKGROUP_SIZE x
+// Tile lists (hbao_wgpu/gpu/passes/ TilesPass): the tiles of WORKGROUP_SIZE x
 // WORKGROUP_SIZE AO texels a pass runs over, dispatched indirectly, the others left out
 // because they need no work.  The HBAO pass and the upsample each run a list step first
 // (wgsl/tiles.wgsl, which lists for the blur too; tiles_upsample.wgsl; both with

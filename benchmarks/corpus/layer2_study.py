@@ -98,8 +98,8 @@ def facing(r, doc, plan) -> list[dict]:
     peel then takes every shell fragment as a front face): the shell is closed, so the
     peel marks the walls seen behind a figure as back faces, and the march takes the
     figure as solid up to the wall.  The flag is set through the renderer's own
-    hbao_wgpu.gpu.passes.vertex_orientation, wrapped for this part only."""
-    import hbao_wgpu.gpu.passes as passes
+    hbao_wgpu.gpu.passes.gbuffer.vertex_orientation, wrapped for this part only."""
+    import hbao_wgpu.gpu.passes.gbuffer as passes
 
     size_label, w, h, cams, rays, _ = plan
     orig = passes.vertex_orientation

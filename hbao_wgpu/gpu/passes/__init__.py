@@ -1,0 +1,82 @@
+"""The passes, one object each: its shader, its bind-group layouts, its override
+constants from the settings, and an `encode` step that records it into a command
+encoder under the timestamp slot the renderer hands it.
+
+Bind groups: group 0 is shared.  Every compute pass binds the constants block at
+group 0 binding 0 and (where it reads it) the view-z texture at binding 1
+(wgsl/common.wgsl); each pass's own resources are in group 1.  The float textures
+the compute passes read per sample (load_r32, load_rg32, load_rgba32: wgsl/reads_*.wgsl)
+are bound as sampled or as read-only storage textures, one kind per renderer
+(SharedLayouts.reads).  The G-buffer render pass has only its camera uniform, at group 0.
+"""
+
+from .base import (
+    READ_STORAGE,
+    SHADER_FORMS,
+    STORAGE,
+    STORE_R32,
+    STORE_RGBA32,
+    UNFILTERABLE,
+    UNIFORM,
+    VERTEX_POSITIONS,
+    Frame,
+    GpuMesh,
+    Indirect,
+    Pass,
+    Pipelines,
+    S,
+    SharedLayouts,
+    _groups,
+    _layout,
+    forced,
+    params_buffer,
+    record_steps,
+    shared_layouts,
+    storage_textures,
+    texel_reads,
+)
+from .blur import BlurPass, UpsamplePass
+from .depth import DepthMipsPass, DownsamplePass, LayerPairPass, LinearizeDepthPass, NormalsPass
+from .gbuffer import GBufferPass, PeelPass
+from .hbao import HbaoPass, LayerProbePass, TilesPass
+from .textures import ExportPass, ImportDepthPass
+
+__all__ = [
+    "S",
+    "UNFILTERABLE",
+    "STORE_R32",
+    "STORE_RGBA32",
+    "UNIFORM",
+    "STORAGE",
+    "READ_STORAGE",
+    "VERTEX_POSITIONS",
+    "SHADER_FORMS",
+    "texel_reads",
+    "SharedLayouts",
+    "GpuMesh",
+    "Frame",
+    "_groups",
+    "Pipelines",
+    "Pass",
+    "Indirect",
+    "record_steps",
+    "_layout",
+    "storage_textures",
+    "shared_layouts",
+    "params_buffer",
+    "forced",
+    "BlurPass",
+    "UpsamplePass",
+    "DepthMipsPass",
+    "DownsamplePass",
+    "LayerPairPass",
+    "LinearizeDepthPass",
+    "NormalsPass",
+    "GBufferPass",
+    "PeelPass",
+    "HbaoPass",
+    "LayerProbePass",
+    "TilesPass",
+    "ExportPass",
+    "ImportDepthPass",
+]
