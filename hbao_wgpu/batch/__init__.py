@@ -46,6 +46,7 @@ view, status, error) are rebuilt from the manifest for the whole plan (`sheet`);
 
 from __future__ import annotations
 
+import errno
 import os
 import time
 from dataclasses import dataclass, field
@@ -158,8 +159,24 @@ def _start(jobs, cfg: BatchConfig, resume: bool, lock: OutputLock) -> _State:
         write_manifest_atomic(st.mpath, old.values())  # drop torn lines and superseded records
         st.dirty = False
     if st.n_todo and not st.read_only:
+        _check_fixed_names(cfg)
         reserve_summary_room(cfg.out_dir)
     return st
+
+
+def _check_fixed_names(cfg: BatchConfig) -> None:
+    """OSError before anything is rendered when a file the batch writes at its end is a
+    folder (summary.json as a folder failed with "[Errno 21] Is a directory" after every
+    item was rendered: tests/cpu/test_reliability_26.py::test_fixed_output_names_that_are_folders)."""
+    names = [SUMMARY] + ([SHEET, INDEX] if cfg.contact_sheet else [])
+    for name in names:
+        path = os.path.join(cfg.out_dir, name)
+        if os.path.isdir(path):
+            raise OSError(
+                errno.EISDIR,
+                f"{path} is a folder: the batch writes its {name} there at the end; "
+                "remove it (or choose another --out) and run again",
+            )
 
 
 def _execute(st: _State, prog: Progress, renderer, dask, opts: dict):

@@ -70,6 +70,8 @@ class OutputLock:
         except OSError as e:
             if os.path.islink(self.path):  # ELOOP (or EMLINK on some systems)
                 raise _refuse(self.path, f"is a symbolic link (to {os.readlink(self.path)})") from None
+            if os.path.isdir(self.path):  # EISDIR: "[Errno 21] Is a directory" said neither what nor what to do
+                raise _refuse(self.path, "is a folder") from None
             if e.errno not in _READ_ONLY:
                 raise
             self.why = e

@@ -803,3 +803,27 @@ def test_gbuffer_larger_than_the_largest_image_is_refused(with_normals):
     normals = np.broadcast_to(np.float32(1.0), (100_000, 100_000, 3)) if with_normals else None
     with pytest.raises(ValueError, match=r"must be at most 16384 pixels a side, got shape \(100000, 100000"):
         prepare_gbuffer(normals, depth, CAM, "linear")
+
+
+def test_lock_file_that_is_a_folder_says_what_to_do(tmp_path):
+    """out/.batch.lock as a folder was "[Errno 21] Is a directory: 'out/.batch.lock'"."""
+    from hbao_wgpu.batch.lock import LOCK_FILE, OutputLock
+
+    (tmp_path / LOCK_FILE).mkdir()
+    with pytest.raises(OSError, match=r"\.batch\.lock is a folder: a batch writes its lock there .* remove it"):
+        with OutputLock(str(tmp_path)):
+            pass
+
+
+@pytest.mark.parametrize("name", ["summary.json", "contact_sheet.png", "index.html"])
+def test_fixed_output_names_that_are_folders(tmp_path, name):
+    """out/summary.json as a folder failed with "[Errno 21] Is a directory" after every
+    item had been rendered; now before the first one (no renderer is asked for)."""
+    from hbao_wgpu.batch import run_batch
+
+    mesh = tmp_path / "tri.obj"
+    mesh.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    (tmp_path / "out" / name).mkdir(parents=True)
+    with pytest.raises(OSError, match=f"{name} is a folder: the batch writes its {name} there at the end; remove it"):
+        run_batch(str(mesh), 1, tmp_path / "out", width=16, height=16, renderer=object(), quiet=True)
+    assert sorted(os.listdir(tmp_path / "out")) == [".batch.lock", name]
