@@ -485,7 +485,8 @@ def test_largest_size_the_device_allows(renderer, save_failure_images, wide):
 def test_beyond_the_device_limit_is_a_clear_error(renderer):
     builds = renderer.pipeline_builds
     n = renderer.max_side + 1
-    with pytest.raises(ValueError, match="max-texture-dimension-2d|width|height"):
+    # the device's limit, or the largest image any call takes (camera.MAX_SIDE) where that is lower
+    with pytest.raises(ValueError, match="max-texture-dimension-2d|width|height|pixels a side"):
         renderer.render_gbuffer_input(
             np.zeros((1, n, 3), np.float32), np.ones((1, n), np.float32), hb.Camera(width=4, height=4)
         )
