@@ -13,24 +13,6 @@ from hbao_wgpu.params import gpu_constants
 from hbao_wgpu.validation import twin
 
 from helpers import demo, quad
-from helpers import twin_inputs as _twin_inputs
-
-# ---------------------------------------------------------------- scenes
-
-
-def mesh_file_scene(tmp_path):
-    """A torus and a box written to a PLY file, loaded back through trimesh."""
-    torus = trimesh.creation.torus(major_radius=1.0, minor_radius=0.35)
-    box = trimesh.creation.box(extents=(3, 0.2, 3))
-    box.apply_translation((0, -0.45, 0))
-    path = tmp_path / "scene.ply"
-    trimesh.util.concatenate([torus, box]).export(path)
-    return str(path), hb.Camera(eye=(1.5, 2.5, 2.5), target=(0, 0, 0), near=0.2, far=20, width=80, height=72)
-
-
-def twin_inputs(res, camera, settings):
-    return _twin_inputs(camera, settings)
-
 
 # ---------------------------------------------------------------- behaviour
 
