@@ -183,10 +183,10 @@ class Settings:
         None,
         "Cache-aware sampling (as XeGTAO does): march samples 2^(l+3) AO texels or more from the "
         "pixel read view z from level l of a MIP chain (one fixed texel of each 2x2 block, so every "
-        "value is a real surface point, and the sample sits at that texel), up to level 4. On lavapipe "
-        "at 1920x1080 (quiet machine) HBAO + chain took 1.12-1.29x the time without it, for every "
-        "preset, and mean |e| changed by 0-3 percent, so it is off by default; on a GPU the coarser levels "
-        "keep far taps in cache (not measured yet).",
+        "value is a real surface point, and the sample sits at that texel), up to level 4. Off by "
+        "default: on lavapipe it costs time at every preset and hardly changes the error "
+        "(docs/performance.md, cache-aware sampling); on a GPU the coarser levels keep far taps in "
+        "cache (not measured yet).",
         "bool",
     )
     # ---- blur ------------------------------------------------------------

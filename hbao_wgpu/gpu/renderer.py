@@ -354,8 +354,8 @@ def check_reads(reads) -> None:
 
 def resolve_reads(reads: str, adapter_info: dict) -> str:
     """Renderer(reads=...): 'sampled' or 'storage' as given, or for 'auto' the faster
-    kind measured on the adapter's kind: 'storage' on a CPU adapter (lavapipe: the HBAO
-    pass 0.60-0.72x in two runs of benchmarks/gather_ceiling.py), 'sampled' on a GPU,
+    kind measured on the adapter's kind: 'storage' on a CPU adapter (lavapipe's storage
+    loads are inline code: docs/performance.md has the times), 'sampled' on a GPU,
     the kind the published HBAO implementations read (no GPU measurement of the
     other yet); 'sampled' on wgpu's OpenGL backend (Renderer._storage_refused)."""
     check_reads(reads)
