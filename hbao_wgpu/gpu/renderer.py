@@ -372,9 +372,9 @@ class Renderer:
     `reads`: how the compute passes read their float textures per sample (view z, AO,
     the layer pair, the upsample's normals): as sampled textures ('sampled') or
     read-only storage textures ('storage'); 'auto' picks per adapter (resolve_reads),
-    and 'sampled' where the device's max-storage-textures-per-shader-stage cannot hold
-    the storage form (WebGPU's default, 4, cannot: the upsample binds 5); 'storage' on
-    such a device is a ValueError.  The two read the same texel values, so the AO is the same bit for bit; only the
+    and 'sampled' where the device cannot run the storage form (Renderer._storage_refused:
+    its stage limit, rg32float storage, wgpu's OpenGL backend); 'storage' on such a
+    device is a ValueError.  The two read the same texel values, so the AO is the same bit for bit; only the
     time differs (tests/gpu/test_reads.py)."""
 
     def __init__(self, device: wgpu.GPUDevice | None = None, reads: str = "auto", forms: str = "auto"):
