@@ -10,7 +10,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .camera import Camera, Projection, nearest_visible_depth
+from .camera import Camera, Projection
+from .frustum import nearest_visible_depth
 from .settings import Settings
 
 #: The compute workgroup is WORKGROUP_SIZE x WORKGROUP_SIZE invocations, in the

@@ -18,7 +18,8 @@ from types import MappingProxyType
 import numpy as np
 import wgpu
 
-from ..camera import Camera, Projection, padded_camera
+from ..camera import Camera, Projection
+from ..frustum import padded_camera
 from ..gbuffer import check_layers, prepare_gbuffer, prepare_layer2, visible_radius
 from ..params import (
     LAYER_PROBE_SHARE,

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 import hbao_wgpu as hb
-from hbao_wgpu.camera import Projection, nearest_visible_depth, padded_camera
+from hbao_wgpu.camera import Projection
+from hbao_wgpu.frustum import nearest_visible_depth, padded_camera
 from hbao_wgpu.params import crop_guard, gpu_constants, guard_margin, shift_noise
 
 CAMERAS = {

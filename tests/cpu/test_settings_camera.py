@@ -178,10 +178,10 @@ def test_auto_resolution_follows_the_image_size():
 @pytest.mark.parametrize("factor", [1, 2, 4])
 @pytest.mark.parametrize("size", [1, 2, 3, 5, 7, 8, 94, 95, 97])
 def test_ao_resolution_clip_puts_each_ao_texel_on_its_source_texel(size, factor):
-    """camera.ao_resolution_clip (the low-resolution peel's projection, PeelPass): the ray
+    """raster_camera.ao_resolution_clip (the low-resolution peel's projection, PeelPass): the ray
     through AO texel i's centre is the ray through full-resolution texel factor*i's centre,
     along x and along y (NDC y up, rows down), on sides factor does and does not divide."""
-    from hbao_wgpu.camera import ao_resolution_clip
+    from hbao_wgpu.gpu.raster_camera import ao_resolution_clip
 
     low = -(-size // factor)
     sx, sy, ox, oy = ao_resolution_clip(size, size, factor)
@@ -198,7 +198,7 @@ def test_ao_resolution_clip_puts_each_ao_texel_on_its_source_texel(size, factor)
 def test_camera_block_moves_only_the_rasteriser_rows():
     """camera_block with a factor changes proj_zo's x and y rows alone: the view, proj_zo's
     z and w rows (the depth the peel stores and tests) and proj_gl are the factor-1 block's."""
-    from hbao_wgpu.camera import camera_block
+    from hbao_wgpu.gpu.raster_camera import camera_block
 
     cam = hb.Camera(eye=(1, 2, 3), target=(0, 0, 0), width=95, height=78)
     one, two = (np.frombuffer(camera_block(cam, None, f), np.float32).reshape(3, 4, 4) for f in (1, 2))

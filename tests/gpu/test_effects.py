@@ -11,8 +11,8 @@ import pytest
 import trimesh
 
 import hbao_wgpu as hb
-from hbao_wgpu.camera import aabb_in_frustum
 from hbao_wgpu.gpu import NOISE_SIZE, Renderer, shader_source
+from hbao_wgpu.gpu.raster_camera import aabb_in_frustum
 from hbao_wgpu.params import hbao_constants
 from hbao_wgpu.validation import twin
 

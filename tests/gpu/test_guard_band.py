@@ -11,7 +11,8 @@ import trimesh
 import wgpu
 
 import hbao_wgpu as hb
-from hbao_wgpu.camera import Projection, padded_camera
+from hbao_wgpu.camera import Projection
+from hbao_wgpu.frustum import padded_camera
 from hbao_wgpu.gpu import Renderer
 from hbao_wgpu.noise import noise_texture
 from hbao_wgpu.params import gpu_constants, resolution_factor

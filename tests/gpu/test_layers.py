@@ -67,7 +67,7 @@ def _sloped_layers():
     sample points lie off their own centres by a quarter texel; quartered, the sides are
     not multiples of 4 (the last block is cut) and the offset is another.  (A side not
     divisible by 2 would put the halved sample points at the AO texel centres
-    themselves: camera.ao_resolution_clip's offset is 0 there, and a wrong 0 would pass.)"""
+    themselves: raster_camera.ao_resolution_clip's offset is 0 there, and a wrong 0 would pass.)"""
     floor = trimesh.creation.box(extents=(8, 0.1, 8)).apply_translation((0, -0.05, 0))
     panel = trimesh.Trimesh(
         [[-3, 0.8, -2.5], [0.6, 1.0, -2.5], [0.6, 1.6, 1.5], [-3, 1.4, 1.5]], [[0, 1, 2], [0, 2, 3]], process=False
@@ -97,7 +97,7 @@ def _smooth_at(z: np.ndarray, f: int, shape: tuple) -> np.ndarray:
     "resolution, guard", [("half", 0.0), ("quarter", 0.0), ("half", 0.5)], ids=["half", "quarter", "half-guard"]
 )
 def test_low_resolution_peel_samples_layer_one_texels(renderer, resolution, guard):
-    """The peel at the AO resolution (camera.ao_resolution_clip) samples each texel i at the
+    """The peel at the AO resolution (raster_camera.ao_resolution_clip) samples each texel i at the
     centre of full-resolution pixel f*i: its layer 2 is the full-resolution peel's texel f*i
     up to rounding, away from edges, on an image whose sides f does not divide (the last
     AO texel's block is cut) and under a guard band (the padded image's sides).  The floor

@@ -41,7 +41,7 @@ def test_params_struct_is_generated_into_every_compute_shader(renderer):
 
 
 def test_mat4_upload_is_column_major():
-    from hbao_wgpu.camera import mat4_bytes
+    from hbao_wgpu.gpu.raster_camera import mat4_bytes
 
     m = glm.perspective(glm.radians(60.0), 1.5, 0.1, 10.0)
     assert mat4_bytes(m) == m.to_bytes()  # PyGLM's own bytes are column-major, as WGSL wants

@@ -10,9 +10,10 @@ import wgpu
 from pyglm import glm
 
 import hbao_wgpu as hb
-from hbao_wgpu.camera import Projection, proj_reversed_z
+from hbao_wgpu.camera import Projection
 from hbao_wgpu.gpu import Renderer
 from hbao_wgpu.gpu.external import webgpu_decode
+from hbao_wgpu.gpu.raster_camera import proj_reversed_z
 
 from helpers import plane_mesh, read_texture, upload_texture
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import wgpu
 
-from ...camera import aabb_in_frustum, camera_block
 from ...facing import vertex_orientation
 from ...params import (
     DEPTH_CODE,
     layer_separation,
 )
+from ..raster_camera import aabb_in_frustum, camera_block
 from ..resources import Targets
 from .base import (
     UNFILTERABLE,
