@@ -1,4 +1,4 @@
-"""What benchmarks/gather_ceiling.py and benchmarks/scaling.py share: where results
+"""What the benchmarks share: where results
 go (a smoke run never writes the committed results), the record of the run (exact
 command, adapter, CPUs, load, date) and an all-or-nothing JSON write.
 """

@@ -61,7 +61,7 @@ def pass_times() -> str:
         cells = [f"{r[f'{p}_ms_median']:.1f} ms" for p in ("gbuffer", "downsample", "hbao", "blur", "upsample")]
         rows.append(f"| {_size(r['width'], r['height'])} | " + " | ".join(cells) + f" | {r['wall_ms_median']:.0f} ms |")
     runs = d["results"][0]["runs"]
-    return "\n".join([head, *rows, "", f"{_machine(d)} Medians of {runs} runs; `python benchmarks/pass_times.py`."])
+    return "\n".join([head, *rows, "", f"{_machine(d)} Medians of {runs} runs; `python benchmarks/times.py passes`."])
 
 
 def preset_times() -> str:
@@ -80,7 +80,7 @@ def preset_times() -> str:
         for s, c in cells.items()
     ]
     n = d["results"][0]["wall_ms"]["n"]
-    tail = f"{_machine(d)} {size}, medians of {n}; `python benchmarks/preset_times.py`."
+    tail = f"{_machine(d)} {size}, medians of {n}; `python benchmarks/times.py presets`."
     return "\n".join([head, *rows, "", tail])
 
 

@@ -1,6 +1,6 @@
-"""benchmarks/gather_ceiling.py and benchmarks/scaling.py: their --quick runs finish,
-write the JSON they promise, and leave the committed results alone; the ceiling
-kernel loads exactly the texels the HBAO march loads."""
+"""The kept benchmarks: their --quick runs finish, write the JSON they promise, and
+leave the committed results alone; the ceiling kernel loads exactly the texels the
+HBAO march loads."""
 
 from __future__ import annotations
 
@@ -26,45 +26,56 @@ from hbao_wgpu.validation import twin
 
 ROOT = Path(__file__).resolve().parents[2]
 BENCH = ROOT / "benchmarks"
-COMMITTED = [
-    ROOT / "benchmarks" / "results" / "gather_ceiling.json",
-    ROOT / "benchmarks" / "results" / "scaling.json",
-    ROOT / "docs" / "img" / "scaling.png",
-]
-RECORD_KEYS = {"command", "adapter", "cpu_count", "load_average_start", "load_average_end", "date", "results"}
+RECORD_KEYS = {"command", "adapter", "cpu_count", "load_average_start", "load_average_end", "date"}
+
+
+def _committed() -> list[Path]:
+    """The committed results a quick run must leave alone (the corpus benchmark's, which
+    another tool writes, aside: tests/integration/test_corpus_benchmark_smoke.py)."""
+    results = [p for p in sorted((BENCH / "results").iterdir()) if not p.name.startswith("corpus_accuracy")]
+    return [*results, ROOT / "docs" / "img" / "scaling.png"]
 
 
 def _snapshot():
-    return {p: (p.stat().st_mtime_ns, p.read_bytes()) if p.exists() else None for p in COMMITTED}
+    return {p: (p.stat().st_mtime_ns, p.read_bytes()) if p.exists() else None for p in _committed()}
 
 
-def _run_quick(script: str) -> dict:
-    """Run `script --quick`; returns its JSON (the path it printed last)."""
+def _run_quick(script: str, *args: str, limit_s: float = 30) -> dict:
+    """Run `script [args] --quick`; returns its JSON (the path it printed last)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "XDG_RUNTIME_DIR": "/tmp"}
     before = _snapshot()
     t0 = time.perf_counter()
     proc = subprocess.run(
-        [sys.executable, str(BENCH / script), "--quick"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120
+        [sys.executable, str(BENCH / script), *args, "--quick"],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=180,
     )
     elapsed = time.perf_counter() - t0
     assert proc.returncode == 0, proc.stderr[-3000:]
     # A quick run takes 8-12 s on lavapipe with 2 cores (mostly imports and device
     # creation), up to ~25 s when other jobs load the cores; a full run takes minutes,
     # so 30 s still catches a --quick that fell back to the full sizes.
-    assert elapsed < 30, f"{script} --quick took {elapsed:.1f} s"
+    assert elapsed < limit_s, f"{script} {' '.join(args)} --quick took {elapsed:.1f} s"
     assert _snapshot() == before, "a --quick run changed the committed results"
     written = Path(proc.stdout.strip().splitlines()[-1].removeprefix("wrote "))
-    assert written.is_file() and written.resolve() not in {p.resolve() for p in COMMITTED}
-    doc = json.loads(written.read_text())
+    assert written.is_file() and written.resolve() not in {p.resolve() for p in _committed()}
+    return json.loads(written.read_text())
+
+
+def _check_record(doc: dict, command: str) -> None:
+    """The run's record (benchmarks/_bench.py run_record) names the command that made it."""
     assert RECORD_KEYS <= set(doc), RECORD_KEYS - set(doc)
-    assert doc["command"].startswith(f"python benchmarks/{script}") and doc["command"].endswith("--quick")
-    return doc
+    assert doc["command"].startswith(f"python benchmarks/{command}") and doc["command"].endswith("--quick")
 
 
 @pytest.mark.gpu
 @pytest.mark.slow
 def test_gather_ceiling_quick_run():
     doc = _run_quick("gather_ceiling.py")
+    _check_record(doc, "gather_ceiling.py")
     rows = doc["results"]
     assert {r["setting"] for r in rows} == {"default", "low", "medium", "high", "ultra"}
     for r in rows:
@@ -80,7 +91,8 @@ def test_gather_ceiling_quick_run():
 @pytest.mark.gpu
 @pytest.mark.slow
 def test_scaling_quick_run():
-    doc = _run_quick("scaling.py")
+    doc = _run_quick("times.py", "scaling")
+    _check_record(doc, "times.py scaling")
     res = doc["results"]
     assert set(res) == {"pixels", "taps", "triangles"}
     for part, key in (("pixels", "hbao"), ("taps", "hbao_vs_taps"), ("triangles", "gbuffer_vs_triangles")):
@@ -147,13 +159,40 @@ def test_ceiling_kernel_loads_what_the_twin_marches(renderer, preset):
 
 @pytest.mark.gpu
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "script", ["readback.py", "depth_only.py", "call_overhead.py", "knockouts.py", "preset_times.py"]
-)
+def test_times_passes_and_presets_quick_runs():
+    """times.py passes and presets: every pass's time per size, every preset at every
+    AO resolution (the rows the docs' tables read, benchmarks/tables.py)."""
+    doc = _run_quick("times.py", "passes")
+    _check_record(doc, "times.py passes")
+    (row,) = doc["results"]
+    assert (row["width"], row["height"], row["runs"]) == (64, 64, 1)
+    assert row["hbao_ms_median"] > 0 and row["gbuffer_ms_median"] > 0 and row["wall_ms_median"] > 0
+    doc = _run_quick("times.py", "presets")
+    _check_record(doc, "times.py presets")
+    assert {r["setting"].split("/")[1] for r in doc["results"]} == {"full", "half", "quarter"}
+    assert all(r["passes_ms"]["hbao"]["median"] > 0 and r["wall_ms"]["n"] == 1 for r in doc["results"])
+
+
+@pytest.mark.gpu
+@pytest.mark.slow
+def test_times_effects_quick_run():
+    """times.py effects: each effect's pass on and off, and its Markdown tables beside the JSON."""
+    doc = _run_quick("times.py", "effects")
+    _check_record(doc, "times.py effects")
+    assert doc["size"] == 64 and len(doc["rows"]) >= 10
+    assert all(r["on_ms"] > 0 for r in doc["rows"])
+    # a blur's "off" is blur='none', which runs no blur pass: 0 ms, not a missing time
+    assert all(r["off_ms"] > 0 if r["pass_"] == "hbao" else r["off_ms"] == 0 for r in doc["rows"])
+    assert doc["totals"]["all_effects"]["total"] > 0
+
+
+@pytest.mark.gpu
+@pytest.mark.slow
+@pytest.mark.parametrize("script", ["readback.py", "depth_only.py", "call_overhead.py", "knockouts.py"])
 def test_other_benchmarks_quick_runs_leave_the_committed_results_alone(script):
-    """readback.py, depth_only.py, call_overhead.py, knockouts.py and preset_times.py
-    --quick finish (knockouts.py: every knocked-out shader compiles) and write to a
-    temporary folder, never over benchmarks/results/."""
+    """readback.py, depth_only.py, call_overhead.py and knockouts.py --quick finish
+    (knockouts.py: every knocked-out shader compiles) and write to a temporary folder,
+    never over benchmarks/results/."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "XDG_RUNTIME_DIR": "/tmp"}
     committed = ROOT / "benchmarks" / "results" / script.replace(".py", ".json")
     before = committed.read_bytes() if committed.exists() else None
