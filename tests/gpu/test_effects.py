@@ -154,7 +154,7 @@ def test_switched_on_code_is_exactly_what_the_switch_adds(renderer):
     np.testing.assert_array_equal(res.ao, off)
 
 
-# What switching an effect off saves in time is measured in benchmarks/effects_cost.py
+# What switching an effect off saves in time is measured in benchmarks/times.py effects
 # (a speed figure, not a unit test: on a shared 2-core CPU driver a timed assertion
 # of a few percent would be flaky).
 
