@@ -56,3 +56,20 @@ def test_a_triangles_three_vertices_hold_one_flag():
     per_corner = vertex_orientation(mixed.vertices, mixed.faces)[mixed.faces]
     assert (per_corner == per_corner[:, :1]).all()
     assert (per_corner[: len(box.faces)] == 1).all() and (per_corner[-20:] == 1).all()
+
+
+def test_a_closed_shell_around_other_geometry_is_unknown():
+    """A closed box holding a sphere whole (a room and what stands in it) is a hollow
+    shell, not a solid: its flags are 0, whichever way it is wound, and the sphere's stay
+    +1; a sphere only dipping into a closed slab or lying beside a box leaves both +1."""
+    sphere = trimesh.creation.icosphere(2, radius=0.3)
+    for wound_in in (False, True):
+        room = trimesh.creation.box(extents=(4.0, 3.0, 4.0))
+        if wound_in:
+            room.invert()
+        o = _orient(trimesh.util.concatenate([room, sphere]))
+        assert (o[: len(room.vertices)] == 0).all() and (o[len(room.vertices) :] == 1).all()
+    slab = trimesh.creation.box(extents=(4.0, 0.1, 4.0))
+    dipping = sphere.copy().apply_translation((0, 0.25, 0))  # its bottom 0.05 inside the slab
+    beside = sphere.copy().apply_translation((5, 0, 0))
+    np.testing.assert_array_equal(_orient(trimesh.util.concatenate([slab, dipping, beside])), 1)
