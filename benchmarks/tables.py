@@ -121,7 +121,7 @@ def startup() -> str:
     body = [f"| {what} | {s:.2f} |" for what, s in rows]
     w, h = d["size"]
     how = f"the demo scene at {_size(w, h)}, {d['pipelines']} pipelines, medians of {d['runs']} fresh processes"
-    return "\n".join([head, *body, "", f"{_machine(d)} {how}; `{d['command'].strip()}`."])
+    return "\n".join([head, *body, "", f"{_machine(d)} {how}; `python benchmarks/call_overhead.py startup`."])
 
 
 def call_overhead() -> str:
@@ -190,7 +190,8 @@ def readback() -> str:
         rows.append(f"| {r['size']}² | " + " | ".join(ms) + " |")
     m = d["meta"]
     n = d["rows"][0]["wall_ms"]["gpu"]["n"]
-    tail = f"{_machine(m)} Wall time, medians of {n} interleaved rounds, {m['settings']}; `{m['command']}`."
+    tail = f"{_machine(m)} Wall time, medians of {n} interleaved rounds, {m['settings']}; "
+    tail += "`python benchmarks/call_overhead.py readback`."
     return "\n".join([head, *rows, "", tail])
 
 

@@ -65,10 +65,12 @@ def _run_quick(script: str, *args: str, limit_s: float = 30) -> dict:
     return json.loads(written.read_text())
 
 
-def _check_record(doc: dict, command: str) -> None:
-    """The run's record (benchmarks/_bench.py run_record) names the command that made it."""
-    assert RECORD_KEYS <= set(doc), RECORD_KEYS - set(doc)
-    assert doc["command"].startswith(f"python benchmarks/{command}") and doc["command"].endswith("--quick")
+def _check_record(doc: dict, command: str, part: str | None = None) -> None:
+    """The run's record (benchmarks/_bench.py run_record, at the top of `doc` or in its
+    `part`; the end load at the top) names the command that made it."""
+    record = {**doc, **(doc[part] if part else {})}
+    assert RECORD_KEYS <= set(record), RECORD_KEYS - set(record)
+    assert record["command"].startswith(f"python benchmarks/{command}") and record["command"].endswith("--quick")
 
 
 @pytest.mark.gpu
@@ -188,11 +190,28 @@ def test_times_effects_quick_run():
 
 @pytest.mark.gpu
 @pytest.mark.slow
-@pytest.mark.parametrize("script", ["readback.py", "depth_only.py", "call_overhead.py", "knockouts.py"])
+def test_call_overhead_quick_runs():
+    """call_overhead.py (its default part, split) and its readback part: a call's parts
+    add up to its wall time, and every read-back mode is timed at every size (the
+    startup part: tests/integration/test_startup_smoke.py)."""
+    doc = _run_quick("call_overhead.py")
+    _check_record(doc, "call_overhead.py", "run")
+    (row,) = doc["results"]
+    m = row["median_ms"]
+    assert (row["width"], row["runs"]) == (128, 3) and m["gpu_passes"] > 0
+    assert m["not_gpu"] == pytest.approx(m["wall"] - m["gpu_passes"])
+    doc = _run_quick("call_overhead.py", "readback")
+    _check_record(doc, "call_overhead.py readback", "meta")
+    (row,) = doc["rows"]
+    assert set(row["wall_ms"]) == {"gpu", "ao_read", "numpy"} and row["wall_ms"]["gpu"]["n"] == 3
+
+
+@pytest.mark.gpu
+@pytest.mark.slow
+@pytest.mark.parametrize("script", ["depth_only.py", "knockouts.py"])
 def test_other_benchmarks_quick_runs_leave_the_committed_results_alone(script):
-    """readback.py, depth_only.py, call_overhead.py and knockouts.py --quick finish
-    (knockouts.py: every knocked-out shader compiles) and write to a temporary folder,
-    never over benchmarks/results/."""
+    """depth_only.py and knockouts.py --quick finish (knockouts.py: every knocked-out
+    shader compiles) and write to a temporary folder, never over benchmarks/results/."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "XDG_RUNTIME_DIR": "/tmp"}
     committed = ROOT / "benchmarks" / "results" / script.replace(".py", ".json")
     before = committed.read_bytes() if committed.exists() else None

@@ -1,5 +1,5 @@
-"""benchmarks/startup.py --quick runs, times every step of a fresh process, and
-leaves the committed results alone."""
+"""benchmarks/call_overhead.py startup --quick runs, times every step of a fresh
+process, and leaves the committed results alone."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ def test_startup_quick(renderer, tmp_path):
     before = COMMITTED.read_bytes()
     env = {**os.environ, "PYTHONPATH": str(ROOT), "TMPDIR": str(tmp_path)}
     proc = subprocess.run(
-        [sys.executable, str(ROOT / "benchmarks" / "startup.py"), "--quick"],
+        [sys.executable, str(ROOT / "benchmarks" / "call_overhead.py"), "startup", "--quick"],
         cwd=tmp_path,
         env=env,
         capture_output=True,
@@ -29,7 +29,11 @@ def test_startup_quick(renderer, tmp_path):
     assert written.is_file() and written.resolve() != COMMITTED.resolve()
     assert COMMITTED.read_bytes() == before
     doc = json.loads(written.read_text())
-    assert doc["command"].endswith("--quick") and doc["runs"] == 1 and doc["size"] == [64, 64]
+    assert (
+        doc["command"] == "python benchmarks/call_overhead.py startup --quick"
+        and doc["runs"] == 1
+        and doc["size"] == [64, 64]
+    )
     sec = {k: v["median"] for k, v in doc["seconds"].items()}
     assert set(sec) == {
         "import",
