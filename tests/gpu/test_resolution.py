@@ -136,7 +136,7 @@ def test_flat_blocks_are_within_the_bound_of_the_weighted_upsample(renderer, mon
     p, _ = twin_inputs(cam, s)
     lo = twin.blur(res.raw_ao, res.gbuffer, p, s)
     fast = twin.upsample(lo, res.gbuffer, p, s)
-    monkeypatch.setattr(twin, "UPSAMPLE_FLAT", np.float32(-1.0))  # no block is flat
+    monkeypatch.setattr(twin.blur_pass, "UPSAMPLE_FLAT", np.float32(-1.0))  # no block is flat; upsample reads it there
     weighted = twin.upsample(lo, res.gbuffer, p, s)
     d = np.abs(fast - weighted)
     assert d.max() <= np.float32(1 / 255), d.max()

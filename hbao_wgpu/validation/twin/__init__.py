@@ -14,13 +14,15 @@ blurs read that z and treat ``z == 0`` as background (docs/validation.md, "The t
 Modules: ``base`` (common.wgsl, depth.wgsl), ``gbuffer`` (the peel's invariant),
 ``depth`` (linearisation, normals, downsample, depth MIPs), ``march`` (the HBAO pass's
 set-up and step loop), one module per estimator (``horizon``, ``gtao``, ``sectors``),
-``hbao`` (the HBAO pass and the layer probe), ``blur`` (blur and upsample) and
-``frame`` (the passes in order).  The import and export passes (gpu/passes/textures.py)
-copy the caller's textures and have no twin.
+``hbao_pass`` (the HBAO pass and the layer probe), ``blur_pass`` (blur and upsample)
+and ``frame`` (the passes in order).  The two ``_pass`` modules are named so that they
+do not shadow the functions ``hbao`` and ``blur`` the package exports (a test patching
+UPSAMPLE_FLAT patches ``blur_pass``, where upsample reads it).  The import and export
+passes (gpu/passes/textures.py) copy the caller's textures and have no twin.
 """
 
 from .base import HALF_PI, f32, for_image, is_background, is_ortho, pixel_to_ndc, view_pos, view_z
-from .blur import UPSAMPLE_FLAT, UPSAMPLE_PLANE, blur, blur_axis, upsample
+from .blur_pass import UPSAMPLE_FLAT, UPSAMPLE_PLANE, blur, blur_axis, upsample
 from .depth import (
     at_ao_resolution,
     depth_mips,
@@ -33,7 +35,7 @@ from .depth import (
 from .frame import run, run_guarded
 from .gbuffer import peel_violations
 from .gtao import gtao_arc, gtao_slice, march_gtao
-from .hbao import hbao, layer_share
+from .hbao_pass import hbao, layer_share
 from .horizon import march_hbao
 from .march import (
     K0_MIN,

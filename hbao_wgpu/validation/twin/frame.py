@@ -9,8 +9,8 @@ import numpy as np
 from ...params import crop_guard, guard_texels, resolution_factor, shift_noise
 from ...settings import Settings
 from .base import for_image
-from .blur import blur, upsample
-from .hbao import hbao
+from .blur_pass import blur, upsample
+from .hbao_pass import hbao
 
 
 def run(gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings, gbuffer2=None) -> tuple[np.ndarray, np.ndarray]:
