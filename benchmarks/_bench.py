@@ -84,9 +84,9 @@ def require_timestamps(renderer) -> None:
 
 
 def sized_args(doc: str, argv, runs: int, extra=None):
-    """The A/B benchmarks' command line (blur_ab.py, depth_mips_ab.py): --size (default
-    1920x1080), --runs, --quick (256 x 256, 2 runs, to a temporary folder), --out, plus
-    what `extra(parser)` adds.  Returns (args, width, height, runs, full), full: the
+    """The named A/B comparisons' command line (shader_ab.py tiles, depth_mips): --size
+    (default 1920x1080), --runs, --quick (256 x 256, 2 runs, to a temporary folder),
+    --out, plus what `extra(parser)` adds.  Returns (args, width, height, runs, full), full: the
     default run that may write the committed results."""
     import argparse
 

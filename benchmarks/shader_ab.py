@@ -1,20 +1,41 @@
-"""Two versions of the shaders, timed interleaved in one process on one device.
+"""A/B timings in one process on one device: two versions of the shaders, or a
+renderer switch off and on (named comparisons), interleaved so load from other
+processes hits both alike.
 
-    python benchmarks/shader_ab.py --base HEAD~1            # working tree against HEAD~1
+    python benchmarks/shader_ab.py --base HEAD~1            # working tree's shaders against HEAD~1's
     python benchmarks/shader_ab.py --base 5898d76 --size 1920x1080 --runs 9
     python benchmarks/shader_ab.py --base HEAD --set estimator=gtao,steps=2 --only defaults,high
+    python benchmarks/shader_ab.py tiles                    # Renderer.tiles off -> on, 1920 x 1080, 5 runs
+    python benchmarks/shader_ab.py depth_mips               # Settings.depth_mips off -> on, 1920 x 1080, 5 runs
+    python benchmarks/shader_ab.py [tiles|depth_mips] --quick   # tiny sizes, to a temporary folder
 
-Each version gets its own Renderer whose shader modules are compiled from that
-version's wgsl/ folder (the base is read with `git show`); then the HBAO pass of
-every setting (the defaults and each preset, blur off) is timed A, B, A, B, ...,
-so load from other processes hits both alike: each run renders, then times the
-HBAO pass alone as benchmarks/gather_ceiling.py does (after an empty marker pass;
-GPU time and the process CPU time of its submit and wait, the steadier of the two
-on a loaded machine: lavapipe's threads are this process's).  Reports the median and
-minimum per setting and the median of the per-run ratios new / base; writes JSON
-to --out (default: a temporary file, so a quick look never overwrites results).
---set gives every setting those values (Settings fields) in place of its own; --only
-keeps the named settings.
+Shaders (the default): each version gets its own Renderer whose shader modules are
+compiled from that version's wgsl/ folder (the base is read with `git show`); then
+the HBAO pass of every setting (the defaults and each preset, blur off) is timed A,
+B, A, B, ...: each run renders, then times the HBAO pass alone as
+benchmarks/gather_ceiling.py does (after an empty marker pass; GPU time and the
+process CPU time of its submit and wait, the steadier of the two on a loaded
+machine: lavapipe's threads are this process's).  Reports the median and minimum
+per setting and the median of the per-run ratios new / base; writes JSON to --out
+(default: a temporary file, so a quick look never overwrites results).  --set gives
+every setting those values (Settings fields) in place of its own; --only keeps the
+named settings.
+
+tiles: tile lists on and off (Renderer.tiles; Renderer(forms='cpu'|'gpu') picks
+them by adapter kind), on scenes that cover less and less of the image: the HBAO
+pass, the blur and the upsample (each with its list step; GPU timestamps), all
+passes together, and the whole call (wall).  Scenes: the demo (a full frame), a
+sphere on a slab near and far (an object on an empty background, as in dataset
+renders), and the demo seen from where no part is in view (an empty frame).
+`covered`: the share of pixels with a surface; `listed`: the share of tiles each
+list holds.  The committed benchmarks/results/tiles_ab.json only for a full default run.
+
+depth_mips: Settings.depth_mips on and off, per setting (the defaults and each
+preset): the HBAO pass plus the MIP-chain pass (GPU timestamps) and the whole call
+(wall).  The committed benchmarks/results/depth_mips_ab.json only for a full default run.
+
+In the named comparisons each case is rendered off, on, off, on, ... (the first
+round warms up); --size, --runs, --out as in benchmarks/_bench.py sized_args.
 """
 
 from __future__ import annotations
@@ -23,6 +44,7 @@ import argparse
 import json
 import os
 import re
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -30,6 +52,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import trimesh
 
 REPO = Path(__file__).resolve().parent.parent
 if (REPO / "hbao_wgpu").is_dir():
@@ -37,6 +60,7 @@ if (REPO / "hbao_wgpu").is_dir():
 
 import hbao_wgpu as hb  # noqa: E402
 from hbao_wgpu.gpu import Renderer, request_device, shaders  # noqa: E402
+from hbao_wgpu.params import WORKGROUP_SIZE  # noqa: E402
 from hbao_wgpu.settings import PRESETS, fields_for_cli  # noqa: E402
 
 sys.path.insert(0, str(REPO / "benchmarks"))
@@ -147,7 +171,7 @@ def compare_hbao(renderers: dict, gm, cam, s, runs: int) -> dict:
     return row
 
 
-def main(argv=None) -> int:
+def run_shaders(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--base", default="HEAD", help="git revision of the base shaders (default HEAD)")
     ap.add_argument("--size", default="512x512")
@@ -155,11 +179,13 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None, help="JSON output (default: a temporary file)")
     ap.add_argument("--set", default=None, help="NAME=VALUE,... Settings fields given to every setting")
     ap.add_argument("--only", default=None, help="comma-separated settings to time (default: all)")
+    ap.add_argument("--quick", action="store_true", help="smoke run: 64x64, 1 run, the defaults only")
     _bench.add_reads_option(
         ap, "Renderer(reads=...) of both versions; 'sampled' for a base from before wgsl/reads_*.wgsl"
     )
     args = ap.parse_args(argv)
-    os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
+    if args.quick:
+        args.size, args.runs, args.only = "64x64", 1, args.only or "defaults"
     w, h = (int(v) for v in args.size.lower().split("x"))
     try:
         settings = timed_settings(args.only, _overrides(ap, args.set))
@@ -205,6 +231,145 @@ def main(argv=None) -> int:
     Path(out).write_text(json.dumps(doc, indent=2))
     print(f"wrote {out}")
     return 0
+
+
+# --- named comparisons: a renderer switch off and on ----------------------------------
+
+
+def tile_scenes(w: int, h: int) -> dict:
+    def cam(eye, target):
+        return hb.Camera(eye=eye, target=target, fov_y_deg=50, near=0.1, far=50, width=w, height=h)
+
+    obj = [
+        trimesh.creation.icosphere(subdivisions=5),
+        trimesh.creation.box(extents=(1.4, 0.2, 1.4)).apply_translation((0, -1.1, 0)),
+    ]
+    return {
+        "demo (full frame)": (hb.demo_scene(), hb.demo_camera(w, h)),
+        "object, near": (obj, cam((1.2, 1.0, 4.0), (0, -0.5, 0))),
+        "object, far": (obj, cam((3.0, 2.5, 10.0), (0, -0.5, 0))),
+        "empty frame": (hb.demo_scene(), cam((0.5, 1.0, 0.5), (3, 3.5, 3))),
+    }
+
+
+def _listed(r: Renderer, w: int, h: int, factor: int) -> dict:
+    t = r.resources.targets_for(w, h, factor)
+    n = -(-t.low_width // WORKGROUP_SIZE) * -(-t.low_height // WORKGROUP_SIZE)
+    names = ("tiles", "blur_tiles", "upsample_tiles") if factor > 1 else ("tiles", "blur_tiles")
+    # the tiles listed: word 3 of each list's header (tile_list.wgsl: columns, rows, 1, count)
+    count = lambda k: int(np.frombuffer(r.device.queue.read_buffer(getattr(t, k), 0, 16), np.uint32)[3])
+    return {k: count(k) / n for k in names}
+
+
+def measure_tiles(r: Renderer, mesh, cam, s: hb.Settings, runs: int) -> dict:
+    rows: dict = {False: [], True: []}
+    gm = r.upload(mesh)
+    for rep in range(runs + 1):
+        for on in (False, True):
+            r.tiles = on
+            res = r.render(gm, cam, s, intermediates=rep == 0 and on)
+            if rep == 0 and on:
+                covered = float((np.sum(res.gbuffer[..., :3] ** 2, -1) >= 0.25).mean())
+                factor = {"full": 1, "half": 2, "quarter": 4}[res.resolution]
+                listed = _listed(r, cam.width, cam.height, factor)
+            if rep:
+                t = res.times_ms
+                rows[on].append((t["hbao"], t.get("blur", 0.0), t.get("upsample", 0.0), sum(t.values()), res.wall_ms))
+    r.tiles = True
+    keys = ("hbao_ms", "blur_ms", "upsample_ms", "gpu_total_ms", "wall_ms")
+    out: dict = {"covered": covered, "listed": listed}
+    for on, v in rows.items():
+        out["on" if on else "off"] = {
+            k: _bench.stats(list(col)) for k, col in zip(keys, zip(*v, strict=True), strict=True)
+        }
+    med = lambda on, i: statistics.median(x[i] for x in rows[on])
+    out["ratio_on_off"] = {
+        k.removesuffix("_ms"): med(True, i) / med(False, i) if med(False, i) else None for i, k in enumerate(keys)
+    }
+    return out
+
+
+def run_tiles(argv) -> int:
+    """The tiles comparison (shader_ab.py tiles ...)."""
+    args, w, h, runs, full = _bench.sized_args(__doc__, argv, 5)
+    r = Renderer()
+    _bench.require_timestamps(r)
+    s = hb.Settings()
+    doc = {
+        **_bench.run_record("shader_ab.py", ["tiles", *argv], r),
+        "size": [w, h],
+        "runs": runs,
+        "settings": "defaults",
+        "rows": {},
+    }
+    for name, (mesh, cam) in tile_scenes(w, h).items():
+        row = doc["rows"][name] = measure_tiles(r, mesh, cam, s, runs)
+        on, off, q = row["on"], row["off"], row["ratio_on_off"]
+        print(
+            f"{name:18s} covered {row['covered']:.2f}, listed {', '.join(f'{v:.2f}' for v in row['listed'].values())}: "
+            f"hbao {off['hbao_ms']['median']:.1f} -> {on['hbao_ms']['median']:.1f} ms, "
+            f"blur {off['blur_ms']['median']:.1f} -> {on['blur_ms']['median']:.1f} ms, "
+            f"upsample {off['upsample_ms']['median']:.1f} -> {on['upsample_ms']['median']:.1f} ms, "
+            f"GPU {off['gpu_total_ms']['median']:.1f} -> {on['gpu_total_ms']['median']:.1f} ms "
+            f"(x{q['gpu_total']:.2f}), "
+            f"wall x{q['wall']:.2f}  load {os.getloadavg()[0]:.1f}",
+            flush=True,
+        )
+    _bench.write_json(_bench.out_path(args.out, not full, "tiles_ab.json"), doc)
+    return 0
+
+
+def measure_depth_mips(r: Renderer, mesh, cam, s: hb.Settings, runs: int) -> dict:
+    rows: dict = {False: [], True: []}
+    for rep in range(runs + 1):
+        for on in (False, True):
+            res = r.render(mesh, cam, s.replace(depth_mips=on))
+            if rep:
+                t = res.times_ms
+                rows[on].append((t["hbao"] + t.get("depth_mips", 0.0), res.wall_ms))
+    out = {}
+    for on, v in rows.items():
+        gpu, wall = zip(*v, strict=True)
+        out["on" if on else "off"] = {"hbao_and_mips_ms": _bench.stats(list(gpu)), "wall_ms": _bench.stats(list(wall))}
+    ratio = lambda k: (
+        statistics.median(x[0 if k == "gpu" else 1] for x in rows[True])
+        / statistics.median(x[0 if k == "gpu" else 1] for x in rows[False])
+    )
+    out["ratio_on_off"] = {"hbao_and_mips": ratio("gpu"), "wall": ratio("wall")}
+    return out
+
+
+def run_depth_mips(argv) -> int:
+    """The depth_mips comparison (shader_ab.py depth_mips ...)."""
+    args, w, h, runs, full = _bench.sized_args(__doc__, argv, 5)
+    r = Renderer()
+    _bench.require_timestamps(r)
+    doc = {**_bench.run_record("shader_ab.py", ["depth_mips", *argv], r), "size": [w, h], "runs": runs, "rows": {}}
+    mesh, cam = r.upload(hb.demo_scene()), hb.demo_camera(w, h)
+    cases = {"defaults": hb.Settings()} | {n: hb.Settings.preset(n) for n in PRESETS if n != "custom"}
+    for name, s in cases.items():
+        row = doc["rows"][name] = measure_depth_mips(r, mesh, cam, s, runs)
+        q = row["ratio_on_off"]
+        print(
+            f"{name:9s} hbao+mips off {row['off']['hbao_and_mips_ms']['median']:.1f} ms, "
+            f"on {row['on']['hbao_and_mips_ms']['median']:.1f} ms (x{q['hbao_and_mips']:.2f}); "
+            f"wall x{q['wall']:.2f}  load {os.getloadavg()[0]:.1f}",
+            flush=True,
+        )
+    _bench.write_json(_bench.out_path(args.out, not full, "depth_mips_ab.json"), doc)
+    return 0
+
+
+#: the named comparisons: name -> its function of the remaining arguments
+COMPARISONS = {"tiles": run_tiles, "depth_mips": run_depth_mips}
+
+
+def main(argv=None) -> int:
+    words = sys.argv[1:] if argv is None else list(argv)
+    os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
+    if words[:1] and words[0] in COMPARISONS:
+        return COMPARISONS[words[0]](words[1:])
+    return run_shaders(words)
 
 
 if __name__ == "__main__":

@@ -99,7 +99,7 @@ def tiles_ab() -> str:
         rows.append(f"| {name} | {r['covered']:.2f} | " + " | ".join(ms + ratios) + " |")
     w, h = d["size"]
     how = f"{_size(w, h)}, {d['settings']}, medians of {d['runs']} interleaved runs"
-    tail = f"{_machine(d)} {how}; `python benchmarks/tiles_ab.py`."
+    tail = f"{_machine(d)} {how}; `python benchmarks/shader_ab.py tiles`."
     return "\n".join([head, *rows, "", tail])
 
 
@@ -172,7 +172,8 @@ def depth_mips_ab() -> str:
         wall = f"{off['wall_ms']['median']:.0f} → {on['wall_ms']['median']:.0f} ms"
         rows.append(f"| {name} | {hb} | {ratio['hbao_and_mips']:.2f}× | {wall} | {ratio['wall']:.2f}× |")
     size = d["size"] if isinstance(d["size"], str) else _size(*d["size"])
-    tail = f"{_machine(d)} {size}, medians of {d['runs']} interleaved runs; `{d['command']}`."
+    rerun = f"python benchmarks/shader_ab.py depth_mips --runs {d['runs']}"
+    tail = f"{_machine(d)} {size}, medians of {d['runs']} interleaved runs; `{rerun}`."
     return "\n".join([head, *rows, "", tail])
 
 

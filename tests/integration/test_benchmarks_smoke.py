@@ -208,6 +208,25 @@ def test_call_overhead_quick_runs():
 
 @pytest.mark.gpu
 @pytest.mark.slow
+def test_shader_ab_quick_runs():
+    """shader_ab.py: the working tree's shaders against HEAD's, and its named comparisons
+    (tiles on and off, depth_mips on and off), each timing both sides of every case."""
+    doc = _run_quick("shader_ab.py")
+    assert set(doc["rows"]) == {"defaults"} and doc["rows"]["defaults"]["ratio_gpu"] > 0
+    doc = _run_quick("shader_ab.py", "tiles")
+    _check_record(doc, "shader_ab.py tiles")
+    assert len(doc["rows"]) == 4 and doc["size"] == [256, 256]
+    for name, row in doc["rows"].items():
+        assert 0 <= row["covered"] <= 1 and row["on"]["hbao_ms"]["n"] == row["off"]["hbao_ms"]["n"] == 2, name
+    assert doc["rows"]["empty frame"]["covered"] == 0 < doc["rows"]["demo (full frame)"]["covered"]
+    doc = _run_quick("shader_ab.py", "depth_mips")
+    _check_record(doc, "shader_ab.py depth_mips")
+    assert {"defaults", "low", "medium", "high", "ultra"} <= set(doc["rows"])
+    assert all(row["ratio_on_off"]["hbao_and_mips"] > 0 for row in doc["rows"].values())
+
+
+@pytest.mark.gpu
+@pytest.mark.slow
 @pytest.mark.parametrize("script", ["depth_only.py", "knockouts.py"])
 def test_other_benchmarks_quick_runs_leave_the_committed_results_alone(script):
     """depth_only.py and knockouts.py --quick finish (knockouts.py: every knocked-out
