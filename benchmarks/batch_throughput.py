@@ -3,7 +3,7 @@
     python benchmarks/batch_throughput.py                    # 256 and 512, 20 and 60 items
     python benchmarks/batch_throughput.py --sizes 256 --items 40 --no-cli
     python benchmarks/batch_throughput.py --kill-resume-demo # 200 items, killed twice, resumed
-    python benchmarks/batch_throughput.py --smoke            # 5 tiny items: does it run? (no results file)
+    python benchmarks/batch_throughput.py --quick            # 5 tiny items, 1 repeat, to a temporary folder
 
 In a source checkout it times the checkout's hbao_wgpu (put first on sys.path, whether
 or not a package is installed); elsewhere the installed one.  The CLI subprocesses
@@ -48,6 +48,9 @@ import hbao_wgpu as hb  # noqa: E402
 from hbao_wgpu.batch import OrbitViews, collect_inputs, resolve_camera, run_batch  # noqa: E402
 from hbao_wgpu.files import write_png  # noqa: E402
 from hbao_wgpu.validation.scenes import generate_meshes  # noqa: E402
+
+sys.path.insert(0, HERE)
+import _bench  # noqa: E402  (benchmarks/_bench.py)
 
 VIEWS_PER_MESH = 5
 
@@ -320,13 +323,14 @@ def _parse(argv):
     )
     ap.add_argument("--kill-resume-demo", action="store_true", help="also run the 200-item kill/resume demo")
     ap.add_argument("--no-throughput", action="store_true", help="skip the throughput part")
-    ap.add_argument("--out", default=os.path.join(HERE, "results", "batch_throughput.json"))
+    ap.add_argument("--out", default=None, help="JSON path (default benchmarks/results/batch_throughput.json)")
     ap.add_argument(
-        "--smoke", action="store_true", help="one 32 px size, 5 items, 1 repeat; results not written (a run check)"
+        "--quick", action="store_true", help="smoke run: one 32 px size, 5 items, 1 repeat, to a temporary folder"
     )
     args = ap.parse_args(argv)
-    if args.smoke:
+    if args.quick:
         args.sizes, args.items, args.repeat = [32], [VIEWS_PER_MESH], 1
+    args.out = str(_bench.out_path(args.out, args.quick, "batch_throughput.json"))
     return args
 
 
@@ -343,7 +347,7 @@ def main(argv=None):
     args = _parse(argv)
     os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
     result = {}
-    if os.path.exists(args.out) and not args.smoke:
+    if os.path.exists(args.out):  # the other part's figures stay
         try:
             result = json.load(open(args.out))
         except ValueError:
@@ -356,8 +360,7 @@ def main(argv=None):
             )
         if args.kill_resume_demo:
             result["kill_resume_demo"] = kill_resume_demo(work)
-    if not args.smoke:
-        _write_result(result, args.out)
+    _write_result(result, args.out)
     if "kill_resume_demo" in result and args.kill_resume_demo and not result["kill_resume_demo"]["check"]["passed"]:
         return 1
     return 0

@@ -227,6 +227,17 @@ def test_shader_ab_quick_runs():
 
 @pytest.mark.gpu
 @pytest.mark.slow
+def test_batch_throughput_quick_run():
+    """batch_throughput.py: the loop, run_batch and the CLI each render every item."""
+    doc = _run_quick("batch_throughput.py", limit_s=60)  # the CLI part starts a process of its own
+    assert doc["command"].endswith("--quick")
+    (row,) = doc["throughput"]["rows"]
+    assert (row["size"], row["items"]) == (32, 5)
+    assert row["loop_items_per_s"] > 0 and row["batch_items_per_s"] > 0 and row["cli_items_per_s_end_to_end"] > 0
+
+
+@pytest.mark.gpu
+@pytest.mark.slow
 @pytest.mark.parametrize("script", ["depth_only.py", "knockouts.py"])
 def test_other_benchmarks_quick_runs_leave_the_committed_results_alone(script):
     """depth_only.py and knockouts.py --quick finish (knockouts.py: every knocked-out
