@@ -62,7 +62,6 @@ the GIL), one thread per usable core.
 from __future__ import annotations
 
 import math
-import os
 import time
 from concurrent.futures import ThreadPoolExecutor
 
@@ -71,17 +70,16 @@ from tqdm.auto import tqdm
 
 from ..camera import Camera
 from ..checks import boolean, choice, integer, number
+from .ao_rays import _AoJob, _CurvedJob
+from .ray_scene import _PRIMARY_BATCH, RayScene, _as_scene, trace_gbuffer
 from .sampling import (
     ESTIMANDS,
     OFFSET_REL,
     check_radius,
-    hammersley,
     hemisphere_directions,
     offset_origins,
     orthonormal_basis,
-    polar_map,
     resolve_attenuation,
-    to_world,
 )
 
 __all__ = [
@@ -99,11 +97,6 @@ __all__ = [
     "DEFAULT_SAMPLES",
 ]
 
-_INSTALL_HINT = (
-    "ground-truth ray tracing needs the optional dependency embreex: pip install '.[reference]' in the clone "
-    "(or pip install embreex)"
-)
-
 #: Default AO samples per pixel: stderr_bound(256) = 0.03125.
 DEFAULT_SAMPLES = 256
 
@@ -115,30 +108,6 @@ TRACE_ESTIMANDS = (*ESTIMANDS, CURVED)
 #: Straight segments a curved ray is traced as: against 128 the mean AO moves by < 1e-4
 #: and a pixel by at most one ray in 128 (test_gtao_estimand.py::test_curve_segments_converge).
 CURVE_SEGMENTS = 16
-
-# embreex reports a miss as the initial tfar, 1e37 when none is given.
-_MISS_T = 1e36
-# Smallest batch worth splitting across threads.
-_MIN_RAYS_PER_THREAD = 8192
-# Largest batch of primary rays (each needs ~250 bytes of temporaries; they
-# are few, so small batches cost nothing).
-_PRIMARY_BATCH = 1 << 18
-
-
-def _embreex():
-    try:
-        from embreex import rtcore_scene
-        from embreex.mesh_construction import TriangleMesh
-    except ImportError as exc:  # pragma: no cover - depends on the install
-        raise ImportError(_INSTALL_HINT) from exc
-    return rtcore_scene, TriangleMesh
-
-
-def _cpu_count() -> int:
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
 
 
 # --------------------------------------------------------------------------
@@ -168,176 +137,6 @@ def samples_for_stderr(target: float) -> int:
         raise ValueError(f"target must be in (0, 0.5], got {target!r}")
     n = math.ceil((0.5 / target) ** 2 - 1e-9)
     return max(1, n)
-
-
-# --------------------------------------------------------------------------
-# scene
-
-
-class RayScene:
-    """A triangle mesh committed to Embree, reusable across calls.
-
-    mesh: a ``trimesh.Trimesh`` (or anything with ``vertices`` (V, 3) and
-    ``faces`` (F, 3)) in world units.  Embree stores vertices as float32.
-    threads: worker threads for ray queries (default: the usable CPU cores).
-
-    Attributes: ``face_normals`` (F, 3) float64 unit geometric normals
-    (right-hand rule on the face's vertex order; zero for degenerate faces),
-    ``n_faces``, ``threads``.
-    """
-
-    def __init__(self, mesh, threads: int | None = None):
-        rtcs, TriangleMesh = _embreex()
-        vertices = np.asarray(mesh.vertices, dtype=np.float64)
-        faces = np.asarray(mesh.faces)
-        if vertices.ndim != 2 or vertices.shape[1] != 3:
-            raise ValueError(f"mesh vertices must be (V, 3), got {vertices.shape}")
-        if faces.ndim != 2 or faces.shape[1] != 3 or faces.shape[0] == 0:
-            raise ValueError(f"mesh faces must be (F, 3) with F >= 1, got {faces.shape}")
-        if not np.all(np.isfinite(vertices)):
-            raise ValueError("mesh vertices must be finite")
-        if faces.min() < 0 or faces.max() >= len(vertices):
-            raise ValueError("mesh faces index outside the vertex array")
-        if len(vertices) >= 2**31 or len(faces) >= 2**31:
-            raise ValueError("mesh too large for Embree's 32-bit indices")
-        faces = faces.astype(np.int32)
-        self.threads = _cpu_count() if threads is None else integer("threads", threads, lo=1)
-        # Robust traversal: no rays slip through the shared edges of large,
-        # coarse triangles (the ground planes of the closed-form scenes).
-        self._scene = rtcs.EmbreeScene(robust=True)
-        self._geometry = TriangleMesh(self._scene, vertices.astype(np.float32), faces)
-        v0 = vertices[faces[:, 0]]
-        normals = np.cross(vertices[faces[:, 1]] - v0, vertices[faces[:, 2]] - v0)
-        length = np.linalg.norm(normals, axis=1, keepdims=True)
-        np.divide(normals, length, out=normals, where=length > 0)  # degenerate: stays 0
-        self.face_normals = normals
-        self.n_faces = len(faces)
-        # Embree builds its BVH on the first query; do it here, single-threaded,
-        # so that later concurrent queries only read the scene.
-        self._scene.run(np.zeros((1, 3), np.float32), np.array([[0.0, 0.0, 1.0]], np.float32), query="DISTANCE")
-
-    # Each query takes float32 C-contiguous (M, 3) origins and directions and
-    # splits the batch across threads; rays are independent, so the results do
-    # not depend on the split.
-    def _run(self, origins, directions, tfar, query, pool):
-        m = len(origins)
-        parts = 1 if pool is None else min(self.threads, max(1, m // _MIN_RAYS_PER_THREAD))
-        tfar_is_array = isinstance(tfar, np.ndarray)
-
-        def one(sl):
-            d = tfar[sl] if tfar_is_array else tfar
-            return self._scene.run(
-                origins[sl], directions[sl], dists=d, query=query, output=1 if query == "INTERSECT" else None
-            )
-
-        if parts == 1:
-            return one(slice(0, m))
-        edges = np.linspace(0, m, parts + 1).astype(int)
-        results = list(pool.map(one, [slice(a, b) for a, b in zip(edges[:-1], edges[1:], strict=False)]))
-        if query == "INTERSECT":
-            return {k: np.concatenate([r[k] for r in results]) for k in ("primID", "tfar")}
-        return np.concatenate(results)
-
-    def first_hit(self, origins, directions, tfar=None, pool=None):
-        """Closest hits: returns (t (M,) float32, face (M,) int32, -1 on a miss)."""
-        out = self._run(origins, directions, tfar, "INTERSECT", pool)
-        return out["tfar"], out["primID"]
-
-    def distance(self, origins, directions, tfar=None, pool=None):
-        """First-hit distances (M,) float32; a miss returns tfar (1e37 if None)."""
-        return self._run(origins, directions, tfar, "DISTANCE", pool)
-
-    def occluded(self, origins, directions, tfar=None, pool=None):
-        """(M,) bool: something lies along the ray before tfar."""
-        return self._run(origins, directions, tfar, "OCCLUDED", pool) != -1
-
-
-def _as_scene(mesh) -> RayScene:
-    return mesh if isinstance(mesh, RayScene) else RayScene(mesh)
-
-
-# --------------------------------------------------------------------------
-# primary rays
-
-
-def trace_gbuffer(mesh, camera: Camera, chunk_rays: int = 2_000_000) -> dict:
-    """Ray-traced G-buffer: primary hits through pixel centres.
-
-    mesh: ``trimesh.Trimesh`` in world units (or a :class:`RayScene`).
-    camera: :class:`~hbao_wgpu.camera.Camera`; hits are kept only between its
-    near and far planes (view depth ``-z_view`` in [near, far]), as the
-    rasterizer clips.
-    chunk_rays: at most this many primary rays are traced per batch
-    (bounds temporary memory; batches are also capped at 262144 rays).
-    Memory: ~130 bytes a pixel for the outputs, plus the camera's float64
-    pixel rays.
-
-    Returns a dict of (H, W) images, H = camera.height, W = camera.width,
-    row 0 at the top:
-
-    ``position_view``  (H, W, 3) float32, view space (OpenGL: camera looks
-                       down -z), NaN on background;
-    ``normal_view``    (H, W, 3) float32 unit geometric face normal, flipped
-                       to face the camera, view space; zeros on background;
-    ``hit``            (H, W) bool;
-    ``depth_view``     (H, W) float32 view depth ``-z_view`` (world units,
-                       > 0), NaN on background;
-    ``position_world`` (H, W, 3) float64, NaN on background;
-    ``normal_world``   (H, W, 3) float64, zeros on background;
-    ``face_index``     (H, W) int32 hit triangle, -1 on background.
-    """
-    scene = _as_scene(mesh)
-    chunk_rays = integer("chunk_rays", chunk_rays, lo=1)
-    H, W = camera.height, camera.width
-    origins, dirs = camera.pixel_rays()  # the eye, or one origin a pixel (orthographic: parallel rays)
-    dirs = dirs.reshape(-1, 3)
-    origins = origins.reshape(-1, 3) if origins.ndim > 1 else origins
-    view = camera.view_np()
-    rot, trans = view[:3, :3], view[:3, 3]
-    n = H * W
-    face = np.full(n, -1, dtype=np.int32)
-    pos_w = np.full((n, 3), np.nan)
-    nrm_w = np.zeros((n, 3))
-    pos_v = np.full((n, 3), np.nan, dtype=np.float32)
-    nrm_v = np.zeros((n, 3), dtype=np.float32)
-    step = min(chunk_rays, _PRIMARY_BATCH)
-    with ThreadPoolExecutor(scene.threads) as pool:
-        for a in range(0, n, step):
-            org = origins[a : a + step] if origins.ndim > 1 else origins
-            ok, fh, p, fn = _primary_hits(scene, camera, org, dirs[a : a + step], pool)
-            rows = a + ok
-            face[rows], pos_w[rows], nrm_w[rows] = fh, p, fn
-            pos_v[rows] = p @ rot.T + trans
-            nrm_v[rows] = fn @ rot.T
-    return {
-        "position_view": pos_v.reshape(H, W, 3),
-        "normal_view": nrm_v.reshape(H, W, 3),
-        "hit": (face >= 0).reshape(H, W),
-        "depth_view": (-pos_v[:, 2]).reshape(H, W),
-        "position_world": pos_w.reshape(H, W, 3),
-        "normal_world": nrm_w.reshape(H, W, 3),
-        "face_index": face.reshape(H, W),
-    }
-
-
-def _primary_hits(scene, camera, eye, d, pool):
-    """Closest hits of the rays eye + t d (d: (M, 3) float64; eye (3,) or one origin per
-    ray, (M, 3), on the plane through the eye) between the camera's near and far planes:
-    (indices into d of the hits, their faces, world points, face normals flipped to face
-    the camera)."""
-    # Start each ray on the near plane and stop it at the far plane.
-    cos_fwd = d @ -camera.view_np()[2, :3]  # world-space viewing direction (view -z)
-    t_near = camera.near / cos_fwd
-    org = np.ascontiguousarray(eye + t_near[:, None] * d, dtype=np.float32)
-    seg = (camera.far / cos_fwd - t_near).astype(np.float32)
-    th, fh = scene.first_hit(org, np.ascontiguousarray(d, dtype=np.float32), seg, pool)
-    del org, seg
-    ok = np.flatnonzero(fh >= 0)
-    dh = d[ok]
-    p = (eye[ok] if eye.ndim > 1 else eye) + (t_near[ok] + th[ok])[:, None] * dh
-    fn = scene.face_normals[fh[ok]]
-    fn[np.einsum("ij,ij->i", fn, dh) > 0.0] *= -1.0  # face the camera
-    return ok, fh[ok], p, fn
 
 
 # --------------------------------------------------------------------------
@@ -436,137 +235,6 @@ def _ao_origins(gb, idx, eye, offset, offset_rel) -> tuple[np.ndarray, np.ndarra
         origins[a : a + len(sel)] = offset_origins(pos[sel], nrm[sel], eye, offset, offset_rel)
         normals[a : a + len(sel)] = nrm[sel]
     return origins, normals
-
-
-class _AoJob:
-    """The AO rays of all hit pixels, made and scored block by block.
-
-    Per hit pixel: a Cranley-Patterson shift of u1 and a rotation about the normal (the
-    same as shifting u2), drawn up front so that the result does not depend on how the
-    work is split (test_reference.py::test_chunking_does_not_change_results)."""
-
-    def __init__(self, scene, origins, normals, samples, estimand, radius, attenuation, seed):
-        self.scene, self.origins, self.normals = scene, origins, normals
-        self.estimand, self.attenuation = estimand, attenuation
-        rng = np.random.default_rng(seed)
-        self.shift = rng.random(len(origins), dtype=np.float32)
-        angle = rng.random(len(origins)) * (2.0 * math.pi)
-        self.rot_c = np.cos(angle).astype(np.float32)
-        self.rot_s = np.sin(angle).astype(np.float32)
-        h1, h2 = hammersley(0, samples, samples)
-        self.h1 = h1.astype(np.float32)
-        self.base_c = np.cos(2.0 * math.pi * h2).astype(np.float32)
-        self.base_s = np.sin(2.0 * math.pi * h2).astype(np.float32)
-        # A finite R stops the rays at R (float32, as Embree stores it); R = inf lets
-        # them run to a miss, which embreex reports as a distance above _MISS_T.
-        self.finite = math.isfinite(radius)
-        self.r32 = np.float32(radius)
-        self.tfar = float(self.r32) if self.finite else None
-        self.limit = self.r32 if self.finite else np.float32(_MISS_T)
-
-    def directions(self, p0, p1, s0, s1) -> np.ndarray:
-        """World directions ((p1 - p0) * (s1 - s0), 3) float32 of samples s0..s1-1 of hit pixels p0..p1-1."""
-        u1 = np.add.outer(self.shift[p0:p1], self.h1[s0:s1])
-        np.subtract(u1, np.float32(1.0), out=u1, where=u1 >= 1.0)
-        r, z = polar_map(u1, self.estimand)
-        c, sn = self.rot_c[p0:p1, None], self.rot_s[p0:p1, None]
-        x = r * (self.base_c[s0:s1] * c - self.base_s[s0:s1] * sn)
-        y = r * (self.base_s[s0:s1] * c + self.base_c[s0:s1] * sn)
-        del r
-        nr = self.normals[p0:p1]
-        tg, bt = orthonormal_basis(nr)
-        return to_world(x, y, z, tg[:, None], bt[:, None], nr[:, None]).reshape(-1, 3)
-
-    def sums(self, p0, p1, s0, s1) -> tuple[np.ndarray, np.ndarray]:
-        """Sums of W and W^2 over samples s0..s1-1 of hit pixels p0..p1-1, float64."""
-        d = self.directions(p0, p1, s0, s1)
-        o = np.repeat(self.origins[p0:p1], s1 - s0, axis=0)
-        shape = (p1 - p0, s1 - s0)
-        if not self.attenuation:
-            k = self.scene.occluded(o, d, self.tfar).reshape(shape).sum(axis=1).astype(np.float64)
-            return k, k
-        t = self.scene.distance(o, d, self.tfar).reshape(shape)
-        del o, d
-        inside = t < self.limit
-        if self.finite:
-            t /= self.r32
-            w = np.where(inside, 1.0 - t * t, np.float32(0.0))
-        else:
-            w = inside.astype(np.float32)
-        return w.sum(axis=1, dtype=np.float64), (w * w).sum(axis=1, dtype=np.float64)
-
-
-class _CurvedJob(_AoJob):
-    """The curved rays of estimand 'cosine_curved' (module docstring): the directions of
-    'cosine', each traced as `segments` straight segments of its curve, 0/1 each.
-
-    The curve's vertices sit at r_k = (s r_max + r_theta(s)) / 2 for s = k / segments:
-    the mean of a step even in r and one even in the angle to v (r_theta), so that both
-    the long nearly straight part of a grazing ray and its swing towards the eye near
-    r = R are resolved (test_gtao_estimand.py::test_curve_segments_converge)."""
-
-    def __init__(self, scene, origins, normals, views, samples, radius, seed, segments):
-        super().__init__(scene, origins, normals, samples, "cosine", radius, True, seed)
-        self.views, self.segments, self.radius = views, segments, np.float32(radius)
-
-    def sums(self, p0, p1, s0, s1) -> tuple[np.ndarray, np.ndarray]:
-        m = s1 - s0
-        d = self.directions(p0, p1, s0, s1)
-        v = np.repeat(self.views[p0:p1], m, axis=0)
-        origin = np.repeat(self.origins[p0:p1], m, axis=0)
-        side, *scalars = self.curve(d, v, np.repeat(self.normals[p0:p1], m, axis=0))
-        # The rays not yet blocked, one column each: origin, v, side (rows 0-8), low,
-        # rise, r_max, theta_u (9-12), so that dropping blocked rays is one gather.
-        cols = np.concatenate([origin.T, v.T, side.T, np.stack(scalars)])
-        ids = np.arange(len(d))
-        start = origin
-        blocked = np.zeros(len(d), bool)
-        for k in range(1, self.segments + 1):
-            end = self.vertex(k, cols)
-            seg = end - start
-            length = np.sqrt(np.einsum("ij,ij->i", seg, seg))
-            seg /= np.maximum(length, np.float32(1e-30))[:, None]
-            # a curve of length 0 (a ray along v) is never blocked
-            hit = self.scene.occluded(start, seg, length) & (length > 0)
-            blocked[ids[hit]] = True
-            start = end
-            if 4 * np.count_nonzero(hit) > len(hit):  # else the blocked rays ride along
-                ids, cols, start = ids[~hit], cols[:, ~hit], end[~hit]
-        k = blocked.reshape(p1 - p0, m).sum(axis=1).astype(np.float64)
-        return k, k
-
-    def curve(self, d, v, n) -> tuple[np.ndarray, ...]:
-        """Per direction d (unit vectors v to the eye, normals n; (M, 3) each): the unit
-        vector `side` in the plane of v and d, normal to v on d's side, ``low`` (the
-        tangent plane's cosine to v there), ``rise = u - low``, the end ``r_max`` and
-        d's angle ``theta_u`` to v; (M,) float32 each but side."""
-        u = np.einsum("ij,ij->i", d, v)
-        side = d - u[:, None] * v
-        side /= np.maximum(np.sqrt(np.einsum("ij,ij->i", side, side)), np.float32(1e-20))[:, None]
-        on, vn = np.einsum("ij,ij->i", side, n), np.einsum("ij,ij->i", v, n)
-        low = -on / np.maximum(np.sqrt(on * on + vn * vn), np.float32(1e-20))
-        rise = np.maximum(u - low, np.float32(0.0))  # u >= low on the hemisphere, up to rounding
-        span = np.maximum(np.float32(1.0) - low, np.float32(1e-20))
-        r_max = self.radius * np.sqrt(np.clip((np.float32(1.0) - u) / span, 0.0, 1.0))
-        return side, low, rise, r_max, np.arccos(np.clip(u, -1.0, 1.0))
-
-    def vertex(self, k, cols) -> np.ndarray:
-        """Vertex k (1..segments) of the curves whose columns `cols` :meth:`sums` holds,
-        (M, 3) float32."""
-        o, v, side = cols[0:3], cols[3:6], cols[6:9]
-        low, rise, r_max, theta_u = cols[9:13]
-        one = np.float32(1.0)
-        s = np.float32(k / self.segments)
-        gap = np.maximum(np.cos(theta_u * (one - s)) - low, np.float32(1e-20))
-        r_theta = self.radius * np.sqrt(np.clip(one - rise / gap, 0.0, 1.0))
-        r = np.minimum(np.float32(0.5) * (s * r_max + r_theta), r_max)
-        if k == self.segments:
-            c = np.ones_like(r)  # the curve ends on the eye's ray
-        else:
-            w = np.maximum(one - (r / self.radius) ** 2, np.float32(1e-20))
-            c = np.minimum(low + rise / w, one)
-        sn = np.sqrt(np.maximum(one - c * c, np.float32(0.0)))
-        return np.ascontiguousarray((o + r * (c * v + sn * side)).T, dtype=np.float32)
 
 
 def _make_job(scene, camera, idx, origins, normals, samples, estimand, radius, attenuation, seed, segments) -> _AoJob:
