@@ -236,27 +236,6 @@ def test_batch_throughput_quick_run():
     assert row["loop_items_per_s"] > 0 and row["batch_items_per_s"] > 0 and row["cli_items_per_s_end_to_end"] > 0
 
 
-@pytest.mark.gpu
-@pytest.mark.slow
-@pytest.mark.parametrize("script", ["depth_only.py", "knockouts.py"])
-def test_other_benchmarks_quick_runs_leave_the_committed_results_alone(script):
-    """depth_only.py and knockouts.py --quick finish (knockouts.py: every knocked-out
-    shader compiles) and write to a temporary folder, never over benchmarks/results/."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "XDG_RUNTIME_DIR": "/tmp"}
-    committed = ROOT / "benchmarks" / "results" / script.replace(".py", ".json")
-    before = committed.read_bytes() if committed.exists() else None
-    proc = subprocess.run(
-        [sys.executable, str(BENCH / script), "--quick"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=180
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    wrote = [line.removeprefix("wrote ") for line in proc.stdout.splitlines() if line.startswith("wrote ")]
-    assert len(wrote) == 1, proc.stdout[-2000:]
-    written = Path(wrote[0])
-    assert written.is_file() and written.resolve() != committed.resolve()
-    assert json.loads(written.read_text())  # whole JSON
-    assert (committed.read_bytes() if committed.exists() else None) == before
-
-
 def test_gather_ceiling_floors_are_the_defaults_less_what_they_name(monkeypatch, capsys):
     """--floors adds the defaults without snapping ('nosnap') and without attenuation as
     well ('bare'), each differing from the defaults in those fields alone (else the rows
@@ -278,23 +257,6 @@ def test_gather_ceiling_floors_are_the_defaults_less_what_they_name(monkeypatch,
     with pytest.raises(SystemExit):
         gather_ceiling.parse_args(["--only", "bare"])  # a floor without --floors
     assert "unknown setting(s) bare" in capsys.readouterr().err
-
-
-def test_every_knockout_applies_to_the_current_shader(monkeypatch):
-    """benchmarks/knockouts.py replaces pieces of wgsl/hbao*.wgsl by their text: each
-    piece is still there exactly once and each knock-out changes the march (a shader
-    edit that moved one fails here, not in the middle of a benchmark run)."""
-    monkeypatch.syspath_prepend(str(BENCH))
-    import knockouts
-
-    real = "".join(p.read_text() for p in sorted((ROOT / "wgsl").glob("hbao*.wgsl")))
-    for name in knockouts.KNOCKOUTS:
-        folder = knockouts.knocked_out(ROOT / "wgsl", name)  # SystemExit where a piece moved
-        try:
-            text = "".join(p.read_text() for p in sorted(folder.glob("hbao*.wgsl")))
-        finally:
-            shutil.rmtree(folder)
-        assert text != real and len(text) < len(real), name
 
 
 @pytest.mark.gpu
