@@ -131,7 +131,7 @@ class Ceiling:
     def __init__(self, renderer: Renderer):
         self.r = renderer
         d = self.device = renderer.device
-        self.hbao = next(p for p in renderer.ao_passes if p.name == "hbao")
+        self.hbao = renderer.graph["hbao"]
         self.layouts = self.hbao.layouts
         code = _INCLUDE.sub(lambda m: shader_source(m.group(1), renderer.reads), KERNEL.read_text())
         self.module = d.create_shader_module(code=code, label="gather ceiling")
@@ -142,7 +142,7 @@ class Ceiling:
 
     def pipeline(self, settings: hb.Settings):
         # TILED as the HBAO pass runs (Renderer.tiles): over the same tile list
-        c = {**hbao_constants(settings, NOISE_SIZE), **({"TILED": 1} if self.hbao.tiled else {})}
+        c = {**hbao_constants(settings, NOISE_SIZE), **({"TILED": 1} if self.r.tiles else {})}
         constants = {k: c[k] for k in OVERRIDES if k in c}
         key = tuple(sorted(constants.items()))
         if key not in self._pipes:
@@ -179,19 +179,16 @@ class Ceiling:
         t, s = frame.targets, frame.settings
         w, h = t.low_width, t.low_height
         out = self.output(w, h)
-        g1 = self.device.create_bind_group(
-            layout=self.layouts[1],
-            entries=[
-                {"binding": 0, "resource": t.view(t.gbuffer)},
-                {"binding": 1, "resource": self.r.resources.noise_view(s.noise, s.noise_seed)},
-                {"binding": 2, "resource": t.view(out)},
-                # the HBAO layout's layer-2 view z: one layer here, never read (HbaoPass.group)
-                {"binding": 3, "resource": self.r.resources.unread_pair_view()},
-                {"binding": 4, "resource": t.view(t.view_z_low)},  # the view-z mips: DEPTH_MIPS off, never read
-                {"binding": 5, "resource": {"buffer": t.tiles}},
-            ],
+        res = self.r.resources
+        g1 = self.hbao.bind(
+            frame,
+            "gather ceiling",
+            noise_tex=res.noise_view(s.noise, s.noise_seed),
+            ao_out=out,
+            zpair=res.unread_pair_view(),  # one layer here: never read (HbaoPass.group)
+            zmips=t.view_z_low,  # DEPTH_MIPS off: never read
         )
-        pipes, res = self.r.pipelines, self.r.resources
+        pipes = self.r.pipelines
         steps = self.hbao.steps(enc, frame, pipes, res, g1, out, pipe=self.pipeline(s), make_list=make_list)
         cp = enc.begin_compute_pass(timestamp_writes=ts, label="gather ceiling")
         cp.set_bind_group(0, frame.shared_group)

@@ -8,15 +8,14 @@
 // the ratio measures the pass's arithmetic, not a loop form the kernel lacks.  The
 // view z values loaded (0 where masked) are summed and the sum written, so no load
 // can be optimised away.
-// Bindings and override constants are those of the HBAO pass (same layouts), and
+// Bindings (its include of the HBAO pass's declared ones) and override constants are
+// those of the HBAO pass (same layouts), and
 // like it the kernel runs at the AO resolution (RES_FACTOR, common.wgsl).
 // Same pattern guarded by tests/integration/test_benchmarks_smoke.py
 // (test_ceiling_kernel_loads_what_the_twin_marches).
 #include "march.wgsl"
 
-@group(1) @binding(0) var gbuf: texture_2d<f32>;
-@group(1) @binding(1) var noise_tex: texture_2d<f32>;
-@group(1) @binding(2) var ao_out: texture_storage_2d<r32float, write>;
+#include "hbao_bindings.wgsl"
 
 // hbao.wgsl march_hbao / march_gtao loop head + sample_at, loads only: the sum of view z along one direction.
 fn march_loads(center: vec2<f32>, dir_px: vec2<f32>, step_px: f32, jit: f32, n_steps: f32) -> f32 {

@@ -21,11 +21,8 @@ struct Kernel {
     w: array<vec4<f32>, 16>,  // w[i / 4][i % 4] = weight of offset +-i; 0 beyond RADIUS
 };
 
-@group(1) @binding(0) var<uniform> K: Kernel;
-@group(1) @binding(1) var src: TexR32;
-@group(1) @binding(2) var dst: texture_storage_2d<r32float, write>;
-// TILED: the tiles of the blur list (wgsl/tiles.wgsl), BLUR_TILES_PER_GROUP per workgroup
-@group(1) @binding(3) var<storage, read> tiles: TileList;
+// K, src, dst and tiles (TILED: the tiles of the blur list (wgsl/tiles.wgsl), BLUR_TILES_PER_GROUP per workgroup)
+#include "bindings.wgsl"
 
 // The invocation (run of BLUR_BLOCK texels along AXIS) that invocation `li` of workgroup
 // `wg` runs over the list: tile (its unit, tile_list.wgsl) * BLUR_TILES_PER_GROUP + li /

@@ -4,12 +4,11 @@
 #include "depth.wgsl"
 #include "reads.wgsl"
 
-// Group 0 is the same in every compute pass (hbao_wgpu/gpu/passes/, SHARED):
-// the constants and the view-z texture written by the depth-linearisation pass
-// (0 = background), read with load_r32 (reads.wgsl: a sampled or a read-only storage
-// texture, per Renderer(reads=...)).  Each pass's own resources are in group 1.
-@group(0) @binding(0) var<uniform> P: Params;
-@group(0) @binding(1) var zbuf: TexR32;
+// Group 0 is the same in every compute pass (hbao_wgpu/gpu/passes/base.py,
+// SHARED_BINDINGS): the constants P and the view-z texture zbuf written by the
+// depth-linearisation pass (0 = background), read with load_r32 (reads.wgsl).
+// Each pass's own resources are in group 1 (its `#include "bindings.wgsl"`).
+#include "shared_bindings.wgsl"
 
 // View-space position of the point at NDC (s, t) with view z: on the ray from the
 // eye (perspective) or on the ray parallel to -z (ORTHO).  The shifts are 0 for a

@@ -12,8 +12,7 @@
 
 override MIP_LEVEL: u32 = 1u;  // the level l this dispatch writes, 1 ..= DEPTH_MIP_LEVELS
 
-@group(1) @binding(0) var z_low: texture_2d<f32>;  // the AO resolution's view z
-@group(1) @binding(1) var atlas: texture_storage_2d<r32float, write>;  // the chain: level l written
+#include "bindings.wgsl"
 
 @compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {

@@ -8,9 +8,7 @@
 // Twin: hbao_wgpu/validation/twin.py, sample_texel() and depth_mips().
 #include "depth_mips_atlas.wgsl"
 
-override DEPTH_MIPS: bool = false;
-
-@group(1) @binding(4) var zmips: texture_2d<f32>;  // DEPTH_MIPS: the chain, every level (an atlas)
+override DEPTH_MIPS: bool = false;  // zmips (the including pass's binding): the chain, every level (an atlas)
 
 // (texel xy, level) of a sample at offset `off` from the pixel centre in texel fq.
 fn sample_texel(off: vec2<f32>, fq: vec2<f32>) -> vec3<f32> {

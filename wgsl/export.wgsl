@@ -4,8 +4,6 @@
 // (export_r32float.wgsl, export_rgba16float.wgsl, export_rgba8unorm.wgsl).
 #include "params.wgsl"
 
-@group(1) @binding(0) var ao_in: texture_2d<f32>;
-
 @compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let size = textureDimensions(ao_in);

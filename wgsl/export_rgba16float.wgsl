@@ -1,3 +1,3 @@
 // export.wgsl into a rgba16float texture.
-@group(1) @binding(1) var out_tex: texture_storage_2d<rgba16float, write>;
+#include "bindings.wgsl"
 #include "export.wgsl"

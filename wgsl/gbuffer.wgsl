@@ -11,7 +11,7 @@ struct Camera {
     proj_gl: mat4x4<f32>,  // OpenGL projection, clip z in [-w, w]: defines the 'ogl' depth
 };
 
-@group(0) @binding(0) var<uniform> cam: Camera;
+#include "bindings.wgsl"
 
 struct VertexOut {
     @builtin(position) clip: vec4<f32>,

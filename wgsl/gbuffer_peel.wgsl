@@ -16,9 +16,8 @@ struct Peel {
 // This pass renders at the AO resolution (PeelPass: below full resolution cam.proj_zo is
 // moved so that texel i samples the centre of full-resolution texel RES_FACTOR * i), and
 // layer1_z is layer 1's view z there (the downsample's texel RES_FACTOR * i): the fragment
-// and the layer-1 z it is compared with belong to one pixel.
-@group(0) @binding(1) var layer1_z: texture_2d<f32>;  // layer 1's view z (0 = background)
-@group(0) @binding(2) var<uniform> peel: Peel;
+// and the layer-1 z it is compared with belong to one pixel.  Its bindings (cam,
+// layer1_z, peel) come with gbuffer.wgsl's `#include "bindings.wgsl"`.
 
 // Facing: the back face of a closed, consistently wound object (the far side of the
 // volume whose front layer 1 may show) gets its view z negated (> 0) and its normal

@@ -18,12 +18,9 @@ override LONE: f32 = 0.5;           // LAYERS = 2: params.LONE_LAYER, at most Se
 override DEEP: f32 = 0.5;           // LAYERS = 2: params.UNKNOWN_DEPTH
 override PAIR_LOADS: bool = true;   // march_horizon's stepping loop loads two samples at a time
 
-@group(1) @binding(0) var gbuf: texture_2d<f32>;
-@group(1) @binding(1) var noise_tex: texture_2d<f32>;
-@group(1) @binding(2) var ao_out: texture_storage_2d<r32float, write>;
-// LAYERS = 2: both layers' view z in one texel (x: layer 1, y: layer 2; 0 = nothing
+// gbuf, noise_tex, ao_out, zpair, zmips and tiles.  zpair (LAYERS = 2): both layers' view z in one texel (x: layer 1, y: layer 2; 0 = nothing
 // behind), wgsl/layer_pair.wgsl; never read with one layer (then bound to a 1x1 stand-in)
-@group(1) @binding(3) var zpair: TexRG32;
+#include "bindings.wgsl"
 
 // The march reads both view z with one load from zpair, except where layer 2 is taken
 // as empty (the probe's LAYER2_EMPTY run, bound to layer 1 alone) and with DEPTH_MIPS

@@ -38,11 +38,7 @@ override LAYER2: bool = false;
 const UNIT_TOL: f32 = 1e-6;  // gbuffer.py UNIT_TOL
 const FLIP_TOL: f32 = 1e-6;  // gbuffer.py FLIP_TOL
 
-@group(1) @binding(0) var depth_in: texture_2d<f32>;
-@group(1) @binding(1) var normals_in: texture_2d<f32>;
-@group(1) @binding(2) var<uniform> D: Decode;
-@group(1) @binding(3) var z_out: texture_storage_2d<r32float, write>;
-@group(1) @binding(4) var g_out: texture_storage_2d<rgba32float, write>;
+#include "bindings.wgsl"
 
 // Whether x is neither NaN nor infinite, by its exponent bits: a comparison (x == x,
 // x <= F32_MAX) is what a compiler's fast math may fold away.

@@ -5,8 +5,6 @@
 // changed: the march's output is the same bit for bit (tests/gpu/test_layers.py).
 #include "common.wgsl"
 
-@group(1) @binding(0) var z2_low: TexR32;  // layer 2's view z, AO resolution
-
 @compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let size = textureDimensions(pair_out);

@@ -10,9 +10,7 @@
 override DELTA: f32 = 0.02;  // params.LAYER_PROBE_DELTA
 override STRIDE: u32 = 2u;   // params.LAYER_PROBE_STRIDE: ao_one, ao_two hold AO texel STRIDE * i at i
 
-@group(1) @binding(0) var ao_one: texture_2d<f32>;
-@group(1) @binding(1) var ao_two: texture_2d<f32>;
-@group(1) @binding(2) var<storage, read_write> counts: array<atomic<u32>, 2>;
+#include "bindings.wgsl"
 
 @compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {

@@ -7,8 +7,7 @@
 // Twin: hbao_wgpu/validation/twin.py, linearize_depth().
 #include "common.wgsl"
 
-@group(1) @binding(0) var gbuf: texture_2d<f32>;
-@group(1) @binding(1) var z_out: texture_storage_2d<r32float, write>;
+#include "bindings.wgsl"
 
 @compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {

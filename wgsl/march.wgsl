@@ -101,10 +101,9 @@ fn slice_direction(k: u32, state: vec4<f32>) -> vec4<f32> {
     return vec4<f32>(dir, dir);
 }
 
-// The HBAO pass's tile list (wgsl/tile_list.wgsl, made by wgsl/tiles.wgsl in the same
-// compute pass): the HBAO pass and the gather ceiling share it, so the ceiling makes the
-// loads of the same tiles.
-@group(1) @binding(5) var<storage, read> tiles: TileList;
+// `tiles`: the HBAO pass's tile list (wgsl/tile_list.wgsl, made by wgsl/tiles.wgsl in the
+// same compute pass), a binding of the including shader: the HBAO pass and the gather
+// ceiling share it, so the ceiling makes the loads of the same tiles.
 
 // The invocation's texel: its tile's (TILED; past the list's end, one far off the image,
 // which the caller's bounds test turns away), else the global id's.

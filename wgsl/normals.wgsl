@@ -8,9 +8,7 @@
 // Twin: hbao_wgpu/validation/twin.py, derive_normals().
 #include "common.wgsl"
 
-@group(1) @binding(0) var gbuf: texture_2d<f32>;    // the uploaded G-buffer: its depth (w)
-@group(1) @binding(1) var z_full: TexR32;  // view z, 0 = background
-@group(1) @binding(2) var g_out: texture_storage_2d<rgba32float, write>;
+#include "bindings.wgsl"
 
 fn pos_at(q: vec2<i32>, z: f32) -> vec3<f32> {
     let ndc = pixel_to_ndc(P, vec2<f32>(q) + 0.5);

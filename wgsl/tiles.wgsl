@@ -11,11 +11,7 @@
 #include "tile_list.wgsl"
 #include "tile_append.wgsl"
 
-@group(1) @binding(0) var ao_out: texture_storage_2d<r32float, write>;
-@group(1) @binding(1) var blur_a: texture_storage_2d<r32float, write>;
-@group(1) @binding(2) var blur_b: texture_storage_2d<r32float, write>;
-@group(1) @binding(3) var<storage, read_write> tiles: Tiles;       // the HBAO pass's: a tile per workgroup
-@group(1) @binding(4) var<storage, read_write> blur_tiles: Tiles;  // the blur's: BLUR_TILES_PER_GROUP
+#include "bindings.wgsl"
 
 @compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {

@@ -7,9 +7,7 @@
 #include "tile_list.wgsl"
 #include "tile_append.wgsl"
 
-@group(1) @binding(0) var z_full: TexR32;
-@group(1) @binding(1) var ao_out: texture_storage_2d<r32float, write>;  // full resolution
-@group(1) @binding(2) var<storage, read_write> tiles: Tiles;
+#include "bindings.wgsl"
 
 @compute @workgroup_size(WORKGROUP_SIZE, WORKGROUP_SIZE)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {

@@ -26,12 +26,9 @@
 const UPSAMPLE_PLANE: f32 = 0.05;  // plane-distance width, in AO radii
 const UPSAMPLE_FLAT: f32 = 1.0 / 255.0;  // AO spread of a flat block: one step of an 8-bit image
 
-@group(1) @binding(0) var gbuf: TexRGBA32;      // full resolution: normals
-@group(1) @binding(1) var z_full: TexR32;    // full resolution: view z
-@group(1) @binding(2) var ao_low: TexR32;    // AO at the lower resolution
-@group(1) @binding(3) var ao_out: texture_storage_2d<r32float, write>;
-// TILED: the blocks of the tiles wgsl/tiles_upsample.wgsl lists (tile_list.wgsl)
-@group(1) @binding(4) var<storage, read> tiles: TileList;
+// gbuf, z_full (full resolution), ao_low, ao_out and tiles (TILED: the blocks of the
+// tiles wgsl/tiles_upsample.wgsl lists, tile_list.wgsl)
+#include "bindings.wgsl"
 
 // View position of full-resolution texel q (size: the full image).
 fn full_pos(q: vec2<i32>, z: f32, size: vec2<f32>) -> vec3<f32> {

@@ -39,6 +39,7 @@ from __future__ import annotations
 import functools
 import weakref
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import wgpu
@@ -48,12 +49,12 @@ from ..camera import MAX_FAR_OVER_NEAR, Camera, Projection
 from ..gbuffer import as_projection, check_layers
 from ..params import layer_separation
 from ..settings import Settings
-from .passes import ExportPass, ImportDepthPass
+from .passes import ExportPass
 
 TU = wgpu.TextureUsage
 DEPTH_FORMATS = {"webgpu": ("depth32float",), "linear": ("r32float",)}
 NORMAL_FORMATS = ("rgba16float", "rgba32float")
-OUT_FORMATS = ("r32float", "rgba16float", "rgba8unorm")  # storage-writable in core WebGPU
+OUT_FORMATS = ExportPass.FORMATS  # storage-writable in core WebGPU
 KIND_CODE = {"webgpu": 0, "linear": 1}
 
 
@@ -64,9 +65,14 @@ class TextureInput:
     kind_code: int
     depth: object  # texture views
     normals: object
-    out: object
+    out: Any
     decode: object  # the import pass's Decode uniform (k0, k1, far_d, sign, min_separation)
     depth2: object = None  # the second depth layer's view (Settings.layers = 2)
+
+    @property
+    def format(self) -> str:
+        """The out texture's format (the export pass that writes it)."""
+        return self.out.texture.format
 
 
 @dataclass(frozen=True)
@@ -238,14 +244,6 @@ def _texture(device, what: str, tex, formats, usage: int, size=None):
     return view, (w, h)
 
 
-class TexturePasses:
-    """The passes of encode_ao, made on a Renderer's first call: the import, one export per format."""
-
-    def __init__(self, device, shared):
-        self.import_pass = ImportDepthPass(device, shared)
-        self.export = {f: ExportPass(device, shared, f) for f in OUT_FORMATS}
-
-
 def texture_settings(settings, has_layer2: bool) -> Settings:
     """The Settings encode_ao runs with ('auto' layers: 1 with one layer given), or a
     ValueError for settings it cannot run: layers=2 without depth2 (or depth2 with
@@ -302,15 +300,11 @@ def encode_ao(
         )
     data = np.array([dec.k0, dec.k1, dec.far_d, dec.sign, layer_separation(settings)], np.float32)
     with r._lock:
-        if r.texture_passes is None:
-            r.texture_passes = TexturePasses(d, r._shared_layouts)
-        tp = r.texture_passes
         enc = encoder or d.create_command_encoder(label="hbao-wgpu encode_ao")
         buf = d.create_buffer_with_data(data=data, usage=wgpu.BufferUsage.UNIFORM, label="encode_ao decode")
         ext = TextureInput(KIND_CODE[kind], depth_view, normals_view, out_view, buf, depth2_view)
         frame = r._begin(enc, settings, proj, *size, derive_normals=normals is None, external=ext)
-        r._encode(enc, frame, [tp.import_pass], timed=False)
-        tp.export[out_view.texture.format].encode(enc, frame, r.pipelines, r.resources, None)
+        r._encode(enc, frame, timed=False)  # the import pass, the AO passes and the export
         if encoder is None:
             d.queue.submit([enc.finish()])
     return frame.dispatches

@@ -1,7 +1,8 @@
-"""`Renderer`: runs a list of passes on one device and reads the result back.
+"""`Renderer`: runs its frame graph's passes on one device and reads the result back.
 
-What a call encodes decides everything that follows from it: which passes ran,
-the timestamp slots (one pair per pass, in order), the read-backs.  A Renderer may
+What a call encodes decides everything that follows from it: which passes ran (the
+frame graph's order for the call, gpu/graph.py), the timestamp slots (one pair per
+pass, in order), the read-backs (gpu/readback.py).  A Renderer may
 be shared by threads: a lock serialises the GPU work (constants upload, encoding,
 submission and read-back), so every call gets its own picture
 (tests/gpu/test_threads.py); validation and mesh loading run outside it.
@@ -12,7 +13,7 @@ from __future__ import annotations
 import contextlib
 import threading
 import time
-from dataclasses import dataclass, field
+from collections.abc import Sequence
 from types import MappingProxyType
 
 import numpy as np
@@ -21,28 +22,23 @@ import wgpu
 from ..camera import Camera, Projection
 from ..frustum import padded_camera
 from ..gbuffer import check_layers, prepare_gbuffer, prepare_layer2, visible_radius
-from ..params import (
-    LAYER_PROBE_SHARE,
-    crop_guard,
-    gpu_constants,
-    guard_margin,
-    guard_texels,
-    layer_separation,
-    resolution_factor,
-)
+from ..params import LAYER_PROBE_SHARE, gpu_constants, guard_margin, layer_separation, resolution_factor
 from ..scene import to_soup
 from ..settings import Settings
 from . import external
 from .device import check_float_targets, request_device
+from .graph import FrameGraph
 from .passes import (
     SHADER_FORMS,
     BlurPass,
     DepthMipsPass,
     DownsamplePass,
+    ExportPass,
     Frame,
     GBufferPass,
     GpuMesh,
     HbaoPass,
+    ImportDepthPass,
     LayerPairPass,
     LayerProbePass,
     LinearizeDepthPass,
@@ -57,106 +53,11 @@ from .passes import (
     shared_layouts,
     storage_textures,
 )
+from .readback import AOResult, PendingRender, Timestamps, _map, pass_times_ms, readback, timestamp_period
 from .resources import Resources, pair_format
 from .shaders import READS
 
-# timestamp pairs: gbuffer, linearize_depth, linearize_depth_2, normals, downsample, gbuffer_peel,
-# depth_mips, layer_probe, hbao, blur, upsample (at most, all together)
-MAX_PASSES = 11
-
-
-@dataclass
-class AOResult:
-    """What a render gives back.
-
-    ao: (H, W) float32 in [0, 1], 1 = unoccluded (after the blur).
-    raw_ao: (H, W) float32, the HBAO pass output before the blur (if requested).
-    gbuffer: (H, W, 4) float32, view normal xyz + encoded depth (if requested).
-    gbuffer2: the same of the second depth layer (Settings.layers = 2, if requested): the
-      peel's at the AO resolution (ceil(size / f), like raw_ao; texel i holds the surface
-      at the centre of full-resolution pixel f*i, the pixel layer 1's AO texel i is taken
-      from), a layer 2 given to ao_from_gbuffer at full resolution.
-    times_ms: GPU time in ms of each pass that ran, by pass name ('gbuffer',
-      'hbao', 'blur'; 'linearize_depth' for a G-buffer from elsewhere; timestamp
-      queries: from the end of the pass before to the pass's own end, so they add up
-      to the frame's GPU time; on lavapipe a pass's work can be counted in its
-      neighbour's time), or None when the adapter has no timestamps.
-    wall_ms: wall time of the whole call, ms.
-    passes: the dispatches, in order (the G-buffer pass, then one name per compute
-      dispatch, e.g. 'blur_x').
-    draws: draw_indexed calls of the G-buffer pass (mesh parts left after frustum culling).
-    radius: the AO radius used, view-space units (a 'scene' radius resolved).
-    guard_px: the guard band's margin (Settings.guard_band), full-resolution pixels per
-      side; ao, raw_ao, gbuffer and gbuffer2 are cropped to the image all the same.
-    padded: with a guard band and intermediates, the uncropped raw_ao, gbuffer (and
-      gbuffer2; it and raw_ao at the AO resolution): what the passes saw, for the twin (validation/twin.py run_guarded).
-    layers: the depth layers the HBAO pass marched (Settings.layers = 'auto' resolved).
-    resolution: the AO resolution that ran (Settings.resolution = 'auto' resolved).
-    layer_share: with 'auto', the share of surface AO texels the probe found layer 2
-      darkens (the choice is 2 where it reaches params.LAYER_PROBE_SHARE); else None.
-    """
-
-    ao: np.ndarray
-    raw_ao: np.ndarray | None = None
-    gbuffer: np.ndarray | None = None
-    times_ms: dict | None = None
-    wall_ms: float = 0.0
-    passes: list = field(default_factory=list)
-    draws: int = 0
-    radius: float = 0.0
-    gbuffer2: np.ndarray | None = None
-    guard_px: int = 0
-    padded: dict | None = None
-    layers: int = 1
-    layer_share: float | None = None
-    resolution: str = "full"
-
-
-@dataclass
-class _Read:
-    """One texture copied out in row tiles: [(staging buffer, first row, rows)]."""
-
-    tiles: list
-    width: int
-    height: int
-    bytes_per_row: int
-    texel_bytes: int
-    channels: int
-
-
-def _map(buf, nbytes: int) -> np.ndarray:
-    buf.map_sync(wgpu.MapMode.READ)
-    try:
-        return np.frombuffer(buf.read_mapped(0, nbytes, copy=True), np.uint8)
-    finally:
-        buf.unmap()
-
-
-def _read_array(r: _Read) -> np.ndarray:
-    out = np.empty((r.height, r.width * r.texel_bytes), np.uint8)
-    for buf, y0, rows in r.tiles:
-        out[y0 : y0 + rows] = _map(buf, r.bytes_per_row * rows).reshape(rows, r.bytes_per_row)[:, : out.shape[1]]
-    a = out.view(np.float32)
-    return a.reshape(r.height, r.width) if r.channels == 1 else a.reshape(r.height, r.width, r.channels)
-
-
-def readback(enc, res: Resources, tex, texel_bytes: int, channels: int, max_bytes: int, inset: int = 0) -> _Read:
-    """Copy a texture into staging buffers, in row tiles of at most max_bytes (rows
-    padded to 256 bytes); `inset` texels on every side are left out (a guard band)."""
-    w, h = tex.size[0] - 2 * inset, tex.size[1] - 2 * inset
-    bpr = -(-w * texel_bytes // 256) * 256
-    rows_per_tile = max(1, min(h, max_bytes // bpr))
-    tiles = []
-    for y0 in range(0, h, rows_per_tile):
-        rows = min(rows_per_tile, h - y0)
-        buf = res.staging(bpr * rows)
-        enc.copy_texture_to_buffer(
-            {"texture": tex, "origin": (inset, inset + y0, 0)},
-            {"buffer": buf, "offset": 0, "bytes_per_row": bpr, "rows_per_image": rows},
-            (w, rows, 1),
-        )
-        tiles.append((buf, y0, rows))
-    return _Read(tiles, w, h, bpr, texel_bytes, channels)
+__all__ = ["AOResult", "PendingRender", "Renderer", "pass_times_ms", "readback", "timestamp_period"]
 
 
 def check_guard(settings: Settings, has_mesh: bool) -> None:
@@ -168,112 +69,6 @@ def check_guard(settings: Settings, has_mesh: bool) -> None:
             "texture given to ao_from_gbuffer / encode_ao has no data beyond the image; use guard_band=0, or pass "
             "a G-buffer larger by the margin you want on every side (its projection widened to match) and crop the AO"
         )
-
-
-class PendingRender:
-    """A render queued on the GPU (Renderer.submit); `result()` reads it back once
-    (later calls return the same AOResult)."""
-
-    def __init__(self, renderer: Renderer, frame: Frame, reads: dict, query, timed: list, t0: float):
-        self._r, self._frame, self._reads, self._query, self._timed, self._t0 = renderer, frame, reads, query, timed, t0
-        self._result: AOResult | None = None
-
-    def result(self) -> AOResult:
-        with self._r._lock:
-            if self._result is None:
-                try:
-                    self._result = self._read_all()
-                finally:  # the staging buffers go back to the pool whatever happened
-                    for r in self._reads.values():
-                        for buf, _, _ in r.tiles:
-                            self._r.resources.release(buf)
-                    if self._query is not None:
-                        self._r.resources.release(self._query)
-                    self._reads, self._query = {}, None
-        return self._result
-
-    def _read_all(self) -> AOResult:
-        arrays = {name: _read_array(r) for name, r in self._reads.items()}
-        f = self._frame
-        res = AOResult(arrays["ao"], arrays.get("raw_ao"), arrays.get("gbuffer"), passes=f.dispatches, draws=f.draws)
-        res.radius, res.gbuffer2, res.guard_px = f.settings.radius, arrays.get("gbuffer2"), f.guard
-        if f.guard and "gbuffer" in arrays:  # intermediates are read whole and cropped here
-            res.padded = {k: arrays[k] for k in ("raw_ao", "gbuffer", "gbuffer2") if k in arrays}
-            k = guard_texels(f.guard, f.settings)
-            res.raw_ao, res.gbuffer = crop_guard(res.padded["raw_ao"], k), crop_guard(res.padded["gbuffer"], f.guard)
-            if res.gbuffer2 is not None:  # the peel's (a guard band needs the mesh): at the AO resolution
-                res.gbuffer2 = crop_guard(res.gbuffer2, k)
-        res.layers, res.layer_share = int(f.settings.layers), f.layer_share  # resolved: 1 or 2
-        res.resolution = f.settings.resolution
-        if self._query is not None:
-            q = _map(self._query, 16 * len(self._timed)).view(np.uint64).astype(np.float64)
-            res.times_ms = pass_times_ms(q, self._timed, self._r.timestamp_period_ns)
-        res.wall_ms = (time.perf_counter() - self._t0) * 1e3
-        return res
-
-
-def pass_times_ms(q: np.ndarray, names: list, period_ns: float = 1.0) -> dict | None:
-    """Each pass's time (ms) from its timestamp pair (queries 2i, 2i + 1, in ticks of
-    `period_ns` nanoseconds: wgpu-native resolves raw ticks, whose length is the queue's
-    timestamp period, timestamp_period()): from the end of the pass before it (for the
-    first pass: its own beginning) to its own end.  None when every timestamp is 0 (a
-    driver that did not write them), so that no pass reads 0 ms.  A pass's
-    beginning-of-pass timestamp cannot be trusted on lavapipe: it is recorded lazily and
-    can land after the pass's work, whereas the end-of-pass timestamps flush and keep
-    the order.  The passes of one frame run one after the other (each reads what the
-    one before wrote), so end-to-end differences are the time each pass added
-    (tests/gpu/test_layers.py::test_pass_times_add_up_with_two_layers)."""
-    if not np.isfinite(period_ns) or period_ns <= 0:
-        raise ValueError(f"a timestamp period must be a positive number of nanoseconds, not {period_ns!r}")
-    q = np.asarray(q, np.float64)[: 2 * len(names)]
-    if not q.any():
-        return None
-    ends = q[1::2][: len(names)]
-    starts = np.concatenate([q[:1], ends[:-1]])
-    return {name: float(max(e - b, 0.0)) * period_ns / 1e6 for name, b, e in zip(names, starts, ends, strict=True)}
-
-
-def timestamp_period(device) -> float:
-    """Nanoseconds per timestamp tick on `device`'s queue (1.0 on lavapipe; tens of ns
-    on many AMD, Intel and Apple GPUs).  WebGPU resolves timestamps in ns, but
-    wgpu-native resolves raw ticks unless its instance normalises them (an instance
-    flag, which a device made by someone else may not have set), so the period is
-    asked of the queue; 1.0 where the backend has no such call (a normalising one)."""
-    try:
-        from wgpu.backends.wgpu_native._ffi import lib
-    except ImportError:  # another wgpu backend: timestamps are WebGPU's nanoseconds
-        return 1.0
-    internal = getattr(device.queue, "_internal", None)
-    if internal is None:
-        return 1.0
-    period = float(lib.wgpuQueueGetTimestampPeriod(internal))
-    return period if np.isfinite(period) and period > 0 else 1.0
-
-
-class Timestamps:
-    """One timestamp pair per encoded pass (slot i: queries 2i, 2i + 1), resolved into a
-    staging buffer that the PendingRender reads back."""
-
-    def __init__(self, device, resources: Resources):
-        self.resources = resources
-        self.query_set = device.create_query_set(type="timestamp", count=2 * MAX_PASSES, label="pass times")
-        self.buffer = device.create_buffer(
-            size=16 * MAX_PASSES, usage=wgpu.BufferUsage.QUERY_RESOLVE | wgpu.BufferUsage.COPY_SRC, label="times"
-        )
-
-    def writes(self, i: int) -> dict:
-        return {
-            "query_set": self.query_set,
-            "beginning_of_pass_write_index": 2 * i,
-            "end_of_pass_write_index": 2 * i + 1,
-        }
-
-    def resolve(self, enc, n_passes: int):
-        n = 2 * n_passes
-        enc.resolve_query_set(self.query_set, 0, n, self.buffer, 0)
-        staging = self.resources.staging(8 * n)
-        enc.copy_buffer_to_buffer(self.buffer, 0, staging, 0, 8 * n)
-        return staging
 
 
 def upload_mesh(device, scene, max_buffer: int, lock) -> GpuMesh:
@@ -310,24 +105,6 @@ def shared_groups(device, layouts: SharedLayouts, t, params, params_full) -> tup
     full = make("params", [{"binding": 0, "resource": {"buffer": params_full}}])
     low = make("params", [{"binding": 0, "resource": {"buffer": params}}])
     return t.bind_groups.get("shared", work), t.bind_groups.get("params", full), t.bind_groups.get("params_low", low)
-
-
-def frame_passes(ao_passes: list, frame: Frame) -> list:
-    """The AO passes (in `ao_passes`' order) that the frame's settings and input call for:
-    a switched-off effect's pass does not run."""
-    s = frame.settings
-    skip = {"blur"} if not s.blur_enabled else set()
-    if not frame.derive_normals:
-        skip.add("normals")
-    if frame.targets.factor == 1:
-        skip |= {"downsample", "upsample"}
-    if not s.depth_mips:
-        skip.add("depth_mips")
-    if s.layers == 1:
-        skip.add("layer_pair")
-    if s.layers != 2 or frame.mesh is None:
-        skip.add("gbuffer_peel")
-    return [p for p in ao_passes if p.name not in skip]
 
 
 def probe_choice(frame: Frame, res: Resources) -> int:
@@ -400,35 +177,37 @@ class Renderer:
             self.reads = "sampled"  # 'auto': storage reads do not fit this device
             self._build_passes(d)
         self._lock = threading.RLock()
-        self.texture_passes = None  # encode_ao's passes (gpu/external.py), made on its first call
-        self._times = Timestamps(d, self.resources) if self.has_timestamps else None
+        self._times = Timestamps(d, self.resources, len(self.graph)) if self.has_timestamps else None
 
     def _build_passes(self, d) -> None:
-        """The passes, their layouts and the pipeline cache for reads of kind self.reads."""
+        """The frame graph's passes, their layouts and the pipeline cache for reads of kind
+        self.reads.  The list's order is the declaration order the graph breaks ties with."""
         self.pipelines = Pipelines(d, self.reads)
         shared = shared_layouts(d, self.reads, self.resources.pair_format)
-        self.gbuffer_pass = GBufferPass(d, shared)
-        self.linearize_pass = LinearizeDepthPass(d, shared)  # encode_ao puts its import pass here
-        # Settings.layers = 2 with a G-buffer from elsewhere: its layer-2 view z, after layer 1's
-        self.linearize2_pass = LinearizeDepthPass(d, shared, 2, self.linearize_pass)
         hbao = self._hbao = HbaoPass(d, shared)
-        self._blur, self._upsample = BlurPass(d, shared, hbao), UpsamplePass(d, shared)
         hbao.form = self._forms
+        linearize = LinearizeDepthPass(d, shared)
+        self._gbuffer, self._upsample = GBufferPass(d, shared), UpsamplePass(d, shared)
+        self.graph = FrameGraph(
+            [
+                self._gbuffer,
+                linearize,  # a G-buffer from elsewhere
+                LinearizeDepthPass(d, shared, 2, linearize),  # and its layer 2 (Settings.layers = 2)
+                ImportDepthPass(d, shared),  # encode_ao's textures (gpu/external.py)
+                NormalsPass(d, shared),
+                DownsamplePass(d, shared),
+                PeelPass(d, shared),
+                DepthMipsPass(d, shared),
+                LayerPairPass(d, shared),
+                LayerProbePass(d, shared, hbao),  # Settings.layers = 'auto'
+                hbao,
+                BlurPass(d, shared),
+                self._upsample,
+                *(ExportPass(d, shared, fmt) for fmt in ExportPass.FORMATS),  # encode_ao's out texture
+            ]
+        )
         # the tile lists are measured to pay on lavapipe only: the GPU forms run over the image
-        hbao.tiled = self._upsample.tiled = self._forms == "cpu"
-        self.ao_passes = [
-            NormalsPass(d, shared),
-            DownsamplePass(d, shared),
-            # Settings.layers = 2 with a mesh: peeled at the AO resolution, so after the
-            # downsample (it reads layer 1's view z there)
-            PeelPass(d, shared),
-            DepthMipsPass(d, shared),
-            LayerPairPass(d, shared),
-            hbao,
-            self._blur,
-            self._upsample,
-        ]
-        self.probe_pass = LayerProbePass(d, shared, hbao)  # Settings.layers = 'auto'
+        self._tiles = self._forms == "cpu"
         # constants at the AO resolution (HBAO, blur, upsample) and at full resolution
         # (depth linearisation); the same record when the AO runs at full resolution
         self._shared_layouts, self._params, self._params_full = shared, params_buffer(d), params_buffer(d)
@@ -455,8 +234,7 @@ class Renderer:
     @property
     def storage_textures_needed(self) -> int:
         """The most storage textures one of this renderer's passes binds in its compute stage."""
-        passes: list[Pass] = [self.gbuffer_pass, self.linearize_pass, self.linearize2_pass, *self.ao_passes]
-        passes += [self.probe_pass, self._hbao.tiles, self._upsample.tiles]
+        passes: list[Pass] = [*self.graph.passes, self._hbao.tiles, self._upsample.tiles]
         return max(storage_textures(p) for p in passes)
 
     @property
@@ -483,22 +261,22 @@ class Renderer:
     @property
     def cull(self) -> bool:
         """Frustum-cull whole mesh parts in the G-buffer pass (on by default)."""
-        return self.gbuffer_pass.cull
+        return self._gbuffer.cull
 
     @cull.setter
     def cull(self, on: bool):
-        self.gbuffer_pass.cull = bool(on)
+        self._gbuffer.cull = bool(on)
 
     @property
     def tiles(self) -> bool:
         """The HBAO pass, the blur and the upsample run only over the tiles that need their work
         (wgsl/tile_list.wgsl; on by default): off, over the whole image (the same AO, bit
         for bit)."""
-        return self._hbao.tiled
+        return self._tiles
 
     @tiles.setter
     def tiles(self, on: bool):
-        self._hbao.tiled = self._upsample.tiled = bool(on)  # the blur goes with the HBAO pass
+        self._tiles = bool(on)
 
     def force_constants(self, pass_name: str, **constants) -> contextlib.AbstractContextManager:
         """Within the `with` block, pipelines of `pass_name` ('hbao', 'blur', ...) are
@@ -586,36 +364,31 @@ class Renderer:
     def _run(
         self, settings, proj, w, h, intermediates, t0, mesh=None, camera=None, gbuffer=None, derive=False, guard=0
     ) -> PendingRender:
-        """The tail both read-back entry points share: the pass list, encoding, read-back
+        """The tail both read-back entry points share: the frame's passes, encoding, read-back
         copies and submission, under the lock.  gbuffer: (layer 1, layer 2 or None)."""
         auto = settings.layers == "auto"
         with self._lock:
             enc = self.device.create_command_encoder(label="hbao-wgpu")
             marched = settings.replace(layers=2) if auto else settings  # 'auto' peels, then probes
-            frame = self._begin(enc, marched, proj, w, h, mesh=mesh, camera=camera, derive_normals=derive, guard=guard)
+            frame = self._begin(
+                enc, marched, proj, w, h, mesh=mesh, camera=camera, derive_normals=derive, guard=guard, probing=auto
+            )
             t = frame.targets
             g1, g2 = gbuffer if gbuffer is not None else (None, None)  # G-buffers from elsewhere
             for data, tex in ((g1, t.gbuffer), (g2, t.layer2.gbuffer if g2 is not None else None)):
                 if data is not None:
                     self.device.queue.write_texture({"texture": tex}, data, {"bytes_per_row": w * 16}, (w, h, 1))
-            # the G-buffer passes write view z themselves; G-buffers from elsewhere are linearised
-            lead: list[Pass] = [self.gbuffer_pass] if mesh is not None else [self.linearize_pass]
-            if marched.layers == 2 and mesh is None:  # layer 2 given: its view z (a mesh's is peeled later)
-                lead.append(self.linearize2_pass)
-            if auto:
-                passes = self._encode(enc, frame, lead, timed=True, part="before")
-                passes.append(self.probe_pass)
-                self.probe_pass.encode(enc, frame, self.pipelines, self.resources, self._slot(len(passes) - 1))
+            passes = self._encode(enc, frame, timed=True, until="layer_probe" if auto else None)
+            if auto:  # the probe's counts decide the layers the rest of the frame marches
                 self.device.queue.submit([enc.finish()])
                 enc = self.device.create_command_encoder(label="hbao-wgpu after the layer probe")
                 frame.settings = settings.replace(layers=probe_choice(frame, self.resources))
-                passes += self._encode(enc, frame, [], timed=True, part="after", first=len(passes))
-            else:
-                passes = self._encode(enc, frame, lead, timed=True)
+                frame.probing = False
+                passes += self._encode(enc, frame, timed=True, done=passes)
             read = lambda tex, texel_bytes, channels, inset=0: readback(
                 enc, self.resources, tex, texel_bytes, channels, self.max_readback_bytes, inset
             )
-            reads = {"ao": read(frame.final, 4, 1, guard)}  # the image only; intermediates come whole
+            reads = {"ao": read(frame.source(None, "ao"), 4, 1, guard)}  # the image only; intermediates come whole
             if intermediates:
                 reads["raw_ao"], reads["gbuffer"] = read(t.ao[0], 4, 1), read(t.gbuffer, 16, 4)
                 if frame.settings.layers == 2:  # the peel's at the AO resolution, a given one at full
@@ -642,7 +415,7 @@ class Renderer:
         settings = settings.for_size(w, h)  # the entry points resolved 'auto' already; direct callers here
         f = resolution_factor(settings)
         t = self.resources.targets_for(w, h, f)
-        frame = Frame(settings, t, proj=proj, **frame_kw)
+        frame = Frame(settings, t, proj=proj, tiles=self._tiles, graph=self.graph, **frame_kw)
         frame.shared_group, frame.params_group, frame.low_params_group = shared_groups(
             self.device, self._shared_layouts, t, self._params, self._params_full
         )
@@ -652,16 +425,20 @@ class Renderer:
             enc.copy_buffer_to_buffer(src, 0, buf, 0, len(data))
         return frame
 
-    def _encode(self, enc, frame: Frame, lead: list, timed: bool, part: str = "all", first: int = 0) -> list:
-        """Encode `lead` (the passes that fill the G-buffer and view z), then the AO passes
-        the frame's settings ask for (`part`: all, those 'before' the HBAO pass, or the HBAO
-        pass and those 'after' it); returns the passes, in order (timestamp slot first + i each)."""
-        ao = frame_passes(self.ao_passes, frame)
-        k = next(i for i, p in enumerate(ao) if p.name == "hbao")
-        passes = lead + {"all": ao, "before": ao[:k], "after": ao[k:]}[part]
-        for i, p in enumerate(passes):
-            p.encode(enc, frame, self.pipelines, self.resources, self._slot(first + i) if timed else None)
-        return passes
+    def _encode(self, enc, frame: Frame, timed: bool, until: str | None = None, done: Sequence = ()) -> list:
+        """Encode the frame's passes in the graph's order, leaving out those `done` (encoded
+        already) and stopping after pass `until`; returns the passes encoded, in order
+        (timestamp slot len(done) + i each)."""
+        encoded: list[Pass] = []
+        for p in self.graph.order(frame):
+            if p in done:
+                continue
+            slot = self._slot(len(done) + len(encoded)) if timed else None
+            p.encode(enc, frame, self.pipelines, self.resources, slot)
+            encoded.append(p)
+            if p.name == until:
+                break
+        return encoded
 
     def _slot(self, i: int):
         """The timestamp writes of slot i, or None without timestamps."""

@@ -6,6 +6,10 @@ included once per shader (later includes of it are dropped).  `params.wgsl` is
 generated from the NumPy dtype of the constants block (hbao_wgpu/params.py), so
 the field list is written once.
 
+`#include "bindings.wgsl"` gives the binding lines of the shader's pass, generated
+from the pass's declaration (gpu/passes/base.py, Pass.bindings), so each binding is
+written once.
+
 `#include "reads.wgsl"` is one of two files, picked per renderer (`reads`, see
 Renderer): reads_sampled.wgsl (textureLoad of sampled textures) or reads_storage.wgsl
 (read-only storage textures), the same functions on either binding type.
@@ -20,6 +24,9 @@ from functools import cache
 from ..params import params_wgsl
 
 GENERATED = {"params.wgsl": params_wgsl}
+# shader -> its passes' binding lines (gpu/passes/base.py: Pass.bindings), what its
+# `#include "bindings.wgsl"` gives; filled as the pass classes are defined
+_BINDINGS: dict[str, str] = {}
 READS = ("sampled", "storage")  # Renderer(reads=...): which file "reads.wgsl" is
 _INCLUDE = re.compile(r'^#include "([A-Za-z0-9_.]+)"\s*$', re.MULTILINE)
 
@@ -41,13 +48,33 @@ def _file(name: str) -> str:
     return path.read_text()
 
 
-def _expand(name: str, seen: set, reads: str) -> str:
+def register_bindings(shader: str, group: int, bindings: tuple) -> None:
+    """Make `bindings` (gpu/passes/base.py Binding) the lines `#include "bindings.wgsl"`
+    gives in `shader` and in what it includes, in bind group `group`; and
+    `#include "<shader>_bindings.wgsl"` give them anywhere (a tool's kernel on a pass's layouts)."""
+    lines = "".join(b.wgsl(group, i) + "\n" for i, b in enumerate(bindings))
+    if _BINDINGS.get(shader, lines) != lines:
+        raise ValueError(f"shader {shader!r} has two different binding declarations")
+    _BINDINGS[shader] = lines
+
+
+def _bindings(shader: str) -> str:
+    if shader not in _BINDINGS:
+        raise ValueError(f"shader {shader!r} includes bindings.wgsl but no pass declares its bindings")
+    return _BINDINGS[shader]
+
+
+def _expand(name: str, seen: set, reads: str, top: str) -> str:
     if name == "reads.wgsl":
         name = f"reads_{reads}.wgsl"
     if name in seen:
         return ""
     seen.add(name)
-    return _INCLUDE.sub(lambda m: _expand(m.group(1), seen, reads), _file(name))
+    if name == "bindings.wgsl":
+        return _bindings(top)
+    if name.endswith("_bindings.wgsl"):
+        return _bindings(name[: -len("_bindings.wgsl")])
+    return _INCLUDE.sub(lambda m: _expand(m.group(1), seen, reads, top), _file(name))
 
 
 @cache
@@ -56,4 +83,4 @@ def shader_source(name: str, reads: str = "sampled") -> str:
     reads as `reads` ('sampled' or 'storage') make them."""
     if reads not in READS:
         raise ValueError(f"reads must be one of {', '.join(map(repr, READS))}, not {reads!r}")
-    return _expand(f"{name}.wgsl", set(), reads)
+    return _expand(f"{name}.wgsl", set(), reads, name)

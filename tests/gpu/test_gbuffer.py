@@ -90,10 +90,10 @@ def test_reconstruction_round_trip_wgsl(renderer):
     as every compute shader includes them) give the same positions as the twin."""
     import wgpu
 
-    from hbao_wgpu.gpu.shaders import _expand
+    from hbao_wgpu.gpu.shaders import shader_source
 
     src = (
-        _expand("common.wgsl", set(), "sampled")
+        shader_source("common", "sampled")
         + """
 @group(1) @binding(0) var<storage, read> depth: array<f32>;
 @group(1) @binding(1) var<storage, read_write> out: array<vec4<f32>>;

@@ -60,7 +60,7 @@ def test_gbuffer_pass_writes_the_view_z_of_its_stored_depth(renderer, encoding, 
     """The G-buffer pass's second target holds exactly what the depth linearisation
     (twin.linearize_depth, the own-G-buffer path's pass) makes of the stored depth:
     the same decode, bit for bit, and 0 on background."""
-    from hbao_wgpu.gpu.renderer import _read_array, readback
+    from hbao_wgpu.gpu.readback import _read_array, readback
 
     mesh = hb.demo_scene()
     cam = hb.Camera.orthographic(half_height=2.0, eye=(2, 2.5, 3.5), width=40, height=24) if ortho else demo(40, 24)[1]

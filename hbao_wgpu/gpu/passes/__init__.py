@@ -4,21 +4,25 @@ encoder under the timestamp slot the renderer hands it.
 
 Bind groups: group 0 is shared.  Every compute pass binds the constants block at
 group 0 binding 0 and (where it reads it) the view-z texture at binding 1
-(wgsl/common.wgsl); each pass's own resources are in group 1.  The float textures
+(SHARED_BINDINGS, wgsl/common.wgsl); each pass's own resources are in group 1,
+declared once in its `bindings` (base.py, Binding): its layout, its bind groups and
+its shader's `#include "bindings.wgsl"` lines are all made from that list.  The float textures
 the compute passes read per sample (load_r32, load_rg32, load_rgba32: wgsl/reads_*.wgsl)
 are bound as sampled or as read-only storage textures, one kind per renderer
-(SharedLayouts.reads).  The G-buffer render pass has only its camera uniform, at group 0.
+(SharedLayouts.reads).  The G-buffer render passes have their bindings at group 0.
 """
 
 from .base import (
     READ_STORAGE,
     SHADER_FORMS,
+    SHARED_BINDINGS,
     STORAGE,
     STORE_R32,
     STORE_RGBA32,
     UNFILTERABLE,
     UNIFORM,
     VERTEX_POSITIONS,
+    Binding,
     Frame,
     GpuMesh,
     Indirect,
@@ -29,6 +33,7 @@ from .base import (
     _groups,
     _layout,
     forced,
+    frame_resource,
     params_buffer,
     record_steps,
     shared_layouts,
@@ -38,7 +43,7 @@ from .base import (
 from .blur import BlurPass, UpsamplePass
 from .depth import DepthMipsPass, DownsamplePass, LayerPairPass, LinearizeDepthPass, NormalsPass
 from .gbuffer import GBufferPass, PeelPass
-from .hbao import HbaoPass, LayerProbePass, TilesPass
+from .hbao import HbaoPass, HbaoTilesPass, LayerProbePass, TilesPass, UpsampleTilesPass
 from .textures import ExportPass, ImportDepthPass
 
 __all__ = [
@@ -77,6 +82,11 @@ __all__ = [
     "HbaoPass",
     "LayerProbePass",
     "TilesPass",
+    "HbaoTilesPass",
+    "UpsampleTilesPass",
+    "Binding",
+    "SHARED_BINDINGS",
+    "frame_resource",
     "ExportPass",
     "ImportDepthPass",
 ]

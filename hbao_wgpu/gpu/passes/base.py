@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import wgpu
@@ -19,7 +20,7 @@ from ...params import (
 from ...scene import TriangleSoup
 from ...settings import Settings
 from ..resources import LRU, Resources, Targets
-from ..shaders import shader_source
+from ..shaders import register_bindings, shader_source
 
 S = wgpu.ShaderStage
 UNFILTERABLE = {"sample_type": "unfilterable-float", "view_dimension": "2d"}
@@ -41,6 +42,93 @@ VERTEX_POSITIONS = {
 # step loop, one sample a step, as published GPU implementations march.  The same samples
 # in the same order: the same AO (tests/gpu/test_forms.py).
 SHADER_FORMS = {"cpu": {}, "gpu": {"UNROLL_STEPS": 0, "PAIR_LOADS": 0}}
+
+
+@dataclass(frozen=True)
+class Binding:
+    """One binding of a pass, declared once: the pass's bind-group layout entry, its
+    bind-group entry and its WGSL line (shaders.register_bindings) all come from it, in the order
+    of the pass's `bindings`.
+
+    name: the WGSL variable.  kind: 'texture' (a sampled unfilterable float texture),
+    'r32' / 'rg32' / 'rgba32' (a float texture read per sample with load_r32 /
+    load_rg32 / load_rgba32, sampled or read-only storage as the renderer reads,
+    SharedLayouts), 'store' (a write-only storage texture of format `type`), 'uniform',
+    'storage' (read-write) or 'read_storage' (a buffer holding WGSL type `type`).
+    resource: the frame resource bound by default (frame_resource); a pass gives the
+    others when it binds (Pass.bind).  visibility: the shader stages that see it."""
+
+    name: str
+    kind: str
+    type: str = ""
+    resource: str = ""
+    visibility: int = S.COMPUTE
+
+    def layout_entry(self, shared: SharedLayouts | None) -> dict:
+        if self.kind in _READ_KINDS:
+            if shared is None:
+                raise ValueError(f"binding {self.name!r}: a per-sample read needs the renderer's read kind")
+            return getattr(shared, self.kind)
+        if self.kind == "store":
+            return {"storage_texture": {"access": "write-only", "format": self.type, "view_dimension": "2d"}}
+        return _FIXED_KINDS[self.kind][0]
+
+    def wgsl(self, group: int, binding: int) -> str:
+        head = f"@group({group}) @binding({binding})"
+        if self.kind in _READ_KINDS:
+            return f"{head} var {self.name}: {_READ_KINDS[self.kind]};"
+        if self.kind == "store":
+            return f"{head} var {self.name}: texture_storage_2d<{self.type}, write>;"
+        space = _FIXED_KINDS[self.kind][1]
+        if space is None:
+            return f"{head} var {self.name}: texture_2d<f32>;"
+        return f"{head} var<{space}> {self.name}: {self.type};"
+
+
+# the WGSL aliases of wgsl/reads_*.wgsl, one per per-sample read kind
+_READ_KINDS = {"r32": "TexR32", "rg32": "TexRG32", "rgba32": "TexRGBA32"}
+# kind: (layout entry, WGSL address space; None: a sampled texture)
+_FIXED_KINDS = {
+    "texture": ({"texture": UNFILTERABLE}, None),
+    "uniform": ({"buffer": UNIFORM}, "uniform"),
+    "storage": ({"buffer": STORAGE}, "storage, read_write"),
+    "read_storage": ({"buffer": READ_STORAGE}, "storage, read"),
+}
+
+
+# group 0 of the compute passes (wgsl/common.wgsl includes its lines): the constants, and
+# the view z at the AO resolution for the passes whose group 0 is SharedLayouts.compute
+SHARED_BINDINGS = (
+    Binding("P", "uniform", "Params", "params"),
+    Binding("zbuf", "r32", resource="view_z_low"),
+)
+register_bindings("shared", 0, SHARED_BINDINGS)  # `#include "shared_bindings.wgsl"`
+
+
+def frame_resource(frame: Frame, name: str):
+    """The frame's resource called `name` (a Binding's default): a texture of its
+    Targets, one of its buffers or a view."""
+    t = frame.targets
+    table = {
+        "gbuffer": lambda: t.gbuffer,
+        "view_z": lambda: t.view_z,
+        "view_z_low": lambda: t.view_z_low,
+        "ao_raw": lambda: t.ao[0],
+        "ao_a": lambda: t.ao[1],
+        "ao_b": lambda: t.ao[2],
+        "ao_full": lambda: t.ao_full,
+        "tiles": lambda: t.tiles,
+        "blur_tiles": lambda: t.blur_tiles,
+        "upsample_tiles": lambda: t.upsample_tiles,
+        "layer2_gbuffer": lambda: t.layer2.gbuffer,
+        "layer2_view_z": lambda: t.layer2.view_z,
+        "layer2_view_z_low": lambda: t.layer2.view_z_low,
+        "layer2_pair": lambda: t.layer2.pair,
+        "depth_mips": lambda: t.depth_mips.all,
+    }
+    if name not in table:
+        raise KeyError(f"no frame resource {name!r}; there are {', '.join(sorted(table))}")
+    return table[name]()
 
 
 def texel_reads(reads: str, fmt: str = "r32float") -> dict:
@@ -110,11 +198,23 @@ class Frame:
     derive_normals: bool = False  # the G-buffer came without normals: the normals pass makes them
     guard: int = 0  # Settings.guard_band's margin, full-resolution pixels per side (the targets include it)
     external: object = None  # Renderer.encode_ao: the caller's textures (gpu/external.py, TextureInput)
+    tiles: bool = True  # the HBAO pass, the blur and the upsample run over tile lists (Renderer.tiles)
+    probing: bool = False  # Settings.layers = 'auto' before its probe has run (LayerProbePass)
+    graph: Any = None  # the FrameGraph (gpu/graph.py) the frame's passes come from
     dispatches: list = field(default_factory=list)  # names, in order, as encoded
     draws: int = 0
-    final: object = None  # the texture holding the finished AO
     probe: object = None  # Settings.layers = 'auto': the staging buffer of the probe's counts
     layer_share: float | None = None  # and the share it measured (AOResult.layer_share)
+
+    def source(self, reader, resource: str):
+        """The texture holding frame resource `resource` where pass `reader` runs (None:
+        once every pass has run), as the frame graph's order makes it."""
+        return self.graph.source(self, reader, resource)
+
+    @property
+    def shared_groups(self) -> dict:
+        """The shared group-0 bind groups by Pass.group0."""
+        return {"compute": self.shared_group, "params": self.params_group, "low_params": self.low_params_group}
 
     @property
     def groups(self) -> tuple[int, int, int]:
@@ -172,19 +272,67 @@ class Pipelines:
 
 
 class Pass:
-    """One pass: `name` (its label and its key in AOResult.times_ms), `shader`, the
-    bind-group `layouts` (group 0, group 1), `constants(settings)` and `encode`."""
+    """One pass: `name` (its label and its key in AOResult.times_ms), `shader`, its
+    `bindings` (declared once: layout, bind groups and the shader's
+    `#include "bindings.wgsl"` lines come from them), `constants(settings)` and `encode`.
+
+    In the frame graph (gpu/graph.py) a pass says when it runs (`runs`) and which named
+    frame resources it `reads` and `writes`; the order of a frame's passes follows.
+    Compute passes put their own bindings in group 1 after a shared group 0 (`group0`:
+    'compute', the AO resolution's constants and view z; 'params', the full
+    resolution's constants; 'low_params', the AO resolution's constants alone:
+    Frame.shared_groups); a render pass (`group0` None) puts them in group 0."""
 
     name = ""
     shader = ""
     projected = False  # its shader decodes depth or places points: it takes ORTHO
+    bindings: tuple[Binding, ...] = ()
+    group0: str | None = "compute"
+    reads: tuple[str, ...] = ()
+    writes: tuple[str, ...] = ()
 
     def __init__(self, device, shared_layouts: SharedLayouts):
         self.device = device
         self.layouts = self.make_layouts(device, shared_layouts)
 
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        for shader, bindings in cls.shader_bindings().items():
+            register_bindings(shader, 0 if cls.group0 is None else 1, bindings)
+
+    @classmethod
+    def shader_bindings(cls) -> dict:
+        """{shader: its bindings} of the shaders this pass class runs."""
+        return {cls.shader: cls.bindings} if cls.shader and cls.bindings else {}
+
+    @property
+    def own_bindings(self) -> tuple[Binding, ...]:
+        """The bindings of this pass's shader (`shader` may be picked per instance)."""
+        return type(self).shader_bindings()[self.shader]
+
+    def runs(self, frame: Frame) -> bool:
+        """Whether the frame's settings and input call for this pass."""
+        return True
+
+    def writes_for(self, frame: Frame) -> tuple[str, ...]:
+        """The resources this pass writes in `frame` (`writes`, unless it depends on the frame)."""
+        return self.writes
+
+    def output(self, frame: Frame, name: str):
+        """The texture holding resource `name` once this pass has run (for a resource whose
+        texture depends on the passes that ran: the AO)."""
+        return frame_resource(frame, name)
+
     def make_layouts(self, device, shared: SharedLayouts) -> list:
-        raise NotImplementedError
+        bindings = self.own_bindings
+        own = _layout(
+            device,
+            f"{self.name}: {', '.join(b.name for b in bindings)}",
+            [(b.visibility, b.layout_entry(shared)) for b in bindings],
+        )
+        if self.group0 is None:
+            return [own]
+        return [shared.compute if self.group0 == "compute" else shared.params, own]
 
     def constants(self, settings: Settings) -> dict:
         return {}
@@ -200,8 +348,33 @@ class Pass:
             layout=layout, label=self.name, compute={"module": module, "entry_point": "main", "constants": constants}
         )
 
-    def own_group(self, entries: list, label: str):
-        return self.device.create_bind_group(layout=self.layouts[1], entries=entries, label=label)
+    def bind(self, frame: Frame, label: str | None = None, cache: bool = True, **given):
+        """The bind group of this pass's own bindings for `frame`: each binding gets the
+        resource `given` under its name, else the frame resource it names.  Kept in the
+        frame size's cache under the resources themselves (so an entry cannot outlive
+        what it binds), unless `cache` is False (resources that may be new every call)."""
+        t = frame.targets
+        resources = []
+        for b in self.own_bindings:
+            if b.name in given:
+                obj = given.pop(b.name)
+            elif b.resource:
+                obj = frame_resource(frame, b.resource)
+            else:
+                raise ValueError(f"pass {self.name!r}: nothing given for binding {b.name!r}")
+            resources.append(t.view(obj) if isinstance(obj, wgpu.GPUTexture) else obj)
+        if given:
+            raise ValueError(f"pass {self.name!r} has no binding {', '.join(map(repr, given))}")
+        label = label or self.name
+
+        def make():
+            entries = [
+                {"binding": i, "resource": {"buffer": r} if isinstance(r, wgpu.GPUBuffer) else r}
+                for i, r in enumerate(resources)
+            ]
+            return self.device.create_bind_group(layout=self.layouts[-1], entries=entries, label=label)
+
+        return t.bind_groups.get((self.shader, label, *resources), make) if cache else make()
 
     def encode(self, enc, frame: Frame, pipes: Pipelines, res: Resources, ts) -> None:
         raise NotImplementedError
@@ -210,9 +383,9 @@ class Pass:
         """One compute pass running `steps` [(dispatch name, pipeline, group 1[, its
         workgroups])] in order over `groups` (default: the AO resolution) where a step
         names none; dispatches in one pass see each other's writes (each is its own
-        usage scope)."""
+        usage scope).  Group 0 is `group0`, else the frame's for this pass's `group0`."""
         cp = enc.begin_compute_pass(timestamp_writes=ts, label=self.name)
-        cp.set_bind_group(0, group0 or frame.shared_group)
+        cp.set_bind_group(0, group0 or frame.shared_groups[self.group0])
         frame.dispatches += record_steps(cp, steps, groups or frame.groups)
         cp.end()
 
@@ -256,11 +429,11 @@ def storage_textures(p: Pass) -> int:
 def shared_layouts(device, reads: str = "sampled", pair_format: str = "rg32float") -> SharedLayouts:
     """Group-0 layouts: `compute` (constants + view z) for the passes that read view
     z, `params` (constants only) for the pass that writes it; view z read as `reads`."""
+    kinds = SharedLayouts(None, None, reads, pair_format)  # the read kind the entries take
+    entries = [(b.visibility, b.layout_entry(kinds)) for b in SHARED_BINDINGS]
     return SharedLayouts(
-        compute=_layout(
-            device, "shared: params, view_z", [(S.COMPUTE, {"buffer": UNIFORM}), (S.COMPUTE, texel_reads(reads))]
-        ),
-        params=_layout(device, "shared: params", [(S.COMPUTE, {"buffer": UNIFORM})]),
+        compute=_layout(device, "shared: " + ", ".join(b.name for b in SHARED_BINDINGS), entries),
+        params=_layout(device, f"shared: {SHARED_BINDINGS[0].name}", entries[:1]),
         reads=reads,
         pair_format=pair_format,
     )

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from ...params import (
     BLUR_BLOCK,
     blur_plan,
@@ -11,80 +9,58 @@ from ...params import (
 )
 from ..resources import Targets
 from .base import (
-    READ_STORAGE,
-    STORE_R32,
-    UNIFORM,
+    Binding,
     Indirect,
     Pass,
-    S,
     SharedLayouts,
     _groups,
-    _layout,
 )
-from .hbao import HbaoPass, TilesPass
+from .hbao import UpsampleTilesPass
 
 
 class BlurPass(Pass):
     """The blur's dispatches (Settings.blur, blur_passes: params.blur_plan), one axis
     each, ping-ponging between the two blur textures; an invocation blurs BLUR_BLOCK
-    texels along its axis (wgsl/blur.wgsl).  `plan` makes the list
-    (benchmarks/blur_ab.py swaps it to time another plan in the same process)."""
+    texels along its axis (wgsl/blur.wgsl).  `plan` makes the list.  With the frame's
+    `tiles`, each dispatch runs over the blur list the HBAO pass's list step makes (which
+    put AO 1 into both blur textures at the tiles left out)."""
 
     name = shader = "blur"
     plan = staticmethod(blur_plan)
+    bindings = (
+        Binding("K", "uniform", "Kernel"),
+        Binding("src", "r32"),
+        Binding("dst", "store", "r32float"),
+        Binding("tiles", "read_storage", "TileList", "blur_tiles"),
+    )
+    reads = ("ao_low", "tile_lists")
+    writes = ("ao_low",)
 
-    def __init__(self, device, shared_layouts: SharedLayouts, hbao: HbaoPass):
-        super().__init__(device, shared_layouts)
-        self.hbao = hbao
+    def runs(self, frame):
+        return frame.settings.blur_enabled
 
-    @property
-    def tiled(self) -> bool:
-        """Over the blur list the HBAO pass's list step makes (wgsl/tiles.wgsl), so with
-        the HBAO pass's own `tiled`."""
-        return self.hbao.tiled
+    def output(self, frame, name):
+        return frame.targets.ao[self._last(frame.settings)]
 
-    def make_layouts(self, device, shared):
-        own = _layout(
-            device,
-            "blur: kernel, src, dst, tiles",
-            [
-                (S.COMPUTE, {"buffer": UNIFORM}),
-                (S.COMPUTE, shared.r32),
-                (S.COMPUTE, {"storage_texture": STORE_R32}),
-                (S.COMPUTE, {"buffer": READ_STORAGE}),
-            ],
-        )
-        return [shared.compute, own]
+    def _last(self, settings) -> int:
+        """The AO buffer the last dispatch writes (t.ao[1], t.ao[2] in turn)."""
+        n = len(self.plan(settings))
+        return 0 if n == 0 else 1 + (n - 1) % 2
 
     def encode(self, enc, frame, pipes, res, ts):
-        """With `tiled`, each dispatch over the blur list (made with the HBAO pass's, which
-        put AO 1 into both blur textures at the tiles left out)."""
         t = frame.targets
         src, steps = 0, []
         for i, step in enumerate(self.plan(frame.settings)):
             dst = 1 + i % 2
             kernel = res.kernel_buffer(step.weights)
-
-            def make(kernel=kernel, src=src, dst=dst):
-                return self.own_group(
-                    [
-                        {"binding": 0, "resource": {"buffer": kernel}},
-                        {"binding": 1, "resource": t.view(t.ao[src])},
-                        {"binding": 2, "resource": t.view(t.ao[dst])},
-                        {"binding": 3, "resource": {"buffer": t.blur_tiles}},
-                    ],
-                    f"blur {src}->{dst}",
-                )
-
-            group = t.bind_groups.get((self.name, tuple(np.round(step.weights, 12)), src, dst), make)
+            group = self.bind(frame, f"blur {src}->{dst}", K=kernel, src=t.ao[src], dst=t.ao[dst])
             consts = {"AXIS": step.axis, "RADIUS": len(step.weights) - 1, "BILATERAL": int(step.bilateral)}
-            if self.tiled:
+            if frame.tiles:
                 consts["TILED"] = 1
-            groups = Indirect(t.blur_tiles) if self.tiled else self.groups(t, step.axis)
+            groups = Indirect(t.blur_tiles) if frame.tiles else self.groups(t, step.axis)
             steps.append((step.name, pipes.get(self, consts), group, groups))
             src = dst
         self._dispatch(enc, frame, ts, steps)
-        frame.final = t.ao[src]
 
     def groups(self, t: Targets, axis: int) -> tuple[int, int, int]:
         """Workgroups covering the AO resolution, BLUR_BLOCK texels per invocation along `axis`."""
@@ -94,52 +70,44 @@ class BlurPass(Pass):
 
 class UpsamplePass(Pass):
     """AO from the AO resolution to the full one, depth- and normal-aware, one invocation
-    per block of full-resolution pixels (wgsl/upsample.wgsl): with `tiled` (the default;
-    Renderer.tiles) over the tiles of blocks with a surface pixel (wgsl/tiles_upsample.wgsl)."""
+    per block of full-resolution pixels (wgsl/upsample.wgsl): with the frame's `tiles`
+    (Renderer.tiles) over the tiles of blocks with a surface pixel (wgsl/tiles_upsample.wgsl).
+    Its group 0 is the constants alone (it reads view z at full resolution, where the
+    downsample took it), so that its storage form fits WebGPU's default 4 storage textures."""
 
     name = shader = "upsample"
     projected = True
+    group0 = "low_params"
+    bindings = (
+        Binding("gbuf", "rgba32", resource="gbuffer"),  # full resolution: normals
+        Binding("z_full", "r32", resource="view_z"),  # full resolution: view z
+        Binding("ao_low", "r32"),  # AO at the AO resolution
+        Binding("ao_out", "store", "r32float", "ao_full"),
+        Binding("tiles", "read_storage", "TileList", "upsample_tiles"),
+    )
+    reads = ("ao_low", "normals", "view_z")
+    writes = ("ao",)
 
     def __init__(self, device, shared_layouts: SharedLayouts):
         super().__init__(device, shared_layouts)
-        self.tiles = TilesPass(
-            device, shared_layouts, "upsample_tiles", "tiles_upsample", ("r32", "out"), reads_z=False
-        )  # lists=1
-        self.tiled = True
+        self.tiles = UpsampleTilesPass(device, shared_layouts)
 
-    def make_layouts(self, device, shared):
-        r32 = (S.COMPUTE, shared.r32)
-        own = _layout(
-            device,
-            "upsample: gbuffer, view_z, ao low, ao out, tiles",
-            [
-                (S.COMPUTE, shared.rgba32),
-                r32,
-                r32,
-                (S.COMPUTE, {"storage_texture": STORE_R32}),
-                (S.COMPUTE, {"buffer": READ_STORAGE}),
-            ],
-        )
-        # group 0 without the AO-resolution view z (the shader reads it at full resolution, where
-        # the downsample took it), so that the storage form fits WebGPU's default 4 storage textures
-        return [shared.params, own]
+    def runs(self, frame):
+        return frame.targets.factor > 1
+
+    def output(self, frame, name):
+        return frame.targets.ao_full
 
     def constants(self, settings):
         return resolution_constants(settings)
 
     def encode(self, enc, frame, pipes, res, ts):
-        t, src = frame.targets, frame.final
-
-        def make():
-            views = [t.view(v) for v in (t.gbuffer, t.view_z, src, t.ao_full)] + [{"buffer": t.upsample_tiles}]
-            return self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], self.name)
-
-        group = t.bind_groups.get((self.name, id(src)), make)
+        t = frame.targets
+        group = self.bind(frame, ao_low=frame.source(self, "ao_low"))
         # one invocation per AO texel: its block of full-resolution pixels
-        if self.tiled:
-            listed = self.tiles.step(enc, frame, pipes, res, (t.view_z, t.ao_full), ((t.upsample_tiles, 1),))
+        if frame.tiles:
+            listed = self.tiles.step(enc, frame, pipes, res, ((t.upsample_tiles, 1),))
             steps = [listed, (self.name, self.pipeline(pipes, frame, TILED=1), group, Indirect(t.upsample_tiles))]
         else:
             steps = [(self.name, self.pipeline(pipes, frame), group)]
-        self._dispatch(enc, frame, ts, steps, group0=frame.low_params_group)
-        frame.final = t.ao_full
+        self._dispatch(enc, frame, ts, steps)

@@ -12,14 +12,10 @@ from ...params import (
 )
 from ..resources import LRU, Targets
 from .base import (
-    STORE_R32,
-    STORE_RGBA32,
-    UNFILTERABLE,
+    Binding,
     Pass,
-    S,
     SharedLayouts,
     _groups,
-    _layout,
 )
 
 
@@ -31,9 +27,15 @@ class LinearizeDepthPass(Pass):
 
     name = shader = "linearize_depth"
     projected = True
+    group0 = "params"
+    bindings = (
+        Binding("gbuf", "texture", resource="gbuffer"),
+        Binding("z_out", "store", "r32float", "view_z"),
+    )
 
     def __init__(self, device, shared_layouts: SharedLayouts, layer: int = 1, first: LinearizeDepthPass | None = None):
         self.layer = layer
+        self.reads, self.writes = (("depth",), ("view_z",)) if layer == 1 else (("layer2_depth",), ("layer2_view_z",))
         if layer == 2:
             if first is None:
                 raise ValueError("the layer-2 linearisation pass shares the layouts of a layer-1 pass: give `first`")
@@ -41,29 +43,18 @@ class LinearizeDepthPass(Pass):
         else:
             super().__init__(device, shared_layouts)
 
-    def make_layouts(self, device, shared):
-        own = _layout(
-            device,
-            "linearize_depth: gbuffer, view_z out",
-            [(S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, {"storage_texture": STORE_R32})],
-        )
-        return [shared.params, own]
+    def runs(self, frame):
+        given = frame.mesh is None and frame.external is None  # a G-buffer from elsewhere
+        return given and (self.layer == 1 or frame.settings.layers == 2)
 
     def constants(self, settings):
         return {"DEPTH_ENCODING": DEPTH_CODE[settings.depth_encoding]}
 
     def encode(self, enc, frame, pipes, res, ts):
         t = frame.targets
-        src, dst = (t.gbuffer, t.view_z) if self.layer == 1 else (t.layer2.gbuffer, t.layer2.view_z)
-
-        def make():
-            return self.own_group(
-                [{"binding": 0, "resource": t.view(src)}, {"binding": 1, "resource": t.view(dst)}], self.name
-            )
-
-        group = t.bind_groups.get(self.name, make)
-        steps = [(self.name, self.pipeline(pipes, frame), group)]
-        self._dispatch(enc, frame, ts, steps, group0=frame.params_group, groups=frame.full_groups)
+        given = {} if self.layer == 1 else {"gbuf": t.layer2.gbuffer, "z_out": t.layer2.view_z}
+        steps = [(self.name, self.pipeline(pipes, frame), self.bind(frame, self.name, **given))]
+        self._dispatch(enc, frame, ts, steps, groups=frame.full_groups)
 
 
 class _GBufferWriterPass(Pass):
@@ -86,25 +77,24 @@ class NormalsPass(_GBufferWriterPass):
     later passes read them as they read given ones."""
 
     name = shader = "normals"
+    group0 = "params"
+    bindings = (
+        Binding("gbuf", "texture", resource="gbuffer"),  # the uploaded G-buffer: its depth (w)
+        Binding("z_full", "r32", resource="view_z"),  # view z, 0 = background
+        Binding("g_out", "store", "rgba32float"),
+    )
+    reads = ("view_z",)
+    writes = ("normals",)
 
-    def make_layouts(self, device, shared):
-        tex, r32 = (S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, shared.r32)
-        own = _layout(
-            device, "normals: gbuffer, view_z, gbuffer out", [tex, r32, (S.COMPUTE, {"storage_texture": STORE_RGBA32})]
-        )
-        return [shared.params, own]
+    def runs(self, frame):
+        return frame.derive_normals
 
     def encode(self, enc, frame, pipes, res, ts):
         t = frame.targets
         out, out_view = self.scratch(t, "derived normals")
 
-        def make():
-            views = (t.view(t.gbuffer), t.view(t.view_z), out_view)
-            return self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], self.name)
-
-        group = t.bind_groups.get((self.name, id(out)), make)
-        steps = [(self.name, self.pipeline(pipes, frame), group)]
-        self._dispatch(enc, frame, ts, steps, group0=frame.params_group, groups=frame.full_groups)
+        steps = [(self.name, self.pipeline(pipes, frame), self.bind(frame, g_out=out_view))]
+        self._dispatch(enc, frame, ts, steps, groups=frame.full_groups)
         enc.copy_texture_to_texture({"texture": out}, {"texture": t.gbuffer}, (t.width, t.height, 1))
 
 
@@ -125,14 +115,23 @@ class DownsamplePass(Pass):
     layer 1's and a given layer 2's."""
 
     name = shader = "downsample"
+    group0 = "params"
+    bindings = (
+        Binding("z_full", "texture", resource="view_z"),
+        Binding("z_low", "store", "r32float", "view_z_low"),
+    )
+    reads = ("view_z", "layer2_view_z")
+    writes = ("view_z_low",)
 
-    def make_layouts(self, device, shared):
-        own = _layout(
-            device,
-            "downsample: view_z, view_z low out",
-            [(S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, {"storage_texture": STORE_R32})],
-        )
-        return [shared.params, own]
+    def runs(self, frame):
+        return frame.targets.factor > 1
+
+    def writes_for(self, frame):
+        return self.writes + (("layer2_view_z_low",) if self._given_layer2(frame) else ())
+
+    @staticmethod
+    def _given_layer2(frame) -> bool:
+        return frame.settings.layers == 2 and frame.mesh is None
 
     def constants(self, settings):
         return resolution_constants(settings)
@@ -141,21 +140,14 @@ class DownsamplePass(Pass):
         t = frame.targets
         pipe = pipes.get(self, self.constants(frame.settings))
         pairs = [(self.name, t.view_z, t.view_z_low)]
-        if frame.settings.layers == 2 and frame.mesh is None:
+        if self._given_layer2(frame):
             # a given layer 2 through the same texel of each block: an AO texel's two view z
             # are the two layers of one source pixel (tests/gpu/test_layers.py::
             # test_given_second_layer_goes_through_bit_for_bit); a mesh's is peeled at the
             # AO resolution at those pixels' centres (PeelPass), nothing to downsample
             pairs.append((f"{self.name}_2", t.layer2.view_z, t.layer2.view_z_low))
-        steps = []
-        for name, src, dst in pairs:
-
-            def make(name=name, src=src, dst=dst):
-                entries = [{"binding": 0, "resource": t.view(src)}, {"binding": 1, "resource": t.view(dst)}]
-                return self.own_group(entries, name)
-
-            steps.append((name, pipe, t.bind_groups.get(name, make)))
-        self._dispatch(enc, frame, ts, steps, group0=frame.params_group)
+        steps = [(name, pipe, self.bind(frame, name, z_full=src, z_low=dst)) for name, src, dst in pairs]
+        self._dispatch(enc, frame, ts, steps)
 
 
 class DepthMipsPass(Pass):
@@ -165,10 +157,16 @@ class DepthMipsPass(Pass):
     (wgsl/depth_mips.wgsl)."""
 
     name = shader = "depth_mips"
+    group0 = "params"
+    bindings = (
+        Binding("z_low", "texture", resource="view_z_low"),  # the AO resolution's view z
+        Binding("atlas", "store", "r32float", "depth_mips"),  # the chain: level l written
+    )
+    reads = ("view_z_low",)
+    writes = ("depth_mips",)
 
-    def make_layouts(self, device, shared):
-        tex_in, tex_out = (S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, {"storage_texture": STORE_R32})
-        return [shared.params, _layout(device, "depth_mips: view z low, chain out", [tex_in, tex_out])]
+    def runs(self, frame):
+        return bool(frame.settings.depth_mips)
 
     def encode(self, enc, frame, pipes, res, ts):
         t = frame.targets
@@ -176,16 +174,12 @@ class DepthMipsPass(Pass):
         src = {"texture": t.view_z_low}
         enc.copy_texture_to_texture(src, {"texture": m.texture}, (t.low_width, t.low_height, 1))
 
-        def make():
-            entries = [{"binding": 0, "resource": t.view(t.view_z_low)}, {"binding": 1, "resource": m.all}]
-            return self.own_group(entries, self.name)
-
-        group = t.bind_groups.get(self.name, make)
+        group = self.bind(frame)
         steps = []
         for lvl in range(1, DEPTH_MIP_LEVELS + 1):
             size = (m.size[0] >> lvl, m.size[1] >> lvl)
             steps.append((f"{self.name}_{lvl}", pipes.get(self, {"MIP_LEVEL": lvl}), group, _groups(*size)))
-        self._dispatch(enc, frame, ts, steps, group0=frame.params_group)
+        self._dispatch(enc, frame, ts, steps)
 
 
 class LayerPairPass(Pass):
@@ -195,18 +189,25 @@ class LayerPairPass(Pass):
     which the two-layer march reads with one load per sample."""
 
     name = "layer_pair"
+    reads = ("view_z_low", "layer2_view_z_low")
+    writes = ("layer_pair",)
+
+    @classmethod
+    def shader_bindings(cls):
+        def bindings(fmt):
+            return (
+                Binding("z2_low", "r32", resource="layer2_view_z_low"),  # layer 2's view z, AO resolution
+                Binding("pair_out", "store", fmt, "layer2_pair"),
+            )
+
+        return {"layer_pair": bindings("rg32float"), "layer_pair_rgba": bindings("rgba32float")}
 
     def make_layouts(self, device, shared):
         self.shader = "layer_pair" if shared.pair_format == "rg32float" else "layer_pair_rgba"
-        store = {"access": "write-only", "format": shared.pair_format, "view_dimension": "2d"}
-        entries = [(S.COMPUTE, shared.r32), (S.COMPUTE, {"storage_texture": store})]
-        return [shared.compute, _layout(device, "layer_pair: layer-2 view z low, pair out", entries)]
+        return super().make_layouts(device, shared)
+
+    def runs(self, frame):
+        return frame.settings.layers == 2
 
     def encode(self, enc, frame, pipes, res, ts):
-        t = frame.targets
-
-        def make():
-            views = (t.view(t.layer2.view_z_low), t.view(t.layer2.pair))
-            return self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], self.name)
-
-        self._dispatch(enc, frame, ts, [(self.name, pipes.get(self, {}), t.bind_groups.get(self.name, make))])
+        self._dispatch(enc, frame, ts, [(self.name, pipes.get(self, {}), self.bind(frame))])

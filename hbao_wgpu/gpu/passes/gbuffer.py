@@ -13,15 +13,13 @@ from ...params import (
 from ..raster_camera import aabb_in_frustum, camera_block
 from ..resources import Targets
 from .base import (
-    UNFILTERABLE,
-    UNIFORM,
     VERTEX_POSITIONS,
+    Binding,
     Frame,
     GpuMesh,
     Pass,
     S,
     SharedLayouts,
-    _layout,
 )
 
 
@@ -32,14 +30,19 @@ class GBufferPass(Pass):
 
     name = shader = "gbuffer"
     projected = True
+    group0 = None
+    bindings: tuple[Binding, ...] = (Binding("cam", "uniform", "Camera", visibility=S.VERTEX | S.FRAGMENT),)
+    writes: tuple[str, ...] = ("depth", "normals", "view_z")
 
     def __init__(self, device, shared_layouts: SharedLayouts):
         super().__init__(device, shared_layouts)
         self.camera_buffer = device.create_buffer(
             size=3 * 64, usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST, label="camera"
         )
-        self.group = self.camera_group()
         self.cull = True  # frustum-cull whole mesh parts
+
+    def runs(self, frame):
+        return frame.mesh is not None
 
     vertex_entry, fragment_entry = "vs_main", "fs_main"
 
@@ -50,16 +53,8 @@ class GBufferPass(Pass):
     def set_vertex_buffers(self, rp, mesh: GpuMesh) -> None:
         rp.set_vertex_buffer(0, mesh.vertex_buffer)
 
-    def make_layouts(self, device, shared):
-        return [_layout(device, "gbuffer: camera", [(S.VERTEX | S.FRAGMENT, {"buffer": UNIFORM})])]
-
     def constants(self, settings):
         return {"DEPTH_ENCODING": DEPTH_CODE[settings.depth_encoding]}
-
-    def camera_group(self):
-        return self.device.create_bind_group(
-            layout=self.layouts[0], entries=[{"binding": 0, "resource": {"buffer": self.camera_buffer}}], label="camera"
-        )
 
     def targets(self, t: Targets) -> tuple:
         """The attachments this pass writes: the G-buffer, its view z and the depth buffer."""
@@ -74,7 +69,7 @@ class GBufferPass(Pass):
         return camera_block(frame.camera, frame.mesh.origin, factor)
 
     def bind_group(self, frame: Frame):
-        return self.group
+        return self.bind(frame, cam=self.camera_buffer)
 
     def build(self, device, module, layout, constants):
         return device.create_render_pipeline(
@@ -142,6 +137,15 @@ class PeelPass(GBufferPass):
 
     name = "gbuffer_peel"
     shader = "gbuffer_peel"
+    bindings = (
+        Binding("cam", "uniform", "Camera", visibility=S.VERTEX | S.FRAGMENT),
+        # layer 1's view z at the AO resolution (DownsamplePass, before this pass): texel i is
+        # full-resolution texel f*i, the one whose centre this pass's texel i samples
+        Binding("layer1_z", "texture", resource="view_z_low", visibility=S.FRAGMENT),
+        Binding("peel", "uniform", "Peel", visibility=S.FRAGMENT),
+    )
+    reads = ("view_z_low",)
+    writes = ("layer2_view_z_low",)
     at_ao_resolution = True  # texel i samples the centre of full-resolution texel f*i
     vertex_entry, fragment_entry = "vs_peel", "fs_peel"
 
@@ -168,33 +172,13 @@ class PeelPass(GBufferPass):
             size=16, usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST, label="peel"
         )
 
-    def make_layouts(self, device, shared):
-        entries = [
-            (S.VERTEX | S.FRAGMENT, {"buffer": UNIFORM}),
-            (S.FRAGMENT, {"texture": UNFILTERABLE}),
-            (S.FRAGMENT, {"buffer": UNIFORM}),
-        ]
-        return [_layout(device, "gbuffer_peel: camera, layer-1 view z, peel", entries)]
-
-    def camera_group(self):
-        return None  # per frame: it holds the frame's layer-1 view z (bind_group)
+    def runs(self, frame):
+        return frame.settings.layers == 2 and frame.mesh is not None
 
     def targets(self, t: Targets) -> tuple:
         return t.layer2.gbuffer_low, t.layer2.view_z_low, t.layer2.depth_low
 
     def bind_group(self, frame: Frame):
-        t = frame.targets
         sep = np.array([layer_separation(frame.settings), 0, 0, 0], np.float32)
         self.device.queue.write_buffer(self.peel_buffer, 0, sep)
-
-        def make():
-            # layer 1's view z at the AO resolution (DownsamplePass, before this pass): texel i is
-            # full-resolution texel f*i, the one whose centre this pass's texel i samples
-            views = ({"buffer": self.camera_buffer}, t.view(t.view_z_low), {"buffer": self.peel_buffer})
-            return self.device.create_bind_group(
-                layout=self.layouts[0],
-                entries=[{"binding": i, "resource": v} for i, v in enumerate(views)],
-                label=self.name,
-            )
-
-        return t.bind_groups.get(self.name, make)
+        return self.bind(frame, cam=self.camera_buffer, peel=self.peel_buffer)

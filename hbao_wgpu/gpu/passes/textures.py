@@ -7,14 +7,9 @@ from ...params import (
     projection_constants,
 )
 from .base import (
-    STORE_R32,
-    STORE_RGBA32,
-    UNFILTERABLE,
-    UNIFORM,
+    Binding,
     Pass,
-    S,
     SharedLayouts,
-    _layout,
 )
 from .depth import _GBufferWriterPass
 
@@ -25,21 +20,23 @@ class ImportDepthPass(_GBufferWriterPass):
     given), decoded as gpu/external.py's TextureInput says (wgsl/import_depth.wgsl)."""
 
     name = shader = "import_depth"
+    group0 = "params"
+    bindings = (
+        Binding("depth_in", "texture"),
+        Binding("normals_in", "texture"),
+        Binding("D", "uniform", "Decode"),
+        Binding("z_out", "store", "r32float"),
+        Binding("g_out", "store", "rgba32float"),
+    )
+    writes = ("view_z",)
 
-    def make_layouts(self, device, shared):
-        tex = (S.COMPUTE, {"texture": UNFILTERABLE})
-        own = _layout(
-            device,
-            "import_depth: depth, normals, decode, view_z out, gbuffer out",
-            [
-                tex,
-                tex,
-                (S.COMPUTE, {"buffer": UNIFORM}),
-                (S.COMPUTE, {"storage_texture": STORE_R32}),
-                (S.COMPUTE, {"storage_texture": STORE_RGBA32}),
-            ],
-        )
-        return [shared.params, own]
+    def runs(self, frame):
+        return frame.external is not None
+
+    def writes_for(self, frame):
+        x = frame.external
+        given = (("normals", x.normals), ("layer2_view_z", x.depth2))
+        return self.writes + tuple(name for name, view in given if view is not None)
 
     def encode(self, enc, frame, pipes, res, ts):
         t, x = frame.targets, frame.external
@@ -52,12 +49,12 @@ class ImportDepthPass(_GBufferWriterPass):
             layers.append((f"{self.name}_2", x.depth2, t.view(t.view_z), t.layer2.view_z, {"LAYER2": 1}))
         steps = []
         for name, depth, second, z_out, own in layers:
-            views = (depth, second, {"buffer": x.decode}, t.view(z_out), g_view)
             # made per call, never cached: the caller's views may be new objects every frame (pygfx makes
-            # them so), and a cache keyed on them would keep them alive or match a recycled id
-            group = self.own_group([{"binding": i, "resource": v} for i, v in enumerate(views)], name)
+            # them so), and a cache keyed on them would keep them alive
+            resources = {"depth_in": depth, "normals_in": second, "D": x.decode, "z_out": z_out, "g_out": g_view}
+            group = self.bind(frame, name, cache=False, **resources)
             steps.append((name, pipes.get(self, {**consts, **own}), group))
-        self._dispatch(enc, frame, ts, steps, group0=frame.params_group, groups=frame.full_groups)
+        self._dispatch(enc, frame, ts, steps, groups=frame.full_groups)
         if x.normals is not None:  # without, the normals pass writes every G-buffer texel itself
             enc.copy_texture_to_texture({"texture": g_out}, {"texture": t.gbuffer}, (t.width, t.height, 1))
 
@@ -67,22 +64,24 @@ class ExportPass(Pass):
     `format` (wgsl/export_<format>.wgsl; rgba formats get (ao, ao, ao, 1))."""
 
     name = "export"
+    group0 = "params"
+    FORMATS = ("r32float", "rgba16float", "rgba8unorm")  # wgsl/export_<format>.wgsl
+    reads = ("ao",)
+    writes = ("out",)
+
+    @classmethod
+    def shader_bindings(cls):
+        return {f"export_{fmt}": (Binding("ao_in", "texture"), Binding("out_tex", "store", fmt)) for fmt in cls.FORMATS}
 
     def __init__(self, device, shared_layouts: SharedLayouts, format: str):
         self.format, self.shader = format, f"export_{format}"
+        self.name = self.shader  # one pass per format in the frame graph
         super().__init__(device, shared_layouts)
 
-    def make_layouts(self, device, shared):
-        store = {"access": "write-only", "format": self.format, "view_dimension": "2d"}
-        own = _layout(
-            device,
-            f"export: ao, {self.format} out",
-            [(S.COMPUTE, {"texture": UNFILTERABLE}), (S.COMPUTE, {"storage_texture": store})],
-        )
-        return [shared.params, own]
+    def runs(self, frame):
+        return frame.external is not None and frame.external.format == self.format
 
     def encode(self, enc, frame, pipes, res, ts):
-        t = frame.targets
-        entries = [{"binding": 0, "resource": t.view(frame.final)}, {"binding": 1, "resource": frame.external.out}]
-        steps = [(self.shader, pipes.get(self, {}), self.own_group(entries, self.shader))]
-        self._dispatch(enc, frame, ts, steps, group0=frame.params_group, groups=frame.full_groups)
+        group = self.bind(frame, self.shader, cache=False, ao_in=frame.source(self, "ao"), out_tex=frame.external.out)
+        steps = [(self.shader, pipes.get(self, {}), group)]
+        self._dispatch(enc, frame, ts, steps, groups=frame.full_groups)
