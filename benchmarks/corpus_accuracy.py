@@ -4,6 +4,7 @@ resolutions, HBAO and GTAO, against ray-traced truth, per kind of model and per 
     python benchmarks/corpus_accuracy.py                 # the committed run (see PLAN), writes the results
     python benchmarks/corpus_accuracy.py --quick         # 2 models, 64 x 64, 16 rays, a temporary folder
     python benchmarks/corpus_accuracy.py --replot        # tables, checks and picture from the committed JSON
+    python benchmarks/corpus_accuracy.py --layer2-study diagnosis,thickness,probe   # why layer 2 hurts (below)
 
 For every model of benchmarks/corpus/corpus.json, camera and image size of the plan,
 and estimator ('hbao' scored against the ray-traced 'uniform' estimand with
@@ -21,11 +22,26 @@ checks on the held-out part), docs/img/corpus_pareto.png (error against GPU time
 one front per kind) and the tables of docs/accuracy-corpus.md between its
 ``<!-- table:corpus -->`` markers.  Any other run writes into --out-dir or a new
 temporary folder.
+
+--layer2-study: where and why a second layer changes the error, on the tuning part
+only, at --study-size (256; needs the truth cache of a run at that size), into
+benchmarks/results/corpus_layer2_study.json (or --out-dir):
+  diagnosis: 'high' with layers 1 and 2, both estimators, every camera: per image
+    'recovered' = mean over hit pixels of max(e1, 0) - max(e2, 0) (occlusion layer 2
+    adds where one layer was too open), 'overdark' = mean of min(e1, 0) - min(e2, 0)
+    (darkening where one layer was already too dark), e = AO - truth;
+  thickness: HBAO 'high' with layers=2 over a grid of hbao_wgpu.params THIN_LAYER x
+    LONE_LAYER x UNKNOWN_DEPTH (set on the module before the pipelines are built),
+    mean |error| per kind;
+  probe: the 'auto' decision replayed offline against LAYER_PROBE_SHARE from the
+    committed results (each 'auto' row keeps the probe's share): per threshold, how
+    far 'auto' lands above the better of 1 and 2 layers, both splits.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import os
@@ -150,13 +166,16 @@ def measure(args, plan, rows_todo, cache: Path) -> list[dict]:
                     t0 = time.perf_counter()
                     tr = truth(cache, rs, m["name"], cam["name"], size, camera, m["radius"], est, rays)
                     t_truth = time.perf_counter() - t0
+                    done: dict = {}  # a setting equal to one rendered before (high @full = ultra) is not rendered again
                     for lbl, preset, over in rows_todo:
                         s = make_settings(m["radius"], est, preset, over)
-                        key = (size, est, lbl)
-                        if key not in warm:
-                            r.render(mesh, camera, s)  # warm-up: pipeline compilation
-                            warm.add(key)
-                        res = r.render(mesh, camera, s)
+                        if s not in done:
+                            key = (size, s.replace(radius=1.0))  # the pipelines do not depend on R
+                            if key not in warm:
+                                r.render(mesh, camera, s)  # warm-up: pipeline compilation
+                                warm.add(key)
+                            done[s] = r.render(mesh, camera, s)
+                        res = done[s]
                         times = res.times_ms or {}
                         out.append(
                             dict(
@@ -459,6 +478,124 @@ def write_outputs(doc: dict, out_dir: Path | None) -> None:
         update_doc(doc_path, text)
 
 
+# ------------------------------------------------------------------ --layer2-study
+
+STUDY = REPO / "benchmarks" / "results" / "corpus_layer2_study.json"
+THICKNESS_GRID = dict(THIN_LAYER=(0.1, 0.2, 0.3), LONE_LAYER=(0.2, 0.3, 0.4, 0.5), UNKNOWN_DEPTH=(0.25, 0.5))
+PROBE_SHARES = (0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.08, 0.12, 0.2, 1.1)
+
+
+def _tuning_images(doc: dict, size: str):
+    """(model, mesh, camera entry, Camera, truth per estimator) of the tuning part at `size`, from the cache."""
+    label, w, h, cams, rays, _ = next(p for p in PLAN if p[0] == size)
+    for m in doc["models"]:
+        if m["split"] != "tuning":
+            continue
+        mesh = trimesh.load(CORPUS / m["file"], force="mesh", process=False)
+        for cam in (c for c in m["cameras"] if c["name"] in cams):
+            tr = {}
+            for est, (estimand, _) in ESTIMATORS.items():
+                z = np.load(CACHE / f"{m['name']}_{cam['name']}_{label}_{estimand}_{rays}.npz")
+                tr[est] = dict(ao=z["ao"], hit=z["hit"])
+            yield m, mesh, cam, camera_of(doc, cam, w, h), tr
+
+
+def study_diagnosis(r, doc: dict, size: str) -> list[dict]:
+    out = []
+    for m, mesh, cam, camera, truths in _tuning_images(doc, size):
+        for est, tr in truths.items():
+            hit, t = tr["hit"], tr["ao"][tr["hit"]].astype(np.float64)
+            e1, e2 = (
+                r.render(mesh, camera, make_settings(m["radius"], est, "high", dict(layers=n))).ao[hit] - t
+                for n in (1, 2)
+            )
+            out.append(
+                dict(
+                    model=m["name"],
+                    kind=m["kind"],
+                    camera=cam["name"],
+                    estimator=est,
+                    mae1=float(np.abs(e1).mean()),
+                    mae2=float(np.abs(e2).mean()),
+                    bias1=float(e1.mean()),
+                    bias2=float(e2.mean()),
+                    recovered=float((np.maximum(e1, 0) - np.maximum(e2, 0)).mean()),
+                    overdark=float((np.minimum(e1, 0) - np.minimum(e2, 0)).mean()),
+                )
+            )
+            print(f"diagnosis {m['name']:14s} {cam['name']:8s} {est}: {out[-1]['mae1']:.4f} -> {out[-1]['mae2']:.4f}")
+    return out
+
+
+def study_thickness(r, doc: dict, size: str) -> list[dict]:
+    import hbao_wgpu.params as params
+
+    todo = list(_tuning_images(doc, size))
+    names = tuple(THICKNESS_GRID)
+    saved = tuple(getattr(params, n) for n in names)
+    out = []
+    try:
+        for values in itertools.product(*THICKNESS_GRID.values()):
+            for n, v in zip(names, values, strict=True):
+                setattr(params, n, v)
+            per_kind: dict = {}
+            for m, mesh, _, camera, truths in todo:
+                ao = r.render(mesh, camera, make_settings(m["radius"], "hbao", "high", dict(layers=2))).ao
+                per_kind.setdefault(m["kind"], []).append(errors(ao, truths["hbao"])["mae"])
+            row = dict(zip(names, values, strict=True))
+            row.update({k: float(np.mean(v)) for k, v in per_kind.items()})
+            row["all"] = float(np.mean([x for v in per_kind.values() for x in v]))
+            out.append(row)
+            print("thickness", values, f"all {row['all']:.5f}")
+    finally:
+        for n, v in zip(names, saved, strict=True):
+            setattr(params, n, v)
+    return out
+
+
+def study_probe(results: dict, split: str) -> list[dict]:
+    imgs = by_image([x for x in results["rows"] if x["split"] == split])
+    summary = []
+    for share in PROBE_SHARES:
+        for est in ESTIMATORS:
+            ex = []
+            for (_, _, _, e), rs in imgs.items():
+                for p in PRESET_NAMES:
+                    trio = [rs.get(f"{p} L{n}") for n in (1, 2, "auto")]
+                    if e != est or None in trio or trio[2]["layer_share"] is None:
+                        continue
+                    one, two, auto = trio
+                    pick = two if auto["layer_share"] >= share else one
+                    ex.append(pick["mae"] - min(one["mae"], two["mae"]))
+            if ex:
+                a = np.array(ex)
+                summary.append(
+                    dict(share=share, estimator=est, cases=len(a), mean_excess=float(a.mean()),
+                         max_excess=float(a.max()), over_0001=int((a > 0.001).sum()))
+                )  # fmt: skip
+    return summary
+
+
+def layer2_study(parts: list[str], size: str, out_path: Path) -> None:
+    out = json.loads(out_path.read_text()) if out_path.is_file() else {}
+    out["size"] = size
+    doc = load_corpus()
+    if {"diagnosis", "thickness"} & set(parts):
+        from hbao_wgpu.gpu import Renderer
+
+        r = Renderer()
+        for part, fn in (("diagnosis", study_diagnosis), ("thickness", study_thickness)):
+            if part in parts:
+                out[part] = fn(r, doc, size)
+    if "probe" in parts:
+        results = json.loads(RESULTS.read_text())
+        out["probe"] = {sp: study_probe(results, sp) for sp in ("tuning", "heldout")}
+    out["code"] = str(CODE) if CODE != REPO else "checkout"
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    out_path.write_text(json.dumps(out, indent=1) + "\n")
+    print(f"wrote {out_path}")
+
+
 def git(*a: str, cwd=REPO) -> str:
     try:
         return subprocess.run(["git", *a], cwd=cwd, capture_output=True, text=True, timeout=10).stdout.strip()
@@ -473,8 +610,14 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", default=None, help="comma-separated subset of the plan's sizes (256,512,1080p)")
     ap.add_argument("--out-dir", default=None, help="write here (default: the committed files for the full run)")
     ap.add_argument("--replot", action="store_true", help="rewrite tables, checks and picture from the JSON")
+    ap.add_argument("--layer2-study", default=None, help="comma-separated parts: diagnosis,thickness,probe")
+    ap.add_argument("--study-size", default="256", help="the plan's size the study renders at")
     args = ap.parse_args(argv)
     os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
+    if args.layer2_study:
+        path = Path(args.out_dir) / "corpus_layer2_study.json" if args.out_dir else STUDY
+        layer2_study(args.layer2_study.split(","), args.study_size, path)
+        return 0
     full = not (args.quick or args.models or args.sizes)
     out_dir = Path(args.out_dir) if args.out_dir else (None if full else Path(tempfile.mkdtemp(prefix="corpus-acc-")))
     if args.replot:
@@ -486,6 +629,7 @@ def main(argv=None) -> int:
     plan = QUICK_PLAN if args.quick else tuple(p for p in PLAN if not args.sizes or p[0] in args.sizes.split(","))
     cache = (out_dir / "cache") if args.quick else CACHE
     from hbao_wgpu.gpu import Renderer
+    from hbao_wgpu.settings import PRESETS
 
     info = Renderer().adapter_info
     meta = dict(
@@ -497,6 +641,7 @@ def main(argv=None) -> int:
         adapter=f"{info.get('device')} ({info.get('adapter_type')}, {info.get('backend_type')})",
         machine=f"{platform.machine()}, {os.cpu_count()} CPU cores",
         plan=[dict(size=p[0], width=p[1], height=p[2], cameras=list(p[3]), rays=p[4], models=p[5]) for p in plan],
+        presets={p: PRESETS[p] for p in PRESET_NAMES},  # as measured: a changed preset needs the run again
         load_average_start=list(os.getloadavg()),
         date=time.strftime("%Y-%m-%d %H:%M:%S %z"),
     )

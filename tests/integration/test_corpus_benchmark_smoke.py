@@ -60,3 +60,31 @@ def test_corpus_accuracy_quick_run():
     assert {r["layers_used"] for r in rows if r["layers"] == 2} == {2}
     assert set(doc["checks"]) == {"heldout", "tuning"} and "64" in doc["checks"]["heldout"]
     assert any(s["kind"] == "all" for s in doc["summary"]) and any(s["kind"] == "cad" for s in doc["summary"])
+
+
+def test_layer2_study_probe_replays_the_committed_auto_rows(tmp_path):
+    """--layer2-study probe (no device: the committed rows only) writes, per split,
+    threshold and estimator, how far 'auto' lands above the better layer count: never
+    below it (the pick is one of the two), and a threshold above every share picks one
+    layer everywhere, which loses on the corpus (two layers help on most images)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    before = _snapshot()
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "corpus_accuracy.py"), "--layer2-study", "probe"]
+        + ["--out-dir", str(tmp_path)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert _snapshot() == before
+    probe = json.loads((tmp_path / "corpus_layer2_study.json").read_text())["probe"]
+    assert set(probe) == {"tuning", "heldout"}
+    for rows in probe.values():
+        assert {r["estimator"] for r in rows} == {"hbao", "gtao"}
+        assert all(r["cases"] > 0 and r["mean_excess"] >= 0 for r in rows)
+        never = {r["estimator"]: r["mean_excess"] for r in rows if r["share"] > 1}
+        lowest = {e: min(r["mean_excess"] for r in rows if r["estimator"] == e) for e in never}
+        assert all(never[e] > lowest[e] for e in never)
