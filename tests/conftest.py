@@ -90,9 +90,12 @@ DEVICE_FIXTURES = ("renderer", "adapter")
 
 def pytest_collection_modifyitems(config, items):
     """Mark `gpu` every test that needs a wgpu adapter: those that use a device fixture
-    (DEVICE_FIXTURES, directly or through another fixture); `slow` stays explicit.  So
+    (DEVICE_FIXTURES, directly or through another fixture), and `benchmarks` the tests
+    of the benchmark tools (their files are named so); `slow` and `timing` stay explicit.  So
     `pytest -m "not gpu"` runs the device-free tests without a driver
     (WGPUPY_WGPU_ADAPTER_NAME=none hides the adapter to check that)."""
     for item in items:
         if set(DEVICE_FIXTURES) & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.gpu)
+        if "benchmark" in item.path.name:  # the benchmark tools' smoke tests
+            item.add_marker(pytest.mark.benchmarks)

@@ -393,6 +393,7 @@ def _with_func(parser, func):
 
 
 # ---------------------------------------------------------------- 5: what a scene file can build
+@pytest.mark.timing
 def test_scene_geometry_is_bounded_before_it_is_built(tmp_path, monkeypatch):
     """18,866 bytes of scene file (400 spheres at subdivision 6: 32.8 M triangles) took
     13.6 GB and 171 s; the 1 MiB cap bounds the file, not what it builds."""
@@ -593,6 +594,7 @@ def _slow_obj(path, faces):
     return str(path)
 
 
+@pytest.mark.timing
 def test_loader_process_stops_a_slow_load_and_bounds_memory(tmp_path, monkeypatch):
     """The batch's loader process: a load over its time limit is stopped (the process
     killed; the next load starts a new one), one over loader_memory_bytes fails as a
@@ -638,6 +640,7 @@ def test_bound_given_as_inf_is_an_error(monkeypatch):
             bounds.limit("mesh_parse_bytes")
 
 
+@pytest.mark.timing
 def test_orbit_view_count_is_bounded(monkeypatch):
     """--views 1000000000 built the list of views until memory ran out (3.8 GB, then
     "out of memory" under a 4 GiB cap) before the batch_items bound was checked."""
@@ -676,6 +679,7 @@ def test_dask_scheduler_named_localhost_is_not_a_local_cluster():
     assert local_workers("local") == 2 and local_workers("local:4") == 4 and local_workers(None) is None
 
 
+@pytest.mark.timing
 def test_glob_does_not_follow_symlink_loops(tmp_path):
     """`batch 'in/**/*.obj'` with two links to '.' in the folder ran for ever (glob.glob
     follows symlinked folders); '**' now walks as --recursive does."""

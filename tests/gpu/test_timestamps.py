@@ -37,6 +37,7 @@ def test_the_renderer_reads_its_queues_period(renderer):
     assert renderer.timestamp_period_ns > 0
 
 
+@pytest.mark.timing
 def test_summed_gpu_time_fits_in_the_wall_time(renderer):
     """The frame's GPU time (the passes run one after the other) cannot exceed the
     call's wall time, which includes it; a period taken 1000x too long breaks that, so

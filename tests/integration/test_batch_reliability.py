@@ -242,6 +242,7 @@ def slow_obj(path, faces=3_000_000):
     return str(path)
 
 
+@pytest.mark.timing
 def test_item_time_limit_skips_a_slow_mesh(renderer, tmp_path, pool):
     root = _place(tmp_path / "in", pool, ["fast.ply", "fast2.ply"])
     slow_obj(tmp_path / "in" / "slow.obj")

@@ -193,7 +193,7 @@ def test_times_effects_quick_run():
 def test_call_overhead_quick_runs():
     """call_overhead.py (its default part, split) and its readback part: a call's parts
     add up to its wall time, and every read-back mode is timed at every size (the
-    startup part: tests/integration/test_startup_smoke.py)."""
+    startup part: tests/integration/test_startup_benchmark_smoke.py)."""
     doc = _run_quick("call_overhead.py")
     _check_record(doc, "call_overhead.py", "run")
     (row,) = doc["results"]

@@ -164,6 +164,7 @@ def _slow_obj(path, faces=3_000_000):
     return str(path)
 
 
+@pytest.mark.timing
 def test_item_timeout_stops_the_load(renderer, tmp_path):
     """With --item-timeout 3 and three 1.5 GB bogus files all three items timed out, but
     their loads went on (7.8 GB at the peak, 85 s of wall time): now each load is
