@@ -1,4 +1,4 @@
-"""The passes, one object each: its shader, its bind-group layouts, its override
+"""The passes, one module and one object each: its shader, its bind-group layouts, its override
 constants from the settings, and an `encode` step that records it into a command
 encoder under the timestamp slot the renderer hands it.
 
@@ -40,11 +40,20 @@ from .base import (
     storage_textures,
     texel_reads,
 )
-from .blur import BlurPass, UpsamplePass
-from .depth import DepthMipsPass, DownsamplePass, LayerPairPass, LinearizeDepthPass, NormalsPass
-from .gbuffer import GBufferPass, PeelPass
-from .hbao import HbaoPass, HbaoTilesPass, LayerProbePass, TilesPass, UpsampleTilesPass
-from .textures import ExportPass, ImportDepthPass
+from .blur import BlurPass
+from .depth_mips import DepthMipsPass
+from .downsample import DownsamplePass
+from .export import ExportPass
+from .gbuffer import GBufferPass
+from .hbao import HbaoPass
+from .import_depth import ImportDepthPass
+from .layer_pair import LayerPairPass
+from .layer_probe import LayerProbePass
+from .linearize import LinearizeDepthPass
+from .normals import NormalsPass
+from .peel import PeelPass
+from .tiles import HbaoTilesPass, TilesPass, UpsampleTilesPass
+from .upsample import UpsamplePass
 
 __all__ = [
     "S",

@@ -12,11 +12,7 @@ import numpy as np
 import wgpu
 
 from ...camera import Camera, Projection
-from ...params import (
-    PARAMS_DTYPE,
-    WORKGROUP_SIZE,
-    projection_constants,
-)
+from ...params import PARAMS_DTYPE, WORKGROUP_SIZE, projection_constants
 from ...scene import TriangleSoup
 from ...settings import Settings
 from ..resources import LRU, Resources, Targets

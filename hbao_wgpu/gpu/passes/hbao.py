@@ -1,86 +1,12 @@
-"""The march: the tile lists (TilesPass), the HBAO pass and the layers='auto' probe."""
+"""The HBAO pass: the march and its estimators (wgsl/hbao.wgsl)."""
 
 from __future__ import annotations
 
-import wgpu
-
-from ...params import (
-    BLUR_BLOCK,
-    LAYER_PROBE_DELTA,
-    LAYER_PROBE_STRIDE,
-    WORKGROUP_SIZE,
-    guard_texels,
-    hbao_constants,
-    probe_settings,
-    projection_constants,
-    resolution_constants,
-)
+from ...params import BLUR_BLOCK, guard_texels, hbao_constants
 from ...settings import Settings
 from ..resources import NOISE_SIZE, Resources
-from .base import (
-    SHADER_FORMS,
-    Binding,
-    Frame,
-    Indirect,
-    Pass,
-    Pipelines,
-    SharedLayouts,
-    _groups,
-)
-from .depth import _GBufferWriterPass  # noqa: F401
-
-
-class TilesPass(Pass):
-    """Tile lists (wgsl/tile_list.wgsl): the tiles of AO texels a pass runs over (those
-    that need its work, by its own test), written with each list's indirect dispatch
-    arguments to its buffer; the others get AO 1 in the pass's output(s).  Run as the
-    first dispatch of a pass's compute pass (HbaoTilesPass: the HBAO pass's list and the
-    blur's; UpsampleTilesPass: the upsample's; and the gather-ceiling benchmark)."""
-
-    def constants(self, settings):
-        return resolution_constants(settings)
-
-    def step(self, enc, frame: Frame, pipes: Pipelines, res: Resources, lists: tuple, **given) -> tuple:
-        """Reset each list buffer of `lists` ((buffer, tiles its pass runs per workgroup),
-        ...; a copy into `enc`, so before the compute pass that runs the step) and return
-        the dispatch step listing into them, its bindings as `given` (Pass.bind) or as
-        declared: one invocation per tile (wgsl/tiles.wgsl)."""
-        t = frame.targets
-        across, down = -(-t.low_width // WORKGROUP_SIZE), -(-t.low_height // WORKGROUP_SIZE)  # tiles
-        n = across * down
-        for buf, per_group in lists:
-            # rows enough that the columns stay within the workgroups a dimension allows
-            units = -(-n // per_group)
-            enc.copy_buffer_to_buffer(res.tile_header(max(1, -(-units // res.max_groups))), 0, buf, 0, 16)
-        group = self.bind(frame, **given)
-        return (self.name, pipes.get(self, self.constants(frame.settings)), group, _groups(across, down))
-
-
-class HbaoTilesPass(TilesPass):
-    """The HBAO pass's list and the blur's (wgsl/tiles.wgsl), AO 1 into the HBAO
-    output and both blur textures at the tiles left out."""
-
-    name, shader = "hbao_tiles", "tiles"
-    bindings = (
-        Binding("ao_out", "store", "r32float", "ao_raw"),
-        Binding("blur_a", "store", "r32float", "ao_a"),
-        Binding("blur_b", "store", "r32float", "ao_b"),
-        Binding("tiles", "storage", "Tiles", "tiles"),  # the HBAO pass's: a tile per workgroup
-        Binding("blur_tiles", "storage", "Tiles", "blur_tiles"),  # the blur's: BLUR_TILES_PER_GROUP
-    )
-
-
-class UpsampleTilesPass(TilesPass):
-    """The upsample's list (wgsl/tiles_upsample.wgsl), AO 1 into the full-resolution AO
-    at the tiles left out; group 0 the constants alone, as the upsample's."""
-
-    name, shader = "upsample_tiles", "tiles_upsample"
-    group0 = "low_params"
-    bindings = (
-        Binding("z_full", "r32", resource="view_z"),
-        Binding("ao_out", "store", "r32float", "ao_full"),
-        Binding("tiles", "storage", "Tiles", "upsample_tiles"),
-    )
+from .base import SHADER_FORMS, Binding, Frame, Indirect, Pass, Pipelines, SharedLayouts
+from .tiles import HbaoTilesPass
 
 
 class HbaoPass(Pass):
@@ -145,51 +71,3 @@ class HbaoPass(Pass):
         t = frame.targets
         group = self.group(frame, res, frame.settings, 0)
         self._dispatch(enc, frame, ts, self.steps(enc, frame, pipes, res, group, t.ao[0]))
-
-
-class LayerProbePass(Pass):
-    """Settings.layers = 'auto': the probe march (params.probe_settings) with one and with
-    two layers into the blur buffers t.ao[1], t.ao[2] (free until the blur), then a count
-    of the surface texels and of those layer 2 darkens (wgsl/layer_probe.wgsl) copied
-    into `frame.probe`, a staging buffer the renderer reads before the HBAO pass."""
-
-    name = shader = "layer_probe"
-
-    def __init__(self, device, shared_layouts: SharedLayouts, hbao: HbaoPass):
-        super().__init__(device, shared_layouts)
-        self.hbao = hbao
-        usage = wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_SRC | wgpu.BufferUsage.COPY_DST
-        self.counts = device.create_buffer(size=8, usage=usage, label="layer probe counts")
-
-    bindings = (
-        Binding("ao_one", "texture", resource="ao_a"),
-        Binding("ao_two", "texture", resource="ao_b"),
-        Binding("counts", "storage", "array<atomic<u32>, 2>"),
-    )
-    reads = ("normals", "view_z_low", "layer_pair", "depth_mips")
-    writes = ("layer_count",)
-
-    def runs(self, frame):
-        return frame.probing
-
-    def encode(self, enc, frame, pipes, res, ts):
-        t, probe = frame.targets, probe_settings(frame.settings)
-        # every LAYER_PROBE_STRIDE-th AO texel per axis, written compactly
-        groups = _groups(-(-t.low_width // LAYER_PROBE_STRIDE), -(-t.low_height // LAYER_PROBE_STRIDE))
-        enc.clear_buffer(self.counts)
-        steps = []
-        for layers in (1, 2):
-            # both runs march sectors (hbao.wgsl, LAYERS = 2), the first as if layer 2
-            # were empty (LAYER2_EMPTY): the difference is what layer 2 adds, not what
-            # the sector march differs from the horizon by
-            group = self.hbao.group(frame, res, probe, layers)
-            empty = {"LAYER2_EMPTY": 1} if layers == 1 else {}
-            constants = {**self.hbao.constants(probe), **projection_constants(frame.proj), **empty}
-            pipe = pipes.get(self.hbao, {**constants, "STRIDE": LAYER_PROBE_STRIDE})
-            steps.append((f"{self.name}_hbao_{layers}", pipe, group, groups))
-
-        count = pipes.get(self, {"DELTA": LAYER_PROBE_DELTA, "STRIDE": LAYER_PROBE_STRIDE})
-        steps.append((self.name, count, self.bind(frame, counts=self.counts), groups))
-        self._dispatch(enc, frame, ts, steps)
-        frame.probe = res.staging(8)
-        enc.copy_buffer_to_buffer(self.counts, 0, frame.probe, 0, 8)

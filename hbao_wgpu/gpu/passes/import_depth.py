@@ -1,17 +1,10 @@
-"""encode_ao's own passes: the import of the caller's depth (and normals) and the export
-into the caller's texture."""
+"""encode_ao's first pass: the caller's depth (and normals) imported (wgsl/import_depth.wgsl)."""
 
 from __future__ import annotations
 
-from ...params import (
-    projection_constants,
-)
-from .base import (
-    Binding,
-    Pass,
-    SharedLayouts,
-)
-from .depth import _GBufferWriterPass
+from ...params import projection_constants
+from .base import Binding
+from .normals import _GBufferWriterPass
 
 
 class ImportDepthPass(_GBufferWriterPass):
@@ -57,31 +50,3 @@ class ImportDepthPass(_GBufferWriterPass):
         self._dispatch(enc, frame, ts, steps, groups=frame.full_groups)
         if x.normals is not None:  # without, the normals pass writes every G-buffer texel itself
             enc.copy_texture_to_texture({"texture": g_out}, {"texture": t.gbuffer}, (t.width, t.height, 1))
-
-
-class ExportPass(Pass):
-    """Renderer.encode_ao's last pass: the finished AO into the caller's texture of
-    `format` (wgsl/export_<format>.wgsl; rgba formats get (ao, ao, ao, 1))."""
-
-    name = "export"
-    group0 = "params"
-    FORMATS = ("r32float", "rgba16float", "rgba8unorm")  # wgsl/export_<format>.wgsl
-    reads = ("ao",)
-    writes = ("out",)
-
-    @classmethod
-    def shader_bindings(cls):
-        return {f"export_{fmt}": (Binding("ao_in", "texture"), Binding("out_tex", "store", fmt)) for fmt in cls.FORMATS}
-
-    def __init__(self, device, shared_layouts: SharedLayouts, format: str):
-        self.format, self.shader = format, f"export_{format}"
-        self.name = self.shader  # one pass per format in the frame graph
-        super().__init__(device, shared_layouts)
-
-    def runs(self, frame):
-        return frame.external is not None and frame.external.format == self.format
-
-    def encode(self, enc, frame, pipes, res, ts):
-        group = self.bind(frame, self.shader, cache=False, ao_in=frame.source(self, "ao"), out_tex=frame.external.out)
-        steps = [(self.shader, pipes.get(self, {}), group)]
-        self._dispatch(enc, frame, ts, steps, groups=frame.full_groups)
