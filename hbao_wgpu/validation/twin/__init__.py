@@ -1,5 +1,6 @@
 """The NumPy twin of the compute passes: reconstruction, depth linearisation, HBAO
-and both blurs, one module per pass as gpu/passes/ has them.
+and both blurs, by stage; each module names the gpu/passes/ modules and WGSL files it
+mirrors.
 
 Each function reads like the WGSL it checks (same names, same order of
 operations) and works in float32 on the same G-buffer and noise texture the GPU
@@ -18,7 +19,8 @@ set-up and step loop), one module per estimator (``horizon``, ``gtao``, ``sector
 and ``frame`` (the passes in order).  The two ``_pass`` modules are named so that they
 do not shadow the functions ``hbao`` and ``blur`` the package exports (a test patching
 UPSAMPLE_FLAT patches ``blur_pass``, where upsample reads it).  The import and export
-passes (gpu/passes/textures.py) copy the caller's textures and have no twin.
+passes (gpu/passes/import_depth.py, gpu/passes/export.py) copy the caller's textures
+and have no twin.
 """
 
 from .base import HALF_PI, f32, for_image, is_background, is_ortho, pixel_to_ndc, view_pos, view_z

@@ -1,6 +1,6 @@
-"""The twin of the passes after the march (gpu/passes/blur.py): the separable blur
-(BlurPass, wgsl/blur.wgsl) and the upsample to full resolution (UpsamplePass,
-wgsl/upsample.wgsl).
+"""The twin of the passes after the march: the separable blur (gpu/passes/blur.py
+BlurPass, wgsl/blur.wgsl) and the upsample to full resolution (gpu/passes/upsample.py
+UpsamplePass, wgsl/upsample.wgsl).
 """
 
 from __future__ import annotations

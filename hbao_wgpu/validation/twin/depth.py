@@ -1,10 +1,11 @@
-"""The twin of the passes between the G-buffer and the march (gpu/passes/depth.py):
-depth linearisation (LinearizeDepthPass, wgsl/linearize_depth.wgsl), normals from
-depth (NormalsPass, wgsl/normals.wgsl), the texels the AO is marched on
-(DownsamplePass, wgsl/downsample.wgsl) and the view-z MIP chain (DepthMipsPass,
-wgsl/depth_mips.wgsl, read by wgsl/depth_mips_read.wgsl).  The layer pair
-(LayerPairPass) only packs both layers' view z into one texture: its twin is the
-two linearised layers side by side.
+"""The twin of the passes between the G-buffer and the march: depth linearisation
+(gpu/passes/linearize.py LinearizeDepthPass, wgsl/linearize_depth.wgsl), normals from
+depth (gpu/passes/normals.py NormalsPass, wgsl/normals.wgsl), the texels the AO is
+marched on (gpu/passes/downsample.py DownsamplePass, wgsl/downsample.wgsl) and the
+view-z MIP chain (gpu/passes/depth_mips.py DepthMipsPass, wgsl/depth_mips.wgsl, read
+by wgsl/depth_mips_read.wgsl).  The layer pair (gpu/passes/layer_pair.py
+LayerPairPass) only packs both layers' view z into one texture: its twin is the two
+linearised layers side by side.
 """
 
 from __future__ import annotations

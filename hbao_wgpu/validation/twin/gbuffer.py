@@ -1,6 +1,6 @@
-"""The twin's side of the G-buffer passes (gpu/passes/gbuffer.py): it does not
-rasterise (it reads the G-buffers the GPU made), so what it has is the check of the
-peel's invariant (PeelPass, wgsl/gbuffer_peel.wgsl).
+"""The twin's side of the G-buffer passes (gpu/passes/gbuffer.py, gpu/passes/peel.py):
+it does not rasterise (it reads the G-buffers the GPU made), so what it has is the
+check of the peel's invariant (PeelPass, wgsl/gbuffer_peel.wgsl).
 """
 
 from __future__ import annotations

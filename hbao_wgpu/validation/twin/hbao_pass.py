@@ -1,8 +1,8 @@
-"""The twin of the HBAO pass and the layers='auto' probe (gpu/passes/hbao.py HbaoPass
-and LayerProbePass; wgsl/hbao.wgsl main, wgsl/layer_probe.wgsl): the direction loop
-over the estimator the settings choose (horizon.py, gtao.py, sectors.py), on the
-march set-up of march.py.  The tile lists (TilesPass) only choose which texels run:
-the twin marches every texel.
+"""The twin of the HBAO pass and the layers='auto' probe (gpu/passes/hbao.py HbaoPass,
+wgsl/hbao.wgsl main; gpu/passes/layer_probe.py LayerProbePass, wgsl/layer_probe.wgsl):
+the direction loop over the estimator the settings choose (horizon.py, gtao.py,
+sectors.py), on the march set-up of march.py.  The tile lists (gpu/passes/tiles.py)
+only choose which texels run: the twin marches every texel.
 """
 
 from __future__ import annotations
