@@ -8,7 +8,7 @@
 // divided by the AO radius.  Background texels are left at 1 and never enter a
 // surface's average; taps outside the image are dropped and the weights
 // renormalised.  The BLUR_BLOCK outputs are the lanes of vec4 sums (BLUR_BLOCK = 4).
-// Twin: hbao_wgpu/validation/twin.py, blur_axis() (tests/gpu/test_blur.py::
+// Twin: hbao_wgpu/validation/twin/blur_pass.py, blur_axis() (tests/gpu/test_blur.py::
 // test_blur_passes_match_twin and test_blocked_blur_matches_the_twin_at_block_edges).
 #include "common.wgsl"
 #include "tile_list.wgsl"

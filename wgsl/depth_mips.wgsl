@@ -6,7 +6,7 @@
 // the AO-resolution view z itself, never from the chain it writes; the levels lie side
 // by side in one texture (depth_mips_atlas.wgsl).
 // The HBAO pass reads far samples from coarser levels (hbao.wgsl, load_depth).
-// Twin: hbao_wgpu/validation/twin.py, depth_mips().
+// Twin: hbao_wgpu/validation/twin/depth.py, depth_mips().
 #include "common.wgsl"
 #include "depth_mips_atlas.wgsl"
 

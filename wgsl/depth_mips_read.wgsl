@@ -5,7 +5,7 @@
 // twin picks the same level).  Texel c of level l holds AO texel c * 2^l, so the sample
 // sits at that texel: its depth belongs to the position used, as at level 0.  With
 // DEPTH_MIPS off the level is 0 and the load is the plain view-z load.
-// Twin: hbao_wgpu/validation/twin.py, sample_texel() and depth_mips().
+// Twin: hbao_wgpu/validation/twin/depth.py, sample_texel() and depth_mips().
 #include "depth_mips_atlas.wgsl"
 
 override DEPTH_MIPS: bool = false;  // zmips (the including pass's binding): the chain, every level (an atlas)

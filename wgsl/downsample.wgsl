@@ -2,7 +2,7 @@
 // full-resolution texel RES_FACTOR * i (one fixed texel of each block, not an
 // average: an average across a depth edge is a point on no surface, and the
 // fixed texel keeps its own normal, which the HBAO pass reads at the same texel).
-// Twin: hbao_wgpu/validation/twin.py, downsample().
+// Twin: hbao_wgpu/validation/twin/depth.py, at_ao_resolution() and layer2_at_ao_resolution().
 #include "common.wgsl"
 
 #include "bindings.wgsl"

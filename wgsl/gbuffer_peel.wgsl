@@ -7,7 +7,7 @@
 // Deep G-Buffers", HPG 2016).  A fragment survives only where layer 1 has a surface
 // and the fragment lies at least peel.min_separation behind it; the z-test then
 // keeps the nearest survivor.  Pixels where nothing survives keep the background
-// clear value.  Twin check: hbao_wgpu/validation/twin.py peel_violations, guarded by
+// clear value.  Twin check: hbao_wgpu/validation/twin/gbuffer.py peel_violations, guarded by
 // tests/gpu/test_layers.py::test_layer_two_is_background_or_behind_layer_one.
 struct Peel {
     min_separation: f32,  // view units (params.layer_separation)

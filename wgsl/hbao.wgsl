@@ -4,7 +4,7 @@
 // original HBAO way (uniform, solid angle; Bavoil et al. 2008) or the GTAO way
 // (cosine-weighted; Jimenez et al. 2016).  Switched-off effects are `override`
 // constants, so the compiler removes their code.
-// Twin: hbao_wgpu/validation/twin.py, hbao() and the functions named as here.
+// Twin: hbao_wgpu/validation/twin/hbao_pass.py hbao(), and the functions named as here in hbao_wgpu/validation/twin/.
 #include "march.wgsl"
 #include "depth_mips_read.wgsl"
 
@@ -48,7 +48,7 @@ override PAIR_LOADS: bool = true;   // march_horizon's stepping loop loads two s
 // bin's own hit; (4) off-screen occluders are missing as with one layer.  GTAO keeps
 // the horizon: per sample texel the higher candidate within R (the cosine-weighted
 // bins would cost an acos per segment end); below it everything counts as occluded.
-// Twin: hbao_wgpu/validation/twin.py, the same names, layer 2 in _steps.
+// Twin: hbao_wgpu/validation/twin/, the same names, layer 2 in march.py _steps.
 
 const K0_MIN: f32 = 1e-6;  // main: the least |n . ray| of a pixel's own ray (plane_dir)
 

@@ -4,7 +4,7 @@
 // r32float texture that the HBAO and blur passes sample
 // (4 bytes a sample instead of the 16-byte G-buffer texel, and no decode per
 // sample).  Background texels get 0 (valid z is <= -near < 0).
-// Twin: hbao_wgpu/validation/twin.py, linearize_depth().
+// Twin: hbao_wgpu/validation/twin/depth.py, linearize_depth().
 #include "common.wgsl"
 
 #include "bindings.wgsl"

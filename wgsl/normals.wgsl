@@ -5,7 +5,7 @@
 // neighbour on an axis (image edge or background on both sides) faces the camera.
 // Writes (normal, the G-buffer's depth) into a copy that replaces the G-buffer.
 // Runs at full resolution after linearize_depth.wgsl.
-// Twin: hbao_wgpu/validation/twin.py, derive_normals().
+// Twin: hbao_wgpu/validation/twin/depth.py, derive_normals().
 #include "common.wgsl"
 
 #include "bindings.wgsl"

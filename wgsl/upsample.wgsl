@@ -19,7 +19,7 @@
 // pixels take the plain bilinear blend and skip their normal, position and
 // weights (about two thirds of the surface blocks of the demo scene).  Guarded by
 // tests/gpu/test_resolution.py::test_flat_blocks_are_within_the_bound_of_the_weighted_upsample.
-// Twin: hbao_wgpu/validation/twin.py, upsample().
+// Twin: hbao_wgpu/validation/twin/blur_pass.py, upsample().
 #include "common.wgsl"
 #include "tile_list.wgsl"
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 import wgpu
@@ -13,9 +13,6 @@ import wgpu
 from ..params import crop_guard, guard_texels
 from .passes import Frame
 from .resources import Resources
-
-if TYPE_CHECKING:
-    from .renderer import Renderer
 
 
 @dataclass
@@ -42,7 +39,8 @@ class AOResult:
     guard_px: the guard band's margin (Settings.guard_band), full-resolution pixels per
       side; ao, raw_ao, gbuffer and gbuffer2 are cropped to the image all the same.
     padded: with a guard band and intermediates, the uncropped raw_ao, gbuffer (and
-      gbuffer2; it and raw_ao at the AO resolution): what the passes saw, for the twin (validation/twin.py run_guarded).
+      gbuffer2; it and raw_ao at the AO resolution): what the passes saw, for the twin
+      (validation/twin/frame.py run_guarded).
     layers: the depth layers the HBAO pass marched (Settings.layers = 'auto' resolved).
     resolution: the AO resolution that ran (Settings.resolution = 'auto' resolved).
     layer_share: with 'auto', the share of surface AO texels the probe found layer 2
@@ -116,7 +114,8 @@ class PendingRender:
     """A render queued on the GPU (Renderer.submit); `result()` reads it back once
     (later calls return the same AOResult)."""
 
-    def __init__(self, renderer: Renderer, frame: Frame, reads: dict, query, timed: list, t0: float):
+    # renderer: the Renderer that submitted it (not imported here: renderer.py imports this module)
+    def __init__(self, renderer: Any, frame: Frame, reads: dict, query, timed: list, t0: float):
         self._r, self._frame, self._reads, self._query, self._timed, self._t0 = renderer, frame, reads, query, timed, t0
         self._result: AOResult | None = None
 
