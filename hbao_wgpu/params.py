@@ -196,13 +196,11 @@ def probe_settings(settings: Settings) -> Settings:
 #: Settings.layers = 2, HBAO sectors: the thickness, in AO radii, given to a layer-1
 #: object whose back face is not in layer 2, at most layer_separation (a closed object
 #: thicker than that would have its back face there): THIN_LAYER where layer 2 is a
-#: front face, LONE_LAYER where nothing lies behind.  THIN_LAYER was chosen on the
-#: generated accuracy scenes (docs/accuracy.md, "How the layer constants were chosen"),
-#: LONE_LAYER on the corpus's tuning part: with nothing behind, a closed object ends
-#: within the separation, and the separation itself, the most it can be, was the best
-#: there (docs/accuracy-corpus.md, "Thickness constants").
+#: front face, LONE_LAYER where nothing lies behind.  Chosen on the generated accuracy
+#: scenes and confirmed best on the corpus's tuning part (docs/accuracy.md, "How the
+#: layer constants were chosen"; docs/accuracy-corpus.md).
 THIN_LAYER = 0.2
-LONE_LAYER = 0.5
+LONE_LAYER = 0.3
 
 #: Settings.layers = 2, HBAO sectors: the depth, in AO radii, given to layer 2's
 #: object where layer 2 is a front face (its back is not known); chosen as

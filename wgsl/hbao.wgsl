@@ -14,7 +14,7 @@ override ESTIMATOR: u32 = 0u;      // 0: HBAO (uniform), 1: GTAO (cosine)
 override LAYERS: u32 = 1u;         // depth layers marched (Settings.layers)
 override LAYER2_EMPTY: bool = false; // LAYERS = 2 as if layer 2 held nothing (the layers='auto' probe)
 override THIN: f32 = 0.2;           // LAYERS = 2: params.THIN_LAYER, at most Settings.layer_separation
-override LONE: f32 = 0.5;           // LAYERS = 2: params.LONE_LAYER, at most Settings.layer_separation
+override LONE: f32 = 0.3;           // LAYERS = 2: params.LONE_LAYER, at most Settings.layer_separation
 override DEEP: f32 = 0.5;           // LAYERS = 2: params.UNKNOWN_DEPTH
 override PAIR_LOADS: bool = true;   // march_horizon's stepping loop loads two samples at a time
 
@@ -33,7 +33,7 @@ override PAIR_LOADS: bool = true;   // march_horizon's stepping loop loads two s
 // (march_sectors): the occluders under a texel are segments of its view ray, so a thin
 // object in front no longer hides everything behind it:
 //   layer 1's object from z1 to its back face z2 where layer 2 is one; else, before a
-//   front face, 0.2 R thick (params.THIN_LAYER), with nothing behind 0.5 R
+//   front face, 0.2 R thick (params.THIN_LAYER), with nothing behind 0.3 R
 //   (params.LONE_LAYER), each at most layer_separation: a closed object thicker than
 //   that would have its back face in layer 2;
 //   layer 2's object (a front face) R / 2 deep (params.UNKNOWN_DEPTH).
