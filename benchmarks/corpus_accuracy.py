@@ -24,15 +24,15 @@ one front per kind) and the tables of docs/accuracy-corpus.md between its
 temporary folder.
 
 --layer2-study: where and why a second layer changes the error, on the tuning part
-only, at --study-size (256; needs the truth cache of a run at that size), into
+only, at --study-sizes (the truth cache of a run at those sizes is needed), into
 benchmarks/results/corpus_layer2_study.json (or --out-dir):
-  diagnosis: 'high' with layers 1 and 2, both estimators, every camera: per image
+  diagnosis (the first size): 'high' with layers 1 and 2, both estimators: per image
     'recovered' = mean over hit pixels of max(e1, 0) - max(e2, 0) (occlusion layer 2
     adds where one layer was too open), 'overdark' = mean of min(e1, 0) - min(e2, 0)
     (darkening where one layer was already too dark), e = AO - truth;
-  thickness: HBAO 'high' with layers=2 over a grid of hbao_wgpu.params THIN_LAYER x
-    LONE_LAYER x UNKNOWN_DEPTH (set on the module before the pipelines are built),
-    mean |error| per kind;
+  thickness (each size): HBAO 'high' with layers=2 over THICKNESS_GRID, values of
+    hbao_wgpu.params THIN_LAYER, LONE_LAYER, UNKNOWN_DEPTH (set on the module before
+    the pipelines are built), mean |error| per kind;
   probe: the 'auto' decision replayed offline against LAYER_PROBE_SHARE from the
     committed results (each 'auto' row keeps the probe's share): per threshold, how
     far 'auto' lands above the better of 1 and 2 layers, both splits.
@@ -41,7 +41,6 @@ benchmarks/results/corpus_layer2_study.json (or --out-dir):
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 import math
 import os
@@ -481,15 +480,17 @@ def write_outputs(doc: dict, out_dir: Path | None) -> None:
 # ------------------------------------------------------------------ --layer2-study
 
 STUDY = REPO / "benchmarks" / "results" / "corpus_layer2_study.json"
-THICKNESS_GRID = dict(THIN_LAYER=(0.1, 0.2, 0.3), LONE_LAYER=(0.2, 0.3, 0.4, 0.5), UNKNOWN_DEPTH=(0.25, 0.5))
+THICKNESS_NAMES = ("THIN_LAYER", "LONE_LAYER", "UNKNOWN_DEPTH")
+#: THIN_LAYER x LONE_LAYER with UNKNOWN_DEPTH 0.5, and the shipped pair with UNKNOWN_DEPTH 0.25
+THICKNESS_GRID = [(t, lo, 0.5) for t in (0.1, 0.2, 0.3) for lo in (0.2, 0.3, 0.5)] + [(0.2, 0.3, 0.25)]
 PROBE_SHARES = (0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.08, 0.12, 0.2, 1.1)
 
 
 def _tuning_images(doc: dict, size: str):
     """(model, mesh, camera entry, Camera, truth per estimator) of the tuning part at `size`, from the cache."""
-    label, w, h, cams, rays, _ = next(p for p in PLAN if p[0] == size)
+    label, w, h, cams, rays, only = next(p for p in PLAN if p[0] == size)
     for m in doc["models"]:
-        if m["split"] != "tuning":
+        if m["split"] != "tuning" or (only is not None and m["name"] not in only):
             continue
         mesh = trimesh.load(CORPUS / m["file"], force="mesh", process=False)
         for cam in (c for c in m["cameras"] if c["name"] in cams):
@@ -531,11 +532,11 @@ def study_thickness(r, doc: dict, size: str) -> list[dict]:
     import hbao_wgpu.params as params
 
     todo = list(_tuning_images(doc, size))
-    names = tuple(THICKNESS_GRID)
+    names = THICKNESS_NAMES
     saved = tuple(getattr(params, n) for n in names)
     out = []
     try:
-        for values in itertools.product(*THICKNESS_GRID.values()):
+        for values in THICKNESS_GRID:
             for n, v in zip(names, values, strict=True):
                 setattr(params, n, v)
             per_kind: dict = {}
@@ -546,7 +547,7 @@ def study_thickness(r, doc: dict, size: str) -> list[dict]:
             row.update({k: float(np.mean(v)) for k, v in per_kind.items()})
             row["all"] = float(np.mean([x for v in per_kind.values() for x in v]))
             out.append(row)
-            print("thickness", values, f"all {row['all']:.5f}")
+            print("thickness", size, values, f"all {row['all']:.5f}")
     finally:
         for n, v in zip(names, saved, strict=True):
             setattr(params, n, v)
@@ -576,17 +577,18 @@ def study_probe(results: dict, split: str) -> list[dict]:
     return summary
 
 
-def layer2_study(parts: list[str], size: str, out_path: Path) -> None:
+def layer2_study(parts: list[str], sizes: list[str], out_path: Path) -> None:
+    """The parts at the plan's sizes `sizes`: diagnosis at the first, thickness at each."""
     out = json.loads(out_path.read_text()) if out_path.is_file() else {}
-    out["size"] = size
     doc = load_corpus()
     if {"diagnosis", "thickness"} & set(parts):
         from hbao_wgpu.gpu import Renderer
 
         r = Renderer()
-        for part, fn in (("diagnosis", study_diagnosis), ("thickness", study_thickness)):
-            if part in parts:
-                out[part] = fn(r, doc, size)
+        if "diagnosis" in parts:
+            out["diagnosis"] = dict(size=sizes[0], images=study_diagnosis(r, doc, sizes[0]))
+        if "thickness" in parts:
+            out["thickness"] = {z: study_thickness(r, doc, z) for z in sizes}
     if "probe" in parts:
         results = json.loads(RESULTS.read_text())
         out["probe"] = {sp: study_probe(results, sp) for sp in ("tuning", "heldout")}
@@ -611,12 +613,12 @@ def main(argv=None) -> int:
     ap.add_argument("--out-dir", default=None, help="write here (default: the committed files for the full run)")
     ap.add_argument("--replot", action="store_true", help="rewrite tables, checks and picture from the JSON")
     ap.add_argument("--layer2-study", default=None, help="comma-separated parts: diagnosis,thickness,probe")
-    ap.add_argument("--study-size", default="256", help="the plan's size the study renders at")
+    ap.add_argument("--study-sizes", default="256,512,1080p", help="the plan's sizes the study renders at")
     args = ap.parse_args(argv)
     os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
     if args.layer2_study:
         path = Path(args.out_dir) / "corpus_layer2_study.json" if args.out_dir else STUDY
-        layer2_study(args.layer2_study.split(","), args.study_size, path)
+        layer2_study(args.layer2_study.split(","), args.study_sizes.split(","), path)
         return 0
     full = not (args.quick or args.models or args.sizes)
     out_dir = Path(args.out_dir) if args.out_dir else (None if full else Path(tempfile.mkdtemp(prefix="corpus-acc-")))
