@@ -211,14 +211,20 @@ def _preset_text(p: dict, first: dict | None) -> str:
     )
 
 
+def _measured_presets(d: dict) -> dict:
+    """The presets as accuracy_vs_time.json's run defined them (its 'preset NAME' rows'
+    overrides): the presets now come from the corpus run, and may have moved since."""
+    return {
+        r["setting"].removeprefix("preset "): r["overrides"] for r in d["rows"] if r["setting"].startswith("preset ")
+    }
+
+
 def presets() -> str:
     """Each preset's GPU time, error and the ray tracer's time for the same error, HBAO
-    and GTAO, at the preset's own resolution, from accuracy_vs_time.json."""
-    if str(ROOT) not in sys.path:
-        sys.path.insert(0, str(ROOT))
-    from hbao_wgpu.settings import PRESETS
-
+    and GTAO, at the preset's own resolution, from accuracy_vs_time.json (the presets as
+    that run defined them)."""
     d = _load("accuracy_vs_time.json")
+    PRESETS = _measured_presets(d)
     own = {(r["preset"], r["estimator"]): r for r in d["presets"] if r["own"]}
     head = (
         "| preset | settings | hbao ms | hbao mean abs / p99 | ray tracer, same error | gtao ms "
@@ -239,9 +245,82 @@ def presets() -> str:
     m = d["meta"]
     tail = (
         f"*Measured on {m['adapter']} (lavapipe, not a GPU), {m['machine']}, {m['size']}×{m['size']}, "
-        f"{m['truth_samples']}-ray truth; `python benchmarks/accuracy_vs_time.py`.*"
+        f"{m['truth_samples']}-ray truth, the presets as that run defined them; "
+        "`python benchmarks/accuracy_vs_time.py`.*"
     )
     return "\n".join([head, *rows, "", tail])
+
+
+def _corpus() -> tuple[dict, dict, dict]:
+    """corpus_accuracy.json, its summary by (split, kind, size, estimator, setting), and
+    the presets it measured."""
+    d = _load("corpus_accuracy.json")
+    return (
+        d,
+        {(s["split"], s["kind"], s["size"], s["estimator"], s["setting"]): s for s in d["summary"]},
+        d["meta"]["presets"],
+    )
+
+
+def _corpus_tail(d: dict, what: str) -> str:
+    m = d["meta"]
+    return (
+        f"*Measured on {m['adapter']} (lavapipe, not a GPU), {m['machine']}; the corpus of real models "
+        f"(docs/accuracy-corpus.md), {what}, against Embree ray-traced truth; `python benchmarks/corpus_accuracy.py`.*"
+    )
+
+
+def corpus_presets() -> str:
+    """Each preset's mean |error| on the corpus at every size of the run, held-out part
+    (tuning part beside), HBAO and GTAO, and its GPU time, from corpus_accuracy.json."""
+    d, summ, presets = _corpus()
+    sizes = [p["size"] for p in d["meta"]["plan"]]
+    head = (
+        "| preset | settings | "
+        + " | ".join(f"{e} mean abs, {z} held-out · tuning" for e in ("HBAO", "GTAO") for z in sizes)
+        + " | "
+        + " | ".join(f"HBAO GPU ms, {z} held-out" for z in sizes)
+        + " |\n| --- | --- |"
+        + " ---: |" * (3 * len(sizes))
+    )
+    rows, first = [], None
+    for name, p in presets.items():
+        cells = [name, _preset_text(p, first)]
+        first = first or p
+        own = f"{name} L{p.get('layers', 1)}"
+        for est in ("hbao", "gtao"):
+            for z in sizes:
+                h, t = summ[("heldout", "all", z, est, own)], summ[("tuning", "all", z, est, own)]
+                cells.append(f"{h['mae']:.4f} · {t['mae']:.4f}")
+        cells += [f"{summ[('heldout', 'all', z, 'hbao', own)]['gpu_ms']:.0f}" for z in sizes]
+        rows.append("| " + " | ".join(cells) + " |")
+    return "\n".join([head, *rows, "", _corpus_tail(d, "mean abs error over the images of each part")])
+
+
+def corpus_kinds() -> str:
+    """The 'high' preset by kind of model, one and two layers and 'auto', held-out part
+    (tuning beside), HBAO and GTAO, at the run's second size, from corpus_accuracy.json."""
+    d, summ, _ = _corpus()
+    size = d["meta"]["plan"][min(1, len(d["meta"]["plan"]) - 1)]["size"]
+    kinds = sorted({k for (sp, k, z, _, _) in summ if z == size and sp == "heldout"} - {"all"}) + ["all"]
+    labels = ("high L1", "high L2", "high Lauto")
+    head = (
+        "| kind | "
+        + " | ".join(
+            f"{e} {lbl.removeprefix('high ').replace('L', 'layers ')}" for e in ("HBAO", "GTAO") for lbl in labels
+        )
+        + " |\n| --- |"
+        + " ---: |" * 6
+    )
+    rows = []
+    for k in kinds:
+        cells = []
+        for est in ("hbao", "gtao"):
+            for lbl in labels:
+                h, t = summ.get(("heldout", k, size, est, lbl)), summ.get(("tuning", k, size, est, lbl))
+                cells.append(f"{h['mae']:.4f} · {t['mae']:.4f}" if h and t else "–")
+        rows.append(f"| {k} | " + " | ".join(cells) + " |")
+    return "\n".join([head, *rows, "", _corpus_tail(d, f"{size} px, 'high', mean abs error held-out · tuning")])
 
 
 def resolutions() -> str:
@@ -269,9 +348,8 @@ def layers() -> str:
     variant where the preset picks layers 'auto'; two: its L2 variant)."""
     if str(ROOT) not in sys.path:
         sys.path.insert(0, str(ROOT))
-    from hbao_wgpu.settings import PRESETS
-
     d = _load("accuracy_vs_time.json")
+    PRESETS = _measured_presets(d)
     var = {(v["estimator"], v["preset"], v["variant"]): v for v in d["variants"]}
     scenes = ("city", "corner", "demo", "sphere_on_floor")
     head = (
@@ -331,7 +409,8 @@ TABLES = {
     "depth_mips_ab": ("performance", depth_mips_ab),
     "readback": ("performance", readback),
     "settings": ("readme", settings),
-    "presets": ("readme", presets),
+    "presets": ("readme", corpus_presets),
+    "corpus_kinds": ("readme", corpus_kinds),
     "presets_accuracy": ("accuracy", presets),
     "resolutions": ("accuracy", resolutions),
     "layers": ("accuracy", layers),

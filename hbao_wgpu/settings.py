@@ -337,26 +337,25 @@ class Settings:
         return "\n".join(rows)
 
 
-#: Quality presets: Settings overrides chosen from the Pareto front that
-#: benchmarks/accuracy_vs_time.py measured (lavapipe, 512 x 512, 4 scenes, every
-#: Settings.resolution and the variants; README, "Accuracy and cost").  Below full
-#: resolution the error grows little (mean |e| +0.0002 at half, +0.001-0.002 at quarter
-#: for the same sampling) while the HBAO pass shrinks 4x / 16x, so every preset marches
-#: at half or quarter.  A second depth layer cut the error more than any sampling did
-#: (d8 s8 quarter with two layers: 0.0183 in 45 ms, below d32 s32 half with one: 0.0183
-#: in 191 ms), so medium, high and ultra take layers='auto': two layers where the probe
-#: finds occluders in layer 2 (the city, the demo, a sphere on a floor), one where it
-#: finds none (the corner), only the peel and the probe's cost there.  All lift
-#: max_radius_px to 256 (at 64 px the clamp cut R short on most pixels at 512 x 512 and
-#: cost accuracy, not time) and use the bilateral blur.  The test
+#: Quality presets: Settings overrides chosen on the tuning part of the corpus of real
+#: models (benchmarks/corpus_accuracy.py; docs/accuracy-corpus.md, README "Accuracy and
+#: cost"), each step up at least 5 % more accurate on average than the one below at
+#: 256 x 256 and 512 x 512, with both estimators.  What buys accuracy there is the second
+#: layer and the resolution, not sampling beyond 16 x 16 (d32 s32 gave what d16 s16 gave
+#: at twice the time): low marches one layer at quarter resolution; medium adds 16 x 16
+#: sampling and layers='auto' (two layers where the probe finds occluders in layer 2, one
+#: where it finds none, only the peel and the probe's cost there); high marches at half
+#: resolution and ultra at full.  All lift max_radius_px to 256 (at 64 px the clamp cut R
+#: short on most pixels at 512 x 512 and cost accuracy, not time) and use the bilateral
+#: blur.  The test
 #: tests/accuracy/test_accuracy.py::test_presets_are_what_the_committed_benchmark_measured
-#: fails until the benchmark is run again after a change here.
+#: fails until the corpus benchmark is run again after a change here.
 _PRESET_BASE = dict(bias_deg=0.0, max_radius_px=256.0, blur="bilateral", blur_passes=2)
 PRESETS: dict[str, dict] = {
     "low": dict(directions=8, steps=8, resolution="quarter", **_PRESET_BASE),
     "medium": dict(directions=16, steps=16, resolution="quarter", layers="auto", **_PRESET_BASE),
     "high": dict(directions=16, steps=16, resolution="half", layers="auto", **_PRESET_BASE),
-    "ultra": dict(directions=32, steps=32, resolution="half", layers="auto", **_PRESET_BASE),
+    "ultra": dict(directions=16, steps=16, resolution="full", layers="auto", **_PRESET_BASE),
     "custom": dict(),
 }
 

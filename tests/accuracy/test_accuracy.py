@@ -412,25 +412,27 @@ def test_presets():
 
 
 def test_presets_are_what_the_committed_benchmark_measured():
-    """The committed results rendered each preset as PRESETS defines it (a changed
-    preset needs the benchmark run again), and each step up, low to ultra, is slower
-    and more accurate there for HBAO (the presets' definition: points of the front)."""
+    """The presets come from the corpus run (benchmarks/corpus_accuracy.py): its committed
+    results rendered each preset as PRESETS defines it (a changed preset needs the run
+    again), and there each step up, low to ultra, is more accurate on the tuning part, on
+    average over its images, at 256 x 256 and 512 x 512 with both estimators (the presets'
+    definition: a ladder; issue #25 asks 5 % a step, docs/accuracy-corpus.md has the gains)."""
     import json
 
     from hbao_wgpu.settings import PRESETS
 
-    path = COMMITTED[0]
+    path = REPO / "benchmarks" / "results" / "corpus_accuracy.json"
     if not path.exists():
         pytest.skip("benchmarks/results not shipped with this install")
     data = json.loads(path.read_text())
     names = ["low", "medium", "high", "ultra"]
-    for name in names:
-        rows = [r for r in data["rows"] if r["setting"] == f"preset {name}"]
-        assert rows, f"no 'preset {name}' rows in {path}"
-        assert all(r["overrides"] == PRESETS[name] for r in rows), (name, rows[0]["overrides"], PRESETS[name])
-    own = {p["preset"]: p for p in data["presets"] if p["own"] and p["estimator"] == "hbao"}
-    times, maes = [own[n]["time_ms"] for n in names], [own[n]["mae"] for n in names]
-    assert times == sorted(times) and maes == sorted(maes, reverse=True), (times, maes)
+    assert data["meta"]["presets"] == {n: PRESETS[n] for n in names}
+    summ = {(s["split"], s["kind"], s["size"], s["estimator"], s["setting"]): s for s in data["summary"]}
+    for size in ("256", "512"):
+        for est in ("hbao", "gtao"):
+            own = [summ["tuning", "all", size, est, f"{n} L{PRESETS[n].get('layers', 1)}"] for n in names]
+            maes = [r["mae"] for r in own]
+            assert maes == sorted(maes, reverse=True) and len(set(maes)) == len(maes), (size, est, maes)
 
 
 def test_benchmark_writes_the_committed_results_only_for_the_full_run(tmp_path, monkeypatch):
