@@ -26,8 +26,12 @@ ON_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
 # differences).  The bounds leave 10-2000x headroom for other drivers; a sample
 # landing in another texel or a horizon test flipping on one pixel changes it by
 # >= 1e-2 and fails them, so do a wrong sign, an off-by-one or a missing term.
-# Blur: only summation order differs.
-TOL = {"hbao": (1e-3, 1e-5), "gtao": (2e-3, 1e-4), "blur": (1e-5, 1e-6)}
+# Blur: only summation order differs.  GTAO with two layers ("gtao2") bins each
+# segment end's angle through acos and cos(2h - n): an end that last-bit rounding moves
+# across a bin edge covers one bin more or less, 1/32 of a slice side's arc, about
+# 0.004 of the AO with 8 directions; the bound allows two such flips at a pixel, and
+# the mean stays GTAO's (a wrong bin map or weight moves every pixel).
+TOL = {"hbao": (1e-3, 1e-5), "gtao": (2e-3, 1e-4), "gtao2": (1e-2, 1e-4), "blur": (1e-5, 1e-6)}
 
 
 def demo(size: int = 96, height: int | None = None):

@@ -45,9 +45,10 @@ override PAIR_LOADS: bool = true;   // march_horizon's stepping loop loads two s
 // house), too shallow opens gaps; (2) surfaces less than layer_separation behind layer
 // 1 and third layers are never seen; (3) 32 bins quantise each direction's occlusion
 // to 1/32 of its span, and a segment's W is that of its nearest point, not of each
-// bin's own hit; (4) off-screen occluders are missing as with one layer.  GTAO keeps
-// the horizon: per sample texel the higher candidate within R (the cosine-weighted
-// bins would cost an acos per segment end); below it everything counts as occluded.
+// bin's own hit; (4) off-screen occluders are missing as with one layer.  GTAO marches
+// the same segments (hbao_gtao.wgsl gtao_sectors), its bins uniform in each slice
+// side's cosine-weighted arc, at an acos per segment end: a horizon would count
+// everything below it as occluded and close the gap under an overhang.
 // Twin: hbao_wgpu/validation/twin/, the same names, layer 2 in march.py _steps.
 
 const K0_MIN: f32 = 1e-6;  // main: the least |n . ray| of a pixel's own ray (plane_dir)

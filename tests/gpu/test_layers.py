@@ -149,7 +149,7 @@ def test_two_layer_march_matches_twin(renderer, compare, scene, estimator):
     res = renderer.render(mesh, cam, s, intermediates=True)
     p, noise = _inputs(cam, s)
     raw = twin.hbao(res.gbuffer, noise, p, s, res.gbuffer2)
-    compare(res.raw_ao, raw, *TOL[estimator], what=f"{scene} {estimator} two layers")
+    compare(res.raw_ao, raw, *TOL["gtao2" if estimator == "gtao" else "hbao"], what=f"{scene} {estimator} two layers")
     # layer 2 must change something, else the comparison would not test it
     one = twin.hbao(res.gbuffer, noise, p, s.replace(layers=1))
     assert np.abs(one - raw).max() > 0.05
@@ -170,7 +170,9 @@ def test_two_layer_march_matches_twin_below_full_resolution(renderer, compare, r
     assert res.gbuffer2.shape[:2] == res.raw_ao.shape
     p, noise = twin_inputs(cam, s)
     raw = twin.hbao(res.gbuffer, noise, p, s, res.gbuffer2)
-    compare(res.raw_ao, raw, *TOL[estimator], what=f"{resolution} {estimator} two layers")
+    compare(
+        res.raw_ao, raw, *TOL["gtao2" if estimator == "gtao" else "hbao"], what=f"{resolution} {estimator} two layers"
+    )
     one = twin.hbao(res.gbuffer, noise, p, s.replace(layers=1))
     assert np.abs(one - raw).max() > 0.05  # layer 2 changes the low-resolution march
     # blur and upsample of the GPU's raw AO, guided by layer 1 alone as with one layer
