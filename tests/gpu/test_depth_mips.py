@@ -74,12 +74,15 @@ def test_off_builds_and_binds_nothing_of_it(renderer):
 @pytest.mark.parametrize("estimator", ["hbao", "gtao"])
 def test_two_layers_read_under_the_level_texel(renderer, compare, estimator):
     """With two layers the layer-2 view z is read under the same (level) texel as layer
-    1's, so both candidates of a sample lie on one ray; GPU and twin agree within TOL."""
+    1's, so both points of a sample lie on one ray; GPU and twin agree within TOL (GTAO's
+    two-layer bound, "gtao2": its bins go through acos)."""
     cam = hb.demo_camera(61, 45)
     s = hb.Settings(**MIPS, estimator=estimator, layers=2)
     res = renderer.render(hb.demo_scene(), cam, s, intermediates=True)
     p, noise = twin_inputs(cam, s)
     raw = twin.hbao(res.gbuffer, noise, p, s, res.gbuffer2)
-    compare(res.raw_ao, raw, *TOL[estimator], what=f"{estimator} two layers, depth_mips")
+    compare(
+        res.raw_ao, raw, *TOL["gtao2" if estimator == "gtao" else "hbao"], what=f"{estimator} two layers, depth_mips"
+    )
     fine = twin.hbao(res.gbuffer, noise, p, s.replace(depth_mips=False), res.gbuffer2)
     assert np.abs(fine - raw).mean() > 1e-4, "the coarse levels must be read"
