@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import cast
 
 import numpy as np
 from pyglm import glm
@@ -267,8 +268,9 @@ class Camera:
         """'orthographic' or 'perspective'."""
         return "orthographic" if self.ortho is not None else "perspective"
 
-    def view_matrix(self) -> glm.mat4:
-        return glm.lookAt(glm.dvec3(*self.eye), glm.dvec3(*self.target), glm.dvec3(*self.up))
+    def view_matrix(self) -> glm.dmat4:
+        # cast: pyglm's stubs before 2.8.5 type lookAt of dvec3 as a mat4; it is a dmat4
+        return cast(glm.dmat4, glm.lookAt(glm.dvec3(*self.eye), glm.dvec3(*self.target), glm.dvec3(*self.up)))
 
     def proj_gl(self) -> glm.mat4:
         """OpenGL-style projection (clip z in [-w, w]): defines the seed's depth.

@@ -5,6 +5,8 @@ that agrees with what that projection draws (`aabb_in_frustum`)."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from pyglm import glm
 
@@ -58,11 +60,11 @@ def camera_block(camera: Camera, origin=None, factor: int = 1) -> bytes:
     is folded into the view matrix in float64, so only camera-relative coordinates
     reach float32.  `factor` > 1: proj_zo rasterises at the AO resolution instead
     (ao_resolution_clip, folded in in float64; its z and w rows, so the depths, stay)."""
-    view = camera.view_matrix()
+    # Any: pyglm's stubs type dmat4 * dmat4 differently from one release to the next; it is a dmat4
+    view: Any = camera.view_matrix()
     if origin is not None:
         o = np.asarray(origin, np.float64)
-        # pyglm's stubs type dmat4 * dmat4 as a mat4x2: the product is a dmat4
-        view = view * glm.translate(glm.dvec3(float(o[0]), float(o[1]), float(o[2])))  # type: ignore[assignment]
+        view = view * glm.translate(glm.dvec3(float(o[0]), float(o[1]), float(o[2])))
     proj = proj_reversed_z(camera)
     if factor > 1:
         sx, sy, ox, oy = ao_resolution_clip(camera.width, camera.height, factor)
