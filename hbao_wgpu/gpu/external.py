@@ -304,7 +304,7 @@ def encode_ao(
         buf = d.create_buffer_with_data(data=data, usage=wgpu.BufferUsage.UNIFORM, label="encode_ao decode")
         ext = TextureInput(KIND_CODE[kind], depth_view, normals_view, out_view, buf, depth2_view)
         frame = r._begin(enc, settings, proj, *size, derive_normals=normals is None, external=ext)
-        r._encode(enc, frame, timed=False)  # the import pass, the AO passes and the export
+        r.graph.encode(enc, frame, r.pipelines, r.resources)  # the import pass, the AO passes and the export
         if encoder is None:
             d.queue.submit([enc.finish()])
     return frame.dispatches

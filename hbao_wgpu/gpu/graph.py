@@ -15,6 +15,8 @@ reader of `view_z_low` follows the writer of `view_z` when no downsample runs.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from .passes import Frame, Pass
 
 # resource -> the one it is at AO resolution factor 1
@@ -65,6 +67,20 @@ class FrameGraph:
             ordered.append(ready)
             left.remove(ready)
         return ordered
+
+    def encode(self, enc, frame: Frame, pipes, res, slot=None, until: str | None = None, done: Sequence = ()) -> list:
+        """Encode the frame's passes in order into `enc`, leaving out those `done` (encoded
+        already) and stopping after pass `until`; pass i gets timestamp writes slot(len(done)
+        + i) (slot None: untimed).  Returns the passes encoded, in order."""
+        encoded: list[Pass] = []
+        for p in self.order(frame):
+            if p in done:
+                continue
+            p.encode(enc, frame, pipes, res, slot(len(done) + len(encoded)) if slot else None)
+            encoded.append(p)
+            if p.name == until:
+                break
+        return encoded
 
     def source(self, frame: Frame, reader: Pass | None, resource: str):
         """The texture holding `resource` where `reader` runs in `frame` (None: after every

@@ -378,13 +378,13 @@ class Renderer:
             for data, tex in ((g1, t.gbuffer), (g2, t.layer2.gbuffer if g2 is not None else None)):
                 if data is not None:
                     self.device.queue.write_texture({"texture": tex}, data, {"bytes_per_row": w * 16}, (w, h, 1))
-            passes = self._encode(enc, frame, timed=True, until="layer_probe" if auto else None)
+            passes = self._encode(enc, frame, until="layer_probe" if auto else None)
             if auto:  # the probe's counts decide the layers the rest of the frame marches
                 self.device.queue.submit([enc.finish()])
                 enc = self.device.create_command_encoder(label="hbao-wgpu after the layer probe")
                 frame.settings = settings.replace(layers=probe_choice(frame, self.resources))
                 frame.probing = False
-                passes += self._encode(enc, frame, timed=True, done=passes)
+                passes += self._encode(enc, frame, done=passes)
             read = lambda tex, texel_bytes, channels, inset=0: readback(
                 enc, self.resources, tex, texel_bytes, channels, self.max_readback_bytes, inset
             )
@@ -425,21 +425,7 @@ class Renderer:
             enc.copy_buffer_to_buffer(src, 0, buf, 0, len(data))
         return frame
 
-    def _encode(self, enc, frame: Frame, timed: bool, until: str | None = None, done: Sequence = ()) -> list:
-        """Encode the frame's passes in the graph's order, leaving out those `done` (encoded
-        already) and stopping after pass `until`; returns the passes encoded, in order
-        (timestamp slot len(done) + i each)."""
-        encoded: list[Pass] = []
-        for p in self.graph.order(frame):
-            if p in done:
-                continue
-            slot = self._slot(len(done) + len(encoded)) if timed else None
-            p.encode(enc, frame, self.pipelines, self.resources, slot)
-            encoded.append(p)
-            if p.name == until:
-                break
-        return encoded
-
-    def _slot(self, i: int):
-        """The timestamp writes of slot i, or None without timestamps."""
-        return self._times.writes(i) if self._times else None
+    def _encode(self, enc, frame: Frame, until: str | None = None, done: Sequence = ()) -> list:
+        """The frame graph's passes for `frame`, timed (FrameGraph.encode)."""
+        slot = self._times.writes if self._times else None
+        return self.graph.encode(enc, frame, self.pipelines, self.resources, slot, until, done)

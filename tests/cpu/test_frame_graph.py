@@ -28,6 +28,9 @@ class Fake:
     def output(self, frame, name):
         return f"{self.name}:{name}"
 
+    def encode(self, enc, frame, pipes, res, ts):
+        enc.append((self.name, ts))
+
 
 def frame(factor=2):
     return SimpleNamespace(targets=SimpleNamespace(factor=factor))
@@ -71,6 +74,19 @@ def test_at_full_resolution_the_low_resources_are_the_full_ones():
     g = FrameGraph([Fake("hbao", [], ["ao_low"]), Fake("export", ["ao"], ["out"])])
     assert g.source(frame(1), g["export"], "ao") == "hbao:ao_low"
     assert set(graph_module.FULL_RESOLUTION_ALIASES) == {"view_z_low", "layer2_view_z_low", "ao"}
+
+
+def test_encoding_stops_after_until_and_resumes_past_what_is_done():
+    """Renderer layers='auto': the passes up to the probe, then the rest in the slots after."""
+    g = FrameGraph([Fake("a", [], ["x"]), Fake("probe", ["x"], ["n"]), Fake("b", ["n"], ["y"])])
+    enc: list = []
+    first = g.encode(enc, frame(), None, None, slot=lambda i: i, until="probe")
+    rest = g.encode(enc, frame(), None, None, slot=lambda i: i, done=first)
+    assert names(first) == ["a", "probe"] and names(rest) == ["b"]
+    assert enc == [("a", 0), ("probe", 1), ("b", 2)]
+    untimed: list = []
+    g.encode(untimed, frame(), None, None)
+    assert untimed == [("a", None), ("probe", None), ("b", None)]
 
 
 def test_two_writers_and_cycles_are_refused():
