@@ -84,8 +84,9 @@ QUICK_PLAN = (("64", 64, 64, ("framing",), 16, ("plate_holes", "idler_riser")),)
 
 def settings_rows(quick: bool) -> list[tuple[str, dict]]:
     """(label, preset, overrides): every preset with layers 1, 2 and 'auto' at its own
-    resolution, at the other resolutions with its own layers, and 'high' with
-    resolution 'auto'."""
+    resolution (a preset's resolution 'auto' resolves per image size, by its
+    ao_min_side), and at each named resolution with its own layers (one equal to the
+    own resolution is scored from the same render)."""
     from hbao_wgpu.settings import PRESETS, RESOLUTIONS
 
     if quick:
@@ -96,10 +97,9 @@ def settings_rows(quick: bool) -> list[tuple[str, dict]]:
         ]
     rows = []
     for p in PRESET_NAMES:
-        own = PRESETS[p].get("resolution", "full")
+        own = PRESETS[p].get("resolution", "auto")
         rows += [(f"{p} L{n}", p, dict(layers=n)) for n in (1, 2, "auto")]
         rows += [(f"{p} @{res}", p, dict(resolution=res)) for res in RESOLUTIONS if res != own]
-    rows.append(("high @auto", "high", dict(resolution="auto")))
     return rows
 
 

@@ -196,12 +196,24 @@ def readback() -> str:
     return "\n".join([head, *rows, "", tail])
 
 
+def _resolution_text(p: dict) -> str:
+    """A preset's AO resolution: its name, or the rule of resolution 'auto' with ao_min_side
+    ('≥ 512 AO texels': the coarsest of quarter, half and full that keeps that many on the
+    image's shorter side)."""
+    res = p.get("resolution", "auto")
+    if res == "auto" and p.get("ao_min_side"):
+        return f"≥ {p['ao_min_side']} AO texels"
+    return res
+
+
 def _preset_text(p: dict, first: dict | None) -> str:
     """A preset's settings in short: 'd8 s8, quarter, bilateral 2, max_radius_px 256,
     bias 0'; the blur, clamp and bias as 'same' when they equal the first preset's."""
-    text = f"d{p['directions']} s{p['steps']}, {p['resolution']}"
+    text = f"d{p['directions']} s{p['steps']}, {_resolution_text(p)}"
     if "layers" in p:
         text += f", layers {p['layers']!r}"
+    if p.get("guard_band"):
+        text += f", guard band {p['guard_band']:g} R"
     rest = {k: p.get(k) for k in ("blur", "blur_passes", "max_radius_px", "bias_deg")}
     if first is not None and rest == {k: first.get(k) for k in rest}:
         return text + ", same"
@@ -369,7 +381,7 @@ def layers() -> str:
         p = PRESETS[name]
         ratios = [two["per_scene"][s]["mae_variant"] / one[2][s] for s in scenes]
         cells = [
-            f"{name} (d{p['directions']} s{p['steps']} {p['resolution']})",
+            f"{name} (d{p['directions']} s{p['steps']} {_resolution_text(p)})",
             est.upper(),
             f"{one[0]:.4f}, {one[1]:.0f} ms",
             f"{two['mae_variant']:.4f}, {two['time_ms_variant']:.0f} ms",

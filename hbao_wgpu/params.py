@@ -12,7 +12,7 @@ import numpy as np
 
 from .camera import Camera, Projection
 from .frustum import nearest_visible_depth
-from .settings import Settings
+from .settings import RESOLUTION_FACTOR, Settings
 
 #: The compute workgroup is WORKGROUP_SIZE x WORKGROUP_SIZE invocations, in the
 #: shaders (the generated `const WORKGROUP_SIZE`) and in the dispatch counts alike;
@@ -79,10 +79,6 @@ def params_wgsl() -> str:
         f"const DEPTH_MIP_OFFSET: i32 = {DEPTH_MIP_OFFSET};\n\n"
         "struct Params {\n" + "\n".join(rows) + "\n};\n"
     )
-
-
-#: AO resolution -> factor f: the AO is marched on one texel of every f x f block.
-RESOLUTION_FACTOR = {"full": 1, "half": 2, "quarter": 4}
 
 
 def gpu_constants(settings: Settings, proj: Projection, width: int, height: int, factor: int = 1) -> np.ndarray:

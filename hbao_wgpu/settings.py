@@ -17,6 +17,8 @@ BLUR_KINDS = ("none", "gaussian", "gaussian_wide", "bilateral")
 DEPTH_ENCODINGS = ("ogl", "linear")
 RADIUS_UNITS = ("view", "scene")
 RESOLUTIONS = ("full", "half", "quarter")
+#: AO resolution -> factor f: the AO is marched on one texel of every f x f block.
+RESOLUTION_FACTOR = {"full": 1, "half": 2, "quarter": 4}
 #: Settings.resolution = 'auto' marches at half resolution from this shorter image side
 #: up (full below): tests/cpu/test_settings_camera.py::test_auto_resolution_follows_the_image_size.
 AUTO_HALF_MIN_SIDE = 256
@@ -86,8 +88,20 @@ class Settings:
         f"default): 'half' for images at least {AUTO_HALF_MIN_SIDE} px on their shorter side, "
         "'full' below, where half resolution starts to lose the AO's detail (measured on the "
         "accuracy scenes at the defaults: +0.0008 mean abs error at 256 px, +0.004 at 128, +0.010 at "
-        "64, for a third of the time; README, Accuracy and cost). AOResult.resolution says which ran.",
+        "64, for a third of the time; README, Accuracy and cost), or as ao_min_side sets it. "
+        "AOResult.resolution says which ran.",
         "choice",
+    )
+    ao_min_side: int = _f(
+        0,
+        "AO texels",
+        0,
+        4096,
+        "With resolution 'auto': march at the coarsest of quarter, half and full resolution that keeps at "
+        "least this many AO texels on the image's shorter side (full where none does), so the AO keeps "
+        "the same detail whatever the image size; the presets set it (docs/accuracy-corpus.md). 0 (the "
+        "default): the defaults' rule, half from AUTO_HALF_MIN_SIDE px.",
+        "int",
     )
     bias_deg: float = _f(
         30.0,
@@ -279,11 +293,18 @@ class Settings:
 
     def for_size(self, width: int, height: int) -> Settings:
         """These settings with resolution 'auto' resolved for a width x height image (the
-        image itself, without a guard band): 'half' from AUTO_HALF_MIN_SIDE on the shorter
-        side, else 'full'.  A set resolution stays as it is."""
+        image itself, without a guard band): with ao_min_side 0, 'half' from
+        AUTO_HALF_MIN_SIDE on the shorter side, else 'full'; otherwise the coarsest
+        resolution whose AO grid keeps ao_min_side texels on the shorter side, else
+        'full'.  A set resolution stays as it is."""
         if self.resolution != "auto":
             return self
-        return replace(self, resolution="half" if min(width, height) >= AUTO_HALF_MIN_SIDE else "full")
+        side = min(width, height)
+        if self.ao_min_side == 0:
+            return replace(self, resolution="half" if side >= AUTO_HALF_MIN_SIDE else "full")
+        coarse_first = sorted(RESOLUTION_FACTOR.items(), key=lambda kv: -kv[1])
+        name = next((n for n, f in coarse_first if side >= f * self.ao_min_side), "full")
+        return replace(self, resolution=name)
 
     @staticmethod
     def coerce(settings) -> Settings:
@@ -309,7 +330,8 @@ class Settings:
         """A quality preset ('low', 'medium', 'high', 'ultra'; 'custom' = the
         defaults), any case, with `overrides` applied on top.  The presets are
         points of the measured accuracy-vs-time Pareto front (README, "Accuracy
-        and cost"); they set sampling and blur only, so radius etc. stay yours."""
+        and cost"); they set sampling, resolution, layers, guard band and blur
+        only, so radius etc. stay yours."""
         key = str(name).lower()
         if key not in PRESETS:
             raise ValueError(f"preset must be one of {list(PRESETS)}, got {name!r}")
@@ -339,23 +361,24 @@ class Settings:
 
 #: Quality presets: Settings overrides chosen on the tuning part of the corpus of real
 #: models (benchmarks/corpus_accuracy.py; docs/accuracy-corpus.md, README "Accuracy and
-#: cost"), each step up at least 5 % more accurate on average than the one below at
-#: 256 x 256 and 512 x 512, with both estimators.  What buys accuracy there is the second
-#: layer and the resolution, not sampling beyond 16 x 16 (d32 s32 gave what d16 s16 gave
-#: at twice the time): low marches one layer at quarter resolution; medium adds 16 x 16
-#: sampling and layers='auto' (two layers where the probe finds occluders in layer 2, one
-#: where it finds none, only the peel and the probe's cost there); high marches at half
-#: resolution and ultra at full.  All lift max_radius_px to 256 (at 64 px the clamp cut R
-#: short on most pixels at 512 x 512 and cost accuracy, not time) and use the bilateral
-#: blur.  The test
+#: cost"), each step up more accurate on average than the one below at 256 x 256, 512 x
+#: 512 and 1080p, with both estimators.  What buys accuracy there is the AO texels on the
+#: image's shorter side, the second layer and the guard band, not sampling beyond 16 x 16
+#: nor the blur (it cost accuracy at every preset): low marches one layer, d8 s8, with at
+#: least 256 AO texels on the shorter side (full resolution at 256 px, half at 512 px,
+#: quarter at 1080p); medium d16 s16 with layers='auto' and at least 128 texels (half at
+#: 256 px, quarter from 512 px); high at half and ultra at full resolution, both with a
+#: guard band of a quarter of the projected radius (occluders just outside the frame).
+#: All lift max_radius_px to 256 (at 64 px the clamp cut R short on most pixels at 512 x
+#: 512) and turn the blur off.  The test
 #: tests/accuracy/test_accuracy.py::test_presets_are_what_the_committed_benchmark_measured
 #: fails until the corpus benchmark is run again after a change here.
-_PRESET_BASE = dict(bias_deg=0.0, max_radius_px=256.0, blur="bilateral", blur_passes=2)
+_PRESET_BASE = dict(bias_deg=0.0, max_radius_px=256.0, blur="none")
 PRESETS: dict[str, dict] = {
-    "low": dict(directions=8, steps=8, resolution="quarter", **_PRESET_BASE),
-    "medium": dict(directions=16, steps=16, resolution="quarter", layers="auto", **_PRESET_BASE),
-    "high": dict(directions=16, steps=16, resolution="half", layers="auto", **_PRESET_BASE),
-    "ultra": dict(directions=16, steps=16, resolution="full", layers="auto", **_PRESET_BASE),
+    "low": dict(directions=8, steps=8, resolution="auto", ao_min_side=256, **_PRESET_BASE),
+    "medium": dict(directions=16, steps=16, resolution="auto", ao_min_side=128, layers="auto", **_PRESET_BASE),
+    "high": dict(directions=16, steps=16, resolution="half", layers="auto", guard_band=0.25, **_PRESET_BASE),
+    "ultra": dict(directions=16, steps=16, resolution="full", layers="auto", guard_band=0.25, **_PRESET_BASE),
     "custom": dict(),
 }
 

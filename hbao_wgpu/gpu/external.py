@@ -268,7 +268,8 @@ def texture_settings(settings, has_layer2: bool) -> Settings:
     if settings.guard_band > 0:  # Renderer._begin's check_guard too; here before anything else
         raise ValueError(
             f"settings.guard_band={settings.guard_band:g} needs the mesh (Renderer.render / submit): a texture "
-            "given to encode_ao has no data beyond the image; use guard_band=0"
+            "given to encode_ao has no data beyond the image; use guard_band=0 (the presets "
+            "high and ultra set one: Settings.preset('high', guard_band=0))"
         )
     return settings
 

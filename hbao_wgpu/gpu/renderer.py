@@ -66,7 +66,8 @@ def check_guard(settings: Settings, has_mesh: bool) -> None:
     if settings.guard_band > 0 and not has_mesh:
         raise ValueError(
             f"settings.guard_band={settings.guard_band:g} needs the mesh (Renderer.render / submit): a G-buffer or "
-            "texture given to ao_from_gbuffer / encode_ao has no data beyond the image; use guard_band=0, or pass "
+            "texture given to ao_from_gbuffer / encode_ao has no data beyond the image; use guard_band=0 (the "
+            "presets high and ultra set one: Settings.preset('high', guard_band=0)), or pass "
             "a G-buffer larger by the margin you want on every side (its projection widened to match) and crop the AO"
         )
 

@@ -50,7 +50,8 @@ class HBAOPass(EffectPass):
 
     camera: the pygfx camera the scene is rendered with (its projection_matrix is read
       at every render, so zoom, resizes and depth-range changes follow).
-    settings: hbao_wgpu Settings (or a preset name, e.g. 'medium'); keyword arguments
+    settings: hbao_wgpu Settings (or a preset name, e.g. 'medium', taken with its guard band
+      off: nothing lies beyond pygfx's depth buffer); keyword arguments
       (radius=0.5, strength=..., any Settings field) replace fields of it.  The radius
       is in world units (radius_unit 'view').
     """
@@ -62,7 +63,7 @@ class HBAOPass(EffectPass):
         super().__init__()
         if not isinstance(camera, pygfx.Camera):
             raise TypeError(f"camera must be a pygfx Camera, got {type(camera).__name__}")
-        base = Settings.preset(settings) if isinstance(settings, str) else Settings.coerce(settings)
+        base = Settings.preset(settings, guard_band=0.0) if isinstance(settings, str) else Settings.coerce(settings)
         self.camera, self.settings = camera, replace(base, **fields) if fields else base
         if self.settings.radius_unit != "view":
             raise ValueError("HBAOPass needs radius_unit='view': the radius in world units")
