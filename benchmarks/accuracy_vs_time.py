@@ -109,13 +109,14 @@ def setting(d, s, blur="gaussian", k=2, maxr=None, resolution="full"):
     return label(d, s, blur, k, maxr, resolution), over
 
 
-def sweep(quick: bool) -> list[tuple[str, dict]]:
-    """(label, Settings overrides): the settings scored, presets at every resolution last."""
+def sweep(quick: bool, size: int) -> list[tuple[str, dict]]:
+    """(label, Settings overrides): the settings scored at size x size, presets at every
+    resolution last."""
     if quick:
         rows = [setting(d, s) for d, s in ((4, 4), (8, 8), (16, 16))]
         rows += [setting(8, 8, "none", 0)]
         rows += [setting(8, 8, "bilateral", 2, 256, res) for res in ("half", "quarter")]
-        return rows + preset_rows(list(PRESETS)[:1])
+        return rows + preset_rows(list(PRESETS)[:1], size)
     rows = [setting(d, s) for d, s in ((4, 2), (4, 4), (4, 8), (8, 4), (8, 8), (8, 16), (12, 6), (16, 8), (16, 16))]
     rows += [setting(d, s) for d, s in ((32, 16), (32, 32))]
     for kind, k in (("none", 0), ("gaussian", 1), ("gaussian", 4), ("gaussian_wide", 4), ("bilateral", 2)):
@@ -126,7 +127,7 @@ def sweep(quick: bool) -> list[tuple[str, dict]]:
     rows.append(("d8 s8 R/2", dict(directions=8, steps=8, radius_scale=0.5)))
     rows.append(("d8 s8 max_r 16px", dict(directions=8, steps=8, max_radius_px=16.0)))
     rows.append(("defaults (bias 30)", dict(bias_deg=30.0)))
-    return rows + resolution_grid() + preset_rows(list(PRESETS))
+    return rows + resolution_grid() + preset_rows(list(PRESETS), size)
 
 
 def resolution_grid() -> list[tuple[str, dict]]:
@@ -142,12 +143,13 @@ def resolution_grid() -> list[tuple[str, dict]]:
     return rows
 
 
-def preset_rows(names) -> list[tuple[str, dict]]:
-    """'preset NAME' at the preset's own resolution, 'preset NAME @RES' at each other one,
-    and 'preset NAME +VARIANT' (VARIANTS) at its own resolution."""
+def preset_rows(names, size: int) -> list[tuple[str, dict]]:
+    """'preset NAME' at the preset's own resolution (resolution 'auto' as it resolves at
+    size x size), 'preset NAME @RES' at each other one, and 'preset NAME +VARIANT'
+    (VARIANTS) at its own resolution."""
     rows = []
     for name in (n for n in names if n != "custom"):
-        own = PRESETS[name].get("resolution", "full")
+        own = Settings(**PRESETS[name]).for_size(size, size).resolution
         rows.append((f"preset {name}", dict(PRESETS[name])))
         rows += [(f"preset {name} @{res}", {**PRESETS[name], "resolution": res}) for res in RESOLUTIONS if res != own]
         rows += [
@@ -338,7 +340,11 @@ def measure(r, args, plan) -> list[dict]:
     unknown = sorted(set(names) - set(all_scenes))
     if unknown:
         raise ValueError(f"--scenes: unknown scene(s) {unknown}; the scenes are {list(all_scenes)}")
-    todo = [row for row in sweep(args.quick) if not args.only or any(o in row[0] for o in args.only.split(","))]
+    todo = [
+        row
+        for row in sweep(args.quick, plan["size"])
+        if not args.only or any(o in row[0] for o in args.only.split(","))
+    ]
     if not todo:
         raise ValueError(f"--only {args.only!r} matches no setting of the sweep")
     bar = tqdm(total=len(names) * len(ESTIMATORS) * (len(todo) + len(rt_samples) + 1), desc="accuracy vs time")

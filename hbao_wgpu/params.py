@@ -161,6 +161,7 @@ def hbao_constants(settings: Settings, noise_size: int) -> dict:
                 "THIN": min(THIN_LAYER, settings.layer_separation),
                 "LONE": min(LONE_LAYER, settings.layer_separation),
                 "DEEP": UNKNOWN_DEPTH,
+                "STEP_DEEP": STEP_LAYER,
             }
             if settings.layers == 2
             else {}
@@ -202,6 +203,13 @@ LONE_LAYER = 0.3
 #: object where layer 2 is a front face (its back is not known); chosen as
 #: THIN_LAYER and LONE_LAYER were (docs/accuracy.md, "How the layer constants were chosen").
 UNKNOWN_DEPTH = 0.5
+#: Layers = 2: the least depth of layer 1's object where layer 2 is not its back face, in
+#: march steps at the sample's depth (view units: step_px x the texel's size there).  A
+#: sample stands for the surface over its whole step; thinner segments leave bins open
+#: between sparse samples, so thin parts and grazing surfaces came out too open at small
+#: images and few steps.  Chosen on the corpus's tuning part (docs/accuracy-corpus.md,
+#: "Layer 1's depth in march steps").
+STEP_LAYER = 4.0
 
 
 def layer_separation(settings: Settings) -> float:

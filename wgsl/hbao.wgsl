@@ -16,6 +16,7 @@ override LAYER2_EMPTY: bool = false; // LAYERS = 2 as if layer 2 held nothing (t
 override THIN: f32 = 0.2;           // LAYERS = 2: params.THIN_LAYER, at most Settings.layer_separation
 override LONE: f32 = 0.3;           // LAYERS = 2: params.LONE_LAYER, at most Settings.layer_separation
 override DEEP: f32 = 0.5;           // LAYERS = 2: params.UNKNOWN_DEPTH
+override STEP_DEEP: f32 = 4.0;      // LAYERS = 2: params.STEP_LAYER, layer 1's least depth in march steps
 override PAIR_LOADS: bool = true;   // march_horizon's stepping loop loads two samples at a time
 
 // gbuf, noise_tex, ao_out, zpair, zmips and tiles.  zpair (LAYERS = 2): both layers' view z in one texel (x: layer 1, y: layer 2; 0 = nothing
@@ -35,7 +36,8 @@ override PAIR_LOADS: bool = true;   // march_horizon's stepping loop loads two s
 //   layer 1's object from z1 to its back face z2 where layer 2 is one; else, before a
 //   front face, 0.2 R thick (params.THIN_LAYER), with nothing behind 0.3 R
 //   (params.LONE_LAYER), each at most layer_separation: a closed object thicker than
-//   that would have its back face in layer 2;
+//   that would have its back face in layer 2; and at least 4 march steps deep
+//   (params.STEP_LAYER), what a sparse march's sample stands for;
 //   layer 2's object (a front face) R / 2 deep (params.UNKNOWN_DEPTH).
 // Each covers the bins of sin h between its ends' elevations; a bin first covered by
 // a sample (the samples march outward) adds W(r) of that sample's nearest point.

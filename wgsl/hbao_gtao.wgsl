@@ -85,8 +85,8 @@ fn gtao_slice(px: Pixel, dir_px: vec2<f32>) -> vec2<f32> {
 
 // GTAO over two layers (LAYERS = 2): one slice side's visible arc from occupied sectors,
 // as march_sectors does for HBAO.  The occluders under each sample texel are the same
-// segments of its view ray (layer 1's object to its back face, else THIN or LONE R deep;
-// layer 2's front-face object DEEP R deep), so the gap below an overhang or behind a
+// segments of its view ray (layer 1's object as hbao_sectors.wgsl layer1_depth gives
+// it; layer 2's front-face object DEEP R deep), so the gap below an overhang or behind a
 // thin part stays open: a horizon would count everything below it as occluded.  The
 // side's angles h from the view vector, 0 to the tangent at m + pi/2 (m: the projected
 // normal's angle, mirrored on the -dir side), are binned uniformly in the side's
@@ -121,8 +121,7 @@ fn gtao_sectors(px: Pixel, dir_px: vec2<f32>, m: f32, cos_n: f32) -> f32 {
         let ln = line_of(st, r2, 0.0);
         let front2 = st.z2 < 0.0;
         let t2 = st.z + abs(st.z2);
-        let depth = select(select(LONE * radius, THIN * radius, front2), t2, st.z2 > 0.0);
-        let seg = gtao_segment(px, st, ln, 0.0, depth, k, m, cos_n, top, corr, use_it);
+        let seg = gtao_segment(px, st, ln, 0.0, layer1_depth(px, st, t2, radius), k, m, cos_n, top, corr, use_it);
         occ = fma(seg.w, f32(i32(countOneBits(seg.bits & ~mask))), occ);
         mask |= seg.bits;
         let seg2 = gtao_segment(px, st, ln, t2, fma(DEEP, radius, t2), k, m, cos_n, top, corr, use_it && front2);

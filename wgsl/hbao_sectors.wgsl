@@ -69,6 +69,20 @@ fn segment_bins(ln: Line, start: f32, end: f32, k: f32, use_it: bool, inv_r2: f3
     return seg;
 }
 
+// How far layer 1's object under a sample reaches behind its point, as t of its view
+// ray: to layer 2 where that is the object's back face (z2 > 0).  Else a guess: THIN R
+// before a front face and LONE R with nothing behind (a closed object thicker than
+// layer_separation would have its back face in layer 2), but never less than STEP_DEEP
+// march steps at the sample's depth: a sample stands for the surface over its whole
+// step, and segments thinner than the step leave that surface's bins open between
+// sparse samples (params.THIN_LAYER, LONE_LAYER, STEP_LAYER; hbao.wgsl, "Two layers").
+// Twin: twin/sectors.py layer1_depth.
+fn layer1_depth(px: Pixel, st: Step, t2: f32, radius: f32) -> f32 {
+    let step_view = px.step_px * abs(px.ray_k.x) * select(-st.z, 1.0, ORTHO);
+    let guess = max(select(LONE, THIN, st.z2 < 0.0) * radius, STEP_DEEP * step_view);
+    return select(guess, t2, st.z2 > 0.0);
+}
+
 // HBAO over two layers as sectors: each sample texel's occluders are segments of its
 // view ray (hbao.wgsl, "Two layers"); a bin first covered by a sample adds that
 // sample's W(r) times the bin's width, so the samples, marching outward, give each
@@ -103,15 +117,11 @@ fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
         let st = sample_at(px, q, fq, true);
         let use_it = st.use_it && st.dist2 > 0.0;  // not background, not the centre texel
         let ln = line_of(st, r2, fma(-plane_sine(px, st.ray), k, off0));
-        // layer 1's object: it ends at layer 2 where that is its back face; else it is
-        // at most layer_separation thick (a closed object's back face would be in
-        // layer 2), taken as THIN R before a front face and LONE R with nothing behind.
-        // A front face behind starts an object of unknown depth, taken as DEEP R
-        // (params.THIN_LAYER, LONE_LAYER, UNKNOWN_DEPTH; hbao.wgsl, "Two layers").
+        // layer 1's object (layer1_depth); a front face behind it starts an object of
+        // unknown depth, taken as DEEP R (params.UNKNOWN_DEPTH; hbao.wgsl, "Two layers").
         let front2 = st.z2 < 0.0;
         let t2 = st.z + abs(st.z2);  // layer 2's t: z1 - (its view z, stored negated or not)
-        let depth = select(select(LONE * radius, THIN * radius, front2), t2, st.z2 > 0.0);
-        let seg = segment_bins(ln, 0.0, depth, k, use_it, inv_r2);
+        let seg = segment_bins(ln, 0.0, layer1_depth(px, st, t2, radius), k, use_it, inv_r2);
         ao = fma(seg.w, f32(i32(countOneBits(seg.bits & ~mask))), ao);
         mask |= seg.bits;
         let seg2 = segment_bins(ln, t2, fma(DEEP, radius, t2), k, use_it && front2, inv_r2);

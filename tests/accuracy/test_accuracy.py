@@ -511,7 +511,7 @@ def test_benchmark_quick_smoke(renderer, tmp_path):
     gpu = [x for x in rows if x["method"] == "gpu"]
     assert {x["resolution"] for x in gpu} == {"full", "half", "quarter"}
     low = {x["setting"]: x["resolution"] for x in gpu if x["setting"].split()[:2] == ["preset", "low"]}
-    own = Settings.preset("low").resolution
+    own = Settings.preset("low").for_size(meta["size"], meta["size"]).resolution  # 'auto' by the run's size
     at = {lbl: res for lbl, res in low.items() if "+" not in lbl}  # the variant rows stay at the preset's own
     assert all(res == own for lbl, res in low.items() if "+" in lbl) and "preset low +L2" in low
     assert sorted(at.values()) == sorted(["full", "half", "quarter"]) and at["preset low"] == own

@@ -175,6 +175,31 @@ def test_auto_resolution_follows_the_image_size():
         resolution_factor(s)
 
 
+@pytest.mark.parametrize(
+    ("side", "width", "height", "want"),
+    [
+        (128, 256, 256, "half"),  # 128 texels at half
+        (128, 511, 2000, "half"),  # quarter would give 127.75 on the shorter side
+        (128, 512, 512, "quarter"),
+        (256, 256, 256, "full"),
+        (256, 1920, 1080, "quarter"),  # 270 texels
+        (512, 1920, 1080, "half"),  # 540
+        (512, 300, 300, "full"),  # none keeps 512: full
+        (4096, 8, 8, "full"),
+    ],
+)
+def test_ao_min_side_picks_the_coarsest_resolution_that_keeps_it(side, width, height, want):
+    """Settings.ao_min_side > 0: resolution 'auto' is the coarsest of quarter, half and full
+    whose AO grid keeps that many texels on the image's shorter side; a set resolution
+    ignores it; a negative or fractional side is refused."""
+    s = hb.Settings(ao_min_side=side)
+    assert s.for_size(width, height).resolution == want
+    assert s.replace(resolution="quarter").for_size(width, height).resolution == "quarter"
+    for bad in (-1, 1.5, "128"):
+        with pytest.raises((ValueError, TypeError), match="ao_min_side"):
+            hb.Settings(ao_min_side=bad)
+
+
 @pytest.mark.parametrize("factor", [1, 2, 4])
 @pytest.mark.parametrize("size", [1, 2, 3, 5, 7, 8, 94, 95, 97])
 def test_ao_resolution_clip_puts_each_ao_texel_on_its_source_texel(size, factor):

@@ -387,7 +387,7 @@ def test_pass_times_add_up_with_two_layers(renderer):
         for layers in (1, 2):
             t = renderer.render(mesh, cam, hb.Settings.preset("high", radius=R, layers=layers)).times_ms
             total[layers].append(sum(t.values()))
-    assert set(t) == {"gbuffer", "gbuffer_peel", "downsample", "layer_pair", "hbao", "blur", "upsample"}
+    assert set(t) == {"gbuffer", "gbuffer_peel", "downsample", "layer_pair", "hbao", "upsample"}  # high: no blur
     # measured 1.3-1.6x; 0.9 leaves room for load noise and still fails the old 0.4x
     assert np.median(total[2]) > 0.9 * np.median(total[1]), total
 
@@ -454,6 +454,32 @@ def test_sector_march_matches_twin_on_the_thin_panel_and_the_box(renderer, compa
     z2 = twin.linearize_depth(res.gbuffer2, p, s.depth_encoding, layer=2)
     assert (z2 > 0).sum() > 20 and (z2 < 0).sum() > 20, "both kinds of layer 2 must be in view"
     compare(res.raw_ao, twin.hbao(res.gbuffer, noise, p, s, res.gbuffer2), *TOL["hbao"], what="sectors")
+
+
+@pytest.mark.parametrize("estimator", ["hbao", "gtao"])
+def test_layer_one_is_at_least_step_layer_steps_deep(renderer, compare, monkeypatch, estimator):
+    """params.STEP_LAYER: where layer 2 is not its back face, layer 1's object reaches at
+    least that many march steps behind its point (hbao_sectors.wgsl layer1_depth).  With 3
+    steps over R that is 4/3 R, beyond LONE_LAYER's 0.3 R, so it closes more of each
+    direction than the constant alone, and the GPU follows the twin with it and without."""
+    from hbao_wgpu import params
+
+    mesh, cam = sphere_on_floor()
+    s = hb.Settings(estimator=estimator, radius=0.8, layers=2, steps=3, directions=8)
+    p, noise = _inputs(cam, s)
+    shipped = params.STEP_LAYER
+    assert shipped >= 1.0
+    got = {}
+    for k in (shipped, 0.0):
+        monkeypatch.setattr(params, "STEP_LAYER", k)
+        res = renderer.render(mesh, cam, s, intermediates=True)
+        raw = twin.hbao(res.gbuffer, noise, p, s, res.gbuffer2)
+        compare(res.raw_ao, raw, *TOL["gtao2" if estimator == "gtao" else "hbao"], what=f"{estimator} STEP_LAYER {k}")
+        got[k] = res.raw_ao
+    hit = np.isfinite(got[0.0]) & (got[0.0] < 1.0)
+    # deeper segments only add occlusion: never more open, and darker somewhere
+    assert (got[shipped][hit] <= got[0.0][hit] + 2e-3).all()  # 2e-3: bin flips at segment ends
+    assert (got[0.0] - got[shipped])[hit].max() > 0.05
 
 
 def test_sector_bins_reach_both_ends_of_the_mask():

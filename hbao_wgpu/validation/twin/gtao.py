@@ -10,7 +10,7 @@ import numpy as np
 
 from .base import HALF_PI, f32, is_ortho
 from .march import _Pixels, _steps, fma, plane_dir
-from .sectors import SECTORS, _line_n2, _line_of
+from .sectors import SECTORS, _line_n2, _line_of, layer1_depth
 
 
 def march_gtao(ctx, px, dir_px, low_cos):
@@ -55,7 +55,7 @@ def gtao_sectors(ctx, px, dir_px, m, cos_n):
         ln = _line_of(p, st, r2, f32(0))
         front2 = st.z2 < 0
         t2 = (st.z + np.abs(st.z2)).astype(f32)
-        depth = np.where(st.z2 > 0, t2, np.where(front2, f32(c["THIN"]) * radius, f32(c["LONE"]) * radius)).astype(f32)
+        depth = layer1_depth(ctx, px, st, t2)
         for start, end, u in ((f32(0), depth, use), (t2, fma(f32(c["DEEP"]), radius, t2), use & front2)):
             bits, w = _gtao_segment(ctx, px, st, ln, start, end, k, m, cos_n, top, corr, u)
             occ = fma(w, np.bitwise_count(bits & ~mask).astype(f32), occ)

@@ -67,6 +67,19 @@ def segment_bins(ctx, ln, start, end, k, use):
     return bits, w
 
 
+def layer1_depth(ctx, px, st, t2):
+    """hbao_sectors.wgsl layer1_depth: the t to which layer 1's object reaches behind a
+    sample's point: layer 2 where it is the back face, else THIN R before a front face or
+    LONE R with nothing behind, at least STEP_DEEP march steps at the sample's depth."""
+    p, c = ctx.p, ctx.c
+    radius = f32(p["radius"])
+    depth_scale = np.ones_like(st.z) if is_ortho(p) else -st.z
+    step_view = ((px.step_px * f32(abs(p["ray_kx"]))).astype(f32) * depth_scale).astype(f32)
+    thick = np.where(st.z2 < 0, f32(c["THIN"]), f32(c["LONE"])).astype(f32)
+    guess = np.maximum((thick * radius).astype(f32), (f32(c["STEP_DEEP"]) * step_view).astype(f32))
+    return np.where(st.z2 > 0, t2, guess).astype(f32)
+
+
 def march_sectors(ctx, px, dir_px):
     """hbao.wgsl march_sectors: HBAO over two layers as a mask of SECTORS bins of sin h,
     each bin weighted by W(r) of the first sample to cover it."""
@@ -83,14 +96,10 @@ def march_sectors(ctx, px, dir_px):
     for st in _steps(ctx, px, dir_px):
         use = st.use & (st.dist2 > 0)
         ln = _line_of(p, st, r2, fma(-plane_sine(p, c, px, st.ray), k, off0))
-        # hbao.wgsl: layer 1's extent (to its back face, THIN R before a front face, else LONE R)
         front2 = st.z2 < 0
         t2 = (st.z + np.abs(st.z2)).astype(f32)
-        thin = (f32(c["THIN"]) * radius).astype(f32)
-        lone = (f32(c["LONE"]) * radius).astype(f32)
-        depth = np.where(st.z2 > 0, t2, np.where(front2, thin, lone)).astype(f32)
         for bits, w in (
-            segment_bins(ctx, ln, f32(0), depth, k, use),
+            segment_bins(ctx, ln, f32(0), layer1_depth(ctx, px, st, t2), k, use),
             segment_bins(ctx, ln, t2, fma(f32(c["DEEP"]), radius, t2), k, use & front2),
         ):
             ao = fma(w, np.bitwise_count(bits & ~mask).astype(f32), ao)
