@@ -190,6 +190,13 @@ def probe_settings(settings: Settings) -> Settings:
     return settings.replace(directions=4, steps=4, rotate=False, jitter=False, estimator="hbao", layers=2)
 
 
+def probe_overrides(settings: Settings) -> dict:
+    """What the probe march's constants take from the frame, not from probe_settings: its
+    layer-1 objects as deep as the frame's march makes them (STEP_LAYER of the frame's
+    steps, not of the probe's four), so the probe measures what layer 2 adds there."""
+    return {"STEP_DEEP": STEP_LAYER * probe_settings(settings).steps / settings.steps}
+
+
 #: Settings.layers = 2, HBAO sectors: the thickness, in AO radii, given to a layer-1
 #: object whose back face is not in layer 2, at most layer_separation (a closed object
 #: thicker than that would have its back face there): THIN_LAYER where layer 2 is a

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import wgpu
 
-from ...params import LAYER_PROBE_DELTA, LAYER_PROBE_STRIDE, probe_settings, projection_constants
+from ...params import LAYER_PROBE_DELTA, LAYER_PROBE_STRIDE, probe_overrides, probe_settings, projection_constants
 from .base import Binding, Pass, SharedLayouts, _groups
 from .hbao import HbaoPass
 
@@ -46,7 +46,12 @@ class LayerProbePass(Pass):
             # the sector march differs from the horizon by
             group = self.hbao.group(frame, res, probe, layers)
             empty = {"LAYER2_EMPTY": 1} if layers == 1 else {}
-            constants = {**self.hbao.constants(probe), **projection_constants(frame.proj), **empty}
+            constants = {
+                **self.hbao.constants(probe),
+                **probe_overrides(frame.settings),
+                **projection_constants(frame.proj),
+                **empty,
+            }
             pipe = pipes.get(self.hbao, {**constants, "STRIDE": LAYER_PROBE_STRIDE})
             steps.append((f"{self.name}_hbao_{layers}", pipe, group, groups))
 

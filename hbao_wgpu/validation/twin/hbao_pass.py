@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...params import LAYER_PROBE_DELTA, LAYER_PROBE_STRIDE, hbao_constants, probe_settings
+from ...params import LAYER_PROBE_DELTA, LAYER_PROBE_STRIDE, hbao_constants, probe_overrides, probe_settings
 from ...settings import Settings
 from .base import HALF_PI, f32, for_image
 from .depth import at_ao_resolution, depth_mips, layer2_at_ao_resolution, linearize_depth
@@ -20,21 +20,27 @@ from .sectors import march_sectors
 
 
 def hbao(
-    gbuffer: np.ndarray, noise: np.ndarray, p, settings: Settings, gbuffer2: np.ndarray | None = None
+    gbuffer: np.ndarray,
+    noise: np.ndarray,
+    p,
+    settings: Settings,
+    gbuffer2: np.ndarray | None = None,
+    overrides: dict | None = None,
 ) -> np.ndarray:
     """Raw AO at the AO resolution, float32 in [0, 1], from the full G-buffer (H, W, 4),
     the noise texture (N, N, 4) and the Params record of the AO resolution
     (params.gpu_constants with the resolution factor), as wgsl/hbao.wgsl computes it.
     Settings.layers = 2 takes the GPU's layer-2 G-buffer `gbuffer2` too, the peel's or a
     given one (layer2_at_ao_resolution; the twin does not rasterise: check it with
-    peel_violations)."""
+    peel_violations).  `overrides` replace shader constants (the probe's
+    params.probe_overrides)."""
     if settings.layers == "auto":
         raise ValueError("the twin marches a resolved layer count: settings.replace(layers=AOResult.layers)")
     settings = for_image(settings, gbuffer)
     if (settings.layers == 2) != (gbuffer2 is not None):
         raise ValueError(f"settings.layers={settings.layers} needs gbuffer2 exactly when layers is 2")
     gbuffer_full, gbuffer = gbuffer, at_ao_resolution(gbuffer, settings)
-    c = hbao_constants(settings, noise.shape[0])
+    c = {**hbao_constants(settings, noise.shape[0]), **(overrides or {})}
     zbuf = linearize_depth(gbuffer, p, settings.depth_encoding)
     px = marching_pixels(gbuffer, zbuf, noise, p, c)
     g2 = None if gbuffer2 is None else layer2_at_ao_resolution(gbuffer2, gbuffer_full, settings)
@@ -77,9 +83,9 @@ def layer_share(gbuffer: np.ndarray, gbuffer2: np.ndarray, noise: np.ndarray, p,
     params.LAYER_PROBE_DELTA (LayerProbePass, wgsl/layer_probe.wgsl), over every
     params.LAYER_PROBE_STRIDE-th AO texel along each axis (the probe march has no noise,
     so those texels' AO is that of a march over every texel)."""
-    probe = probe_settings(settings)
-    one = hbao(gbuffer, noise, p, probe, np.zeros_like(gbuffer2))  # LAYER2_EMPTY: sectors, no layer 2
-    two = hbao(gbuffer, noise, p, probe, gbuffer2)
+    probe, over = probe_settings(settings), probe_overrides(settings)
+    one = hbao(gbuffer, noise, p, probe, np.zeros_like(gbuffer2), over)  # LAYER2_EMPTY: sectors, no layer 2
+    two = hbao(gbuffer, noise, p, probe, gbuffer2, over)
     surface = linearize_depth(at_ao_resolution(gbuffer, settings), p, settings.depth_encoding) != 0
     k = LAYER_PROBE_STRIDE
     surface, changed = surface[::k, ::k], (one - two)[::k, ::k] > f32(LAYER_PROBE_DELTA)
