@@ -446,7 +446,7 @@ def gpu_row(base, r, mesh, cam, lbl, over, reps, truth) -> dict:
         setting=lbl,
         family=family(lbl),
         overrides=dict(over),
-        resolution=s.resolution,
+        resolution=res.resolution,  # the one that ran: a preset's 'auto' resolved at this size
         directions=s.directions,
         steps=s.steps,
         blur=s.blur,

@@ -76,8 +76,9 @@ FLOORS = {"nosnap": {"snap": False}, "bare": {"snap": False, "attenuation": Fals
 
 def compared_settings(floors: bool = False) -> dict:
     """The settings compared: the defaults and every preset, all with the blur off
-    (it is no part of the HBAO pass) and one depth layer (the ceiling kernel makes the
-    one-layer march's loads; a preset's layers='auto' may march two).
+    (it is no part of the HBAO pass), one depth layer (the ceiling kernel makes the
+    one-layer march's loads; a preset's layers='auto' may march two) and no guard band
+    (the kernel marches the image itself).
 
     floors: also the defaults with less of the estimator (FLOORS), to show how much of
     the ratio the estimator's own steps take: 'nosnap' without snapping and so without
@@ -85,7 +86,10 @@ def compared_settings(floors: bool = False) -> dict:
     many fma as the texel centre's), 'bare' without the attenuation as well: the
     elevation sine, the horizon update and the per-direction tangent alone."""
     names = [n for n in PRESETS if n != "custom"]
-    out = {"default": hb.Settings(blur="none"), **{n: hb.Settings.preset(n, blur="none", layers=1) for n in names}}
+    out = {
+        "default": hb.Settings(blur="none"),
+        **{n: hb.Settings.preset(n, blur="none", layers=1, guard_band=0.0) for n in names},
+    }
     if floors:
         out.update({n: hb.Settings(blur="none", **kw) for n, kw in FLOORS.items()})
     return out

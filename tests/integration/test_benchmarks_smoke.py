@@ -137,15 +137,15 @@ def _reference_sums(gbuffer, settings, proj, w, h):
     return out
 
 
-@pytest.mark.parametrize("preset", ["default", "low", "high"])  # full, quarter and half AO resolution
-def test_ceiling_kernel_loads_what_the_twin_marches(renderer, preset):
+@pytest.mark.parametrize(("preset", "resolution"), [("default", "full"), ("low", "quarter"), ("high", "half")])
+def test_ceiling_kernel_loads_what_the_twin_marches(renderer, preset, resolution):
     sys.path.insert(0, str(BENCH))
     try:
         import gather_ceiling
     finally:
         sys.path.remove(str(BENCH))
     r = renderer
-    settings = gather_ceiling.compared_settings()[preset]
+    settings = gather_ceiling.compared_settings()[preset].replace(resolution=resolution)  # every AO resolution
     cam = hb.demo_camera(64, 48)
     res = r.render(hb.demo_scene(), cam, settings, intermediates=True)
     got = gather_ceiling.Ceiling(r).sums(cam, settings)
