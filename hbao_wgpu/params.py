@@ -200,8 +200,9 @@ def probe_overrides(settings: Settings) -> dict:
 #: Settings.layers = 2, HBAO sectors: the thickness, in AO radii, given to a layer-1
 #: object whose back face is not in layer 2, at most layer_separation (a closed object
 #: thicker than that would have its back face there): THIN_LAYER where layer 2 is a
-#: front face, LONE_LAYER where nothing lies behind.  Chosen on the generated accuracy
-#: scenes and confirmed best on the corpus's tuning part (docs/accuracy.md, "How the
+#: front face, LONE_LAYER where nothing lies behind (and at least STEP_LAYER steps).
+#: Chosen on the generated accuracy scenes and confirmed best on the corpus's tuning part
+#: before STEP_LAYER was added, not fitted again with it (docs/accuracy.md, "How the
 #: layer constants were chosen"; docs/accuracy-corpus.md).
 THIN_LAYER = 0.2
 LONE_LAYER = 0.3
