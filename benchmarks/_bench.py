@@ -17,6 +17,10 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+if (ROOT / "hbao_wgpu").is_dir() and str(ROOT) not in sys.path:
+    # a source checkout: the scripts that import this first measure the checkout's package,
+    # not a copy installed from an older tree
+    sys.path.insert(0, str(ROOT))
 RESULTS = ROOT / "benchmarks" / "results"
 
 

@@ -57,10 +57,14 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from hbao_wgpu import Settings
-from hbao_wgpu.settings import PRESETS, RESOLUTIONS
-from hbao_wgpu.validation.raytrace import RayScene, trace_ao
-from hbao_wgpu.validation.scenes import accuracy_scenes
+_REPO = Path(__file__).resolve().parent.parent
+if (_REPO / "hbao_wgpu").is_dir() and str(_REPO) not in sys.path:
+    sys.path.insert(0, str(_REPO))  # a source checkout: measure the checkout's package, not an installed copy
+
+from hbao_wgpu import Settings  # noqa: E402
+from hbao_wgpu.settings import PRESETS, RESOLUTIONS  # noqa: E402
+from hbao_wgpu.validation.raytrace import RayScene, trace_ao  # noqa: E402
+from hbao_wgpu.validation.scenes import accuracy_scenes  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS_DIR = ROOT / "benchmarks" / "results"
