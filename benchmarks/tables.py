@@ -217,10 +217,8 @@ def _preset_text(p: dict, first: dict | None) -> str:
     rest = {k: p.get(k) for k in ("blur", "blur_passes", "max_radius_px", "bias_deg")}
     if first is not None and rest == {k: first.get(k) for k in rest}:
         return text + ", same"
-    return (
-        text
-        + f", {rest['blur']} {rest['blur_passes']}, max_radius_px {rest['max_radius_px']:g}, bias {rest['bias_deg']:g}"
-    )
+    blur = "no blur" if rest["blur"] == "none" else f"{rest['blur']} {rest['blur_passes']}"
+    return text + f", {blur}, max_radius_px {rest['max_radius_px']:g}, bias {rest['bias_deg']:g}"
 
 
 def _measured_presets(d: dict) -> dict:
