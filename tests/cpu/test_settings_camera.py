@@ -231,3 +231,19 @@ def test_camera_block_moves_only_the_rasteriser_rows():
     # column-major bytes: [col][row]; rows 2 and 3 (z, w) equal, rows 0 and 1 (x, y) moved
     np.testing.assert_array_equal(one[1][:, 2:], two[1][:, 2:])
     assert not np.array_equal(one[1][:, :2], two[1][:, :2])
+
+
+def test_layer_probe_gives_layer_one_the_frames_depth():
+    """params.probe_overrides: the probe marches probe_settings' 4 steps, but its layer-1
+    objects must be as deep as the frame's march makes them (STEP_LAYER of the frame's
+    step), or the probe measures another estimator and 'auto' picks one layer where two
+    pay (the corpus run at 73d26ef).  For every accepted step count, the least depth in
+    units of the radius is the same for the probe and for the frame."""
+    from hbao_wgpu.params import STEP_LAYER, probe_overrides, probe_settings
+    from hbao_wgpu.settings import SETTINGS_RANGE
+
+    lo, hi = SETTINGS_RANGE["steps"]
+    for steps in range(int(lo), int(hi) + 1):
+        s = hb.Settings(steps=steps, layers="auto")
+        probe_step = 1.0 / probe_settings(s).steps  # march steps in units of the radius
+        assert probe_overrides(s)["STEP_DEEP"] * probe_step == pytest.approx(STEP_LAYER / steps), steps

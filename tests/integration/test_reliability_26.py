@@ -76,6 +76,23 @@ def test_pygfx_pass_refuses_settings_it_cannot_draw(adapter, fields, needle):
     HBAOPass(cam, radius=0.5, layers="auto")  # one layer given: 'auto' marches one
 
 
+@pytest.mark.parametrize("name", ["low", "medium", "high", "ultra"])
+def test_pygfx_pass_takes_every_preset_by_name(adapter, name):
+    """A preset name is the preset as far as pygfx's one depth buffer allows: high and ultra
+    set a guard band, which HBAOPass drops for a name (and refuses when asked for)."""
+    pytest.importorskip("pygfx")
+    import pygfx as gfx
+
+    from hbao_wgpu import Settings
+    from hbao_wgpu.integrations.pygfx import HBAOPass
+
+    cam = gfx.PerspectiveCamera(60, 4 / 3, depth_range=(0.1, 40))
+    p = HBAOPass(cam, name, radius=0.5)
+    assert p.settings == Settings.preset(name, radius=0.5, guard_band=0.0)
+    with pytest.raises(ValueError, match="cannot use guard_band"):
+        HBAOPass(cam, name, radius=0.5, guard_band=0.25)
+
+
 # ---------------------------------------------------------------- 14: encode_ao and mip levels
 def _corner(w=64, h=48):
     import trimesh
