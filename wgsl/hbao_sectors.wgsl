@@ -83,6 +83,26 @@ fn layer1_depth(px: Pixel, st: Step, t2: f32, radius: f32) -> f32 {
     return select(guess, t2, st.z2 > 0.0);
 }
 
+// The span of a sample's line (t, as in Line) above the pixel's face plane, (lo, hi): a
+// point below that plane hides nothing of the pixel's hemisphere, yet off the slice its
+// elevation sine can rise above the tangent's (far behind a floor texel next to the
+// pixel it nears the view ray's own sine), so a flat floor seen obliquely would darken
+// (tests/gpu/test_hard_cases.py test_oblique_floor_stays_open_with_two_layers).  The
+// span ends where the line meets the plane: the point whose sine plane_sine snaps to the
+// tangent's, so a clipped segment ends on the tangent.  Twin: twin/sectors.py above_plane.
+const FAR_T: f32 = 3.0e38;
+
+fn above_plane(px: Pixel, st: Step) -> vec2<f32> {
+    var back = st.ray;
+    if ORTHO {
+        back = vec3<f32>(0.0, 0.0, -1.0);
+    }
+    let nd = dot(px.nrm, st.d);
+    let nb = dot(px.nrm, back);
+    let tp = -nd / select(nb, 1.0, nb == 0.0);
+    return vec2<f32>(select(select(0.0, FAR_T, nd < 0.0), tp, nb > 0.0), select(FAR_T, tp, nb < 0.0));
+}
+
 // HBAO over two layers as sectors: each sample texel's occluders are segments of its
 // view ray (hbao.wgsl, "Two layers"); a bin first covered by a sample adds that
 // sample's W(r) times the bin's width, so the samples, marching outward, give each
@@ -121,10 +141,13 @@ fn march_sectors(px: Pixel, dir_px: vec2<f32>) -> f32 {
         // unknown depth, taken as DEEP R (params.UNKNOWN_DEPTH; hbao.wgsl, "Two layers").
         let front2 = st.z2 < 0.0;
         let t2 = st.z + abs(st.z2);  // layer 2's t: z1 - (its view z, stored negated or not)
-        let seg = segment_bins(ln, 0.0, layer1_depth(px, st, t2, radius), k, use_it, inv_r2);
+        let span = above_plane(px, st);
+        let seg = segment_bins(ln, max(span.x, 0.0), min(layer1_depth(px, st, t2, radius), span.y), k, use_it,
+                               inv_r2);
         ao = fma(seg.w, f32(i32(countOneBits(seg.bits & ~mask))), ao);
         mask |= seg.bits;
-        let seg2 = segment_bins(ln, t2, fma(DEEP, radius, t2), k, use_it && front2, inv_r2);
+        let seg2 = segment_bins(ln, max(span.x, t2), min(fma(DEEP, radius, t2), span.y), k, use_it && front2,
+                                inv_r2);
         ao = fma(seg2.w, f32(i32(countOneBits(seg2.bits & ~mask))), ao);
         mask |= seg2.bits;
     }

@@ -264,6 +264,34 @@ def test_grazing_floor_is_unoccluded(renderer, save_failure_images, angle, bias,
     assert lo > 0.99, lo
 
 
+@pytest.mark.parametrize("estimator", ["hbao", "gtao"])
+@pytest.mark.parametrize("fov", [60.0, 90.0])
+def test_oblique_floor_stays_open_with_two_layers(renderer, save_failure_images, fov, estimator):
+    """A flat floor under a wide view, two layers: off the image's centre the view rays
+    are oblique, and the segment behind a floor texel next to the pixel (layer 1's depth
+    guess) rises, by elevation sine, above the tangent though it lies below the floor.
+    Points below the pixel's plane must occlude nothing (hbao_sectors.wgsl above_plane)."""
+    cam = hb.Camera(eye=(0, 1.0, 0), target=(0, 0, -3.0), fov_y_deg=fov, near=0.05, far=40, width=64, height=48)
+    floor = plane_mesh((0, 1, 0), (0, 0, 0), 40.0)
+    s = hb.Settings(estimator=estimator, radius=1.0, layers=2, directions=16, steps=16, bias_deg=0.0, blur="none")
+    s = s.replace(max_radius_px=256.0)
+    res, _, _ = check_case(renderer, save_failure_images, floor, cam, s, f"oblique floor {fov} {estimator}")
+    fg = fg_mask(res.gbuffer)
+    assert fg.mean() > 0.3
+    ao = res.raw_ao[fg]
+    if estimator == "gtao":
+        # GTAO's bins clamp at the tangent, so layer 2 adds nothing on a plane; one layer
+        # GTAO's own darkening off the image's centre (min 0.979 at 90 deg) is not this case
+        one = renderer.render(floor, cam, s.replace(layers=1), intermediates=True).raw_ao[fg]
+        np.testing.assert_allclose(ao, one, atol=1e-6)
+        return
+    # Without the plane clip HBAO measured min 0.976 (60 deg) and 0.931 (90 deg), mean
+    # darkening 1.4e-3 and 1.1e-2; with it, exactly 1.  0.995: one bin of one direction is
+    # 1/512 of the AO, so float rounding may flip two on a pixel; the mean allows ~1 in 20.
+    assert ao.min() > 0.995, ao.min()
+    assert (1.0 - ao).mean() < 1e-4, (1.0 - ao).mean()
+
+
 def test_surface_edge_on_to_the_camera(renderer, save_failure_images):
     """A plane through the eye (seen edge-on: zero screen area) next to a box."""
     edge_on = plane_mesh((1, 0, 0), (0, 0, -5), 4.0)  # plane x = 0 contains the eye and the view axis

@@ -80,6 +80,21 @@ def layer1_depth(ctx, px, st, t2):
     return np.where(st.z2 > 0, t2, guess).astype(f32)
 
 
+FAR_T = f32(3.0e38)  # hbao_sectors.wgsl FAR_T: t beyond every segment's end
+
+
+def above_plane(p, px, st):
+    """hbao_sectors.wgsl above_plane: (lo, hi), the span of t over which a sample's line
+    lies above the pixel's face plane."""
+    back = np.broadcast_to(np.array([0, 0, -1], f32), st.ray.shape) if is_ortho(p) else st.ray
+    nd = np.sum(px.nrm * st.d, -1, dtype=f32)
+    nb = np.sum(px.nrm * back, -1, dtype=f32)
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        tp = (-nd / np.where(nb == 0, f32(1), nb)).astype(f32)
+    lo = np.where(nb > 0, tp, np.where(nd < 0, FAR_T, f32(0))).astype(f32)
+    return lo, np.where(nb < 0, tp, FAR_T).astype(f32)
+
+
 def march_sectors(ctx, px, dir_px):
     """hbao.wgsl march_sectors: HBAO over two layers as a mask of SECTORS bins of sin h,
     each bin weighted by W(r) of the first sample to cover it."""
@@ -98,9 +113,12 @@ def march_sectors(ctx, px, dir_px):
         ln = _line_of(p, st, r2, fma(-plane_sine(p, c, px, st.ray), k, off0))
         front2 = st.z2 < 0
         t2 = (st.z + np.abs(st.z2)).astype(f32)
+        lo, hi = above_plane(p, px, st)
+        end1 = np.minimum(layer1_depth(ctx, px, st, t2), hi)
+        end2 = np.minimum(fma(f32(c["DEEP"]), radius, t2), hi)
         for bits, w in (
-            segment_bins(ctx, ln, f32(0), layer1_depth(ctx, px, st, t2), k, use),
-            segment_bins(ctx, ln, t2, fma(f32(c["DEEP"]), radius, t2), k, use & front2),
+            segment_bins(ctx, ln, np.maximum(lo, f32(0)), end1, k, use),
+            segment_bins(ctx, ln, np.maximum(lo, t2), end2, k, use & front2),
         ):
             ao = fma(w, np.bitwise_count(bits & ~mask).astype(f32), ao)
             mask = (mask | bits).astype(np.uint32)
