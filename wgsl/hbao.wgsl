@@ -39,8 +39,9 @@ override PAIR_LOADS: bool = true;   // march_horizon's stepping loop loads two s
 //   that would have its back face in layer 2; and at least 4 march steps deep
 //   (params.STEP_LAYER), what a sparse march's sample stands for;
 //   layer 2's object (a front face) R / 2 deep (params.UNKNOWN_DEPTH).
-// Each covers the bins of sin h between its ends' elevations; a bin first covered by
-// a sample (the samples march outward) adds W(r) of that sample's nearest point.
+// Each covers the bins of sin h between its ends' elevations, over its part above the
+// pixel's face plane only (hbao_sectors.wgsl above_plane); a bin first covered by a
+// sample (the samples march outward) adds W(r) of that sample's nearest point.
 // What it estimates: HBAO's uniform AO with the falloff W over the union of those
 // segments.  Where it still differs from ray-traced truth: (1) unknown depths are
 // guesses: too deep darkens what lies behind an object (the city's streets behind a
