@@ -485,7 +485,7 @@ STUDY = REPO / "benchmarks" / "results" / "corpus_layer2_study.json"
 THICKNESS_NAMES = ("THIN_LAYER", "LONE_LAYER", "UNKNOWN_DEPTH")
 #: THIN_LAYER x LONE_LAYER with UNKNOWN_DEPTH 0.5, and the shipped pair with UNKNOWN_DEPTH 0.25
 THICKNESS_GRID = [(t, lo, 0.5) for t in (0.1, 0.2, 0.3) for lo in (0.2, 0.3, 0.5)] + [(0.2, 0.3, 0.25)]
-PROBE_SHARES = (0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.08, 0.12, 0.2, 1.1)
+PROBE_SHARES = (0.0, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.08, 0.12, 0.2, 1.1)
 
 
 def _tuning_images(doc: dict, size: str):

@@ -174,11 +174,12 @@ def hbao_constants(settings: Settings, noise_size: int) -> dict:
 #: the AO resolution counts as changed by layer 2 where the probe march (4 directions x
 #: 4 steps, no noise, the frame's radius and bias; HBAO sectors, hbao.wgsl) with layer 2
 #: is darker than with layer 2 taken as empty by more than LAYER_PROBE_DELTA; two layers
-#: are marched where the changed share reaches LAYER_PROBE_SHARE, which lies between the
-#: shares of scenes where layer 2 changes nothing and where it pays (the measurements:
-#: docs/accuracy.md, "How the layer constants were chosen").
+#: are marched where the changed share reaches LAYER_PROBE_SHARE: above 0, the share of
+#: scenes where layer 2 changes nothing, and below the least share at which two layers
+#: paid on the corpus's tuning part (chosen there: docs/accuracy-corpus.md, "The 'auto'
+#: threshold"; docs/accuracy.md, "How the layer constants were chosen").
 LAYER_PROBE_DELTA = 0.02
-LAYER_PROBE_SHARE = 0.005
+LAYER_PROBE_SHARE = 0.0005
 #: The probe marches every LAYER_PROBE_STRIDE-th AO texel along each axis (a share needs
 #: no march of every texel): a quarter of its texels, with the same choices as stride 1
 #: on the accuracy scenes (docs/accuracy.md, "How the layer constants were chosen").
