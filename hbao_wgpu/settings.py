@@ -360,9 +360,9 @@ class Settings:
 
 #: Quality presets: Settings overrides chosen on the tuning part of the corpus of real
 #: models (benchmarks/corpus_accuracy.py; docs/accuracy-corpus.md, README "Accuracy and
-#: cost"), each step up more accurate on average than the one below at 256 x 256 and 512 x
-#: 512, with both estimators (at 1080p high and ultra buy little over medium with HBAO,
-#: more with GTAO).  What buys accuracy there is the AO texels on the
+#: cost"), each step up more accurate on average than the one below at 256 x 256, 512 x
+#: 512 and 1920 x 1080, with both estimators (at 1080p ultra buys least over high).  What
+#: buys accuracy there is the AO texels on the
 #: image's shorter side, the second layer and the guard band, not sampling beyond 16 x 16
 #: nor the blur (it cost accuracy at every preset): low marches one layer, d8 s8, with at
 #: least 256 AO texels on the shorter side (full resolution at 256 px, half at 512 px,
