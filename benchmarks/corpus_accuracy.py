@@ -76,10 +76,11 @@ PRESET_NAMES = ("low", "medium", "high", "ultra")
 #: (size label, width, height, cameras, rays, models: None = all, else names).  1080p traces
 #: 512 rays: at 128 the truth's own noise was as large as the steps between the presets
 #: (docs/accuracy-corpus.md, "How it was measured").
+CAMERAS = ("closeup", "framing", "grazing")
 PLAN = (
-    ("256", 256, 256, ("closeup", "framing", "grazing"), 256, None),
+    ("256", 256, 256, CAMERAS, 256, None),
     ("512", 512, 512, ("closeup", "framing"), 256, None),
-    ("1080p", 1920, 1080, ("framing",), 512, ("bunny", "featuretype", "lamp", "nefertiti", "cycloidal", "scorpion")),
+    ("1080p", 1920, 1080, CAMERAS, 512, ("bunny", "featuretype", "lamp", "nefertiti", "cycloidal", "scorpion")),
 )
 QUICK_PLAN = (("64", 64, 64, ("framing",), 16, ("plate_holes", "idler_riser")),)
 
