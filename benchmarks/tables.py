@@ -202,7 +202,8 @@ def _resolution_text(p: dict) -> str:
     image's shorter side)."""
     res = p.get("resolution", "auto")
     if res == "auto" and p.get("ao_min_side"):
-        return f"≥ {p['ao_min_side']} AO texels"
+        coarsest = p.get("ao_coarsest", "quarter")
+        return f"≥ {p['ao_min_side']} AO texels" + ("" if coarsest == "quarter" else f", {coarsest} or finer")
     return res
 
 

@@ -103,6 +103,16 @@ class Settings:
         "default): the defaults' rule, half from AUTO_HALF_MIN_SIDE px.",
         "int",
     )
+    ao_coarsest: str = _f(
+        "quarter",
+        "choice",
+        RESOLUTIONS,
+        None,
+        "With resolution 'auto': the coarsest resolution it may pick ('full': always full). The ultra "
+        "preset sets 'half', so that from 1024 px on the shorter side it marches as high does, where "
+        "full resolution bought under 5 per cent on the corpus (docs/accuracy-corpus.md), and never coarser.",
+        "choice",
+    )
     bias_deg: float = _f(
         30.0,
         "degrees",
@@ -296,14 +306,15 @@ class Settings:
         image itself, without a guard band): with ao_min_side 0, 'half' from
         AUTO_HALF_MIN_SIDE on the shorter side, else 'full'; otherwise the coarsest
         resolution whose AO grid keeps ao_min_side texels on the shorter side, else
-        'full'.  A set resolution stays as it is."""
+        'full'; either no coarser than ao_coarsest.  A set resolution stays as it is."""
         if self.resolution != "auto":
             return self
         side = min(width, height)
+        allowed = RESOLUTIONS[: RESOLUTIONS.index(self.ao_coarsest) + 1]  # full .. ao_coarsest
         if self.ao_min_side == 0:
-            return replace(self, resolution="half" if side >= AUTO_HALF_MIN_SIDE else "full")
-        name = next((n for n in ("quarter", "half") if side >= RESOLUTION_FACTOR[n] * self.ao_min_side), "full")
-        return replace(self, resolution=name)
+            return replace(self, resolution="half" if side >= AUTO_HALF_MIN_SIDE and "half" in allowed else "full")
+        fits = (n for n in ("quarter", "half") if n in allowed and side >= RESOLUTION_FACTOR[n] * self.ao_min_side)
+        return replace(self, resolution=next(fits, "full"))
 
     @staticmethod
     def coerce(settings) -> Settings:
@@ -369,6 +380,9 @@ class Settings:
 #: quarter at 1080p); medium d16 s16 with layers='auto' and at least 128 texels (half at
 #: 256 px, quarter from 512 px); high at half and ultra at full resolution, both with a
 #: guard band of a quarter of the projected radius (occluders just outside the frame).
+#: From 1024 px on the shorter side ultra marches at half resolution (at least 512 AO
+#: texels, never coarser than half), as high does: full resolution bought 1.4 % there
+#: (HBAO, tuning part, 1080p), so the ladder is a step shorter at such sizes.
 #: All lift max_radius_px to 256 (at 64 px the clamp cut R short on most pixels at 512 x
 #: 512) and turn the blur off.  The test
 #: tests/accuracy/test_accuracy.py::test_presets_are_what_the_committed_benchmark_measured
@@ -378,7 +392,16 @@ PRESETS: dict[str, dict] = {
     "low": dict(directions=8, steps=8, resolution="auto", ao_min_side=256, **_PRESET_BASE),
     "medium": dict(directions=16, steps=16, resolution="auto", ao_min_side=128, layers="auto", **_PRESET_BASE),
     "high": dict(directions=16, steps=16, resolution="half", layers="auto", guard_band=0.25, **_PRESET_BASE),
-    "ultra": dict(directions=16, steps=16, resolution="full", layers="auto", guard_band=0.25, **_PRESET_BASE),
+    "ultra": dict(
+        directions=16,
+        steps=16,
+        resolution="auto",
+        ao_min_side=512,
+        ao_coarsest="half",
+        layers="auto",
+        guard_band=0.25,
+        **_PRESET_BASE,
+    ),
     "custom": dict(),
 }
 

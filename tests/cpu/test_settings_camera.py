@@ -200,6 +200,38 @@ def test_ao_min_side_picks_the_coarsest_resolution_that_keeps_it(side, width, he
             hb.Settings(ao_min_side=bad)
 
 
+@pytest.mark.parametrize(
+    ("side", "coarsest", "width", "height", "want"),
+    [
+        (512, "half", 3840, 2160, "half"),  # quarter keeps 540 but is coarser than allowed
+        (512, "quarter", 3840, 2160, "quarter"),
+        (512, "half", 1920, 1080, "half"),
+        (512, "half", 1023, 4000, "full"),  # half would keep 511.5
+        (128, "full", 512, 512, "full"),
+        (0, "full", 512, 512, "full"),  # the defaults' rule (half from 256 px) is bounded too
+        (0, "half", 512, 512, "half"),
+    ],
+)
+def test_ao_coarsest_bounds_what_auto_picks(side, coarsest, width, height, want):
+    """Settings.ao_coarsest: resolution 'auto' picks nothing coarser (the ultra preset: half,
+    never quarter, so it never marches coarser than high); a bad name is refused."""
+    s = hb.Settings(ao_min_side=side, ao_coarsest=coarsest)
+    assert s.for_size(width, height).resolution == want
+    with pytest.raises(ValueError, match="ao_coarsest"):
+        hb.Settings(ao_coarsest="eighth")
+
+
+def test_ultra_never_marches_coarser_than_high():
+    """At every image size the ultra preset's AO grid is at least as fine as high's, and
+    from 1024 px on the shorter side it is the same (docs/accuracy-corpus.md)."""
+    factor = {"full": 1, "half": 2, "quarter": 4}
+    for side in (64, 256, 512, 1000, 1023, 1024, 1080, 2048, 2160, 4096):
+        hi = hb.Settings.preset("high").for_size(side * 2, side).resolution
+        ul = hb.Settings.preset("ultra").for_size(side * 2, side).resolution
+        assert factor[ul] <= factor[hi], (side, ul, hi)
+        assert (ul == hi) == (side >= 1024), (side, ul, hi)
+
+
 @pytest.mark.parametrize("factor", [1, 2, 4])
 @pytest.mark.parametrize("size", [1, 2, 3, 5, 7, 8, 94, 95, 97])
 def test_ao_resolution_clip_puts_each_ao_texel_on_its_source_texel(size, factor):
