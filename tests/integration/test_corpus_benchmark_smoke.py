@@ -88,3 +88,25 @@ def test_layer2_study_probe_replays_the_committed_auto_rows(tmp_path):
         never = {r["estimator"]: r["mean_excess"] for r in rows if r["share"] > 1}
         lowest = {e: min(r["mean_excess"] for r in rows if r["estimator"] == e) for e in never}
         assert all(never[e] > lowest[e] for e in never)
+
+
+def test_ladder_check_skips_only_presets_that_coincide():
+    """The ladder criterion asks 5 % of each step up except between presets that march the
+    same settings at that size (from 1024 px ultra is high); a step that differs only by a
+    small gain still fails it."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import corpus_accuracy as ca
+    finally:
+        sys.path.pop(0)
+    steps = list(zip(ca.PRESET_NAMES, ca.PRESET_NAMES[1:], strict=False))
+    assert [ca.same_rung(a, b, "1080p") for a, b in steps] == [False, False, True]
+    assert not any(ca.same_rung(a, b, z) for a, b in steps for z in ("256", "512"))
+    rows = []
+    for size in ("512", "1080p"):
+        for p, mae in zip(ca.PRESET_NAMES, (0.010, 0.008, 0.006, 0.0059), strict=True):
+            for est in ca.ESTIMATORS:
+                rows.append(dict(split="heldout", size=size, estimator=est, setting=ca.own(p), mae=mae, bias=0.0,
+                                 model="m", camera="c", kind="k"))  # fmt: skip
+    got = ca.checks(rows, "heldout")
+    assert got["1080p"]["ladder"]["holds"] and not got["512"]["ladder"]["holds"]
