@@ -134,11 +134,7 @@ fn gtao_sectors(px: Pixel, dir_px: vec2<f32>, m: f32, cos_n: f32) -> f32 {
 // The bin edge nearest the arc up to the angle of the line's point at t (clamped to the
 // tangent, past which the arc would fall again), in [0, SECTORS].
 fn gtao_bin(px: Pixel, st: Step, ln: Line, t: f32, k: f32, m: f32, cos_n: f32, top: f32, corr: f32) -> u32 {
-    var back = st.ray;
-    if ORTHO {
-        back = vec3<f32>(0.0, 0.0, -1.0);
-    }
-    let p = st.d + t * back;
+    let p = st.d + t * line_back(st);
     let c = clamp(dot(p, px.view_dir) * inverseSqrt(max(line_n2(ln, t), 1e-30)) + corr, -1.0, 1.0);
     let g = gtao_arc(min(acos(c), top), m, cos_n);
     return u32(i32(clamp(floor(fma(g, k, 0.5)), 0.0, f32(SECTORS))));

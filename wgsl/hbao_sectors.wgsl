@@ -21,11 +21,14 @@ struct Line {
     off: f32,   // the bin of sine s is floor(s * k + off): see march_sectors
 };
 
+// The direction a sample texel's line runs behind its point: its view ray, or -z in an
+// orthographic view (line_of, above_plane and gtao_bin walk the same line).
+fn line_back(st: Step) -> vec3<f32> {
+    return select(st.ray, vec3<f32>(0.0, 0.0, -1.0), ORTHO);
+}
+
 fn line_of(st: Step, r2: f32, off: f32) -> Line {
-    var back = st.ray;
-    if ORTHO {
-        back = vec3<f32>(0.0, 0.0, -1.0);
-    }
+    let back = line_back(st);
     let a = dot3(back);
     let hb = dot(st.d, back);
     let inv_a = 1.0 / a;
@@ -93,12 +96,8 @@ fn layer1_depth(px: Pixel, st: Step, t2: f32, radius: f32) -> f32 {
 const FAR_T: f32 = 3.0e38;
 
 fn above_plane(px: Pixel, st: Step) -> vec2<f32> {
-    var back = st.ray;
-    if ORTHO {
-        back = vec3<f32>(0.0, 0.0, -1.0);
-    }
     let nd = dot(px.nrm, st.d);
-    let nb = dot(px.nrm, back);
+    let nb = dot(px.nrm, line_back(st));
     let tp = -nd / select(nb, 1.0, nb == 0.0);
     return vec2<f32>(select(select(0.0, FAR_T, nd < 0.0), tp, nb > 0.0), select(FAR_T, tp, nb < 0.0));
 }

@@ -10,7 +10,7 @@ import numpy as np
 
 from .base import HALF_PI, f32, is_ortho
 from .march import _Pixels, _steps, fma, plane_dir
-from .sectors import SECTORS, _line_n2, _line_of, layer1_depth
+from .sectors import SECTORS, _line_back, _line_n2, _line_of, layer1_depth
 
 
 def march_gtao(ctx, px, dir_px, low_cos):
@@ -66,7 +66,7 @@ def gtao_sectors(ctx, px, dir_px, m, cos_n):
 def _gtao_bin(ctx, px, st, ln, t, k, m, cos_n, top, corr):
     """hbao_gtao.wgsl gtao_bin: the bin edge nearest the arc up to the angle of the
     line's point at t (clamped to the tangent), in [0, SECTORS]."""
-    back = np.broadcast_to(np.array([0, 0, -1], f32), st.ray.shape) if is_ortho(ctx.p) else st.ray
+    back = _line_back(ctx.p, st)
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         pt = (st.d + t[:, None] * back).astype(f32) if np.ndim(t) else (st.d + t * back).astype(f32)
         cs = np.sum(pt * px.view_dir, -1, dtype=f32) / np.sqrt(np.maximum(_line_n2(ln, t), f32(1e-30)))

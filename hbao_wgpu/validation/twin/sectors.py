@@ -27,9 +27,14 @@ class _Line(NamedTuple):
     off: np.ndarray
 
 
+def _line_back(p, st):
+    """hbao_sectors.wgsl line_back: the direction a sample's line runs behind its point."""
+    return np.broadcast_to(np.array([0, 0, -1], f32), st.ray.shape) if is_ortho(p) else st.ray
+
+
 def _line_of(p, st, r2, off):
     """hbao.wgsl line_of."""
-    back = np.broadcast_to(np.array([0, 0, -1], f32), st.ray.shape) if is_ortho(p) else st.ray
+    back = _line_back(p, st)
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         a = dot3(back)
         hb = np.sum(st.d * back, -1, dtype=f32)
@@ -86,9 +91,8 @@ FAR_T = f32(3.0e38)  # hbao_sectors.wgsl FAR_T: t beyond every segment's end
 def above_plane(p, px, st):
     """hbao_sectors.wgsl above_plane: (lo, hi), the span of t over which a sample's line
     lies above the pixel's face plane."""
-    back = np.broadcast_to(np.array([0, 0, -1], f32), st.ray.shape) if is_ortho(p) else st.ray
     nd = np.sum(px.nrm * st.d, -1, dtype=f32)
-    nb = np.sum(px.nrm * back, -1, dtype=f32)
+    nb = np.sum(px.nrm * _line_back(p, st), -1, dtype=f32)
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         tp = (-nd / np.where(nb == 0, f32(1), nb)).astype(f32)
     lo = np.where(nb > 0, tp, np.where(nd < 0, FAR_T, f32(0))).astype(f32)
